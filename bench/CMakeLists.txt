@@ -1,0 +1,1 @@
+# Benchmarks: built with the project, never run by ctest. See docs/benchmarks.md.

@@ -1,0 +1,24 @@
+# Warning flags and sanitizers shared by every hrad target through hrad_options.
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+add_library(hrad_options INTERFACE)
+target_compile_options(hrad_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local -Wno-unused-parameter)
+if(HRAD_WERROR)
+  target_compile_options(hrad_options INTERFACE -Werror)
+endif()
+if(HRAD_SANITIZE)
+  target_compile_options(hrad_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                                -fno-sanitize-recover=undefined)
+  target_link_options(hrad_options INTERFACE -fsanitize=address,undefined)
+endif()
+
+# hrad_add_library(name SOURCES ... DEPS ...): one library target of one layer.
+function(hrad_add_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(${name} STATIC ${ARG_SOURCES})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PUBLIC hrad_options ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+endfunction()

@@ -1,0 +1,3 @@
+hrad_add_library(hrad_core
+  SOURCES error.cpp log.cpp stats.cpp atomic_file.cpp
+  DEPS glm::glm)

@@ -1,0 +1,46 @@
+// Deterministic hashing and low-discrepancy sequences.
+//
+// Sample positions are derived from element ids and sample indices only, never from a global
+// generator, so a run gives the same results for any thread count and any visiting order.
+#pragma once
+
+#include <cstdint>
+
+namespace hrad {
+
+inline uint64_t mixBits(uint64_t v) {
+  v ^= v >> 31;
+  v *= 0x7fb5d329728ea185ull;
+  v ^= v >> 27;
+  v *= 0x81dadef4bc2dd44dull;
+  v ^= v >> 33;
+  return v;
+}
+
+inline uint64_t hashIds(uint64_t a, uint64_t b = 0, uint64_t c = 0) {
+  return mixBits(a * 0x9e3779b97f4a7c15ull ^ mixBits(b + 0x632be59bd9b4e019ull) ^
+                 mixBits(c * 0xd6e8feb86659fd93ull + 1));
+}
+
+// A uniform double in [0, 1) from a 64-bit hash.
+inline double hashToUnit(uint64_t h) { return double(h >> 11) * 0x1.0p-53; }
+
+// Base-2 radical inverse (van der Corput) with a scramble: the first coordinate of a (0,2)-sequence.
+inline double radicalInverse2(uint32_t i, uint32_t scramble = 0) {
+  i = (i << 16) | (i >> 16);
+  i = ((i & 0x00ff00ffu) << 8) | ((i & 0xff00ff00u) >> 8);
+  i = ((i & 0x0f0f0f0fu) << 4) | ((i & 0xf0f0f0f0u) >> 4);
+  i = ((i & 0x33333333u) << 2) | ((i & 0xccccccccu) >> 2);
+  i = ((i & 0x55555555u) << 1) | ((i & 0xaaaaaaaau) >> 1);
+  return double(i ^ scramble) * 0x1.0p-32;
+}
+
+// Sobol's second dimension (with a scramble): with radicalInverse2, a (0,2)-sequence in [0,1)^2.
+inline double sobol2(uint32_t i, uint32_t scramble = 0) {
+  uint32_t v = 1u << 31, r = 0;
+  for (; i; i >>= 1, v ^= v >> 1)
+    if (i & 1) r ^= v;
+  return double(r ^ scramble) * 0x1.0p-32;
+}
+
+}  // namespace hrad

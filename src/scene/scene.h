@@ -1,0 +1,135 @@
+// The scene: materials, root patches, cameras and settings, as loaded from OBJ/MTL or a JSON
+// scene file.
+//
+// Units: positions in scene units (any: the solver's knobs are relative to the scene's area and
+// emitted power). Material::emission is emitted *radiance* L (W sr^-1 m^-2, MTL Ke); the
+// emitted radiosity of a patch is pi * L. Reflectance is the diffuse albedo in [0, 1).
+//
+// Invariants of a Patch: planar (within 1e-6 of its extent), at least 3 vertices, area > 0, no
+// repeated vertices, counter-clockwise seen from the front (the side `normal` points to).
+// Its 2D frame maps p = origin + x * tangent + y * bitangent; `polygon` holds the vertices in
+// that frame, counter-clockwise.
+#pragma once
+
+#include "core/color.h"
+#include "core/error.h"
+#include "core/math.h"
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace hrad {
+
+struct Material {
+  std::string name;
+  RGB reflectance{0.0};  // Kd, diffuse albedo per channel
+  RGB emission{0.0};     // Ke, emitted radiance (front side only)
+  bool twoSided = false; // both sides reflect (and emit): the loader adds a reversed patch
+  FileLoc loc;           // where the material was defined (MTL or JSON)
+
+  RGB emittedRadiosity() const { return kPi * emission; }
+  bool isEmitter() const { return maxComponent(emission) > 0.0; }
+};
+
+struct Patch {
+  uint32_t material = 0;
+  uint32_t object = 0;          // index into Scene::objects
+  uint32_t face = 0;            // index into InputMesh::faces this patch came from
+  bool reversed = false;        // the back copy of a two-sided face
+  FileLoc loc;                  // the face's place in its file
+
+  std::vector<Vec3> vertices;   // 3D, planar, CCW from the front
+  Vec3 normal{0.0, 0.0, 1.0};   // unit, front side
+  Vec3 origin{0.0};             // 2D frame
+  Vec3 tangent{1.0, 0.0, 0.0};
+  Vec3 bitangent{0.0, 1.0, 0.0};
+  std::vector<Vec2> polygon;    // vertices in the frame, CCW
+  Bounds2 bounds2;              // of polygon
+  double area = 0.0;
+
+  Vec3 to3D(const Vec2 &p) const { return origin + p.x * tangent + p.y * bitangent; }
+  Vec2 to2D(const Vec3 &p) const {
+    Vec3 d = p - origin;
+    return {glm::dot(d, tangent), glm::dot(d, bitangent)};
+  }
+};
+
+struct Camera {
+  std::string name;
+  Vec3 eye{0.0};
+  Vec3 target{0.0, 0.0, -1.0};
+  Vec3 up{0.0, 1.0, 0.0};
+  double vfovDeg = 40.0;  // vertical field of view, degrees
+  int width = 0;          // 0: not given
+  int height = 0;
+  FileLoc loc;
+};
+
+// A finding about the input model (hrad check, and warnings while loading).
+enum class Severity { Info, Warning, Error };
+
+struct Diagnostic {
+  Severity severity = Severity::Warning;
+  std::string code;     // stable identifier, e.g. "non-planar", "duplicate-face"
+  std::string message;  // human-readable, self-contained
+  FileLoc loc;          // file and line of the offending statement
+  std::string object;   // o/g name, or material name for material findings
+  int64_t face = -1;    // input face index, -1 if not about one face
+  double value = 0.0;   // the measured quantity (deviation, area, gap...), 0 if none
+};
+
+// The polygons as read, before planarity splits and degeneracy removal (what `check` inspects).
+struct InputFace {
+  std::vector<uint32_t> vertices;  // indices into InputMesh::positions
+  uint32_t material = 0;
+  uint32_t object = 0;
+  FileLoc loc;
+};
+
+struct InputMesh {
+  std::vector<Vec3> positions;
+  std::vector<InputFace> faces;
+};
+
+// Settings a scene file may carry; unset fields fall back to the CLI's defaults.
+struct SolverSettings {
+  std::optional<double> eps;
+  std::optional<double> minArea;
+  std::optional<std::string> oracle;
+  std::optional<std::string> quality;
+  std::optional<int> visibilitySamples;
+  std::optional<double> tolerance;
+};
+
+struct RenderSettings {
+  std::optional<std::string> camera;
+  std::optional<int> width, height, spp;
+  std::optional<std::string> mode;
+  std::optional<double> exposure;
+};
+
+struct Scene {
+  std::string path;  // the file it was loaded from
+  std::vector<Material> materials;
+  std::vector<std::string> objects;
+  std::vector<Patch> patches;
+  std::vector<Camera> cameras;
+  SolverSettings solver;
+  RenderSettings render;
+  InputMesh input;
+  std::vector<Diagnostic> diagnostics;  // found while loading (dropped faces, splits, ignored keys)
+  Bounds3 bounds;
+
+  double totalArea() const;
+  RGB emittedPower() const;  // sum over patches of pi * L * area, W
+  const Material &materialOf(const Patch &p) const { return materials[p.material]; }
+  const Camera *findCamera(const std::string &name) const;
+};
+
+// Loads a .obj (with its MTL) or a .json scene file. Throws hrad::Error with file and line for
+// malformed input, a missing file, an empty scene or a scene without an emitter.
+Scene loadScene(const std::string &path);
+
+}  // namespace hrad
