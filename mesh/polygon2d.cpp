@@ -1,0 +1,390 @@
+// 2D polygon geometry of the element quadtree, implemented with CGAL.
+//
+// classifyCell uses exact orientation predicates on the input doubles; clipCell uses exact
+// constructions (Boolean set operations) and rounds the result back to double; the
+// triangulations are constrained Delaunay triangulations with exact predicates.
+#include "mesh/polygon2d.h"
+
+#include "core/error.h"
+
+#include <CGAL/Boolean_set_operations_2.h>
+#include <CGAL/Constrained_Delaunay_triangulation_2.h>
+#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_2.h>
+#include <CGAL/Polygon_2_algorithms.h>
+#include <CGAL/Polygon_with_holes_2.h>
+#include <CGAL/Triangulation_face_base_with_info_2.h>
+#include <CGAL/Triangulation_vertex_base_with_info_2.h>
+
+#include <cmath>
+#include <deque>
+#include <iterator>
+#include <unordered_map>
+
+namespace hrad::mesh {
+namespace {
+
+// CGAL type choices (private to this file)
+using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using KExact = CGAL::Exact_predicates_exact_constructions_kernel;
+using Point = K::Point_2;
+using ExactPolygon = CGAL::Polygon_2<KExact>;
+using ExactPolygonWithHoles = CGAL::Polygon_with_holes_2<KExact>;
+
+struct FaceInfo {
+  int nestingLevel = -1;
+  bool inDomain() const { return nestingLevel % 2 == 1; }
+};
+using Vb = CGAL::Triangulation_vertex_base_with_info_2<uint32_t, K>;
+using Fbb = CGAL::Triangulation_face_base_with_info_2<FaceInfo, K>;
+using Fb = CGAL::Constrained_triangulation_face_base_2<K, Fbb>;
+using Tds = CGAL::Triangulation_data_structure_2<Vb, Fb>;
+using Cdt = CGAL::Constrained_Delaunay_triangulation_2<K, Tds, CGAL::Exact_predicates_tag>;
+
+Point toPoint(const Vec2 &p) {
+  return Point(p.x, p.y);
+}
+Vec2 toVec(const Point &p) {
+  return {p.x(), p.y()};
+}
+
+// Nesting-level domain marking (the CGAL 5.5 polygon triangulation example): faces reached
+// from the infinite face across an odd number of constraints are inside.
+void markDomain(Cdt &cdt, Cdt::Face_handle start, int level, std::deque<Cdt::Edge> &border) {
+  if (start->info().nestingLevel != -1) return;
+  std::deque<Cdt::Face_handle> queue{start};
+  while (!queue.empty()) {
+    Cdt::Face_handle fh = queue.front();
+    queue.pop_front();
+    if (fh->info().nestingLevel != -1) continue;
+    fh->info().nestingLevel = level;
+    for (int i = 0; i < 3; ++i) {
+      Cdt::Face_handle n = fh->neighbor(i);
+      if (n->info().nestingLevel != -1) continue;
+      if (cdt.is_constrained(Cdt::Edge(fh, i)))
+        border.emplace_back(fh, i);
+      else
+        queue.push_back(n);
+    }
+  }
+}
+
+void markDomains(Cdt &cdt) {
+  for (Cdt::Face_handle f : cdt.all_face_handles()) f->info().nestingLevel = -1;
+  std::deque<Cdt::Edge> border;
+  markDomain(cdt, cdt.infinite_face(), 0, border);
+  while (!border.empty()) {
+    Cdt::Edge e = border.front();
+    border.pop_front();
+    Cdt::Face_handle n = e.first->neighbor(e.second);
+    if (n->info().nestingLevel == -1) markDomain(cdt, n, e.first->info().nestingLevel + 1, border);
+  }
+}
+
+// Drops consecutive duplicates (including last == first).
+Ring withoutDuplicates(const Ring &ring) {
+  Ring out;
+  out.reserve(ring.size());
+  for (const Vec2 &p : ring)
+    if (out.empty() || p != out.back()) out.push_back(p);
+  while (out.size() > 1 && out.front() == out.back()) out.pop_back();
+  return out;
+}
+
+// Fan triangulation of a convex ring, skipping exactly collinear vertices; CCW output.
+std::vector<Triangle2> fan(const Ring &ring) {
+  Ring corners;
+  const size_t n = ring.size();
+  for (size_t i = 0; i < n; ++i) {
+    const Vec2 &a = ring[(i + n - 1) % n], &b = ring[i], &c = ring[(i + 1) % n];
+    if (CGAL::orientation(toPoint(a), toPoint(b), toPoint(c)) != CGAL::COLLINEAR)
+      corners.push_back(b);
+  }
+  std::vector<Triangle2> tris;
+  if (corners.size() < 3) return tris;
+  const bool ccw = signedArea(corners) > 0.0;
+  for (size_t i = 1; i + 1 < corners.size(); ++i) {
+    if (ccw)
+      tris.push_back({corners[0], corners[i], corners[i + 1]});
+    else
+      tris.push_back({corners[0], corners[i + 1], corners[i]});
+  }
+  return tris;
+}
+
+Ring cellRing(const Bounds2 &cell) {
+  return {cell.lo, {cell.hi.x, cell.lo.y}, cell.hi, {cell.lo.x, cell.hi.y}};
+}
+
+// True if the closed segment pq meets the open rectangle `cell` (separating axis test: the two
+// box axes and the segment's normal, with exact orientation predicates).
+bool segmentEntersCell(const Vec2 &p, const Vec2 &q, const Bounds2 &cell) {
+  if (std::max(p.x, q.x) <= cell.lo.x || std::min(p.x, q.x) >= cell.hi.x) return false;
+  if (std::max(p.y, q.y) <= cell.lo.y || std::min(p.y, q.y) >= cell.hi.y) return false;
+  if (p == q) return true;  // a point strictly inside the cell
+  const Point pp = toPoint(p), pq = toPoint(q);
+  const Point corners[4] = {Point(cell.lo.x, cell.lo.y), Point(cell.hi.x, cell.lo.y),
+                            Point(cell.hi.x, cell.hi.y), Point(cell.lo.x, cell.hi.y)};
+  bool anyLeft = false, anyRight = false;
+  for (const Point &c : corners) {
+    CGAL::Orientation o = CGAL::orientation(pp, pq, c);
+    anyLeft |= o == CGAL::LEFT_TURN;
+    anyRight |= o == CGAL::RIGHT_TURN;
+  }
+  return anyLeft && anyRight;
+}
+
+CGAL::Bounded_side sideOf(const Vec2 &p, const std::vector<Point> &ring) {
+  return CGAL::bounded_side_2(ring.begin(), ring.end(), toPoint(p), K());
+}
+
+// Region of one or more rings: drop tiny rings, triangulate the rest.
+void addRing(Region &region, Ring ring, double minArea) {
+  ring = withoutDuplicates(ring);
+  if (ring.size() < 3) return;
+  double a = signedArea(ring);
+  if (a < 0.0) {
+    std::reverse(ring.begin(), ring.end());
+    a = -a;
+  }
+  if (a < minArea) return;
+  std::vector<Triangle2> tris = triangulatePolygon(ring);
+  region.triangles.insert(region.triangles.end(), tris.begin(), tris.end());
+  region.rings.push_back(std::move(ring));
+  region.area += a;
+}
+
+// Uniform grid over the leaves' bounds listing the leaves whose bounding box overlaps each cell.
+struct LeafGrid {
+  Bounds2 bounds;
+  int n = 1;
+  std::vector<std::vector<uint32_t>> cells;
+
+  int cellIndex(double v, double lo, double hi) const {
+    if (hi <= lo) return 0;
+    int i = static_cast<int>((v - lo) / (hi - lo) * n);
+    return std::clamp(i, 0, n - 1);
+  }
+  void build(const std::vector<Bounds2> &leafBounds, const Bounds2 &all) {
+    bounds = all;
+    n = std::clamp(static_cast<int>(std::ceil(std::sqrt(double(leafBounds.size())))), 1, 256);
+    cells.assign(size_t(n) * n, {});
+    for (uint32_t l = 0; l < leafBounds.size(); ++l) {
+      const Bounds2 &b = leafBounds[l];
+      if (b.empty()) continue;
+      int x0 = cellIndex(b.lo.x, all.lo.x, all.hi.x), x1 = cellIndex(b.hi.x, all.lo.x, all.hi.x);
+      int y0 = cellIndex(b.lo.y, all.lo.y, all.hi.y), y1 = cellIndex(b.hi.y, all.lo.y, all.hi.y);
+      for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) cells[size_t(y) * n + x].push_back(l);
+    }
+  }
+  const std::vector<uint32_t> &at(const Vec2 &p) const {
+    int x = cellIndex(p.x, bounds.lo.x, bounds.hi.x), y = cellIndex(p.y, bounds.lo.y, bounds.hi.y);
+    return cells[size_t(y) * n + x];
+  }
+};
+
+}  // namespace
+
+double signedArea(const Ring &ring) {
+  const size_t n = ring.size();
+  if (n < 3) return 0.0;
+  double sum = 0.0;
+  for (size_t i = 0; i < n; ++i) sum += cross2(ring[i] - ring[0], ring[(i + 1) % n] - ring[0]);
+  return 0.5 * sum;
+}
+
+bool isConvex(const Ring &ring) {
+  Ring r = withoutDuplicates(ring);
+  const size_t n = r.size();
+  if (n < 3) return false;
+  // All turns of one sign (near-collinear counts as zero) and a total turn of one revolution
+  int sign = 0;
+  double turning = 0.0;
+  for (size_t i = 0; i < n; ++i) {
+    Vec2 e0 = r[i] - r[(i + n - 1) % n], e1 = r[(i + 1) % n] - r[i];
+    double c = cross2(e0, e1);
+    double scale = glm::length(e0) * glm::length(e1);
+    turning += std::atan2(c, glm::dot(e0, e1));
+    if (std::abs(c) <= 1e-12 * scale) {
+      if (glm::dot(e0, e1) < 0.0) return false;  // a spike folding back on itself
+      continue;
+    }
+    int s = c > 0.0 ? 1 : -1;
+    if (sign != 0 && s != sign) return false;
+    sign = s;
+  }
+  return sign != 0 && std::abs(std::abs(turning) - 2.0 * kPi) < 1e-6;
+}
+
+CellClass classifyCell(const Bounds2 &cell, const Ring &polygon) {
+  const size_t n = polygon.size();
+  if (n < 3) return CellClass::Outside;
+  // Bounding boxes overlapping with positive area
+  Bounds2 pb;
+  for (const Vec2 &p : polygon) pb.extend(p);
+  if (pb.hi.x <= cell.lo.x || pb.lo.x >= cell.hi.x || pb.hi.y <= cell.lo.y || pb.lo.y >= cell.hi.y)
+    return CellClass::Outside;
+  // Any edge (or reflex vertex) reaching into the open cell makes it a boundary cell
+  for (size_t i = 0; i < n; ++i)
+    if (segmentEntersCell(polygon[i], polygon[(i + 1) % n], cell)) return CellClass::Boundary;
+  // Otherwise the open cell lies wholly on one side: test its centre
+  std::vector<Point> pts;
+  pts.reserve(n);
+  for (const Vec2 &p : polygon) pts.push_back(toPoint(p));
+  return sideOf(cell.center(), pts) == CGAL::ON_BOUNDED_SIDE ? CellClass::Inside
+                                                             : CellClass::Outside;
+}
+
+Region clipCell(const Bounds2 &cell, const Ring &polygon) {
+  Region region;
+  const double minArea = 1e-12 * cell.area();
+  switch (classifyCell(cell, polygon)) {
+    case CellClass::Outside:
+      return region;
+    case CellClass::Inside:
+      region.rings.push_back(cellRing(cell));
+      region.triangles = {Triangle2{cell.lo, Vec2(cell.hi.x, cell.lo.y), cell.hi},
+                          Triangle2{cell.lo, cell.hi, Vec2(cell.lo.x, cell.hi.y)}};
+      region.area = cell.area();
+      return region;
+    case CellClass::Boundary:
+      break;
+  }
+  // Exact intersection of the cell rectangle with the polygon
+  ExactPolygon cellPoly, poly;
+  for (const Vec2 &p : cellRing(cell)) cellPoly.push_back(KExact::Point_2(p.x, p.y));
+  for (const Vec2 &p : withoutDuplicates(polygon)) poly.push_back(KExact::Point_2(p.x, p.y));
+  if (poly.size() < 3) return region;
+  if (poly.orientation() == CGAL::CLOCKWISE) poly.reverse_orientation();
+  std::vector<ExactPolygonWithHoles> pieces;
+  CGAL::intersection(cellPoly, poly, std::back_inserter(pieces));
+  // Back to double (the intersection of a convex cell and a simple polygon has no holes)
+  for (const ExactPolygonWithHoles &piece : pieces) {
+    Ring ring;
+    ring.reserve(piece.outer_boundary().size());
+    for (const KExact::Point_2 &p : piece.outer_boundary().vertices())
+      ring.emplace_back(CGAL::to_double(p.x()), CGAL::to_double(p.y()));
+    addRing(region, std::move(ring), minArea);
+  }
+  if (region.area < minArea) return Region{};
+  return region;
+}
+
+std::vector<Triangle2> triangulatePolygon(const Ring &polygon) {
+  Ring ring = withoutDuplicates(polygon);
+  if (ring.size() < 3) return {};
+  if (isConvex(ring)) return fan(ring);
+  Cdt cdt;
+  std::vector<Point> pts;
+  pts.reserve(ring.size());
+  for (const Vec2 &p : ring) pts.push_back(toPoint(p));
+  cdt.insert_constraint(pts.begin(), pts.end(), true);
+  markDomains(cdt);
+  std::vector<Triangle2> tris;
+  for (Cdt::Face_handle f : cdt.finite_face_handles()) {
+    if (!f->info().inDomain()) continue;
+    tris.push_back(
+        {toVec(f->vertex(0)->point()), toVec(f->vertex(1)->point()), toVec(f->vertex(2)->point())});
+  }
+  return tris;
+}
+
+LeafTriangulation triangulateLeaves(const std::vector<Region> &leaves) {
+  LeafTriangulation out;
+  // Bounds of the patch (all leaves) and the merge tolerance relative to them
+  Bounds2 all;
+  std::vector<Bounds2> leafBounds(leaves.size());
+  for (size_t l = 0; l < leaves.size(); ++l)
+    for (const Ring &ring : leaves[l].rings)
+      for (const Vec2 &p : ring) {
+        leafBounds[l].extend(p);
+        all.extend(p);
+      }
+  if (all.empty()) return out;
+  const Vec2 extent = all.size();
+  double quantum = 1e-12 * std::max(extent.x, extent.y);
+  if (!(quantum > 0.0)) quantum = 1e-12;
+
+  // Insert the vertices first, merging those within `quantum` of each other
+  Cdt cdt;
+  struct KeyHash {
+    size_t operator()(const std::pair<int64_t, int64_t> &k) const {
+      return std::hash<int64_t>()(k.first * 0x9E3779B97F4A7C15ll ^ k.second);
+    }
+  };
+  std::unordered_map<std::pair<int64_t, int64_t>, Cdt::Vertex_handle, KeyHash> snapped;
+  auto vertexFor = [&](const Vec2 &p) {
+    const int64_t kx = std::llround((p.x - all.lo.x) / quantum);
+    const int64_t ky = std::llround((p.y - all.lo.y) / quantum);
+    for (int64_t dy = -1; dy <= 1; ++dy)
+      for (int64_t dx = -1; dx <= 1; ++dx) {
+        auto it = snapped.find({kx + dx, ky + dy});
+        if (it != snapped.end() && glm::length(toVec(it->second->point()) - p) <= quantum)
+          return it->second;
+      }
+    Cdt::Vertex_handle v = cdt.insert(toPoint(p));
+    snapped.emplace(std::make_pair(kx, ky), v);
+    return v;
+  };
+  std::vector<std::vector<std::vector<Cdt::Vertex_handle>>> handles(leaves.size());
+  for (size_t l = 0; l < leaves.size(); ++l)
+    for (const Ring &ring : leaves[l].rings) {
+      handles[l].emplace_back();
+      for (const Vec2 &p : ring) handles[l].back().push_back(vertexFor(p));
+    }
+  // Every ring edge is a constraint; vertices on an edge split it
+  for (const auto &leafRings : handles)
+    for (const auto &ring : leafRings)
+      for (size_t i = 0; i < ring.size(); ++i) {
+        Cdt::Vertex_handle a = ring[i], b = ring[(i + 1) % ring.size()];
+        if (a != b) cdt.insert_constraint(a, b);
+      }
+
+  // Point location of triangle centroids in the leaf rings
+  LeafGrid grid;
+  grid.build(leafBounds, all);
+  std::vector<std::vector<std::vector<Point>>> leafPoints(leaves.size());
+  for (size_t l = 0; l < leaves.size(); ++l)
+    for (const Ring &ring : leaves[l].rings) {
+      leafPoints[l].emplace_back();
+      for (const Vec2 &p : ring) leafPoints[l].back().push_back(toPoint(p));
+    }
+  auto leafOf = [&](const Vec2 &c) {
+    uint32_t onBoundary = kInvalidId;
+    for (uint32_t l : grid.at(c)) {
+      const Bounds2 &b = leafBounds[l];
+      if (c.x < b.lo.x || c.x > b.hi.x || c.y < b.lo.y || c.y > b.hi.y) continue;
+      for (const auto &ring : leafPoints[l]) {
+        CGAL::Bounded_side side = sideOf(c, ring);
+        if (side == CGAL::ON_BOUNDED_SIDE) return l;
+        if (side == CGAL::ON_BOUNDARY && onBoundary == kInvalidId) onBoundary = l;
+      }
+    }
+    return onBoundary;
+  };
+
+  // Keep the faces inside a leaf; number the vertices they use in order of first use
+  for (Cdt::Vertex_handle v : cdt.finite_vertex_handles()) v->info() = kInvalidId;
+  for (Cdt::Face_handle f : cdt.finite_face_handles()) {
+    Vec2 p[3] = {toVec(f->vertex(0)->point()), toVec(f->vertex(1)->point()),
+                 toVec(f->vertex(2)->point())};
+    uint32_t leaf = leafOf((p[0] + p[1] + p[2]) / 3.0);
+    if (leaf == kInvalidId) continue;
+    std::array<uint32_t, 3> tri;
+    for (int i = 0; i < 3; ++i) {
+      Cdt::Vertex_handle v = f->vertex(i);
+      if (v->info() == kInvalidId) {
+        v->info() = static_cast<uint32_t>(out.vertices.size());
+        out.vertices.push_back(p[i]);
+      }
+      tri[i] = v->info();
+    }
+    out.triangles.push_back(tri);
+    out.triangleLeaf.push_back(leaf);
+  }
+  return out;
+}
+
+}  // namespace hrad::mesh

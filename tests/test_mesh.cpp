@@ -1,1 +1,307 @@
+// Tests of mesh/: cell classification and clipping against hand-computed areas, polygon
+// triangulation, and the conforming triangulation of quadtree leaves.
+#include "mesh/polygon2d.h"
+
 #include <doctest/doctest.h>
+
+#include <map>
+#include <set>
+
+using namespace hrad;
+using namespace hrad::mesh;
+
+namespace {
+
+Bounds2 box(double x0, double y0, double x1, double y1) {
+  Bounds2 b;
+  b.extend({x0, y0});
+  b.extend({x1, y1});
+  return b;
+}
+
+Ring boxRing(double x0, double y0, double x1, double y1) {
+  return {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+}
+
+double trianglesArea(const std::vector<Triangle2> &tris) {
+  double sum = 0.0;
+  for (const Triangle2 &t : tris) sum += signedArea({t[0], t[1], t[2]});
+  return sum;
+}
+
+void checkCcw(const std::vector<Triangle2> &tris) {
+  for (const Triangle2 &t : tris) CHECK(signedArea({t[0], t[1], t[2]}) > 0.0);
+}
+
+void checkRegion(const Region &r, double expectedArea, size_t expectedRings) {
+  CHECK(r.area == doctest::Approx(expectedArea).epsilon(1e-12));
+  CHECK(r.rings.size() == expectedRings);
+  double ringSum = 0.0;
+  for (const Ring &ring : r.rings) {
+    CHECK(signedArea(ring) > 0.0);
+    ringSum += signedArea(ring);
+  }
+  CHECK(ringSum == doctest::Approx(expectedArea).epsilon(1e-12));
+  CHECK(trianglesArea(r.triangles) == doctest::Approx(expectedArea).epsilon(1e-12));
+  checkCcw(r.triangles);
+}
+
+// An L: the unit square [0,2]^2 minus [1,2]x[1,2]; reflex vertex at (1,1).
+const Ring kL = {{0, 0}, {2, 0}, {2, 1}, {1, 1}, {1, 2}, {0, 2}};
+// A U: [0,3]x[0,3] minus the slot [1,2]x[1,3].
+const Ring kU = {{0, 0}, {3, 0}, {3, 3}, {2, 3}, {2, 1}, {1, 1}, {1, 3}, {0, 3}};
+
+}  // namespace
+
+TEST_CASE("signedArea and isConvex") {
+  Ring sq = boxRing(0, 0, 2, 3);
+  CHECK(signedArea(sq) == 6.0);
+  Ring cw(sq.rbegin(), sq.rend());
+  CHECK(signedArea(cw) == -6.0);
+  CHECK(isConvex(sq));
+  CHECK(isConvex(cw));
+  CHECK(isConvex({{0, 0}, {1, 0}, {2, 0}, {2, 2}, {0, 2}}));  // collinear vertex
+  CHECK_FALSE(isConvex(kL));
+  CHECK_FALSE(isConvex(kU));
+  CHECK(signedArea(kL) == 3.0);
+  CHECK(signedArea(kU) == 7.0);
+  // A pentagram turns one way at every vertex but winds twice
+  Ring star;
+  for (int i = 0; i < 5; ++i) {
+    double a = 2.0 * kPi * (2 * i) / 5.0;
+    star.push_back({std::cos(a), std::sin(a)});
+  }
+  CHECK_FALSE(isConvex(star));
+}
+
+TEST_CASE("classifyCell: inside, outside, boundary") {
+  Ring sq = boxRing(0, 0, 4, 4);
+  CHECK(classifyCell(box(1, 1, 2, 2), sq) == CellClass::Inside);
+  CHECK(classifyCell(box(0, 0, 4, 4), sq) == CellClass::Inside);  // the polygon itself
+  CHECK(classifyCell(box(5, 5, 6, 6), sq) == CellClass::Outside);
+  CHECK(classifyCell(box(4, 0, 5, 1), sq) == CellClass::Outside);  // touches along an edge
+  CHECK(classifyCell(box(4, 4, 5, 5), sq) == CellClass::Outside);  // touches at a corner
+  CHECK(classifyCell(box(3, 3, 5, 5), sq) == CellClass::Boundary);
+  CHECK(classifyCell(box(-1, -1, 5, 5), sq) == CellClass::Boundary);  // polygon inside cell
+
+  Ring tri = {{0, 0}, {4, 0}, {0, 4}};
+  CHECK(classifyCell(box(0, 0, 1, 1), tri) == CellClass::Inside);
+  CHECK(classifyCell(box(2, 2, 3, 3), tri) == CellClass::Outside);  // touches the hypotenuse
+  CHECK(classifyCell(box(1, 1, 3, 3), tri) == CellClass::Boundary);
+  CHECK(classifyCell(box(3, 3, 4, 4), tri) == CellClass::Outside);
+
+  // Reflex vertex: all four corners of the cell lie inside the L, but its notch cuts the cell
+  Ring notch = {{0, 0}, {4, 0}, {4, 4}, {2.5, 4}, {2, 1.5}, {1.5, 4}, {0, 4}};
+  Bounds2 c = box(1, 1, 3, 3);
+  CHECK(classifyCell(c, notch) == CellClass::Boundary);
+  CHECK(classifyCell(box(0.25, 0.25, 0.75, 1.75), kL) == CellClass::Inside);
+  CHECK(classifyCell(box(1, 1, 2, 2), kL) == CellClass::Outside);  // the missing quadrant
+  CHECK(classifyCell(box(0.5, 0.5, 1.5, 1.5), kL) == CellClass::Boundary);
+}
+
+TEST_CASE("clipCell: square, triangle, L and U against hand-computed areas") {
+  Ring sq = boxRing(0, 0, 4, 4);
+  checkRegion(clipCell(box(1, 1, 2, 2), sq), 1.0, 1);
+  CHECK(clipCell(box(1, 1, 2, 2), sq).triangles.size() == 2);
+  CHECK(clipCell(box(5, 5, 6, 6), sq).empty());
+  CHECK(clipCell(box(4, 0, 5, 1), sq).empty());
+  checkRegion(clipCell(box(3, 3, 5, 5), sq), 1.0, 1);
+  checkRegion(clipCell(box(-1, -1, 5, 5), sq), 16.0, 1);
+
+  // Triangle x + y <= 4 clipped by [1,3]^2: 4 - the corner triangle above the line (area 2)
+  Ring tri = {{0, 0}, {4, 0}, {0, 4}};
+  checkRegion(clipCell(box(1, 1, 3, 3), tri), 2.0, 1);
+  // [0,3]^2: 9 - (1/2)(2)(2) = 7
+  checkRegion(clipCell(box(0, 0, 3, 3), tri), 7.0, 1);
+  // A non-dyadic triangle: x + 3y <= 1 in [0,1]^2 -> area 1/6
+  checkRegion(clipCell(box(0, 0, 1, 1), {{0, 0}, {1, 0}, {0, 1.0 / 3.0}}), 1.0 / 6.0, 1);
+
+  // L: cell [0.5,1.5]^2 overlaps three quarters
+  checkRegion(clipCell(box(0.5, 0.5, 1.5, 1.5), kL), 0.75, 1);
+  checkRegion(clipCell(box(-1, -1, 3, 3), kL), 3.0, 1);
+
+  // U: a cell across the slot falls apart into two rings of 0.5 x 1 each
+  Region u = clipCell(box(0.5, 1.5, 2.5, 2.5), kU);
+  checkRegion(u, 1.0, 2);
+  checkRegion(clipCell(box(0.5, 0.5, 2.5, 2.5), kU), 4.0 - 1.5, 1);  // minus the slot's 1 x 1.5
+}
+
+TEST_CASE("clipCell: slivers below 1e-12 of the cell area count as empty") {
+  Ring thin = {{0, 0}, {1, 0}, {1, 1e-14}, {0, 1e-14}};
+  CHECK(clipCell(box(0, -0.5, 1, 0.5), thin).empty());
+}
+
+TEST_CASE("triangulatePolygon: area and orientation") {
+  std::vector<Ring> rings = {boxRing(0, 0, 2, 3),
+                             {{0, 0}, {4, 0}, {0, 4}},
+                             kL,
+                             kU,
+                             {{0, 0}, {4, 0}, {4, 4}, {2.5, 4}, {2, 1.5}, {1.5, 4}, {0, 4}}};
+  // A comb with three teeth
+  rings.push_back({{0, 0},
+                   {5, 0},
+                   {5, 3},
+                   {4, 3},
+                   {4, 1},
+                   {3, 1},
+                   {3, 3},
+                   {2, 3},
+                   {2, 1},
+                   {1, 1},
+                   {1, 3},
+                   {0, 3}});
+  for (const Ring &r : rings) {
+    std::vector<Triangle2> tris = triangulatePolygon(r);
+    CHECK(tris.size() >= r.size() - 2);
+    CHECK(trianglesArea(tris) == doctest::Approx(signedArea(r)).epsilon(1e-12));
+    checkCcw(tris);
+  }
+  // Clockwise input still yields CCW triangles
+  Ring cw(kL.rbegin(), kL.rend());
+  checkCcw(triangulatePolygon(cw));
+}
+
+namespace {
+
+// One big square [0,2]^2 next to four small ones in [2,4]x[0,2]: vertices (2,1) hang on the big
+// square's right edge.
+std::vector<Region> quadtreeLeaves() {
+  std::vector<Region> leaves;
+  auto add = [&](double x0, double y0, double x1, double y1) {
+    Region r;
+    r.rings.push_back(boxRing(x0, y0, x1, y1));
+    r.area = (x1 - x0) * (y1 - y0);
+    leaves.push_back(r);
+  };
+  add(0, 0, 2, 2);
+  add(2, 0, 3, 1);
+  add(3, 0, 4, 1);
+  add(2, 1, 3, 2);
+  add(3, 1, 4, 2);
+  // A clipped leaf above the big square (triangle part of a cell) sharing edge (0,2)-(2,2)
+  Region t;
+  t.rings.push_back({{0, 2}, {2, 2}, {0, 3}});
+  t.area = 1.0;
+  leaves.push_back(t);
+  return leaves;
+}
+
+}  // namespace
+
+TEST_CASE("triangulateLeaves: conforming, no T-junctions, area of the union") {
+  std::vector<Region> leaves = quadtreeLeaves();
+  LeafTriangulation lt = triangulateLeaves(leaves);
+  REQUIRE(lt.triangles.size() == lt.triangleLeaf.size());
+
+  // Area, orientation and per-leaf area
+  std::vector<double> leafArea(leaves.size(), 0.0);
+  double total = 0.0;
+  for (size_t t = 0; t < lt.triangles.size(); ++t) {
+    const auto &tri = lt.triangles[t];
+    double a = signedArea({lt.vertices[tri[0]], lt.vertices[tri[1]], lt.vertices[tri[2]]});
+    CHECK(a > 0.0);
+    total += a;
+    REQUIRE(lt.triangleLeaf[t] < leaves.size());
+    leafArea[lt.triangleLeaf[t]] += a;
+  }
+  CHECK(total == doctest::Approx(9.0).epsilon(1e-12));
+  for (size_t l = 0; l < leaves.size(); ++l)
+    CHECK(leafArea[l] == doctest::Approx(leaves[l].area).epsilon(1e-12));
+
+  // The hanging vertex (2,1) is a vertex of the triangulation
+  bool found = false;
+  for (const Vec2 &v : lt.vertices) found |= v == Vec2(2, 1);
+  CHECK(found);
+
+  // Every edge is shared by exactly two triangles (opposite directions) or lies on the outer
+  // boundary of the union (one triangle)
+  std::map<std::pair<uint32_t, uint32_t>, int> directed;
+  for (const auto &tri : lt.triangles)
+    for (int i = 0; i < 3; ++i) directed[{tri[i], tri[(i + 1) % 3]}]++;
+  Ring outline = {{0, 0}, {4, 0}, {4, 2}, {2, 2}, {0, 3}};
+  auto onOutline = [&](const Vec2 &a, const Vec2 &b) {
+    for (size_t i = 0; i < outline.size(); ++i) {
+      Vec2 p = outline[i], q = outline[(i + 1) % outline.size()];
+      if (std::abs(cross2(q - p, a - p)) < 1e-12 && std::abs(cross2(q - p, b - p)) < 1e-12)
+        return true;
+    }
+    return false;
+  };
+  for (const auto &[edge, count] : directed) {
+    CHECK(count == 1);
+    bool twin = directed.count({edge.second, edge.first}) > 0;
+    if (!twin) CHECK(onOutline(lt.vertices[edge.first], lt.vertices[edge.second]));
+  }
+
+  // No vertex lies in the interior of any triangle edge
+  for (const auto &tri : lt.triangles)
+    for (int i = 0; i < 3; ++i) {
+      Vec2 a = lt.vertices[tri[i]], b = lt.vertices[tri[(i + 1) % 3]];
+      for (uint32_t v = 0; v < lt.vertices.size(); ++v) {
+        if (v == tri[i] || v == tri[(i + 1) % 3]) continue;
+        Vec2 p = lt.vertices[v];
+        bool collinear = std::abs(cross2(b - a, p - a)) < 1e-12;
+        double s = glm::dot(p - a, b - a) / glm::dot(b - a, b - a);
+        CHECK_FALSE((collinear && s > 0.0 && s < 1.0));
+      }
+    }
+}
+
+TEST_CASE("triangulateLeaves: vertices equal up to 1e-12 relative are merged") {
+  std::vector<Region> leaves = quadtreeLeaves();
+  leaves[1].rings[0][0] += Vec2(1e-13, -1e-13);  // (2,0) perturbed in one leaf only
+  LeafTriangulation lt = triangulateLeaves(leaves);
+  size_t near = 0;
+  for (const Vec2 &v : lt.vertices) near += glm::length(v - Vec2(2, 0)) < 1e-9;
+  CHECK(near == 1);
+  double total = 0.0;
+  for (const auto &tri : lt.triangles)
+    total += signedArea({lt.vertices[tri[0]], lt.vertices[tri[1]], lt.vertices[tri[2]]});
+  CHECK(total == doctest::Approx(9.0).epsilon(1e-9));
+}
+
+namespace {
+
+// The U clipped by a 4x4 grid of cells of size 0.75
+std::vector<Region> uLeaves() {
+  std::vector<Region> leaves;
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 4; ++x) {
+      Region r = clipCell(box(x * 0.75, y * 0.75, (x + 1) * 0.75, (y + 1) * 0.75), kU);
+      if (!r.empty()) leaves.push_back(r);
+    }
+  return leaves;
+}
+
+}  // namespace
+
+TEST_CASE("triangulateLeaves: leaves from clipCell of a non-convex patch") {
+  std::vector<Region> leaves = uLeaves();
+  double leafSum = 0.0;
+  for (const Region &r : leaves) leafSum += r.area;
+  CHECK(leafSum == doctest::Approx(7.0).epsilon(1e-12));
+  LeafTriangulation lt = triangulateLeaves(leaves);
+  double total = 0.0;
+  for (const auto &tri : lt.triangles) {
+    double a = signedArea({lt.vertices[tri[0]], lt.vertices[tri[1]], lt.vertices[tri[2]]});
+    CHECK(a > 0.0);
+    total += a;
+  }
+  CHECK(total == doctest::Approx(7.0).epsilon(1e-12));
+}
+
+TEST_CASE("mesh functions are deterministic") {
+  auto run = [] {
+    LeafTriangulation lt = triangulateLeaves(uLeaves());
+    std::vector<Triangle2> tris = triangulatePolygon(kU);
+    Region u = clipCell(box(0.5, 1.5, 2.5, 2.5), kU);
+    return std::make_tuple(lt.vertices, lt.triangles, lt.triangleLeaf, tris.size(), u.rings);
+  };
+  auto a = run();
+  auto b = run();
+  CHECK(std::get<0>(a) == std::get<0>(b));
+  CHECK(std::get<1>(a) == std::get<1>(b));
+  CHECK(std::get<2>(a) == std::get<2>(b));
+  CHECK(std::get<3>(a) == std::get<3>(b));
+  CHECK(std::get<4>(a) == std::get<4>(b));
+}
