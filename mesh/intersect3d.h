@@ -1,0 +1,57 @@
+// 3D face-pair geometry for model validation (hrad check), implemented with CGAL; no CGAL type
+// appears in this header.
+//
+// A face is an input polygon of the scene, possibly non-planar or non-convex, cut into triangles
+// by triangulateFace. Each triangle remembers which of its edges lie on the face's outline, so
+// that touching along outlines (shared edges, a box's edge resting on the floor) can be told
+// apart from faces whose interiors cross. Coordinates are scene units; the crossing test uses
+// exact predicates and constructions, so its answer does not depend on a tolerance.
+#pragma once
+
+#include "core/math.h"
+
+#include <array>
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+namespace hrad::mesh {
+
+using Triangle3 = std::array<Vec3, 3>;
+using IndexPair = std::pair<uint32_t, uint32_t>;
+
+// One triangle of a face. Edge k runs from v[k] to v[(k + 1) % 3]; outline[k] is false for a
+// diagonal that the triangulation added inside the face.
+struct FaceTriangle {
+  Triangle3 v;
+  uint32_t face = 0;  // the caller's face id
+  std::array<bool, 3> outline{true, true, true};
+};
+
+// Pairs (i, j), i < j, of boxes that overlap or touch (CGAL box_self_intersection_d). Empty boxes
+// never overlap. Sorted.
+std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &boxes);
+
+// Pairs (i, j) with a[i] and b[j] overlapping or touching. Sorted.
+std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &a,
+                                        const std::vector<Bounds3> &b);
+
+// Triangles covering a polygon (3D, any number of vertices >= 3), by ear clipping in the plane of
+// its Newell normal; falls back to a fan where no ear is found (self-intersecting input). Every
+// returned triangle carries `face`. Triangles of zero area are kept: callers may skip them.
+std::vector<FaceTriangle> triangulateFace(const std::vector<Vec3> &polygon, uint32_t face);
+
+// Pairs of faces (a < b) whose interiors cross: some point lies in the relative interior of
+// both faces and the faces are not coplanar there. Touching at outline edges or vertices, or a
+// face's outline resting on another face, is not a crossing; coplanar overlaps are not either
+// (see coplanarOverlapArea). Triangles of the same face are never paired. Sorted, unique.
+std::vector<IndexPair> crossingFaces(const std::vector<FaceTriangle> &triangles);
+
+// Area of the overlap of two triangles after projecting both onto the plane with unit normal n
+// (use it for triangles that lie in nearly the same plane). Orientation does not matter.
+double coplanarOverlapArea(const Triangle3 &a, const Triangle3 &b, const Vec3 &n);
+
+// Unit normal of a polygon by Newell's method (zero vector if the polygon has no area).
+Vec3 newellNormal(const std::vector<Vec3> &polygon);
+
+}  // namespace hrad::mesh
