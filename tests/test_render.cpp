@@ -1,1 +1,374 @@
 #include <doctest/doctest.h>
+
+#include "core/error.h"
+#include "image/exr.h"
+#include "image/image.h"
+#include "image/png.h"
+#include "render/camera.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <Imath/half.h>
+
+using namespace hrad;
+
+namespace {
+
+std::string tempPath(const std::string &name) {
+  std::filesystem::path dir = std::filesystem::path(HRAD_BINARY_DIR) / "test_render_tmp";
+  std::filesystem::create_directories(dir);
+  return (dir / name).string();
+}
+
+// A deterministic test image with values spanning several decades, and two layers.
+Image makeTestImage(int w, int h) {
+  Image img(w, h);
+  Layer &irradiance = img.addLayer("irradiance", 3);
+  Layer &element = img.addLayer("element", 1, /*alwaysFloat=*/true);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      double v = std::pow(10.0, -3.0 + 5.0 * (x + w * y) / double(w * h));
+      img.setPixel(x, y, RGB(v, 0.5 * v, 0.1 + x * 1e-3));
+      for (int c = 0; c < 3; ++c) irradiance.at(x, y, w, c) = float(kPi * v * (c + 1));
+      element.at(x, y, w, 0) = float(100000 + x + w * y);
+    }
+  return img;
+}
+
+const std::string kReferenceDir = "/work/shared/reference/cornell-box/";
+
+Camera cornellCamera() {
+  Camera cam;
+  cam.name = "cornell";
+  cam.eye = Vec3(278.0, 273.0, -800.0);
+  cam.target = Vec3(278.0, 273.0, 0.0);
+  cam.up = Vec3(0.0, 1.0, 0.0);
+  cam.vfovDeg = 39.3076;
+  cam.width = 256;
+  cam.height = 256;
+  return cam;
+}
+
+double angleDeg(const Vec3 &a, const Vec3 &b) {
+  return std::acos(std::clamp(glm::dot(glm::normalize(a), glm::normalize(b)), -1.0, 1.0)) * 180.0 /
+         kPi;
+}
+
+}  // namespace
+
+TEST_CASE("image: accessors, layers and mean") {
+  Image img(4, 2);
+  CHECK(img.rgb.size() == 24);
+  img.setPixel(3, 1, RGB(8.0, 4.0, 2.0));
+  CHECK(img.pixel(3, 1) == RGB(8.0, 4.0, 2.0));
+  CHECK(img.rgb[3 * 7] == 8.0f);  // row-major, top row first
+  CHECK(img.mean() == RGB(1.0, 0.5, 0.25));
+  Layer &depth = img.addLayer("depth", 1);
+  depth.at(1, 0, img.width, 0) = 8.0f;
+  CHECK(img.layerMean("depth", 0) == doctest::Approx(1.0));
+  img.addLayer("depth", 2);
+  CHECK(img.layers.size() == 1);
+  CHECK(img.findLayer("depth")->channels == 2);
+  CHECK(img.findLayer("normal") == nullptr);
+  CHECK_THROWS_AS(img.layerMean("normal", 0), Error);
+}
+
+TEST_CASE("exr: float round trip with layers is bit-exact") {
+  Image img = makeTestImage(37, 21);
+  img.addLayer("normal", 3).data.assign(3 * img.pixelCount(), -0.25f);
+  std::string path = tempPath("float.exr");
+  writeEXR(path, img, false);
+  Image back = readEXR(path);
+  REQUIRE(back.width == img.width);
+  REQUIRE(back.height == img.height);
+  CHECK(std::memcmp(back.rgb.data(), img.rgb.data(), img.rgb.size() * sizeof(float)) == 0);
+  REQUIRE(back.layers.size() == img.layers.size());
+  for (const Layer &l : img.layers) {
+    const Layer *b = back.findLayer(l.name);
+    REQUIRE(b != nullptr);
+    CHECK(b->channels == l.channels);
+    CHECK(b->data == l.data);
+  }
+  CHECK(!std::filesystem::exists(path + ".tmp"));
+}
+
+TEST_CASE("exr: half round trip is within half precision, alwaysFloat layers exact") {
+  Image img = makeTestImage(16, 9);
+  std::string path = tempPath("half.exr");
+  writeEXR(path, img, true);
+  Image back = readEXR(path);
+  REQUIRE(back.width == 16);
+  REQUIRE(back.height == 9);
+  for (size_t i = 0; i < img.rgb.size(); ++i) {
+    CHECK(back.rgb[i] == float(Imath::half(img.rgb[i])));
+    CHECK(std::abs(back.rgb[i] - img.rgb[i]) <= 1.0f / 1024.0f * std::abs(img.rgb[i]));
+  }
+  const Layer *irr = back.findLayer("irradiance");
+  REQUIRE(irr != nullptr);
+  for (size_t i = 0; i < irr->data.size(); ++i)
+    CHECK(std::abs(irr->data[i] - img.layers[0].data[i]) <= 1e-3f * img.layers[0].data[i]);
+  const Layer *element = back.findLayer("element");
+  REQUIRE(element != nullptr);
+  CHECK(element->data == img.findLayer("element")->data);
+  CHECK(std::filesystem::file_size(path) <
+        std::filesystem::file_size(tempPath("float.exr")) + img.pixelCount() * 100);
+}
+
+TEST_CASE("exr: reads the Cycles reference") {
+  Image ref = readEXR(kReferenceDir + "cycles_256_box_16384spp.exr");
+  CHECK(ref.width == 256);
+  CHECK(ref.height == 256);
+  RGB mean = ref.mean();
+  CHECK(isFinite(mean));
+  CHECK(mean.r > 0.0);
+  CHECK(mean.g > 0.0);
+  CHECK(mean.b > 0.0);
+  // The light (Ke 17 12 4, top centre) is the brightest thing in view
+  RGB light = ref.pixel(128, 34);
+  CHECK(light.r == doctest::Approx(17.0).epsilon(0.05));
+  CHECK(light.g == doctest::Approx(12.0).epsilon(0.05));
+  CHECK(light.b == doctest::Approx(4.0).epsilon(0.05));
+}
+
+TEST_CASE("exr: missing and corrupt files throw hrad::Error naming the path") {
+  std::string missing = tempPath("does_not_exist.exr");
+  try {
+    readEXR(missing);
+    FAIL("no exception");
+  } catch (const Error &e) {
+    CHECK(e.loc().file == missing);
+  }
+  std::string corrupt = tempPath("corrupt.exr");
+  {
+    std::ofstream out(corrupt, std::ios::binary);
+    out << "this is not an EXR file, just some bytes";
+  }
+  try {
+    readEXR(corrupt);
+    FAIL("no exception");
+  } catch (const Error &e) {
+    CHECK(e.loc().file == corrupt);
+  }
+  // Truncated: a valid header without all its pixels
+  std::string full = tempPath("full.exr"), truncated = tempPath("truncated.exr");
+  writeEXR(full, makeTestImage(64, 64), false);
+  std::filesystem::copy_file(full, truncated, std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::resize_file(truncated, std::filesystem::file_size(full) / 2);
+  CHECK_THROWS_AS(readEXR(truncated), Error);
+  CHECK_THROWS_AS(writeEXR(tempPath("no_such_dir/x.exr"), makeTestImage(2, 2), false), Error);
+}
+
+TEST_CASE("png: sRGB transfer at known points") {
+  CHECK(linearToSRGB8(0.0) == 0);
+  CHECK(linearToSRGB8(1.0) == 255);
+  CHECK(linearToSRGB8(2.0) == 255);
+  CHECK(linearToSRGB8(-1.0) == 0);
+  CHECK(linearToSRGB8(std::nan("")) == 0);
+  CHECK(linearToSRGB8(INFINITY) == 255);
+  // Both pieces agree at the boundary (continuity), and known values
+  CHECK(srgbEncode(0.0031308) == doctest::Approx(12.92 * 0.0031308).epsilon(1e-12));
+  CHECK(1.055 * std::pow(0.0031308, 1.0 / 2.4) - 0.055 ==
+        doctest::Approx(12.92 * 0.0031308).epsilon(1e-4));
+  CHECK(srgbEncode(0.001) == doctest::Approx(0.01292));
+  CHECK(srgbEncode(0.18) == doctest::Approx(0.46135).epsilon(1e-4));
+  CHECK(linearToSRGB8(0.18) == 118);
+  CHECK(linearToSRGB8(0.5) == 188);
+  for (int k = 0; k <= 255; ++k) {
+    CHECK(linearToSRGB8(srgbDecode(k / 255.0)) == k);
+    CHECK(srgbEncode(srgbDecode(k / 255.0)) == doctest::Approx(k / 255.0).epsilon(1e-12));
+  }
+  // Monotonic
+  for (int i = 0; i < 1000; ++i) CHECK(srgbEncode(i / 1000.0) < srgbEncode((i + 1) / 1000.0));
+}
+
+TEST_CASE("png: exposure +1 EV doubles linear values; auto exposure maps log-average to key") {
+  Image img = makeTestImage(8, 8);
+  ToneMap plus;
+  plus.exposureEV = 1.0;
+  CHECK(exposureScale(img, plus) == 2.0);
+  Image doubled = img;
+  for (float &v : doubled.rgb) v *= 2.0f;
+  CHECK(toneMapToSRGB8(img, plus) == toneMapToSRGB8(doubled, ToneMap{}));
+
+  ToneMap autoTm;
+  autoTm.autoExposure = true;
+  double scale = exposureScale(img, autoTm);
+  double sumLog = 0.0;
+  for (int y = 0; y < 8; ++y)
+    for (int x = 0; x < 8; ++x) sumLog += std::log(scale * luminance(img.pixel(x, y)));
+  CHECK(std::exp(sumLog / 64.0) == doctest::Approx(0.18));
+  // Scale invariance: auto exposure of a 10x brighter image gives the same bytes
+  Image bright = img;
+  for (float &v : bright.rgb) v *= 16.0f;
+  CHECK(toneMapToSRGB8(bright, autoTm) == toneMapToSRGB8(img, autoTm));
+  CHECK(exposureScale(Image(3, 3), autoTm) == 1.0);
+}
+
+TEST_CASE("png: write and read back reproduces the bytes") {
+  Image img = makeTestImage(33, 17);
+  std::string path = tempPath("round.png");
+  ToneMap tm;
+  tm.exposureEV = -2.0;
+  writePNG(path, img, tm);
+  Image back = readPNG(path);
+  REQUIRE(back.width == 33);
+  REQUIRE(back.height == 17);
+  CHECK(toneMapToSRGB8(back, ToneMap{}) == toneMapToSRGB8(img, tm));
+  // Writing is deterministic
+  std::string again = tempPath("round2.png");
+  writePNG(again, img, tm);
+  std::ifstream a(path, std::ios::binary), b(again, std::ios::binary);
+  std::string sa((std::istreambuf_iterator<char>(a)), {}),
+      sb((std::istreambuf_iterator<char>(b)), {});
+  CHECK(sa == sb);
+  CHECK_THROWS_AS(readPNG(tempPath("missing.png")), Error);
+  CHECK_THROWS_AS(readPNG(kReferenceDir + "cornell_box.obj"), Error);
+  CHECK_THROWS_AS(writePNG(path, Image(), ToneMap{}), Error);
+}
+
+TEST_CASE("png: the Cycles EXR tone-mapped at 0 EV matches the reference PNG") {
+  Image exr = readEXR(kReferenceDir + "cycles_256_box_16384spp.exr");
+  Image png = readPNG(kReferenceDir + "cycles_256_box_16384spp.png");
+  std::vector<uint8_t> ours = toneMapToSRGB8(exr, ToneMap{}),
+                       theirs = toneMapToSRGB8(png, ToneMap{});
+  REQUIRE(ours.size() == theirs.size());
+  int maxDiff = 0;
+  for (size_t i = 0; i < ours.size(); ++i)
+    maxDiff = std::max(maxDiff, std::abs(ours[i] - theirs[i]));
+  CHECK(maxDiff <= 1);
+}
+
+TEST_CASE("png: the reference PNG has the red wall on the left") {
+  Image ref = readPNG(kReferenceDir + "cycles_256_box_16384spp.png");
+  REQUIRE(ref.width == 256);
+  RGB left = ref.pixel(20, 128), right = ref.pixel(235, 128);
+  CHECK(left.r > 2.0 * left.g);
+  CHECK(right.g > 2.0 * right.r);
+}
+
+TEST_CASE("falseColor: a ramp is monotonic in the colormap, with a legend") {
+  const int w = 200, h = 40;
+  for (bool logScale : {false, true}) {
+    std::vector<float> values(w * h);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        values[y * w + x] = logScale ? float(std::pow(10.0, -2.0 + 4.0 * x / (w - 1))) : float(x);
+    double lo = logScale ? 0.01 : 0.0, hi = logScale ? 100.0 : w - 1.0;
+    Image img = falseColor(values, w, h, lo, hi, logScale, "irradiance W/m^2");
+    CHECK(img.width > w);
+    CHECK(img.height >= h);
+    double previous = -1.0;
+    for (int x = 0; x < w; ++x) {
+      RGB c = img.pixel(x, h / 2);
+      RGB srgb(srgbEncode(c.r), srgbEncode(c.g), srgbEncode(c.b));
+      double t = viridisInverse(srgb);
+      CHECK(t >= previous - 1e-6);
+      CHECK(t == doctest::Approx(double(x) / (w - 1)).epsilon(1e-3).scale(1.0));
+      previous = t;
+    }
+    // Lightness increases along viridis
+    for (int i = 0; i < 100; ++i)
+      CHECK(luminance(viridis(i / 100.0)) < luminance(viridis((i + 1) / 100.0)));
+    // The legend contains text (white pixels) and the bar (the top colour near the top)
+    int white = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = w; x < img.width; ++x) white += img.pixel(x, y) == RGB(1.0) ? 1 : 0;
+    CHECK(white > 50);
+  }
+  // Automatic range, NaN is black, log scale rejects a non-positive lower bound
+  std::vector<float> v = {1.0f, 2.0f, NAN, 4.0f};
+  Image img = falseColor(v, 2, 2, 0.0, 0.0, false, "links");
+  CHECK(img.pixel(0, 1) == RGB(0.0));
+  CHECK(viridisInverse(RGB(srgbEncode(img.pixel(0, 0).r), srgbEncode(img.pixel(0, 0).g),
+                           srgbEncode(img.pixel(0, 0).b))) == doctest::Approx(0.0).scale(1.0));
+  CHECK_THROWS_AS(falseColor(v, 2, 2, 0.0, 10.0, true, "lux"), Error);
+  writePNG(tempPath("falsecolor.png"), falseColor(v, 2, 2, 1.0, 4.0, true, "W/m^2"), ToneMap{});
+}
+
+TEST_CASE("camera: Cornell camera centre ray, fov and handedness") {
+  PinholeCamera cam(cornellCamera());
+  CHECK(cam.width() == 256);
+  Ray centre = cam.generateRay(128.0, 128.0);
+  CHECK(centre.origin == Vec3(278.0, 273.0, -800.0));
+  CHECK(centre.dir == Vec3(0.0, 0.0, 1.0));
+  // Top edge centre makes vfov/2 with the axis; left/right edges the horizontal half-fov
+  CHECK(angleDeg(cam.generateRay(128.0, 0.0).dir, centre.dir) == doctest::Approx(39.3076 / 2));
+  CHECK(angleDeg(cam.generateRay(128.0, 256.0).dir, centre.dir) == doctest::Approx(39.3076 / 2));
+  CHECK(angleDeg(cam.generateRay(0.0, 128.0).dir, centre.dir) == doctest::Approx(39.3076 / 2));
+  CHECK(cam.generateRay(128.0, 0.0).dir.y > 0.0);  // y down in raster space
+  // +x (the red wall at x = 556) is on the image left
+  CHECK(cam.generateRay(0.5, 128.0).dir.x > 0.0);
+  auto redWall = cam.project(Vec3(556.0, 273.0, 280.0));
+  REQUIRE(redWall);
+  CHECK(redWall->x < 128.0);
+  CHECK(cam.right() == Vec3(-1.0, 0.0, 0.0));
+  // Project inverts generateRay
+  for (double px : {0.5, 17.25, 200.0})
+    for (double py : {3.0, 128.0, 255.5}) {
+      Ray r = cam.generateRay(px, py);
+      auto raster = cam.project(r.origin + 1234.0 * r.dir);
+      REQUIRE(raster);
+      CHECK(raster->x == doctest::Approx(px));
+      CHECK(raster->y == doctest::Approx(py));
+    }
+  CHECK(!cam.project(Vec3(278.0, 273.0, -900.0)));
+  // Non-square: the horizontal fov widens with the aspect ratio
+  PinholeCamera wide(cornellCamera(), 512, 256);
+  double halfH = std::atan(2.0 * std::tan(39.3076 / 2 * kPi / 180.0)) * 180.0 / kPi;
+  CHECK(angleDeg(wide.generateRay(0.0, 128.0).dir, Vec3(0, 0, 1)) == doctest::Approx(halfH));
+}
+
+TEST_CASE("camera: invalid parameters throw at the camera's location") {
+  Camera bad = cornellCamera();
+  bad.loc = FileLoc{"scene.json", 7};
+  bad.target = bad.eye;
+  CHECK_THROWS_AS(PinholeCamera{bad}, Error);
+  bad = cornellCamera();
+  bad.loc = FileLoc{"scene.json", 7};
+  bad.up = Vec3(0.0, 0.0, 2.0);
+  try {
+    PinholeCamera c(bad);
+    FAIL("no exception");
+  } catch (const Error &e) {
+    CHECK(e.loc().line == 7);
+  }
+  bad = cornellCamera();
+  bad.vfovDeg = 180.0;
+  CHECK_THROWS_AS(PinholeCamera{bad}, Error);
+  bad = cornellCamera();
+  bad.width = 0;
+  CHECK_THROWS_AS(PinholeCamera{bad}, Error);
+  CHECK_NOTHROW(PinholeCamera(bad, 64, 64));
+}
+
+TEST_CASE("camera: frameBounds sees the whole bounding box") {
+  Bounds3 box;
+  box.extend(Vec3(0.0, 0.0, 0.0));
+  box.extend(Vec3(556.0, 548.8, 559.2));
+  for (double aspect : {1.0, 16.0 / 9.0, 0.5}) {
+    Camera params = frameBounds(box, aspect);
+    CHECK(params.target == box.center());
+    int h = 100, w = int(std::lround(100 * aspect));
+    PinholeCamera cam(params, w, h);
+    for (int i = 0; i < 8; ++i) {
+      Vec3 corner((i & 1) ? box.hi.x : box.lo.x, (i & 2) ? box.hi.y : box.lo.y,
+                  (i & 4) ? box.hi.z : box.lo.z);
+      auto p = cam.project(corner);
+      REQUIRE(p);
+      CHECK(p->x >= 0.0);
+      CHECK(p->x <= w);
+      CHECK(p->y >= 0.0);
+      CHECK(p->y <= h);
+    }
+    // Tight: the sphere touches the narrower fov, so the box is not tiny in the frame
+    double span = glm::length(*cam.project(box.lo) - *cam.project(box.hi));
+    CHECK(span > 0.3 * std::min(w, h));
+  }
+  Camera fallback = frameBounds(Bounds3{}, 1.0);
+  CHECK_NOTHROW(PinholeCamera(fallback, 16, 16));
+}
