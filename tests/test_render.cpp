@@ -28,8 +28,10 @@ std::string tempPath(const std::string &name) {
 // A deterministic test image with values spanning several decades, and two layers.
 Image makeTestImage(int w, int h) {
   Image img(w, h);
-  Layer &irradiance = img.addLayer("irradiance", 3);
-  Layer &element = img.addLayer("element", 1, /*alwaysFloat=*/true);
+  img.addLayer("irradiance", 3);
+  img.addLayer("element", 1, /*alwaysFloat=*/true);
+  Layer &irradiance = *img.findLayer("irradiance");
+  Layer &element = *img.findLayer("element");
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       double v = std::pow(10.0, -3.0 + 5.0 * (x + w * y) / double(w * h));

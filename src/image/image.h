@@ -62,7 +62,8 @@ struct Image {
     p[2] = float(c.b);
   }
 
-  // Appends a zero-filled layer (replacing one of the same name) and returns it.
+  // Appends a zero-filled layer (replacing one of the same name) and returns it. The reference
+  // is invalidated by the next addLayer (layers is a vector): add all layers, then fill them.
   Layer &addLayer(const std::string &name, int channels, bool alwaysFloat = false);
   const Layer *findLayer(const std::string &name) const;
   Layer *findLayer(const std::string &name);
