@@ -1,0 +1,729 @@
+#include "check/check.h"
+
+#include "mesh/intersect3d.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <numeric>
+#include <set>
+#include <unordered_map>
+
+namespace hrad {
+
+namespace {
+
+// Finding codes in report order; codes of the loader that are not listed sort after them.
+const char *const kCodeOrder[] = {"degenerate-face",     "repeated-vertex", "non-planar",
+                                  "sliver-face",         "duplicate-face",  "coincident-face",
+                                  "intersecting-faces",  "t-junction",      "open-boundary",
+                                  "emitter-facing-away", "emitter-gap",     "reflectance-range",
+                                  "specular-material",   "ignored-key"};
+
+int codeRank(const std::string &code) {
+  for (size_t i = 0; i < std::size(kCodeOrder); ++i)
+    if (code == kCodeOrder[i]) return int(i);
+  return int(std::size(kCodeOrder));
+}
+
+std::string num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", v);
+  return buf;
+}
+
+std::string point(const Vec3 &p) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "(%.6g, %.6g, %.6g)", p.x, p.y, p.z);
+  return buf;
+}
+
+std::string percent(double fraction) {
+  return num(100.0 * fraction) + "%";
+}
+
+// One input face, cleaned of consecutive repeated vertices, with its plane.
+struct Face {
+  std::vector<Vec3> pts;
+  std::vector<uint32_t> ids;  // welded vertex ids of pts
+  Bounds3 box;
+  Vec3 normal{0.0}, centroid{0.0};
+  double area = 0.0, size = 0.0, deviation = 0.0;
+  bool valid = false;      // finite, in range, >= 3 distinct vertices, area > 0
+  bool duplicate = false;  // same vertices as an earlier face: left out of later checks
+  bool emitter = false, twoSided = false;
+  std::vector<mesh::FaceTriangle> tris;
+};
+
+struct Edge {
+  uint32_t a, b;  // welded ids, a < b
+  std::vector<uint32_t> faces;
+};
+
+uint64_t edgeKey(uint32_t a, uint32_t b) {
+  return (uint64_t(std::min(a, b)) << 32) | std::max(a, b);
+}
+
+Bounds3 grown(Bounds3 b, double by) {
+  if (b.empty()) return b;
+  b.lo -= Vec3(by);
+  b.hi += Vec3(by);
+  return b;
+}
+
+struct DisjointSets {
+  std::vector<uint32_t> parent;
+  explicit DisjointSets(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  uint32_t find(uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void unite(uint32_t a, uint32_t b) { parent[find(a)] = find(b); }
+};
+
+class Checker {
+ public:
+  Checker(const Scene &scene, const CheckOptions &options) : scene_(scene), opt_(options) {}
+
+  CheckReport run() {
+    prepare();
+    checkFaces();
+    checkDuplicates();
+    checkCoincident();
+    checkCrossing();
+    checkTJunctions();
+    checkOpenBoundaries();
+    checkEmitters();
+    return finish();
+  }
+
+ private:
+  // Scene extent, vertex welding and per-face geometry
+  void prepare() {
+    const auto &positions = scene_.input.positions;
+    Bounds3 all;
+    for (const Vec3 &p : positions)
+      if (isFinite(p)) all.extend(p);
+    extent_ = all.extent();
+    tol_ = opt_.relTolerance * extent_;
+    weld(all);
+
+    faces_.resize(scene_.input.faces.size());
+    for (size_t f = 0; f < faces_.size(); ++f) prepareFace(uint32_t(f));
+  }
+
+  void weld(const Bounds3 &all) {
+    const auto &positions = scene_.input.positions;
+    welded_.assign(positions.size(), kInvalidId);
+    double cell = tol_ > 0.0 ? tol_ : 1.0;
+    auto key = [&](int64_t x, int64_t y, int64_t z) {
+      return uint64_t(x) * 73856093u ^ uint64_t(y) * 19349663u ^ uint64_t(z) * 83492791u;
+    };
+    std::unordered_multimap<uint64_t, uint32_t> grid;
+    for (size_t i = 0; i < positions.size(); ++i) {
+      const Vec3 &p = positions[i];
+      if (!isFinite(p)) {
+        welded_[i] = uint32_t(weldedPos_.size());
+        weldedPos_.push_back(p);
+        continue;
+      }
+      Vec3 g = (p - all.lo) / cell;
+      int64_t cx = int64_t(std::floor(g.x)), cy = int64_t(std::floor(g.y)),
+              cz = int64_t(std::floor(g.z));
+      uint32_t found = kInvalidId;
+      for (int dx = -1; dx <= 1 && found == kInvalidId; ++dx)
+        for (int dy = -1; dy <= 1 && found == kInvalidId; ++dy)
+          for (int dz = -1; dz <= 1 && found == kInvalidId; ++dz) {
+            auto range = grid.equal_range(key(cx + dx, cy + dy, cz + dz));
+            for (auto it = range.first; it != range.second; ++it)
+              if (glm::length(weldedPos_[it->second] - p) <= tol_) {
+                found = it->second;
+                break;
+              }
+          }
+      if (found == kInvalidId) {
+        found = uint32_t(weldedPos_.size());
+        weldedPos_.push_back(p);
+        grid.emplace(key(cx, cy, cz), found);
+      }
+      welded_[i] = found;
+    }
+  }
+
+  void prepareFace(uint32_t f) {
+    const InputFace &in = scene_.input.faces[f];
+    Face &face = faces_[f];
+    const auto &positions = scene_.input.positions;
+    if (in.material < scene_.materials.size()) {
+      const Material &m = scene_.materials[in.material];
+      face.emitter = m.isEmitter();
+      face.twoSided = m.twoSided;
+    }
+    for (uint32_t v : in.vertices) {
+      if (v >= positions.size()) {
+        add(Severity::Error, "degenerate-face", f, double(v),
+            describe(f) + " refers to vertex " + std::to_string(v + 1) + " but only " +
+                std::to_string(positions.size()) + " exist");
+        return;
+      }
+      if (!isFinite(positions[v])) {
+        add(Severity::Error, "degenerate-face", f, 0.0,
+            describe(f) + " has a vertex with a NaN or infinite coordinate " + point(positions[v]));
+        return;
+      }
+    }
+
+    // Repeated vertices, then drop consecutive repeats
+    std::vector<uint32_t> ids;
+    for (uint32_t v : in.vertices) ids.push_back(welded_[v]);
+    std::vector<uint32_t> sorted = ids;
+    std::sort(sorted.begin(), sorted.end());
+    size_t distinct = size_t(std::unique(sorted.begin(), sorted.end()) - sorted.begin());
+    if (distinct < ids.size())
+      add(Severity::Warning, "repeated-vertex", f, double(ids.size() - distinct),
+          describe(f) + " repeats " + std::to_string(ids.size() - distinct) + " of its " +
+              std::to_string(ids.size()) + " vertices (same index or same position within " +
+              num(tol_) + ")");
+    for (size_t i = 0; i < ids.size(); ++i) {
+      if (!face.ids.empty() && face.ids.back() == ids[i]) continue;
+      face.ids.push_back(ids[i]);
+      face.pts.push_back(positions[in.vertices[i]]);
+    }
+    while (face.ids.size() > 1 && face.ids.front() == face.ids.back()) {
+      face.ids.pop_back();
+      face.pts.pop_back();
+    }
+    for (const Vec3 &p : face.pts) face.box.extend(p);
+    face.size = face.box.extent();
+
+    // Area and plane
+    Vec3 areaVec(0.0);
+    for (size_t i = 0, n = face.pts.size(); i < n; ++i)
+      areaVec += glm::cross(face.pts[i], face.pts[(i + 1) % n]);
+    face.area = 0.5 * glm::length(areaVec);
+    face.normal = mesh::newellNormal(face.pts);
+    for (const Vec3 &p : face.pts) face.centroid += p / double(face.pts.size());
+    if (distinct < 3 || face.area <= 1e-10 * face.size * face.size || face.normal == Vec3(0.0)) {
+      add(Severity::Warning, "degenerate-face", f, face.area,
+          describe(f) + " has zero area (" + std::to_string(distinct) +
+              " distinct vertices, area " + num(face.area) + ")");
+      return;
+    }
+    for (const Vec3 &p : face.pts)
+      face.deviation = std::max(face.deviation, std::abs(glm::dot(p - face.centroid, face.normal)));
+    face.valid = true;
+    face.tris = mesh::triangulateFace(face.pts, f);
+  }
+
+  // Non-planar and sliver faces
+  void checkFaces() {
+    for (uint32_t f = 0; f < faces_.size(); ++f) {
+      const Face &face = faces_[f];
+      if (!face.valid) continue;
+      if (face.deviation > opt_.planarity * face.size) reportNonPlanar(f);
+      reportSliver(f);
+    }
+  }
+
+  void reportNonPlanar(uint32_t f) {
+    const Face &face = faces_[f];
+    double corner = 0.0;
+    for (size_t i = 0; i < face.pts.size(); ++i) {
+      std::vector<Vec3> others = face.pts;
+      others.erase(others.begin() + long(i));
+      Vec3 n = mesh::newellNormal(others), c(0.0);
+      for (const Vec3 &p : others) c += p / double(others.size());
+      corner = std::max(corner, std::abs(glm::dot(face.pts[i] - c, n)));
+    }
+    add(Severity::Warning, "non-planar", f, face.deviation,
+        describe(f) + " is not planar: its vertices lie up to " + num(face.deviation) +
+            " from the best-fit plane (" + percent(face.deviation / face.size) +
+            " of the face size " + num(face.size) + "); a corner is " + num(corner) +
+            " off the plane of the other vertices");
+  }
+
+  void reportSliver(uint32_t f) {
+    const Face &face = faces_[f];
+    const size_t n = face.pts.size();
+    double minAngle = 180.0;
+    for (size_t i = 0; i < n; ++i) {
+      Vec3 a = face.pts[(i + n - 1) % n] - face.pts[i], b = face.pts[(i + 1) % n] - face.pts[i];
+      double c = glm::dot(a, b) / (glm::length(a) * glm::length(b));
+      minAngle = std::min(minAngle, std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / kPi);
+    }
+    double aspect = face.size * face.size / face.area;
+    if (minAngle >= opt_.sliverAngleDeg && aspect <= opt_.sliverAspect) return;
+    add(Severity::Warning, "sliver-face", f, minAngle,
+        describe(f) + " is a sliver: smallest corner angle " + num(minAngle) +
+            " degrees, size^2/area " + num(aspect) + " (thresholds " + num(opt_.sliverAngleDeg) +
+            " degrees, " + num(opt_.sliverAspect) + ")");
+  }
+
+  // Faces with the same vertex set as an earlier face
+  void checkDuplicates() {
+    std::map<std::vector<uint32_t>, uint32_t> first;
+    for (uint32_t f = 0; f < faces_.size(); ++f) {
+      Face &face = faces_[f];
+      if (!face.valid) continue;
+      std::vector<uint32_t> key = face.ids;
+      std::sort(key.begin(), key.end());
+      auto [it, inserted] = first.emplace(key, f);
+      if (inserted) continue;
+      face.duplicate = true;
+      uint32_t g = it->second;
+      bool same = glm::dot(face.normal, faces_[g].normal) > 0.0;
+      add(Severity::Warning, "duplicate-face", f, face.area,
+          describe(f) + " duplicates " + describeOther(g) + ": same " + std::to_string(key.size()) +
+              " vertices, " + (same ? "same orientation" : "opposite orientation (back to back)"));
+    }
+  }
+
+  bool inPlaneOf(const Face &plane, const Face &other) const {
+    double limit = tol_ + plane.deviation + other.deviation;
+    for (const Vec3 &p : other.pts)
+      if (std::abs(glm::dot(p - plane.centroid, plane.normal)) > limit) return false;
+    return true;
+  }
+
+  double overlapArea(const Face &a, const Face &b, const Vec3 &normal) const {
+    double area = 0.0;
+    for (const auto &ta : a.tris)
+      for (const auto &tb : b.tris) area += mesh::coplanarOverlapArea(ta.v, tb.v, normal);
+    return area;
+  }
+
+  // Distinct faces in one plane overlapping with positive area
+  void checkCoincident() {
+    std::vector<Bounds3> boxes(faces_.size());
+    for (size_t f = 0; f < faces_.size(); ++f)
+      if (usable(uint32_t(f))) boxes[f] = grown(faces_[f].box, tol_);
+    for (auto [f, g] : mesh::overlappingBoxes(boxes)) {
+      const Face &a = faces_[f], &b = faces_[g];
+      if (!inPlaneOf(a, b) || !inPlaneOf(b, a)) continue;
+      double overlap = overlapArea(a, b, a.normal);
+      double smaller = std::min(a.area, b.area);
+      if (overlap <= 1e-6 * smaller) continue;
+      coincident_.insert({f, g});
+      bool same = glm::dot(a.normal, b.normal) > 0.0;
+      add(Severity::Warning, "coincident-face", g, overlap,
+          describe(g) + " overlaps " + describeOther(f) + " in the same plane: overlap area " +
+              num(overlap) + " (" + percent(std::min(1.0, overlap / smaller)) +
+              " of the smaller face), " +
+              (same ? "same orientation" : "opposite orientation (back to back)"));
+    }
+  }
+
+  // Faces whose interiors cross (exact test on their triangles)
+  void checkCrossing() {
+    std::vector<mesh::FaceTriangle> tris;
+    for (uint32_t f = 0; f < faces_.size(); ++f)
+      if (usable(f)) tris.insert(tris.end(), faces_[f].tris.begin(), faces_[f].tris.end());
+    for (auto [f, g] : mesh::crossingFaces(tris)) {
+      if (coincident_.count({f, g})) continue;
+      add(Severity::Warning, "intersecting-faces", g, 0.0,
+          describe(g) + " intersects " + describeOther(f) +
+              ": their interiors cross (light leaks through the cut)");
+    }
+  }
+
+  // Edges of the usable faces, keyed by welded end points
+  void buildEdges() {
+    std::unordered_map<uint64_t, uint32_t> index;
+    for (uint32_t f = 0; f < faces_.size(); ++f) {
+      if (!usable(f)) continue;
+      const auto &ids = faces_[f].ids;
+      for (size_t i = 0, n = ids.size(); i < n; ++i) {
+        uint32_t a = ids[i], b = ids[(i + 1) % n];
+        auto [it, inserted] = index.emplace(edgeKey(a, b), uint32_t(edges_.size()));
+        if (inserted) edges_.push_back({std::min(a, b), std::max(a, b), {}});
+        auto &owners = edges_[it->second].faces;
+        if (std::find(owners.begin(), owners.end(), f) == owners.end()) owners.push_back(f);
+      }
+    }
+  }
+
+  // A vertex of one face inside an edge of another
+  void checkTJunctions() {
+    buildEdges();
+    std::vector<std::vector<uint32_t>> vertexFaces(weldedPos_.size());
+    for (uint32_t f = 0; f < faces_.size(); ++f)
+      if (usable(f))
+        for (uint32_t v : faces_[f].ids)
+          if (vertexFaces[v].empty() || vertexFaces[v].back() != f) vertexFaces[v].push_back(f);
+
+    std::vector<Bounds3> vertexBoxes(weldedPos_.size()), edgeBoxes(edges_.size());
+    for (size_t v = 0; v < weldedPos_.size(); ++v)
+      if (!vertexFaces[v].empty()) {
+        vertexBoxes[v].extend(weldedPos_[v]);
+        vertexBoxes[v] = grown(vertexBoxes[v], tol_);
+      }
+    for (size_t e = 0; e < edges_.size(); ++e) {
+      edgeBoxes[e].extend(weldedPos_[edges_[e].a]);
+      edgeBoxes[e].extend(weldedPos_[edges_[e].b]);
+    }
+    for (auto [v, e] : mesh::overlappingBoxes(vertexBoxes, edgeBoxes)) {
+      const Edge &edge = edges_[e];
+      if (v == edge.a || v == edge.b) continue;
+      bool sameFace = false;
+      for (uint32_t f : vertexFaces[v])
+        sameFace |= std::find(edge.faces.begin(), edge.faces.end(), f) != edge.faces.end();
+      if (sameFace) continue;
+      const Vec3 &p = weldedPos_[v], &a = weldedPos_[edge.a], &b = weldedPos_[edge.b];
+      Vec3 d = b - a;
+      double t = glm::dot(p - a, d) / glm::dot(d, d);
+      if (!(t > 0.0 && t < 1.0)) continue;
+      double dist = glm::length(a + t * d - p);
+      if (dist > tol_ || glm::length(p - a) <= tol_ || glm::length(p - b) <= tol_) continue;
+      uint32_t g = edge.faces.front(), f = vertexFaces[v].front();
+      add(Severity::Warning, "t-junction", g, dist,
+          describe(g) + " has vertex " + point(p) + " of " + describeOther(f) +
+              " inside its edge " + point(a) + " - " + point(b) + " (" + percent(t) +
+              " along it, " + num(dist) +
+              " off it): split the edge there so that the faces share vertices");
+    }
+  }
+
+  // True if point p lies on face f (within tolerance of its plane and inside its outline)
+  bool onFace(const Vec3 &p, const Face &face) const {
+    if (std::abs(glm::dot(p - face.centroid, face.normal)) > tol_ + face.deviation) return false;
+    Vec3 u = glm::normalize(
+        glm::cross(face.normal, std::abs(face.normal.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
+    Vec3 w = glm::cross(face.normal, u);
+    Vec2 q(glm::dot(p, u), glm::dot(p, w));
+    bool inside = false;
+    for (size_t i = 0, n = face.pts.size(); i < n; ++i) {
+      Vec2 a(glm::dot(face.pts[i], u), glm::dot(face.pts[i], w));
+      Vec2 b(glm::dot(face.pts[(i + 1) % n], u), glm::dot(face.pts[(i + 1) % n], w));
+      Vec2 d = b - a;
+      double t = std::clamp(glm::dot(q - a, d) / std::max(glm::dot(d, d), 1e-300), 0.0, 1.0);
+      if (glm::length(a + t * d - q) <= tol_) return true;
+      if ((a.y > q.y) != (b.y > q.y) && q.x < a.x + (q.y - a.y) / (b.y - a.y) * d.x)
+        inside = !inside;
+    }
+    return inside;
+  }
+
+  // Parts of an object that are closed but for a few edges used by one face only
+  void checkOpenBoundaries() {
+    DisjointSets parts(faces_.size());
+    for (const Edge &e : edges_)
+      for (size_t i = 1; i < e.faces.size(); ++i)
+        if (scene_.input.faces[e.faces[i]].object == scene_.input.faces[e.faces[0]].object)
+          parts.unite(e.faces[0], e.faces[i]);
+
+    // Open edges of each part (edges shared with another object count as open for it)
+    struct Part {
+      std::set<uint32_t> faces;
+      size_t edges = 0;
+      std::vector<std::pair<uint32_t, uint32_t>> open;  // (edge, owning face)
+    };
+    std::map<uint32_t, Part> byRoot;
+    for (uint32_t e = 0; e < edges_.size(); ++e) {
+      std::map<uint32_t, std::vector<uint32_t>> perPart;
+      for (uint32_t f : edges_[e].faces) perPart[parts.find(f)].push_back(f);
+      for (auto &[root, owners] : perPart) {
+        Part &part = byRoot[root];
+        part.edges++;
+        part.faces.insert(owners.begin(), owners.end());
+        if (owners.size() == 1) part.open.push_back({e, owners[0]});
+      }
+    }
+
+    // Open edges resting on another face are capped (a box standing on the floor)
+    std::vector<std::pair<uint32_t, uint32_t>> candidates;
+    for (auto &[root, part] : byRoot)
+      if (part.faces.size() >= 4 && !part.open.empty() &&
+          double(part.open.size()) <= 0.5 * double(part.edges))
+        candidates.insert(candidates.end(), part.open.begin(), part.open.end());
+    std::vector<Bounds3> edgeBoxes(candidates.size()), faceBoxes(faces_.size());
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      edgeBoxes[i].extend(weldedPos_[edges_[candidates[i].first].a]);
+      edgeBoxes[i].extend(weldedPos_[edges_[candidates[i].first].b]);
+      edgeBoxes[i] = grown(edgeBoxes[i], tol_);
+    }
+    for (uint32_t f = 0; f < faces_.size(); ++f)
+      if (usable(f)) faceBoxes[f] = faces_[f].box;
+    std::set<std::pair<uint32_t, uint32_t>> capped;
+    for (auto [i, f] : mesh::overlappingBoxes(edgeBoxes, faceBoxes)) {
+      auto [e, owner] = candidates[i];
+      if (f == owner || capped.count(candidates[i])) continue;
+      const Vec3 &a = weldedPos_[edges_[e].a], &b = weldedPos_[edges_[e].b];
+      if (onFace(a, faces_[f]) && onFace(b, faces_[f]) && onFace(0.5 * (a + b), faces_[f]))
+        capped.insert(candidates[i]);
+    }
+
+    for (auto &[root, part] : byRoot) {
+      if (part.faces.size() < 4) continue;
+      std::vector<std::pair<uint32_t, uint32_t>> open;
+      for (const auto &oe : part.open)
+        if (!capped.count(oe)) open.push_back(oe);
+      if (open.empty() || double(open.size()) > opt_.openFraction * double(part.edges)) continue;
+      auto [e, f] = open.front();
+      add(Severity::Warning, "open-boundary", f, double(open.size()),
+          "object '" + objectName(f) + "' looks like a closed solid but " +
+              std::to_string(open.size()) + " of the " + std::to_string(part.edges) +
+              " edges of its " + std::to_string(part.faces.size()) +
+              " connected faces are used by one face only, e.g. edge " +
+              point(weldedPos_[edges_[e].a]) + " - " + point(weldedPos_[edges_[e].b]) + " of " +
+              describe(f));
+    }
+  }
+
+  // Emitters that light nothing, and emitters in a thin gap next to a parallel surface
+  void checkEmitters() {
+    std::vector<uint32_t> emitters;
+    for (uint32_t f = 0; f < faces_.size(); ++f)
+      if (usable(f) && faces_[f].emitter) emitters.push_back(f);
+    if (emitters.empty()) return;
+
+    std::vector<uint32_t> away;
+    for (uint32_t e : emitters)
+      if (!seesGeometry(e, 1.0) && (!faces_[e].twoSided || !seesGeometry(e, -1.0)))
+        away.push_back(e);
+    Severity awaySeverity = away.size() == emitters.size() ? Severity::Error : Severity::Warning;
+    for (uint32_t e : away)
+      add(awaySeverity, "emitter-facing-away", e, 0.0,
+          "emitter " + describe(e) + " faces away from all other geometry: no vertex of " +
+              "another face lies in front of its plane, so its light reaches nothing" +
+              (awaySeverity == Severity::Error ? " (and neither does any other emitter's)" : ""));
+
+    std::vector<Bounds3> emitterBoxes(emitters.size()), faceBoxes(faces_.size());
+    std::vector<double> limits(emitters.size());
+    for (size_t i = 0; i < emitters.size(); ++i) {
+      const Face &face = faces_[emitters[i]];
+      limits[i] = std::min(opt_.emitterGapScene * extent_, opt_.emitterGapEmitter * face.size);
+      emitterBoxes[i] = grown(face.box, limits[i]);
+    }
+    for (uint32_t f = 0; f < faces_.size(); ++f)
+      if (usable(f)) faceBoxes[f] = faces_[f].box;
+
+    struct Gap {
+      double gap = 0.0;
+      uint32_t face = 0;
+      size_t count = 0;
+    };
+    std::map<size_t, Gap> nearest;
+    const double cosParallel = std::cos(1.0 * kPi / 180.0);
+    for (auto [i, f] : mesh::overlappingBoxes(emitterBoxes, faceBoxes)) {
+      uint32_t e = emitters[i];
+      if (f == e) continue;
+      const Face &em = faces_[e], &other = faces_[f];
+      if (std::abs(glm::dot(em.normal, other.normal)) < cosParallel) continue;
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0.0;
+      for (const Vec3 &p : em.pts) {
+        double d = glm::dot(p - other.centroid, other.normal);
+        lo = std::min(lo, d);
+        hi = std::max(hi, d);
+        sum += std::abs(d);
+      }
+      if (lo < 0.0 && hi > 0.0) continue;
+      double gap = sum / double(em.pts.size());
+      if (gap <= tol_ + other.deviation + em.deviation || gap >= limits[i]) continue;
+      if (overlapArea(em, other, other.normal) <= 1e-6 * std::min(em.area, other.area)) continue;
+      Gap &g = nearest[i];
+      if (g.count == 0 || gap < g.gap) {
+        g.gap = gap;
+        g.face = f;
+      }
+      g.count++;
+    }
+    for (auto &[i, g] : nearest) {
+      uint32_t e = emitters[i];
+      const Face &em = faces_[e];
+      bool behind = glm::dot(faces_[g.face].centroid - em.centroid, em.normal) < 0.0;
+      std::string side = em.twoSided ? "next to" : behind ? "behind" : "in front of";
+      add(Severity::Warning, "emitter-gap", e, g.gap,
+          "emitter " + describe(e) + " is " + num(g.gap) + " from the parallel " +
+              describeOther(g.face) + " " + side + " it (" + percent(g.gap / extent_) +
+              " of the scene extent, " + percent(g.gap / em.size) + " of the emitter size)" +
+              (g.count > 1 ? "; " + std::to_string(g.count - 1) + " more faces that close" : "") +
+              ": a thin gap the solver has to resolve; move the light onto the surface or " +
+              "away from it");
+    }
+  }
+
+  // True if some vertex of another face lies on the given side of emitter e's plane
+  bool seesGeometry(uint32_t e, double side) const {
+    const Face &em = faces_[e];
+    for (uint32_t f = 0; f < faces_.size(); ++f) {
+      if (f == e || !usable(f)) continue;
+      for (const Vec3 &p : faces_[f].pts)
+        if (side * glm::dot(p - em.centroid, em.normal) > tol_ + em.deviation) return true;
+    }
+    return false;
+  }
+
+  bool usable(uint32_t f) const { return faces_[f].valid && !faces_[f].duplicate; }
+
+  std::string objectName(uint32_t f) const {
+    uint32_t o = scene_.input.faces[f].object;
+    return o < scene_.objects.size() ? scene_.objects[o] : std::string();
+  }
+
+  std::string materialName(uint32_t f) const {
+    uint32_t m = scene_.input.faces[f].material;
+    return m < scene_.materials.size() ? scene_.materials[m].name : std::string();
+  }
+
+  // "face 12 (object 'box', material 'white')"
+  std::string describe(uint32_t f) const {
+    std::string s = "face " + std::to_string(f) + " (object '" + objectName(f) + "'";
+    std::string m = materialName(f);
+    if (!m.empty()) s += ", material '" + m + "'";
+    return s + ")";
+  }
+
+  // Like describe, with the file position of a face other than the reported one
+  std::string describeOther(uint32_t f) const {
+    std::string s = describe(f);
+    s.pop_back();
+    return s + ", " + scene_.input.faces[f].loc.str() + ")";
+  }
+
+  void add(Severity severity, const char *code, uint32_t f, double value, std::string message) {
+    Diagnostic d;
+    d.severity = severity;
+    d.code = code;
+    d.message = std::move(message);
+    d.loc = scene_.input.faces[f].loc;
+    d.object = objectName(f);
+    d.face = f;
+    d.value = value;
+    found_.push_back(std::move(d));
+  }
+
+  // Merge with the loader's findings, order and count
+  CheckReport finish() {
+    CheckReport report;
+    report.scene = scene_.path;
+    report.faces = scene_.input.faces.size();
+    report.vertices = scene_.input.positions.size();
+    report.objects = scene_.objects.size();
+    report.materials = scene_.materials.size();
+    report.extent = extent_;
+
+    std::vector<Diagnostic> all = found_;
+    for (const Diagnostic &d : scene_.diagnostics) {
+      bool known = std::any_of(found_.begin(), found_.end(), [&](const Diagnostic &m) {
+        return m.code == d.code &&
+               ((d.face >= 0 && m.face == d.face) || (d.loc.line > 0 && m.loc.line == d.loc.line &&
+                                                      m.loc.file == d.loc.file && d.face < 0));
+      });
+      if (!known) all.push_back(d);
+    }
+    std::stable_sort(all.begin(), all.end(), [](const Diagnostic &a, const Diagnostic &b) {
+      int ra = codeRank(a.code), rb = codeRank(b.code);
+      if (ra != rb) return ra < rb;
+      if (a.code != b.code) return a.code < b.code;
+      if (a.loc.file != b.loc.file) return a.loc.file < b.loc.file;
+      if (a.loc.line != b.loc.line) return a.loc.line < b.loc.line;
+      return a.face < b.face;
+    });
+    for (const Diagnostic &d : all) {
+      bool repeat = !report.findings.empty() && report.findings.back().code == d.code &&
+                    report.findings.back().message == d.message &&
+                    report.findings.back().loc.file == d.loc.file &&
+                    report.findings.back().loc.line == d.loc.line;
+      if (repeat) continue;
+      report.findings.push_back(d);
+      (d.severity == Severity::Error     ? report.errors
+       : d.severity == Severity::Warning ? report.warnings
+                                         : report.infos)++;
+    }
+    return report;
+  }
+
+  const Scene &scene_;
+  const CheckOptions &opt_;
+  double extent_ = 0.0, tol_ = 0.0;
+  std::vector<uint32_t> welded_;  // input position -> welded id
+  std::vector<Vec3> weldedPos_;
+  std::vector<Face> faces_;
+  std::vector<Edge> edges_;
+  std::set<std::pair<uint32_t, uint32_t>> coincident_;
+  std::vector<Diagnostic> found_;
+};
+
+}  // namespace
+
+const char *severityName(Severity s) {
+  switch (s) {
+    case Severity::Error:
+      return "error";
+    case Severity::Warning:
+      return "warning";
+    default:
+      return "info";
+  }
+}
+
+CheckReport checkScene(const Scene &scene, const CheckOptions &options) {
+  return Checker(scene, options).run();
+}
+
+std::string formatReport(const CheckReport &report, size_t maxPerCode) {
+  std::string out = "hrad check: " + report.scene + "\n";
+  out += "  " + std::to_string(report.faces) + " faces, " + std::to_string(report.vertices) +
+         " vertices, " + std::to_string(report.objects) + " objects, " +
+         std::to_string(report.materials) + " materials, extent " + num(report.extent) + "\n";
+  for (size_t i = 0; i < report.findings.size();) {
+    const std::string &code = report.findings[i].code;
+    size_t end = i;
+    size_t counts[3] = {0, 0, 0};
+    while (end < report.findings.size() && report.findings[end].code == code)
+      counts[int(report.findings[end++].severity)]++;
+    std::string tally;
+    const char *names[3] = {"info", "warning", "error"};
+    for (int s = 2; s >= 0; --s)
+      if (counts[s])
+        tally += (tally.empty() ? "" : ", ") + std::to_string(counts[s]) + " " + names[s] +
+                 (counts[s] > 1 && s > 0 ? "s" : "");
+    out += "\n" + code + " (" + tally + ")\n";
+    for (size_t k = i; k < end; ++k) {
+      if (maxPerCode > 0 && k - i == maxPerCode) {
+        out += "  ... and " + std::to_string(end - k) + " more (see --json)\n";
+        break;
+      }
+      const Diagnostic &d = report.findings[k];
+      out += "  " + d.loc.str() + ": " + severityName(d.severity) + ": " + d.message + "\n";
+    }
+    i = end;
+  }
+  const char *verdict = report.exitCode() == 0   ? "clean"
+                        : report.exitCode() == 1 ? "usable, with warnings"
+                                                 : "errors: fix them before solving";
+  out += "\n" + std::to_string(report.errors) + " errors, " + std::to_string(report.warnings) +
+         " warnings, " + std::to_string(report.infos) + " notes: " + verdict + "\n";
+  return out;
+}
+
+std::string reportToJson(const CheckReport &report) {
+  nlohmann::ordered_json j;
+  j["scene"] = report.scene;
+  j["exitCode"] = report.exitCode();
+  j["summary"] = {{"faces", report.faces},       {"vertices", report.vertices},
+                  {"objects", report.objects},   {"materials", report.materials},
+                  {"extent", report.extent},     {"errors", report.errors},
+                  {"warnings", report.warnings}, {"infos", report.infos}};
+  nlohmann::ordered_json counts = nlohmann::ordered_json::object();
+  for (const Diagnostic &d : report.findings) counts[d.code] = counts.value(d.code, 0) + 1;
+  j["counts"] = counts;
+  nlohmann::ordered_json findings = nlohmann::ordered_json::array();
+  for (const Diagnostic &d : report.findings)
+    findings.push_back({{"code", d.code},
+                        {"severity", severityName(d.severity)},
+                        {"message", d.message},
+                        {"file", d.loc.file},
+                        {"line", d.loc.line},
+                        {"object", d.object},
+                        {"face", d.face},
+                        {"value", std::isfinite(d.value) ? d.value : 0.0}});
+  j["findings"] = findings;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace hrad
