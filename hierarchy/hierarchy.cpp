@@ -1,0 +1,237 @@
+#include "hierarchy/hierarchy.h"
+
+#include "core/error.h"
+#include "core/random.h"
+
+#include <cmath>
+
+namespace hrad {
+
+const char *refineReasonName(RefineReason r) {
+  switch (r) {
+    case RefineReason::None:
+      return "none";
+    case RefineReason::NearLight:
+      return "near-light";
+    case RefineReason::Shadow:
+      return "shadow-boundary";
+    case RefineReason::Gradient:
+      return "gradient";
+    case RefineReason::MinArea:
+      return "min-area-stop";
+  }
+  return "none";
+}
+
+Hierarchy::Hierarchy(const Scene &scene) : scene_(&scene) {
+  elements_.reserve(scene.patches.size() * 4);
+  convex_.resize(scene.patches.size());
+  for (uint32_t p = 0; p < scene.patches.size(); ++p) {
+    convex_[p] = mesh::isConvex(scene.patches[p].polygon);
+    addElement(p, kInvalidId, scene.patches[p].bounds2, 0);
+  }
+}
+
+uint32_t Hierarchy::addElement(uint32_t patch, uint32_t parent, const Bounds2 &cell,
+                               uint8_t depth) {
+  const Patch &P = scene_->patches[patch];
+  Element e;
+  e.cell = cell;
+  e.patch = patch;
+  e.parent = parent;
+  e.depth = depth;
+  mesh::CellClass cls = mesh::classifyCell(cell, P.polygon);
+  if (cls == mesh::CellClass::Outside) return kInvalidId;
+  if (cls == mesh::CellClass::Inside) {
+    e.area = cell.area();
+    e.centroid = P.to3D(cell.center());
+  } else {
+    mesh::Region region = mesh::clipCell(cell, P.polygon);
+    if (region.empty() || !(region.area > 0.0)) return kInvalidId;
+    e.area = region.area;
+    // Centroid of the region from its triangles
+    Vec2 c(0.0);
+    for (const mesh::Triangle2 &t : region.triangles) {
+      double a = 0.5 * cross2(t[1] - t[0], t[2] - t[0]);
+      c += a * (t[0] + t[1] + t[2]) / 3.0;
+    }
+    e.centroid = P.to3D(c / region.area);
+    e.region = uint32_t(regions_.size());
+    regions_.push_back(std::move(region));
+  }
+  elements_.push_back(e);
+  return uint32_t(elements_.size() - 1);
+}
+
+int Hierarchy::subdivide(uint32_t id) {
+  if (!elements_[id].isLeaf()) return elements_[id].childCount;
+  const Element e = elements_[id];
+  if (e.depth >= kMaxDepth) return 0;
+  Vec2 lo = e.cell.lo, hi = e.cell.hi, mid = e.cell.center();
+  Vec2 size = e.cell.size();
+  Bounds2 cells[4];
+  int nCells = 0;
+  if (size.x > 2.0 * size.y) {
+    cells[nCells++] = Bounds2{lo, {mid.x, hi.y}};
+    cells[nCells++] = Bounds2{{mid.x, lo.y}, hi};
+  } else if (size.y > 2.0 * size.x) {
+    cells[nCells++] = Bounds2{lo, {hi.x, mid.y}};
+    cells[nCells++] = Bounds2{{lo.x, mid.y}, hi};
+  } else {
+    cells[nCells++] = Bounds2{lo, mid};
+    cells[nCells++] = Bounds2{{mid.x, lo.y}, {hi.x, mid.y}};
+    cells[nCells++] = Bounds2{{lo.x, mid.y}, {mid.x, hi.y}};
+    cells[nCells++] = Bounds2{mid, hi};
+  }
+  uint32_t first = kInvalidId;
+  int count = 0;
+  double areaSum = 0.0;
+  for (int i = 0; i < nCells; ++i) {
+    uint32_t c = addElement(e.patch, id, cells[i], uint8_t(e.depth + 1));
+    if (c == kInvalidId) continue;
+    if (first == kInvalidId) first = c;
+    areaSum += elements_[c].area;
+    ++count;
+  }
+  if (count == 0) return 0;
+  // Children partition the parent: make their areas sum to it exactly (clipping round-off).
+  double scale = e.area / areaSum;
+  for (int i = 0; i < count; ++i) elements_[first + i].area *= scale;
+  elements_[id].firstChild = first;
+  elements_[id].childCount = uint8_t(count);
+  return count;
+}
+
+const mesh::Region &Hierarchy::region(uint32_t id, mesh::Region &scratch) const {
+  const Element &e = elements_[id];
+  if (e.region != kInvalidId) return regions_[e.region];
+  scratch.rings.assign(
+      1, {e.cell.lo, {e.cell.hi.x, e.cell.lo.y}, e.cell.hi, {e.cell.lo.x, e.cell.hi.y}});
+  const mesh::Ring &r = scratch.rings[0];
+  scratch.triangles = {{r[0], r[1], r[2]}, {r[0], r[2], r[3]}};
+  scratch.area = e.area;
+  return scratch;
+}
+
+void Hierarchy::polygons3D(uint32_t id, std::vector<std::vector<Vec3>> &out) const {
+  const Patch &P = patchOf(id);
+  mesh::Region scratch;
+  for (const mesh::Ring &ring : region(id, scratch).rings) {
+    std::vector<Vec3> poly;
+    poly.reserve(ring.size());
+    for (const Vec2 &q : ring) poly.push_back(P.to3D(q));
+    out.push_back(std::move(poly));
+  }
+}
+
+void Hierarchy::quadrature(uint32_t id, int n, std::vector<Vec3> &points) const {
+  const Element &e = elements_[id];
+  const Patch &P = patchOf(id);
+  points.clear();
+  if (n <= 1) {
+    points.push_back(e.centroid);
+    return;
+  }
+  if (e.region == kInvalidId) {
+    // Tensor Gauss-Legendre rule on the cell (2x2, or 3x3 midpoint for n >= 9)
+    int k = n >= 9 ? 3 : 2;
+    static const double g2[2] = {0.5 - 0.5 / std::sqrt(3.0), 0.5 + 0.5 / std::sqrt(3.0)};
+    static const double g3[3] = {1.0 / 6.0, 0.5, 5.0 / 6.0};
+    const double *g = k == 2 ? g2 : g3;
+    Vec2 s = e.cell.size();
+    for (int j = 0; j < k; ++j)
+      for (int i = 0; i < k; ++i)
+        points.push_back(P.to3D(e.cell.lo + Vec2(g[i] * s.x, g[j] * s.y)));
+    return;
+  }
+  // Clipped region: equal-weight stratified points spread over its triangles by area
+  stratified(id, n, 0x51ed27u, points);
+}
+
+void Hierarchy::stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> &points) const {
+  const Element &e = elements_[id];
+  const Patch &P = patchOf(id);
+  points.clear();
+  uint64_t h = hashIds(id, seed);
+  uint32_t s0 = uint32_t(h), s1 = uint32_t(h >> 32);
+  mesh::Region scratch;
+  const mesh::Region &r = region(id, scratch);
+  // Cumulative triangle areas for picking a triangle with the first coordinate
+  double total = 0.0;
+  double cdf[64];
+  size_t nt = std::min<size_t>(r.triangles.size(), 64);
+  for (size_t t = 0; t < nt; ++t) {
+    const mesh::Triangle2 &T = r.triangles[t];
+    total += 0.5 * std::abs(cross2(T[1] - T[0], T[2] - T[0]));
+    cdf[t] = total;
+  }
+  for (int k = 0; k < n; ++k) {
+    double u = radicalInverse2(uint32_t(k), s0);
+    double v = sobol2(uint32_t(k), s1);
+    Vec2 q;
+    if (e.region == kInvalidId) {
+      q = e.cell.lo + Vec2(u, v) * e.cell.size();
+    } else {
+      double x = u * total;
+      size_t t = 0;
+      while (t + 1 < nt && cdf[t] < x) ++t;
+      double lo = t ? cdf[t - 1] : 0.0;
+      double w = cdf[t] - lo;
+      double a = w > 0.0 ? std::clamp((x - lo) / w, 0.0, 1.0) : 0.5;
+      // Uniform point in triangle t from (a, v) (square-root parameterisation)
+      const mesh::Triangle2 &T = r.triangles[t];
+      double sa = std::sqrt(a);
+      q = (1.0 - sa) * T[0] + sa * (1.0 - v) * T[1] + sa * v * T[2];
+    }
+    points.push_back(P.to3D(q));
+  }
+}
+
+uint32_t Hierarchy::findLeaf(uint32_t patch, const Vec2 &q) const {
+  uint32_t id = patch;
+  while (!elements_[id].isLeaf()) {
+    const Element &e = elements_[id];
+    uint32_t next = kInvalidId;
+    double bestDist = std::numeric_limits<double>::infinity();
+    for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
+      const Bounds2 &b = elements_[c].cell;
+      Vec2 d = glm::max(glm::max(b.lo - q, q - b.hi), Vec2(0.0));
+      double dist = glm::dot(d, d);
+      if (dist < bestDist) bestDist = dist, next = c;
+    }
+    id = next;
+  }
+  return id;
+}
+
+void Hierarchy::leavesOf(uint32_t id, std::vector<uint32_t> &out) const {
+  const Element &e = elements_[id];
+  if (e.isLeaf()) {
+    out.push_back(id);
+    return;
+  }
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) leavesOf(c, out);
+}
+
+int Hierarchy::maxDepth() const {
+  int d = 0;
+  for (const Element &e : elements_) d = std::max(d, int(e.depth));
+  return d;
+}
+
+size_t Hierarchy::leafCount() const {
+  size_t n = 0;
+  for (const Element &e : elements_) n += e.isLeaf();
+  return n;
+}
+
+size_t Hierarchy::memoryBytes() const {
+  size_t bytes = elements_.capacity() * sizeof(Element);
+  for (const mesh::Region &r : regions_)
+    bytes += sizeof(mesh::Region) + r.triangles.capacity() * sizeof(mesh::Triangle2);
+  for (const mesh::Region &r : regions_)
+    for (const mesh::Ring &ring : r.rings) bytes += ring.capacity() * sizeof(Vec2);
+  return bytes;
+}
+
+}  // namespace hrad

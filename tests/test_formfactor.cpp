@@ -1,1 +1,142 @@
+// Form factors: the closed-form kernel, and element-to-element form factors from the solver's
+// links, against Howell's catalog.
 #include <doctest/doctest.h>
+
+#include "radiosity/formfactor.h"
+#include "radiosity/solver.h"
+#include "test_util.h"
+
+#include <cmath>
+
+using namespace hrad;
+using V = glm::dvec3;
+
+namespace {
+
+std::vector<Vec3> rectangle(V o, V u, V v) {
+  return {o, o + u, o + u + v, o + v};
+}
+
+// Area-weighted sum of the form factors out of every leaf of `patches`: F(union -> all sources).
+double formFactorOut(const Solver &s, const std::vector<uint32_t> &patches) {
+  const Hierarchy &h = s.hierarchy();
+  double num = 0.0, area = 0.0;
+  for (uint32_t p : patches) {
+    std::vector<uint32_t> leaves;
+    h.leavesOf(p, leaves);
+    for (uint32_t id : leaves) num += h[id].area * s.formFactorSum(id);
+    area += h[p].area;
+  }
+  return num / area;
+}
+
+SolverOptions fine() {
+  SolverOptions o;
+  o.eps = 1e-5;
+  o.minArea = 1e-5;
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("point to rectangle matches Howell B-3") {
+  for (double c : {0.1, 1.0, 3.7})
+    for (double a : {0.5, 1.0, 2.0}) {
+      double b = 1.3;
+      auto poly = rectangle(V(0, 0, c), V(0, b, 0), V(a, 0, 0));  // faces down (-z)
+      double f = pointToPolygon(V(0.0), V(0, 0, 1), poly, V(0, 0, -1));
+      CHECK(test::relDiff(f, closedform::pointToRectangleCorner(a, b, c)) < 1e-12);
+    }
+}
+
+TEST_CASE("point behind a source or a source behind the point gives zero") {
+  auto poly = rectangle(V(0, 0, 1), V(0, 1, 0), V(1, 0, 0));                 // faces -z
+  CHECK(pointToPolygon(V(0, 0, 2), V(0, 0, -1), poly, V(0, 0, -1)) == 0.0);  // behind the source
+  CHECK(pointToPolygon(V(0.0), V(0, 0, -1), poly, V(0, 0, -1)) == 0.0);      // facing away
+}
+
+TEST_CASE("a source straddling the tangent plane counts only its part above") {
+  // A vertical rectangle x in [1,2], z in [-1, 1] facing -x, seen from the origin (normal +z)
+  auto full = rectangle(V(1, -0.5, -1), V(0, 1, 0), V(0, 0, 2));
+  auto upper = rectangle(V(1, -0.5, 0), V(0, 1, 0), V(0, 0, 1));
+  for (auto &p : full) p.x = 1.0;
+  double a = pointToPolygon(V(0.0), V(0, 0, 1), full, V(-1, 0, 0));
+  double b = pointToPolygon(V(0.0), V(0, 0, 1), upper, V(-1, 0, 0));
+  CHECK(a > 0.0);
+  CHECK(test::relDiff(a, b) < 1e-12);
+}
+
+TEST_CASE("Howell closed forms are self-consistent") {
+  // Unit squares at unit distance: the classic 0.1998
+  CHECK(test::relDiff(closedform::parallelRectangles(1, 1, 1), 0.19982) < 1e-4);
+  // Perpendicular unit squares sharing an edge: 0.20004
+  CHECK(test::relDiff(closedform::perpendicularRectangles(1, 1, 1), 0.20004) < 1e-4);
+  // Reciprocity of the perpendicular formula
+  CHECK(test::relDiff(2.0 * closedform::perpendicularRectangles(2, 1, 1),
+                      1.0 * closedform::perpendicularRectangles(1, 2, 1)) < 1e-12);
+}
+
+TEST_CASE("parallel squares: element form factors sum to Howell C-11") {
+  test::ObjBuilder b;
+  b.material("light", V(0.0), V(1.0));
+  b.material("white", V(0.5));
+  b.rect("white", V(0, 0, 0), V(1, 0, 0), V(0, 1, 0));  // receiver, faces +z
+  b.rect("light", V(0, 0, 1), V(0, 1, 0), V(1, 0, 0));  // source at z=1, faces -z
+  Scene scene = loadScene(b.write("parallel"));
+  Solver s(scene, fine());
+  s.solve();
+  CHECK(test::relDiff(formFactorOut(s, {0}), closedform::parallelRectangles(1, 1, 1)) < 2e-3);
+  // Irradiance on the receiver equals E F (the source does not reflect)
+  std::vector<uint32_t> leaves;
+  s.hierarchy().leavesOf(0, leaves);
+  double power = 0.0;
+  for (uint32_t id : leaves) power += s.hierarchy()[id].area * s.irradiance(id).r;
+  CHECK(test::relDiff(power, kPi * closedform::parallelRectangles(1, 1, 1)) < 2e-3);
+}
+
+TEST_CASE("perpendicular squares sharing an edge: Howell C-14 and reciprocity") {
+  test::ObjBuilder b;
+  b.material("light", V(0.5), V(1.0));
+  b.material("white", V(0.5), V(0.0));
+  b.rect("white", V(0, 0, 0), V(0, 0, 1), V(2, 0, 0));  // floor 2 (x) by 1 (z), faces +y
+  b.rect("light", V(0, 0, 0), V(0, 1, 0), V(0, 0, 1));  // wall x=0, 1 by 1, faces +x
+  Scene scene = loadScene(b.write("perpendicular"));
+  Solver s(scene, fine());
+  s.solve();
+  double F01 = formFactorOut(s, {0});  // floor (w=2) -> wall (h=1), common edge l=1
+  double F10 = formFactorOut(s, {1});
+  CHECK(test::relDiff(F01, closedform::perpendicularRectangles(2, 1, 1)) < 3e-3);
+  CHECK(test::relDiff(F10, closedform::perpendicularRectangles(1, 2, 1)) < 3e-3);
+  CHECK(test::relDiff(2.0 * F01, 1.0 * F10) < 5e-3);
+}
+
+TEST_CASE("coaxial disks: Howell C-41") {
+  test::ObjBuilder b;
+  b.material("light", V(0.0), V(1.0));
+  b.material("white", V(0.5));
+  const int n = 256;
+  const double r1 = 0.5, r2 = 1.0, d = 1.0;
+  std::vector<V> lower, upper;
+  for (int i = 0; i < n; ++i) {
+    double t = 2.0 * kPi * i / n;
+    lower.push_back(V(r1 * std::cos(t), r1 * std::sin(t), 0.0));  // CCW from +z
+    upper.push_back(V(r2 * std::cos(-t), r2 * std::sin(-t), d));  // CCW from -z
+  }
+  b.polygon("white", lower);
+  b.polygon("light", upper);
+  Scene scene = loadScene(b.write("disks"));
+  Solver s(scene, fine());
+  s.solve();
+  // The polygons' areas differ from the disks' by (1 - sin(2 pi/n) n / 2 pi) ~ 1e-4
+  CHECK(test::relDiff(formFactorOut(s, {0}), closedform::coaxialDisks(r1, r2, d)) < 3e-3);
+}
+
+TEST_CASE("form factors out of each face of a closed cube sum to one") {
+  test::ObjBuilder b;
+  b.material("wall", V(0.5), V(1.0 / kPi));
+  test::addClosedBox(b, "wall", 1.0, 1);
+  Scene scene = loadScene(b.write("cube"));
+  Solver s(scene, fine());
+  s.solve();
+  for (uint32_t p = 0; p < 6; ++p) CHECK(test::relDiff(formFactorOut(s, {p}), 1.0) < 3e-3);
+}

@@ -1,1 +1,149 @@
+// The hierarchical solver: furnace, conservation, determinism, scale invariance, probes.
 #include <doctest/doctest.h>
+
+#include "radiosity/formfactor.h"
+#include "radiosity/probe.h"
+#include "radiosity/solver.h"
+#include "test_util.h"
+
+#include <tbb/global_control.h>
+
+#include <cmath>
+
+using namespace hrad;
+using V = glm::dvec3;
+
+namespace {
+
+std::string furnaceScene(double rho, double ke, double scale = 1.0, const std::string &tag = "") {
+  test::ObjBuilder b;
+  b.material("wall", V(rho), V(ke));
+  b.setScale(scale);
+  test::addClosedBox(b, "wall", 1.0, 2);
+  char name[128];
+  std::snprintf(name, sizeof name, "furnace_%g_%g_%g%s", rho, ke, scale, tag.c_str());
+  return b.write(name);
+}
+
+// A floor under an area light with a square occluder between them.
+std::string shadowScene(double scale) {
+  test::ObjBuilder b;
+  b.material("light", V(0.0), V(10.0));
+  b.material("white", V(0.6));
+  b.material("black", V(0.0));
+  b.setScale(scale);
+  b.rect("white", V(-4, 0, -4), V(0, 0, 8), V(8, 0, 0));        // floor, faces +y
+  b.rect("light", V(-0.5, 3, -0.5), V(1, 0, 0), V(0, 0, 1));    // light, faces -y
+  b.rect("black", V(-0.5, 1.5, -0.5), V(1, 0, 0), V(0, 0, 1));  // occluder bottom, faces -y
+  b.rect("black", V(-0.5, 1.5, -0.5), V(0, 0, 1), V(1, 0, 0));  // occluder top, faces +y
+  char name[64];
+  std::snprintf(name, sizeof name, "shadow_%g", scale);
+  return b.write(name);
+}
+
+std::vector<uint32_t> allLeaves(const Solver &s) {
+  std::vector<uint32_t> out;
+  for (uint32_t p = 0; p < s.hierarchy().patchCount(); ++p) s.hierarchy().leavesOf(p, out);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("furnace: B = E / (1 - rho) on every element") {
+  for (double rho : {0.0, 0.5, 0.9, 0.99, 0.999}) {
+    CAPTURE(rho);
+    Scene scene = loadScene(furnaceScene(rho, 1.0 / kPi));
+    SolverOptions o;
+    o.tolerance = 1e-6;
+    Solver s(scene, o);
+    s.solve();
+    const double expected = 1.0 / (1.0 - rho);
+    for (uint32_t id : allLeaves(s)) {
+      REQUIRE(std::isfinite(s.radiosity(id).r));
+      CHECK(test::relDiff(s.radiosity(id).r, expected) < 2e-3);
+    }
+    // Energy: all emitted power is absorbed in a closed box
+    const EnergyBalance &e = s.energy();
+    CHECK(test::relDiff(e.absorbed.r, e.emitted.r) < 3e-3);
+  }
+}
+
+TEST_CASE("push-pull conserves power") {
+  Scene scene = loadScene(shadowScene(1.0));
+  Solver s(scene, SolverOptions{});
+  s.solve();
+  const Hierarchy &h = s.hierarchy();
+  // Every interior element's radiosity is the area average of its children
+  for (uint32_t id = 0; id < h.size(); ++id) {
+    const Element &e = h[id];
+    if (e.isLeaf()) continue;
+    RGB acc(0.0);
+    double area = 0.0;
+    for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
+      acc += h[c].area * s.radiosity(c);
+      area += h[c].area;
+    }
+    CHECK(test::relDiff(area, e.area) < 1e-12);
+    CHECK(test::relDiff(acc.r / area, s.radiosity(id).r) < 1e-12);
+  }
+  // Power gathered on all links equals the power arriving at the leaves after the push
+  double gathered = 0.0, arrived = 0.0;
+  for (const Link &l : s.links())
+    gathered += h[l.receiver].area * double(l.F) * s.radiosity(l.source).g;
+  for (uint32_t id : allLeaves(s)) arrived += h[id].area * s.irradiance(id).g;
+  CHECK(test::relDiff(arrived, gathered) < 1e-9);
+}
+
+TEST_CASE("identical results across runs and thread counts") {
+  Scene scene = loadScene(shadowScene(1.0));
+  auto run = [&](int threads) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, size_t(threads));
+    Solver s(scene, SolverOptions{});
+    s.solve();
+    std::vector<double> out;
+    for (uint32_t id = 0; id < s.hierarchy().size(); ++id) {
+      out.push_back(s.radiosity(id).r);
+      out.push_back(s.irradiance(id).b);
+    }
+    out.push_back(double(s.links().size()));
+    return out;
+  };
+  auto a = run(1), b = run(2), c = run(2);
+  CHECK(a.size() == b.size());
+  CHECK(a == b);
+  CHECK(b == c);
+}
+
+TEST_CASE("scale invariance: the same mesh and irradiance at 1e-3 and 1e3") {
+  Scene s1 = loadScene(shadowScene(1.0));
+  Solver a(s1, SolverOptions{});
+  a.solve();
+  for (double k : {1e-3, 1e3}) {
+    CAPTURE(k);
+    Scene sk = loadScene(shadowScene(k));
+    Solver b(sk, SolverOptions{});
+    b.solve();
+    REQUIRE(b.hierarchy().size() == a.hierarchy().size());
+    CHECK(b.links().size() == a.links().size());
+    for (uint32_t id = 0; id < a.hierarchy().size(); ++id) {
+      // Irradiance is power per area: the light's radiance is fixed, so it does not scale
+      CHECK(test::relDiff(b.irradiance(id).r, a.irradiance(id).r) < 1e-6);
+      CHECK(test::relDiff(b.hierarchy()[id].area, a.hierarchy()[id].area * k * k) < 1e-9);
+    }
+  }
+}
+
+TEST_CASE("probe on the unshadowed floor matches the point-to-rectangle closed form") {
+  Scene scene = loadScene(shadowScene(1.0));
+  Solver s(scene, SolverOptions{});
+  s.solve();
+  ProbeOptions po;
+  // A point far enough out that the occluder does not block the light: x = 3.0
+  Vec3 x(3.0, 0.0, 0.0), n(0, 1, 0);
+  std::vector<Vec3> light = {V(-0.5, 3, -0.5), V(0.5, 3, -0.5), V(0.5, 3, 0.5), V(-0.5, 3, 0.5)};
+  double F = pointToPolygon(x, n, light, V(0, -1, 0));
+  RGB direct = probeDirect(s, x, n, po);
+  CHECK(test::relDiff(direct.r, kPi * 10.0 * F) < 1e-9);
+  // Straight below the occluder's centre the light is hidden entirely
+  CHECK(probeDirect(s, Vec3(0, 0, 0), n, po).r == 0.0);
+}

@@ -1,4 +1,148 @@
+// hrad solve, hrad probe.
 #include "commands.h"
+#include "outputs.h"
+#include "solve_args.h"
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/stats.h"
+#include "radiosity/probe.h"
+#include "scene/scene.h"
+
+#include <tbb/parallel_for.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
 namespace hrad::cli {
-void addSolveCommands(CLI::App &, int &) {}
+
+namespace {
+
+struct SolveCommand {
+  std::string scene, elementsCsv, statsJson;
+  SolveArgs solve;
+};
+
+struct ProbeCommand {
+  std::string scene, points, output;
+  SolveArgs solve;
+  int directSamples = 256;
+};
+
+struct ProbePoint {
+  Vec3 x, n;
+};
+
+std::vector<ProbePoint> readProbePoints(const std::string &path) {
+  std::ifstream in(path);
+  if (!in) throw Error(FileLoc{path}, "cannot open points file");
+  std::vector<ProbePoint> points;
+  std::string line;
+  int lineNo = 0;
+  bool header = false;
+  while (std::getline(in, line)) {
+    ++lineNo;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.find_first_not_of(" \t") == std::string::npos) continue;
+    if (!header) {
+      std::string h;
+      for (char c : line)
+        if (c != ' ' && c != '\t') h += c;
+      if (h != "x,y,z,nx,ny,nz")
+        throw Error(FileLoc{path, lineNo},
+                    "expected the header 'x,y,z,nx,ny,nz', got '" + line + "'");
+      header = true;
+      continue;
+    }
+    double v[6];
+    std::stringstream ss(line);
+    std::string field;
+    int k = 0;
+    while (std::getline(ss, field, ',')) {
+      if (k >= 6) throw Error(FileLoc{path, lineNo}, "more than 6 columns");
+      char *end = nullptr;
+      v[k] = std::strtod(field.c_str(), &end);
+      while (end && (*end == ' ' || *end == '\t')) ++end;
+      if (end == field.c_str() || (end && *end) || !std::isfinite(v[k]))
+        throw Error(FileLoc{path, lineNo, k + 1}, "not a finite number: '" + field + "'");
+      ++k;
+    }
+    if (k != 6) throw Error(FileLoc{path, lineNo}, "expected 6 columns, got " + std::to_string(k));
+    Vec3 n(v[3], v[4], v[5]);
+    double len = glm::length(n);
+    if (!(len > 0.0)) throw Error(FileLoc{path, lineNo}, "normal has zero length");
+    points.push_back({Vec3(v[0], v[1], v[2]), n / len});
+  }
+  if (!header) throw Error(FileLoc{path}, "empty points file (expected header x,y,z,nx,ny,nz)");
+  return points;
+}
+
+}  // namespace
+
+void addSolveCommands(CLI::App &app, int &exitCode) {
+  auto solveCmd = std::make_shared<SolveCommand>();
+  CLI::App *solve = app.add_subcommand("solve", "solve a scene's radiosity");
+  solve->add_option("scene", solveCmd->scene, "scene (.obj or .json)")->required();
+  solve->add_option("--export-elements", solveCmd->elementsCsv,
+                    "write one CSV row per leaf element");
+  solve->add_option("--stats", solveCmd->statsJson,
+                    "write counts, timings, memory and energy as JSON");
+  addSolveOptions(solve, solveCmd->solve);
+  solve->callback([solveCmd, &exitCode]() {
+    SolveEnvironment env(solveCmd->solve);
+    Timer loadTimer;
+    Scene scene = loadScene(solveCmd->scene);
+    double loadSeconds = loadTimer.seconds();
+    SolverOptions options = resolveSolverOptions(solveCmd->solve, scene);
+    options.cancel = env.cancel();
+    Solver solver(scene, options);
+    solver.solve();
+    printSolveSummary(solver);
+    if (!solveCmd->elementsCsv.empty()) writeElementsCSV(solver, solveCmd->elementsCsv);
+    if (!solveCmd->statsJson.empty()) writeStatsJSON(solver, solveCmd->statsJson, loadSeconds);
+    exitCode = solver.stats().cancelled ? 130 : 0;
+  });
+
+  auto probeCmd = std::make_shared<ProbeCommand>();
+  CLI::App *probe = app.add_subcommand("probe", "irradiance at given points of a solved scene");
+  probe->add_option("scene", probeCmd->scene, "scene (.obj or .json)")->required();
+  probe->add_option("--points", probeCmd->points, "CSV with header x,y,z,nx,ny,nz")->required();
+  probe
+      ->add_option("-o,--output", probeCmd->output, "CSV: the input columns plus irr_r,irr_g,irr_b")
+      ->required();
+  probe
+      ->add_option("--direct-samples", probeCmd->directSamples,
+                   "shadow rays per emitter (default 256)")
+      ->check(CLI::Range(1, 1 << 16));
+  addSolveOptions(probe, probeCmd->solve);
+  probe->callback([probeCmd, &exitCode]() {
+    SolveEnvironment env(probeCmd->solve);
+    std::vector<ProbePoint> points = readProbePoints(probeCmd->points);
+    Scene scene = loadScene(probeCmd->scene);
+    SolverOptions options = resolveSolverOptions(probeCmd->solve, scene);
+    options.cancel = env.cancel();
+    Solver solver(scene, options);
+    solver.solve();
+    printSolveSummary(solver);
+    ProbeOptions po;
+    po.directSamples = probeCmd->directSamples;
+    std::vector<RGB> irr(points.size());
+    tbb::parallel_for(size_t(0), points.size(), [&](size_t i) {
+      irr[i] = probeIrradiance(solver, points[i].x, points[i].n, po);
+    });
+    writeFileAtomically(probeCmd->output, [&](std::ostream &out) {
+      out << "x,y,z,nx,ny,nz,irr_r,irr_g,irr_b\n";
+      char buf[256];
+      for (size_t i = 0; i < points.size(); ++i) {
+        const ProbePoint &p = points[i];
+        std::snprintf(buf, sizeof buf, "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", p.x.x,
+                      p.x.y, p.x.z, p.n.x, p.n.y, p.n.z, irr[i].r, irr[i].g, irr[i].b);
+        out << buf;
+      }
+    });
+    exitCode = 0;
+  });
+}
+
 }  // namespace hrad::cli

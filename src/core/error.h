@@ -38,7 +38,7 @@ class Error : public std::runtime_error {
 
 }  // namespace hrad
 
-#define HRAD_CHECK(cond) \
-  do {                   \
+#define HRAD_CHECK(cond)                                         \
+  do {                                                           \
     if (!(cond)) ::hrad::checkFailed(#cond, __FILE__, __LINE__); \
   } while (0)

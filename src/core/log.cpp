@@ -10,8 +10,12 @@ std::atomic<bool> gQuiet{false};
 std::mutex gOutputMutex;
 }  // namespace
 
-void setQuiet(bool q) { gQuiet = q; }
-bool quiet() { return gQuiet; }
+void setQuiet(bool q) {
+  gQuiet = q;
+}
+bool quiet() {
+  return gQuiet;
+}
 
 void logInfo(const std::string &message) {
   if (gQuiet) return;
@@ -25,9 +29,13 @@ void logWarning(const std::string &message) {
 }
 
 Progress::Progress(std::string label, uint64_t total)
-    : label_(std::move(label)), total_(total ? total : 1), start_(std::chrono::steady_clock::now()) {}
+    : label_(std::move(label)),
+      total_(total ? total : 1),
+      start_(std::chrono::steady_clock::now()) {}
 
-Progress::~Progress() { done(); }
+Progress::~Progress() {
+  done();
+}
 
 void Progress::update(uint64_t n) {
   uint64_t d = done_.fetch_add(n) + n;

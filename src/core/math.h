@@ -20,7 +20,9 @@ inline constexpr double kPi = 3.14159265358979323846;
 inline constexpr double kInvPi = 1.0 / kPi;
 inline constexpr uint32_t kInvalidId = 0xffffffffu;
 
-inline double cross2(const Vec2 &a, const Vec2 &b) { return a.x * b.y - a.y * b.x; }
+inline double cross2(const Vec2 &a, const Vec2 &b) {
+  return a.x * b.y - a.y * b.x;
+}
 
 inline bool isFinite(const Vec3 &v) {
   return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);

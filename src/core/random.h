@@ -23,9 +23,12 @@ inline uint64_t hashIds(uint64_t a, uint64_t b = 0, uint64_t c = 0) {
 }
 
 // A uniform double in [0, 1) from a 64-bit hash.
-inline double hashToUnit(uint64_t h) { return double(h >> 11) * 0x1.0p-53; }
+inline double hashToUnit(uint64_t h) {
+  return double(h >> 11) * 0x1.0p-53;
+}
 
-// Base-2 radical inverse (van der Corput) with a scramble: the first coordinate of a (0,2)-sequence.
+// Base-2 radical inverse (van der Corput) with a scramble: the first coordinate of a
+// (0,2)-sequence.
 inline double radicalInverse2(uint32_t i, uint32_t scramble = 0) {
   i = (i << 16) | (i >> 16);
   i = ((i & 0x00ff00ffu) << 8) | ((i & 0xff00ff00u) >> 8);

@@ -1,0 +1,79 @@
+#include "radiosity/oracle.h"
+
+#include "core/error.h"
+#include "core/random.h"
+#include "radiosity/formfactor.h"
+
+namespace hrad {
+
+bool mayExchange(const Patch &a, const Patch &b) {
+  auto anyInFront = [](const Patch &plane, const Patch &other) {
+    double scale = std::sqrt(plane.area) + std::sqrt(other.area);
+    for (const Vec3 &v : other.vertices)
+      if (glm::dot(v - plane.vertices[0], plane.normal) > 1e-9 * scale) return true;
+    return false;
+  };
+  return anyInFront(a, b) && anyInFront(b, a);
+}
+
+LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
+                          uint32_t source, const OracleParams &params, OracleScratch &s) {
+  LinkEstimate est;
+  const Patch &R = h.patchOf(receiver);
+  const Patch &S = h.patchOf(source);
+  h.quadrature(receiver, params.quadraturePoints, s.receiverPoints);
+  s.sourcePolys.clear();
+  h.polygons3D(source, s.sourcePolys);
+  const size_t nq = s.receiverPoints.size();
+  HRAD_CHECK(nq <= 16);
+
+  // Unoccluded kernel at each receiver point
+  double fk[16];
+  double fmin = 1e300, fmax = -1e300, fsum = 0.0;
+  for (size_t k = 0; k < nq; ++k) {
+    double f = 0.0;
+    for (const auto &poly : s.sourcePolys)
+      f += pointToPolygon(s.receiverPoints[k], R.normal, poly, S.normal);
+    fk[k] = f;
+    fmin = std::min(fmin, f), fmax = std::max(fmax, f);
+    fsum += f;
+  }
+  if (!(fmax > 0.0)) return est;
+  // The one-point rule at the centroid against the quadrature: an estimate of the quadrature
+  // error that symmetric configurations (where all points agree) cannot hide.
+  double fc = 0.0;
+  const Vec3 centroid = h[receiver].centroid;
+  for (const auto &poly : s.sourcePolys) fc += pointToPolygon(centroid, R.normal, poly, S.normal);
+  const double spread = std::max(fmax - fmin, std::abs(fc - fsum / double(nq)));
+
+  // Visibility from each receiver point to stratified source points
+  const int nv = params.visibilitySamples;
+  s.segments.clear();
+  for (size_t k = 0; k < nq; ++k) {
+    if (fk[k] <= 0.0) continue;
+    h.stratified(source, nv, hashIds(receiver, source, k), s.sourcePoints);
+    for (const Vec3 &y : s.sourcePoints) s.segments.push_back({s.receiverPoints[k], y});
+  }
+  s.visible.resize(s.segments.size());
+  vis.visible(s.segments, s.visible);
+  est.rays = uint32_t(s.segments.size());
+
+  double fvSum = 0.0;
+  int blocked = 0, open = 0;
+  size_t seg = 0;
+  for (size_t k = 0; k < nq; ++k) {
+    if (fk[k] <= 0.0) continue;
+    int v = 0;
+    for (int m = 0; m < nv; ++m) v += s.visible[seg++];
+    open += v;
+    blocked += nv - v;
+    fvSum += fk[k] * double(v) / double(nv);
+  }
+  est.unoccluded = fsum / double(nq);
+  est.F = fvSum / double(nq);
+  est.kernelSpread = spread;
+  est.visibilitySpread = (open > 0 && blocked > 0) ? est.unoccluded : 0.0;
+  return est;
+}
+
+}  // namespace hrad

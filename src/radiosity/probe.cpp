@@ -1,0 +1,101 @@
+#include "radiosity/probe.h"
+
+#include "core/random.h"
+#include "radiosity/formfactor.h"
+
+#include <cstring>
+
+namespace hrad {
+
+namespace {
+
+uint64_t pointSeed(const Vec3 &x, const Vec3 &n) {
+  uint64_t h = 0;
+  for (int i = 0; i < 3; ++i) {
+    uint64_t bits;
+    std::memcpy(&bits, &x[i], sizeof bits);
+    h = hashIds(h, bits);
+    std::memcpy(&bits, &n[i], sizeof bits);
+    h = hashIds(h, bits);
+  }
+  return h;
+}
+
+struct ProbeScratch {
+  std::vector<std::vector<Vec3>> polys;
+  std::vector<Vec3> points;
+  std::vector<Segment> segments;
+  std::vector<uint8_t> visible;
+};
+
+// Unoccluded kernel from (x, n) to element id, and the visible fraction with `samples` rays.
+double visibleKernel(const Solver &solver, uint32_t id, const Vec3 &x, const Vec3 &n, int samples,
+                     uint64_t seed, ProbeScratch &s, double *unoccluded = nullptr) {
+  const Hierarchy &h = solver.hierarchy();
+  s.polys.clear();
+  h.polygons3D(id, s.polys);
+  const Vec3 &normal = h.patchOf(id).normal;
+  double f = 0.0;
+  for (const auto &poly : s.polys) f += pointToPolygon(x, n, poly, normal);
+  if (unoccluded) *unoccluded = f;
+  if (!(f > 0.0)) return 0.0;
+  h.stratified(id, samples, hashIds(seed, id), s.points);
+  s.segments.clear();
+  for (const Vec3 &y : s.points) s.segments.push_back({x, y});
+  s.visible.resize(s.segments.size());
+  solver.visibility().visible(s.segments, s.visible);
+  int v = 0;
+  for (uint8_t b : s.visible) v += b;
+  return f * double(v) / double(samples);
+}
+
+void indirectFrom(const Solver &solver, uint32_t id, const Vec3 &x, const Vec3 &n,
+                  const ProbeOptions &o, uint64_t seed, ProbeScratch &s, RGB &sum) {
+  const Hierarchy &h = solver.hierarchy();
+  const Element &e = h[id];
+  RGB reflected = solver.radiosity(id) - solver.emission(id);
+  if (!(maxComponent(reflected) > 0.0)) return;
+  if (e.isLeaf()) {
+    sum += reflected * visibleKernel(solver, id, x, n, o.indirectSamples, seed, s);
+    return;
+  }
+  // Skip whole subtrees that x cannot see
+  s.polys.clear();
+  h.polygons3D(id, s.polys);
+  double f = 0.0;
+  for (const auto &poly : s.polys) f += pointToPolygon(x, n, poly, h.patchOf(id).normal);
+  // A zero kernel means x is behind the element or the element behind x: so are its children
+  if (!(f > 0.0)) return;
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c)
+    indirectFrom(solver, c, x, n, o, seed, s, sum);
+}
+
+}  // namespace
+
+RGB probeDirect(const Solver &solver, const Vec3 &x, const Vec3 &n, const ProbeOptions &o) {
+  ProbeScratch s;
+  uint64_t seed = pointSeed(x, n);
+  RGB sum(0.0);
+  const Hierarchy &h = solver.hierarchy();
+  for (uint32_t p = 0; p < h.patchCount(); ++p) {
+    RGB E = solver.emission(p);
+    if (!(maxComponent(E) > 0.0)) continue;
+    sum += E * visibleKernel(solver, p, x, n, o.directSamples, seed, s);
+  }
+  return sum;
+}
+
+RGB probeIndirect(const Solver &solver, const Vec3 &x, const Vec3 &n, const ProbeOptions &o) {
+  ProbeScratch s;
+  uint64_t seed = pointSeed(x, n);
+  RGB sum(0.0);
+  for (uint32_t p = 0; p < solver.hierarchy().patchCount(); ++p)
+    indirectFrom(solver, p, x, n, o, seed, s, sum);
+  return sum;
+}
+
+RGB probeIrradiance(const Solver &solver, const Vec3 &x, const Vec3 &n, const ProbeOptions &o) {
+  return probeDirect(solver, x, n, o) + probeIndirect(solver, x, n, o);
+}
+
+}  // namespace hrad

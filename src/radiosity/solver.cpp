@@ -1,0 +1,419 @@
+#include "radiosity/solver.h"
+
+#include "core/error.h"
+#include "core/log.h"
+#include "core/random.h"
+#include "core/stats.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace hrad {
+
+OracleKind parseOracle(const std::string &name) {
+  if (name == "error") return OracleKind::Error;
+  if (name == "bfa") return OracleKind::BFA;
+  throw Error("unknown oracle '" + name + "' (expected error or bfa)");
+}
+
+Solver::Solver(const Scene &scene, const SolverOptions &options)
+    : scene_(&scene), options_(options), hierarchy_(scene) {
+  if (!(options_.eps > 0.0)) throw Error("--eps must be positive");
+  if (!(options_.minArea > 0.0 && options_.minArea < 1.0))
+    throw Error("--min-area must be in (0, 1)");
+  if (options_.visibilitySamples < 1 || options_.visibilitySamples > 256)
+    throw Error("visibility samples must be in 1..256");
+  visibility_ = std::make_unique<Visibility>(scene);
+  for (const Patch &p : scene.patches) {
+    const Material &m = scene.materials[p.material];
+    emission_.push_back(m.emittedRadiosity());
+    reflectance_.push_back(glm::clamp(m.reflectance, RGB(0.0), RGB(1.0)));
+  }
+  emittedLuminance_ = luminance(scene.emittedPower());
+  minArea_ = options_.minArea * scene.totalArea();
+  growArrays();
+  for (uint32_t id = 0; id < hierarchy_.size(); ++id) B_[id] = emission(id);
+}
+
+Solver::~Solver() = default;
+
+RGB Solver::emission(uint32_t id) const {
+  return emission_[hierarchy_[id].patch];
+}
+RGB Solver::reflectance(uint32_t id) const {
+  return reflectance_[hierarchy_[id].patch];
+}
+
+void Solver::growArrays() {
+  size_t old = B_.size(), n = hierarchy_.size();
+  B_.resize(n), H_.resize(n, RGB(0.0)), Hleaf_.resize(n, RGB(0.0));
+  Fsum_.resize(n, 0.0), FleafSum_.resize(n, 0.0), spread_.resize(n, 0.0);
+  enclosed_.resize(n, -1);
+  // New elements start with their parent's values (what a push would give them)
+  for (size_t id = old; id < n; ++id) {
+    uint32_t parent = hierarchy_[uint32_t(id)].parent;
+    if (parent == kInvalidId) continue;
+    B_[id] = B_[parent];
+    Hleaf_[id] = Hleaf_[parent];
+  }
+}
+
+Solver::Action Solver::decide(const Link &l, RefineReason &why) const {
+  const Element &r = hierarchy_[l.receiver];
+  const Element &s = hierarchy_[l.source];
+  const double threshold = options_.eps * (emittedLuminance_ > 0.0 ? emittedLuminance_ : 1.0);
+  // Area comparisons tolerate round-off, so that a scaled scene makes the same choices on ties
+  constexpr double kTie = 1e-9;
+  const bool canR = r.area > minArea_ * (1.0 + kTie) && r.depth < Hierarchy::kMaxDepth;
+  const bool canS = s.area > minArea_ * (1.0 + kTie) && s.depth < Hierarchy::kMaxDepth;
+  const double Bs = luminance(B_[l.source]);
+  const bool sourceEmits = maxComponent(emission_[s.patch]) > 0.0;
+  auto larger = [&](bool preferReceiver) {
+    if (canR && (!canS || r.area >= s.area * (1.0 - kTie) ||
+                 (preferReceiver && r.area * 4.0 >= s.area * (1.0 - kTie))))
+      return Action::SplitReceiver;
+    return canS ? Action::SplitSource : Action::Keep;
+  };
+
+  Action action = Action::Keep;
+  if (options_.oracle == OracleKind::BFA) {
+    double err = Bs * double(l.F) * r.area;
+    if (err <= threshold) return Action::Keep;
+    why = l.visibilitySpread > 0.0f
+              ? RefineReason::Shadow
+              : (sourceEmits ? RefineReason::NearLight : RefineReason::Gradient);
+    action = larger(false);
+  } else {
+    const double rho = luminance(reflectance_[r.patch]);
+    const double eK = rho * r.area * Bs * double(l.kernelSpread);
+    const double eV = rho * r.area * Bs * double(l.visibilitySpread);
+    const double eB = rho * r.area * double(l.F) * spread_[l.source];
+    if (eK + eV + eB <= threshold) return Action::Keep;
+    if (eV >= eK && eV >= eB) {
+      why = RefineReason::Shadow;
+      action = larger(true);
+    } else if (eK >= eB) {
+      // Subdividing the source does not reduce the kernel's variation over the receiver
+      why = sourceEmits ? RefineReason::NearLight : RefineReason::Gradient;
+      action = canR ? Action::SplitReceiver : Action::Keep;
+    } else {
+      why = RefineReason::Gradient;
+      action = canS ? Action::SplitSource : (canR ? Action::SplitReceiver : Action::Keep);
+    }
+  }
+  if (action == Action::Keep) why = RefineReason::MinArea;
+  return action;
+}
+
+size_t Solver::refinePass(bool initial) {
+  Timer timer;
+  std::vector<Link> kept;
+  std::vector<Candidate> work;
+  size_t splits = 0;
+  auto split = [&](const Link &l, Action a, RefineReason why, std::vector<Candidate> &out) {
+    uint32_t e = a == Action::SplitReceiver ? l.receiver : l.source;
+    if (hierarchy_[e].isLeaf() && hierarchy_[e].reason == RefineReason::None)
+      hierarchy_.setReason(e, why);
+    int n = hierarchy_.subdivide(e);
+    if (n == 0) return false;
+    uint32_t first = hierarchy_[e].firstChild;
+    for (int i = 0; i < n; ++i) {
+      uint32_t c = first + uint32_t(i);
+      out.push_back(a == Action::SplitReceiver ? Candidate{c, l.source} : Candidate{l.receiver, c});
+    }
+    ++splits;
+    return true;
+  };
+  auto markMinArea = [&](uint32_t r) {
+    if (hierarchy_[r].isLeaf() && hierarchy_[r].reason == RefineReason::None)
+      hierarchy_.setReason(r, RefineReason::MinArea);
+  };
+
+  if (initial) {
+    const auto &patches = scene_->patches;
+    for (uint32_t r = 0; r < patches.size(); ++r)
+      for (uint32_t s = 0; s < patches.size(); ++s)
+        if (r != s && mayExchange(patches[r], patches[s])) work.push_back({r, s});
+  } else {
+    for (const Link &l : links_) {
+      RefineReason why = RefineReason::None;
+      Action a = decide(l, why);
+      if (a == Action::Keep) {
+        if (why == RefineReason::MinArea) markMinArea(l.receiver);
+        kept.push_back(l);
+      } else if (!split(l, a, why, work)) {
+        kept.push_back(l);
+      }
+    }
+    growArrays();
+  }
+
+  OracleParams params;
+  params.visibilitySamples = options_.visibilitySamples;
+  tbb::enumerable_thread_specific<OracleScratch> scratch;
+  std::vector<LinkEstimate> estimates;
+  Progress progress(initial ? "linking" : "refining", 0);
+  while (!work.empty()) {
+    // Estimate every candidate in parallel (results depend only on the ids)
+    estimates.assign(work.size(), LinkEstimate{});
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, work.size(), 64), [&](const auto &range) {
+      OracleScratch &s = scratch.local();
+      for (size_t i = range.begin(); i != range.end(); ++i)
+        estimates[i] =
+            estimateLink(hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s);
+    });
+    stats_.linkEstimates += work.size();
+
+    // Decide in order, so element ids are assigned the same way on every run
+    std::vector<Candidate> next;
+    for (size_t i = 0; i < work.size(); ++i) {
+      const LinkEstimate &e = estimates[i];
+      if (!(e.F > 0.0)) continue;  // nothing arrives: no link
+      Link l{work[i].receiver, work[i].source, float(e.F), float(e.kernelSpread),
+             float(e.visibilitySpread)};
+      RefineReason why = RefineReason::None;
+      Action a = decide(l, why);
+      if (a == Action::Keep) {
+        if (why == RefineReason::MinArea) markMinArea(l.receiver);
+        kept.push_back(l);
+      } else if (!split(l, a, why, next)) {
+        kept.push_back(l);
+      }
+    }
+    growArrays();
+    work.swap(next);
+  }
+  links_.swap(kept);
+  buildLinkIndex();
+  classifyEnclosedLeaves();
+  stats_.secondsLinking += timer.seconds();
+  return splits;
+}
+
+void Solver::classifyEnclosedLeaves() {
+  if (!options_.normalizeEnclosed) return;
+  constexpr int kRays = 16;
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.size()), 64),
+                    [&](const auto &range) {
+                      std::vector<Vec3> origins;
+                      for (uint32_t id = range.begin(); id != range.end(); ++id) {
+                        if (!hierarchy_[id].isLeaf() || enclosed_[id] != -1) continue;
+                        const Patch &P = hierarchy_.patchOf(id);
+                        hierarchy_.stratified(id, kRays, 0xe7c105edu, origins);
+                        uint64_t h = hashIds(id, 0x9d1u);
+                        int8_t closed = 1;
+                        for (int k = 0; k < kRays && closed; ++k) {
+                          // Cosine-weighted direction about the normal
+                          double u = radicalInverse2(uint32_t(k), uint32_t(h)),
+                                 v = sobol2(uint32_t(k), uint32_t(h >> 32));
+                          double r = std::sqrt(u), phi = 2.0 * kPi * v;
+                          Vec3 d = r * std::cos(phi) * P.tangent + r * std::sin(phi) * P.bitangent +
+                                   std::sqrt(std::max(0.0, 1.0 - u)) * P.normal;
+                          // Lift the origin off the plane so grazing rays cannot hit coplanar
+                          // neighbours
+                          Vec3 o = origins[size_t(k)] + 4.0 * visibility_->epsilon() * P.normal;
+                          RayHit hit = visibility_->intersect(o, d, 0.0);
+                          if (!hit.hit) {
+                            // A ray may slip through the seam between two patches: an opening must
+                            // be seen twice
+                            Vec3 d2 = glm::normalize(d) + 1e-3 * (P.tangent - 0.5 * P.bitangent);
+                            hit = visibility_->intersect(o, d2, 0.0);
+                          }
+                          if (!hit.hit || !hit.frontFace) closed = 0;
+                        }
+                        enclosed_[id] = closed;
+                      }
+                    });
+}
+
+void Solver::buildLinkIndex() {
+  std::stable_sort(links_.begin(), links_.end(),
+                   [](const Link &a, const Link &b) { return a.receiver < b.receiver; });
+  size_t n = hierarchy_.size();
+  linkOffset_.assign(n + 1, 0);
+  for (const Link &l : links_) ++linkOffset_[l.receiver + 1];
+  for (size_t i = 0; i < n; ++i) linkOffset_[i + 1] += linkOffset_[i];
+  std::fill(Fsum_.begin(), Fsum_.end(), 0.0);
+  for (const Link &l : links_) Fsum_[l.receiver] += double(l.F);
+}
+
+void Solver::gather() {
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.size()), 256),
+                    [&](const auto &range) {
+                      for (uint32_t id = range.begin(); id != range.end(); ++id) {
+                        RGB h(0.0);
+                        for (uint32_t k = linkOffset_[id]; k < linkOffset_[id + 1]; ++k)
+                          h += double(links_[k].F) * B_[links_[k].source];
+                        H_[id] = h;
+                      }
+                    });
+}
+
+RGB Solver::pushPullElement(uint32_t id, const RGB &Hdown, double Fdown, double &bmin,
+                            double &bmax) {
+  const Element &e = hierarchy_[id];
+  RGB Htot = H_[id] + Hdown;
+  double Ftot = Fsum_[id] + Fdown;
+  if (e.isLeaf()) {
+    if (enclosed_[id] == 1 && Ftot > 0.5 && Ftot < 2.0) {
+      Htot /= Ftot;
+      Ftot = 1.0;
+    }
+    Hleaf_[id] = Htot;
+    FleafSum_[id] = Ftot;
+    B_[id] = emission_[e.patch] + reflectance_[e.patch] * Htot;
+    bmin = bmax = luminance(B_[id]);
+    spread_[id] = 0.0;
+    return B_[id];
+  }
+  RGB acc(0.0);
+  bmin = 1e300, bmax = -1e300;
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
+    double cmin, cmax;
+    acc += hierarchy_[c].area * pushPullElement(c, Htot, Ftot, cmin, cmax);
+    bmin = std::min(bmin, cmin), bmax = std::max(bmax, cmax);
+  }
+  B_[id] = acc / e.area;
+  spread_[id] = bmax - bmin;
+  return B_[id];
+}
+
+void Solver::pushPull() {
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.patchCount()), 16),
+                    [&](const auto &range) {
+                      for (uint32_t p = range.begin(); p != range.end(); ++p) {
+                        double bmin, bmax;
+                        pushPullElement(p, RGB(0.0), 0.0, bmin, bmax);
+                      }
+                    });
+}
+
+// Recomputes interior radiosities as area averages of the leaves below `id` (after leaves moved).
+void Solver::pullUp(uint32_t id) {
+  const Element &e = hierarchy_[id];
+  if (e.isLeaf()) return;
+  RGB acc(0.0);
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
+    pullUp(c);
+    acc += hierarchy_[c].area * B_[c];
+  }
+  B_[id] = acc / e.area;
+}
+
+void Solver::iterate() {
+  Timer timer;
+  const size_t n = hierarchy_.size();
+  std::vector<RGB> Bprev(B_.begin(), B_.end());
+  auto totalPower = [&]() {
+    RGB p(0.0);
+    for (uint32_t r = 0; r < hierarchy_.patchCount(); ++r) p += hierarchy_[r].area * B_[r];
+    return p;
+  };
+  RGB prevPower = totalPower();
+  RGB prevDelta(0.0), prevLambda(-1.0);
+  int stable = 0;
+  stats_.converged = false;
+  for (int it = 0; it < options_.maxIterations; ++it) {
+    if (options_.cancel && options_.cancel->load()) {
+      stats_.cancelled = true;
+      break;
+    }
+    gather();
+    pushPull();
+    ++stats_.iterations;
+    RGB power = totalPower();
+    RGB delta = power - prevPower;
+    RGB lambda(0.0), remaining(0.0);
+    bool converged = true;
+    for (int c = 0; c < 3; ++c) {
+      double l = std::abs(prevDelta[c]) > 0.0 ? delta[c] / prevDelta[c] : 0.0;
+      lambda[c] = l;
+      double rem = (l >= 0.0 && l < 0.999999) ? delta[c] * l / (1.0 - l) : delta[c] * 1e6;
+      if (it == 0) rem = delta[c];
+      remaining[c] = rem;
+      if (std::abs(rem) > options_.tolerance * std::abs(power[c]) && std::abs(delta[c]) > 0.0)
+        converged = false;
+    }
+    energy_.unconverged = remaining;
+    if (converged && it > 0) {
+      stats_.converged = true;
+      break;
+    }
+    // Geometric extrapolation once the decay rate has settled (exact for a uniform mode)
+    bool settled = it >= 2;
+    for (int c = 0; c < 3; ++c)
+      if (!(lambda[c] > 0.5 && lambda[c] < 1.0 &&
+            std::abs(lambda[c] - prevLambda[c]) < 1e-3 * lambda[c]))
+        if (std::abs(delta[c]) > 1e-12 * std::abs(power[c])) settled = false;
+    if (settled)
+      ++stable;
+    else
+      stable = 0;
+    if (stable >= 2) {
+      for (uint32_t id = 0; id < n; ++id) {
+        if (!hierarchy_[id].isLeaf()) continue;
+        RGB d = B_[id] - Bprev[id];
+        for (int c = 0; c < 3; ++c)
+          if (lambda[c] > 0.5 && lambda[c] < 1.0) B_[id][c] += d[c] * lambda[c] / (1.0 - lambda[c]);
+      }
+      for (uint32_t p = 0; p < hierarchy_.patchCount(); ++p) pullUp(p);
+      stable = 0;
+      prevDelta = RGB(0.0);
+      prevLambda = RGB(-1.0);
+      prevPower = totalPower();
+      std::copy(B_.begin(), B_.end(), Bprev.begin());
+      continue;
+    }
+    prevDelta = delta;
+    prevLambda = lambda;
+    prevPower = power;
+    std::copy(B_.begin(), B_.end(), Bprev.begin());
+  }
+  stats_.secondsSolving += timer.seconds();
+}
+
+void Solver::computeEnergy() {
+  EnergyBalance e;
+  e.unconverged = energy_.unconverged;
+  for (uint32_t id = 0; id < hierarchy_.size(); ++id) {
+    const Element &el = hierarchy_[id];
+    if (!el.isLeaf()) continue;
+    RGB E = emission_[el.patch], rho = reflectance_[el.patch];
+    e.emitted += el.area * E;
+    e.absorbed += el.area * (RGB(1.0) - rho) * Hleaf_[id];
+    e.escaped += el.area * B_[id] * std::max(0.0, 1.0 - FleafSum_[id]);
+  }
+  energy_ = e;
+}
+
+void Solver::solve() {
+  Timer total;
+  uint64_t rays0 = visibility_->raysCast();
+  refinePass(true);
+  stats_.refinePasses = 1;
+  iterate();
+  for (int pass = 1; pass < options_.maxRefinePasses; ++pass) {
+    if (stats_.cancelled) break;
+    size_t splits = refinePass(false);
+    ++stats_.refinePasses;
+    if (splits == 0) break;
+    iterate();
+  }
+  // Leaves created by the last pass need a consistent gather
+  if (!stats_.cancelled) iterate();
+  computeEnergy();
+  stats_.rays = visibility_->raysCast() - rays0;
+  stats_.secondsTotal = total.seconds();
+}
+
+size_t Solver::memoryBytes() const {
+  size_t perElement = 3 * sizeof(RGB) + 3 * sizeof(double) + sizeof(uint32_t);
+  return hierarchy_.memoryBytes() + links_.capacity() * sizeof(Link) +
+         hierarchy_.size() * perElement;
+}
+
+}  // namespace hrad

@@ -1,0 +1,191 @@
+#include "visibility/visibility.h"
+
+#include "core/error.h"
+#include "mesh/polygon2d.h"
+
+#include <embree3/rtcore.h>
+
+#include <cmath>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+namespace hrad {
+
+namespace {
+
+// Segment ends are pulled in by this distance, relative to the normalised scene (unit extent).
+constexpr double kRelativeEpsilon = 2e-6;
+
+void embreeError(void *, RTCError code, const char *message) {
+  if (code == RTC_ERROR_NONE) return;
+  throw Error(std::string("Embree error ") + std::to_string(int(code)) + ": " +
+              (message ? message : ""));
+}
+
+}  // namespace
+
+struct Visibility::Impl {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  std::vector<uint32_t> triPatch;  // Embree primitive id -> patch index
+  std::vector<Vec3> patchNormal;
+  std::vector<uint32_t> backPatch;  // patch seen from behind: its reversed copy, or itself
+
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+};
+
+Visibility::Visibility(const Scene &scene) : impl_(std::make_unique<Impl>()) {
+  // Normalise coordinates
+  center_ = scene.bounds.center();
+  double extent = scene.bounds.extent();
+  scale_ = extent > 0.0 ? 1.0 / extent : 1.0;
+  epsilon_ = kRelativeEpsilon * (extent > 0.0 ? extent : 1.0);
+
+  // Device, scene, one triangle geometry of all patches
+  impl_->device = rtcNewDevice("threads=1");
+  if (!impl_->device) throw Error("cannot create an Embree device");
+  rtcSetDeviceErrorFunction(impl_->device, embreeError, nullptr);
+  impl_->scene = rtcNewScene(impl_->device);
+  rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST);
+  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
+
+  // Reversed copies of two-sided faces: a hit on the back of a patch belongs to its copy
+  std::vector<uint32_t> &back = impl_->backPatch;
+  back.resize(scene.patches.size());
+  for (uint32_t p = 0; p < back.size(); ++p) back[p] = p;
+  std::unordered_map<uint32_t, std::vector<uint32_t>> frontsOfFace;
+  for (uint32_t p = 0; p < scene.patches.size(); ++p)
+    if (!scene.patches[p].reversed) frontsOfFace[scene.patches[p].face].push_back(p);
+  auto centroid = [](const Patch &patch) {
+    Vec3 c(0.0);
+    for (const Vec3 &v : patch.vertices) c += v;
+    return c / double(patch.vertices.size());
+  };
+  for (uint32_t q = 0; q < scene.patches.size(); ++q) {
+    const Patch &copy = scene.patches[q];
+    if (!copy.reversed) continue;
+    double best = std::numeric_limits<double>::infinity();
+    for (uint32_t p : frontsOfFace[copy.face]) {
+      double d = glm::length(centroid(scene.patches[p]) - centroid(copy));
+      if (d < best) best = d, back[p] = q;
+    }
+  }
+
+  std::vector<float> vertices;
+  std::vector<uint32_t> indices;
+  for (uint32_t p = 0; p < scene.patches.size(); ++p) {
+    const Patch &patch = scene.patches[p];
+    impl_->patchNormal.push_back(patch.normal);
+    if (patch.reversed) continue;  // the front copy already blocks light
+    for (const mesh::Triangle2 &t : mesh::triangulatePolygon(patch.polygon)) {
+      for (const Vec2 &q : t) {
+        Vec3 v = (patch.to3D(q) - center_) * scale_;
+        indices.push_back(uint32_t(vertices.size() / 3));
+        vertices.insert(vertices.end(), {float(v.x), float(v.y), float(v.z)});
+      }
+      impl_->triPatch.push_back(p);
+    }
+  }
+  size_t nTris = impl_->triPatch.size();
+  if (nTris > 0) {
+    RTCGeometry geom = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    // Embree reads vertices with 16-byte loads: one float of padding at the end.
+    auto *vb = static_cast<float *>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                            RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                            vertices.size() / 3 + 1));
+    std::copy(vertices.begin(), vertices.end(), vb);
+    auto *ib = static_cast<uint32_t *>(rtcSetNewGeometryBuffer(
+        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nTris));
+    std::copy(indices.begin(), indices.end(), ib);
+    rtcCommitGeometry(geom);
+    rtcAttachGeometry(impl_->scene, geom);
+    rtcReleaseGeometry(geom);
+  }
+  rtcCommitScene(impl_->scene);
+}
+
+Visibility::~Visibility() = default;
+
+void Visibility::visible(std::span<const Segment> segments, std::span<uint8_t> out) const {
+  HRAD_CHECK(out.size() >= segments.size());
+  constexpr size_t kChunk = 64;
+  RTCRay rays[kChunk];
+  const double eps = kRelativeEpsilon;
+  for (size_t base = 0; base < segments.size(); base += kChunk) {
+    size_t n = std::min(kChunk, segments.size() - base);
+    for (size_t i = 0; i < n; ++i) {
+      const Segment &s = segments[base + i];
+      Vec3 a = (s.from - center_) * scale_;
+      Vec3 d = (s.to - s.from) * scale_;
+      double len = glm::length(d);
+      RTCRay &r = rays[i];
+      r.org_x = float(a.x), r.org_y = float(a.y), r.org_z = float(a.z);
+      r.dir_x = float(d.x), r.dir_y = float(d.y), r.dir_z = float(d.z);
+      r.time = 0.f;
+      r.mask = 0xffffffffu;
+      r.id = uint32_t(i);
+      r.flags = 0;
+      if (len <= 2.0 * eps) {
+        // Endpoints closer than the shrink distance: nothing can lie between them.
+        r.tnear = 1.f, r.tfar = 0.f;
+      } else {
+        r.tnear = float(eps / len);
+        r.tfar = float(1.0 - eps / len);
+      }
+    }
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    rtcOccluded1M(impl_->scene, &context, rays, unsigned(n), sizeof(RTCRay));
+    for (size_t i = 0; i < n; ++i)
+      out[base + i] = rays[i].tfar == -std::numeric_limits<float>::infinity() ? 0 : 1;
+    rays_.fetch_add(n, std::memory_order_relaxed);
+  }
+}
+
+bool Visibility::visible(const Vec3 &from, const Vec3 &to) const {
+  Segment s{from, to};
+  uint8_t v = 0;
+  visible(std::span<const Segment>(&s, 1), std::span<uint8_t>(&v, 1));
+  return v != 0;
+}
+
+RayHit Visibility::intersect(const Vec3 &origin, const Vec3 &dir, double tmin, double tmax) const {
+  RayHit result;
+  double dirLen = glm::length(dir);
+  if (!(dirLen > 0.0)) return result;
+  Vec3 u = dir / dirLen;
+  Vec3 a = (origin - center_) * scale_;
+  RTCRayHit rh;
+  rh.ray.org_x = float(a.x), rh.ray.org_y = float(a.y), rh.ray.org_z = float(a.z);
+  rh.ray.dir_x = float(u.x), rh.ray.dir_y = float(u.y), rh.ray.dir_z = float(u.z);
+  rh.ray.tnear = float(std::max(tmin * scale_, 0.0));
+  rh.ray.tfar = std::isfinite(tmax) ? float(tmax * scale_) : std::numeric_limits<float>::infinity();
+  rh.ray.time = 0.f;
+  rh.ray.mask = 0xffffffffu;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  rtcIntersect1(impl_->scene, &context, &rh);
+  rays_.fetch_add(1, std::memory_order_relaxed);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return result;
+  result.hit = true;
+  result.patch = impl_->triPatch[rh.hit.primID];
+  result.t = double(rh.ray.tfar) / scale_;
+  result.point = origin + result.t * u;
+  result.frontFace = glm::dot(impl_->patchNormal[result.patch], u) < 0.0;
+  if (!result.frontFace && impl_->backPatch[result.patch] != result.patch) {
+    result.patch = impl_->backPatch[result.patch];
+    result.frontFace = true;
+  }
+  return result;
+}
+
+}  // namespace hrad

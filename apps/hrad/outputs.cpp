@@ -1,0 +1,96 @@
+#include "outputs.h"
+
+#include "core/atomic_file.h"
+#include "core/stats.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <map>
+
+namespace hrad::cli {
+
+namespace {
+// Shortest round-tripping text of a double
+std::string num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+nlohmann::json rgb(const RGB &c) {
+  return {c.r, c.g, c.b};
+}
+}  // namespace
+
+void writeElementsCSV(const Solver &s, const std::string &path) {
+  const Hierarchy &h = s.hierarchy();
+  const Scene &scene = s.scene();
+  writeFileAtomically(path, [&](std::ostream &out) {
+    out << "patch,object,material,element,depth,reason,area,cx,cy,cz,nx,ny,nz,"
+           "rad_r,rad_g,rad_b,irr_r,irr_g,irr_b,links,links_total\n";
+    for (uint32_t id = 0; id < h.size(); ++id) {
+      const Element &e = h[id];
+      if (!e.isLeaf()) continue;
+      const Patch &p = scene.patches[e.patch];
+      uint32_t total = 0;
+      for (uint32_t a = id; a != kInvalidId; a = h[a].parent)
+        total += s.linkEnd(a) - s.linkBegin(a);
+      const RGB &B = s.radiosity(id), &H = s.irradiance(id);
+      out << e.patch << ',' << scene.objects[p.object] << ',' << scene.materials[p.material].name
+          << ',' << id << ',' << int(e.depth) << ',' << refineReasonName(e.reason) << ','
+          << num(e.area) << ',' << num(e.centroid.x) << ',' << num(e.centroid.y) << ','
+          << num(e.centroid.z) << ',' << num(p.normal.x) << ',' << num(p.normal.y) << ','
+          << num(p.normal.z) << ',' << num(B.r) << ',' << num(B.g) << ',' << num(B.b) << ','
+          << num(H.r) << ',' << num(H.g) << ',' << num(H.b) << ','
+          << (s.linkEnd(id) - s.linkBegin(id)) << ',' << total << '\n';
+    }
+  });
+}
+
+void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoading) {
+  const Hierarchy &h = s.hierarchy();
+  const SolveStats &st = s.stats();
+  const EnergyBalance &e = s.energy();
+  nlohmann::json j;
+  std::map<int, size_t> perDepth;
+  for (uint32_t id = 0; id < h.size(); ++id) perDepth[h[id].depth]++;
+  nlohmann::json depth = nlohmann::json::object();
+  for (auto [d, n] : perDepth) depth[std::to_string(d)] = n;
+  j["counts"] = {{"patches", h.patchCount()}, {"elements", h.size()},
+                 {"leaves", h.leafCount()},   {"links", s.links().size()},
+                 {"max_depth", h.maxDepth()}, {"elements_per_depth", depth}};
+  j["time_seconds"] = {{"load", secondsLoading},
+                       {"linking", st.secondsLinking},
+                       {"iterating", st.secondsSolving},
+                       {"solve_total", st.secondsTotal}};
+  j["rays"] = st.rays;
+  j["link_estimates"] = st.linkEstimates;
+  j["refine_passes"] = st.refinePasses;
+  j["iterations"] = st.iterations;
+  j["converged"] = st.converged;
+  j["interrupted"] = st.cancelled;
+  j["memory_bytes"] = {{"peak_rss", peakMemoryBytes()},
+                       {"solver", s.memoryBytes()},
+                       {"links", s.links().capacity() * sizeof(Link)},
+                       {"hierarchy", h.memoryBytes()},
+                       {"bytes_per_link", sizeof(Link)}};
+  double emitted = luminance(e.emitted);
+  auto frac = [&](const RGB &v) { return emitted > 0.0 ? luminance(v) / emitted : 0.0; };
+  j["energy"] = {{"emitted_w", rgb(e.emitted)},
+                 {"absorbed_w", rgb(e.absorbed)},
+                 {"escaped_w", rgb(e.escaped)},
+                 {"unconverged_w", rgb(e.unconverged)},
+                 {"absorbed_fraction", frac(e.absorbed)},
+                 {"escaped_fraction", frac(e.escaped)},
+                 {"unconverged_fraction", frac(e.unconverged)},
+                 {"balance_error_fraction", frac(e.emitted - e.absorbed - e.escaped)}};
+  const SolverOptions &o = s.options();
+  j["options"] = {{"eps", o.eps},
+                  {"min_area", o.minArea},
+                  {"oracle", o.oracle == OracleKind::Error ? "error" : "bfa"},
+                  {"visibility_samples", o.visibilitySamples},
+                  {"tolerance", o.tolerance}};
+  writeFileAtomically(path, [&](std::ostream &out) { out << j.dump(2) << '\n'; });
+}
+
+}  // namespace hrad::cli

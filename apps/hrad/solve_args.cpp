@@ -1,0 +1,119 @@
+#include "solve_args.h"
+
+#include "core/error.h"
+#include "core/log.h"
+
+#include <tbb/global_control.h>
+
+#include <csignal>
+#include <cstdio>
+#include <thread>
+
+namespace hrad::cli {
+
+namespace {
+std::atomic<bool> gCancel{false};
+extern "C" void onInterrupt(int) {
+  gCancel.store(true);
+}
+
+struct Preset {
+  const char *name;
+  double eps, minArea;
+  int visibilitySamples;
+};
+// Chosen from the error-vs-time sweep in docs/benchmarks.md.
+constexpr Preset kPresets[] = {
+    {"draft", 2e-3, 1e-4, 2},
+    {"medium", 5e-4, 3e-5, 4},
+    {"high", 2e-4, 1e-5, 4},
+    {"ultra", 5e-5, 3e-6, 8},
+};
+}  // namespace
+
+void addSolveOptions(CLI::App *cmd, SolveArgs &a) {
+  cmd->add_option("--eps", a.eps,
+                  "link error threshold relative to the emitted power (default 2e-4)");
+  cmd->add_option("--min-area", a.minArea,
+                  "smallest element area relative to the total area (default 1e-5)");
+  cmd->add_option("--oracle", a.oracle, "refinement oracle: error (default) or bfa")
+      ->check(CLI::IsMember({"error", "bfa"}));
+  cmd->add_option("--quality", a.quality, "preset for eps, min-area and visibility samples")
+      ->check(CLI::IsMember({"draft", "medium", "high", "ultra"}));
+  cmd->add_option("--visibility-samples", a.visibilitySamples,
+                  "rays from each receiver point per link estimate (default 4)")
+      ->check(CLI::Range(1, 256));
+  cmd->add_option("--tolerance", a.tolerance,
+                  "relative power change at which iteration stops (default 1e-4)");
+  cmd->add_option("--threads", a.threads, "worker threads (0: all cores)")
+      ->check(CLI::Range(0, 1024));
+  cmd->add_flag("--quiet,-q", a.quiet, "no progress or summary on stderr");
+}
+
+SolverOptions resolveSolverOptions(const SolveArgs &a, const Scene &scene) {
+  SolverOptions o;
+  std::string quality = a.quality ? *a.quality : scene.solver.quality.value_or("high");
+  const Preset *preset = nullptr;
+  for (const Preset &p : kPresets)
+    if (quality == p.name) preset = &p;
+  if (!preset) throw Error(FileLoc{scene.path}, "unknown quality preset '" + quality + "'");
+  o.eps = preset->eps;
+  o.minArea = preset->minArea;
+  o.visibilitySamples = preset->visibilitySamples;
+  auto pick = [](auto &dst, const auto &cli, const auto &file) {
+    if (cli)
+      dst = *cli;
+    else if (file)
+      dst = *file;
+  };
+  pick(o.eps, a.eps, scene.solver.eps);
+  pick(o.minArea, a.minArea, scene.solver.minArea);
+  pick(o.visibilitySamples, a.visibilitySamples, scene.solver.visibilitySamples);
+  pick(o.tolerance, a.tolerance, scene.solver.tolerance);
+  std::optional<std::string> oracle = a.oracle ? a.oracle : scene.solver.oracle;
+  if (oracle) o.oracle = parseOracle(*oracle);
+  return o;
+}
+
+struct SolveEnvironment::Impl {
+  std::unique_ptr<tbb::global_control> control;
+  void (*previous)(int) = nullptr;
+};
+
+SolveEnvironment::SolveEnvironment(const SolveArgs &args) : impl_(std::make_unique<Impl>()) {
+  setQuiet(args.quiet);
+  size_t n =
+      args.threads > 0 ? size_t(args.threads) : std::max(1u, std::thread::hardware_concurrency());
+  impl_->control =
+      std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, n);
+  gCancel.store(false);
+  impl_->previous = std::signal(SIGINT, onInterrupt);
+}
+
+SolveEnvironment::~SolveEnvironment() {
+  std::signal(SIGINT, impl_->previous ? impl_->previous : SIG_DFL);
+}
+
+std::atomic<bool> *SolveEnvironment::cancel() {
+  return &gCancel;
+}
+
+void printSolveSummary(const Solver &s) {
+  if (quiet()) return;
+  const Hierarchy &h = s.hierarchy();
+  const SolveStats &st = s.stats();
+  const EnergyBalance &e = s.energy();
+  double emitted = luminance(e.emitted);
+  auto pct = [&](const RGB &v) { return emitted > 0.0 ? 100.0 * luminance(v) / emitted : 0.0; };
+  std::fprintf(
+      stderr,
+      "solved: %zu patches, %zu elements, %zu leaves, %zu links, depth %d\n"
+      "  %.3f s (linking %.3f s, iterating %.3f s), %d refine passes, %d iterations, %llu rays\n"
+      "  emitted power %.6g W: %.2f%% absorbed, %.2f%% escaped, %.4f%% unconverged%s\n",
+      h.patchCount(), h.size(), h.leafCount(), s.links().size(), h.maxDepth(), st.secondsTotal,
+      st.secondsLinking, st.secondsSolving, st.refinePasses, st.iterations,
+      (unsigned long long)st.rays, emitted, pct(e.absorbed), pct(e.escaped), pct(e.unconverged),
+      st.cancelled ? " (interrupted)" : (st.converged ? "" : " (not converged)"));
+}
+
+}  // namespace hrad::cli

@@ -1,0 +1,41 @@
+// Solver options shared by the commands that solve a scene (solve, probe, render, mesh, bake).
+#pragma once
+
+#include "radiosity/solver.h"
+
+#include <CLI/CLI.hpp>
+
+#include <optional>
+#include <string>
+
+namespace hrad::cli {
+
+struct SolveArgs {
+  std::optional<double> eps, minArea, tolerance;
+  std::optional<std::string> oracle, quality;
+  std::optional<int> visibilitySamples;
+  int threads = 0;
+  bool quiet = false;
+};
+
+void addSolveOptions(CLI::App *cmd, SolveArgs &args);
+
+// Command line over scene-file settings over the quality preset's values.
+SolverOptions resolveSolverOptions(const SolveArgs &args, const Scene &scene);
+
+// Limits TBB to args.threads for its lifetime (0: all cores) and routes Ctrl-C to `cancel`.
+class SolveEnvironment {
+ public:
+  explicit SolveEnvironment(const SolveArgs &args);
+  ~SolveEnvironment();
+  std::atomic<bool> *cancel();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Prints the one-paragraph solve summary (counts, times, energy balance) on stderr unless quiet.
+void printSolveSummary(const Solver &solver);
+
+}  // namespace hrad::cli

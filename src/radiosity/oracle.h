@@ -1,0 +1,51 @@
+// The refinement oracle: an estimate of a candidate link's form factor and of its error.
+//
+// For a link receiver <- source, the unoccluded kernel F_k = F(x_k -> source) is evaluated in
+// closed form at the receiver's quadrature points x_k, and the visibility V_k from each x_k by
+// rays to stratified points on the source. The estimate is F = mean(F_k V_k). Two error terms
+// are kept with the link so later passes can re-weigh them when radiosities change:
+//   kernelSpread     = max(max F_k - min F_k, |F(centroid) - mean F_k|)
+//                      (variation of the kernel over the receiver, and the quadrature's error)
+//   visibilitySpread = mean F_k if some but not all rays are blocked (a shadow boundary), else 0
+// The error oracle weighs them by the power they move:
+//   err = rho_r A_r (B_s (kernelSpread + visibilitySpread) + F (Bmax_s - Bmin_s))
+// in watts, against eps * (emitted power). The BF-A oracle (Hanrahan, Salzman, Aupperle 1991)
+// uses err = B_s F A_r instead.
+#pragma once
+
+#include "hierarchy/hierarchy.h"
+#include "visibility/visibility.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace hrad {
+
+struct LinkEstimate {
+  double F = 0.0;           // estimated form factor receiver -> source (with visibility)
+  double unoccluded = 0.0;  // mean unoccluded kernel
+  double kernelSpread = 0.0;
+  double visibilitySpread = 0.0;
+  uint32_t rays = 0;
+};
+
+struct OracleParams {
+  int quadraturePoints = 4;   // receiver points (1, 4 or 9)
+  int visibilitySamples = 4;  // rays from each receiver point to the source
+};
+
+// Scratch buffers reused across estimates by one thread.
+struct OracleScratch {
+  std::vector<Vec3> receiverPoints, sourcePoints;
+  std::vector<std::vector<Vec3>> sourcePolys;
+  std::vector<Segment> segments;
+  std::vector<uint8_t> visible;
+};
+
+LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
+                          uint32_t source, const OracleParams &params, OracleScratch &scratch);
+
+// True when some part of `b` can lie in front of `a` and vice versa (a cheap root-pair filter).
+bool mayExchange(const Patch &a, const Patch &b);
+
+}  // namespace hrad

@@ -1,0 +1,154 @@
+// The hierarchical radiosity solver: oracle-driven linking and push-pull gathering.
+//
+// Solves B = E + rho H, H = sum over links of F B_source, on the element hierarchy:
+//   1. Link every pair of root patches that may exchange light; refine each candidate link with
+//      the oracle (oracle.h): keep it, or split the receiver or the source and recurse.
+//   2. Gather along all links (parallel over receivers), push the gathered irradiance down to the
+//      leaves, set leaf radiosity B = E + rho H, pull area-weighted averages up. Repeat (Jacobi,
+//      with geometric extrapolation once the decay rate is stable) until the estimated remaining
+//      change of total power is below `tolerance`.
+//   3. Re-weigh every link's error with the new radiosities and refine again; repeat 2-3 until no
+//      link is split.
+// Results depend only on the scene and the options: sample positions are seeded by element ids,
+// parallel loops write disjoint slots, and sums are taken in a fixed order, so any thread count
+// gives bit-identical output.
+//
+// Knobs are dimensionless: eps is relative to the scene's emitted power, minArea to its total
+// area, so a scaled scene gives the same mesh and the same irradiance.
+#pragma once
+
+#include "hierarchy/hierarchy.h"
+#include "radiosity/oracle.h"
+#include "visibility/visibility.h"
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace hrad {
+
+enum class OracleKind { Error, BFA };
+
+struct SolverOptions {
+  // Link error threshold, relative to the emitted power. Range (0, 0.1]; typical 1e-4..1e-3.
+  // Lower: more elements and links, slower, more accurate.
+  double eps = 2e-4;
+  // Smallest element area, relative to the total surface area. Range (0, 1); typical 1e-5.
+  // Lower: sharper shadows and near-light falloff, more elements.
+  double minArea = 1e-5;
+  OracleKind oracle = OracleKind::Error;
+  // Rays from each of the 4 receiver points to the source per link estimate. Range 1..64;
+  // typical 4 (16 rays per link). Higher: fewer missed shadow boundaries, slower linking.
+  int visibilitySamples = 4;
+  // Stop iterating when the estimated remaining relative change of total power is below this.
+  double tolerance = 1e-4;
+  // Energy-conserving normalisation in enclosures: a leaf whose whole hemisphere is covered by
+  // front faces (all of 16 stratified cosine-weighted rays hit one) has a true form-factor sum of
+  // exactly 1; its gathered irradiance is divided by the hierarchy's form-factor sum, so closed
+  // rooms conserve energy exactly even for reflectances near 1.
+  bool normalizeEnclosed = true;
+  int maxRefinePasses = 6;
+  int maxIterations = 100000;
+  // Set to true from another thread (or a signal handler) to stop at the next iteration.
+  std::atomic<bool> *cancel = nullptr;
+};
+
+// A link: `receiver` gathers F * B[source]. 20 bytes.
+struct Link {
+  uint32_t receiver;
+  uint32_t source;
+  float F;
+  float kernelSpread;
+  float visibilitySpread;
+};
+
+struct EnergyBalance {
+  RGB emitted{0.0};      // sum E A, W
+  RGB absorbed{0.0};     // sum (1 - rho) H A over leaves
+  RGB escaped{0.0};      // sum B A (1 - sum of form factors): light leaving through openings
+  RGB unconverged{0.0};  // estimated power still to be added by further iterations
+};
+
+struct SolveStats {
+  double secondsLinking = 0.0, secondsSolving = 0.0, secondsTotal = 0.0;
+  uint64_t rays = 0;
+  uint64_t linkEstimates = 0;
+  int refinePasses = 0;
+  int iterations = 0;
+  bool converged = false;
+  bool cancelled = false;
+};
+
+class Solver {
+ public:
+  Solver(const Scene &scene, const SolverOptions &options);
+  ~Solver();
+
+  void solve();
+
+  const Scene &scene() const { return *scene_; }
+  const Hierarchy &hierarchy() const { return hierarchy_; }
+  const Visibility &visibility() const { return *visibility_; }
+  const SolverOptions &options() const { return options_; }
+  const std::vector<Link> &links() const { return links_; }
+  // Links gathered by element id: links()[linkBegin(id) .. linkEnd(id)).
+  uint32_t linkBegin(uint32_t id) const { return linkOffset_[id]; }
+  uint32_t linkEnd(uint32_t id) const { return linkOffset_[id + 1]; }
+
+  // Radiosity of an element (area average over its leaves), including emission, W/m^2.
+  const RGB &radiosity(uint32_t id) const { return B_[id]; }
+  // Total irradiance arriving at a leaf (its own links and its ancestors'), W/m^2.
+  const RGB &irradiance(uint32_t id) const { return Hleaf_[id]; }
+  // Sum of the form factors a leaf gathers on (its own links and its ancestors'): the fraction
+  // of the light leaving the leaf that reaches other surfaces, by reciprocity.
+  double formFactorSum(uint32_t id) const { return FleafSum_[id]; }
+  // True if the leaf's hemisphere is closed by front faces (see normalizeEnclosed).
+  bool enclosed(uint32_t id) const { return enclosed_[id] == 1; }
+  RGB emission(uint32_t id) const;
+  RGB reflectance(uint32_t id) const;
+  // Radiosity spread (max - min luminance) over the element's leaves.
+  double radiositySpread(uint32_t id) const { return spread_[id]; }
+
+  const EnergyBalance &energy() const { return energy_; }
+  const SolveStats &stats() const { return stats_; }
+  size_t memoryBytes() const;
+
+ private:
+  struct Candidate {
+    uint32_t receiver, source;
+  };
+  enum class Action { Keep, SplitReceiver, SplitSource };
+  // One refinement pass: the initial one links root pairs; later ones re-weigh existing links.
+  // Returns the number of links split.
+  size_t refinePass(bool initial);
+  Action decide(const Link &l, RefineReason &why) const;
+  void buildLinkIndex();
+  void gather();
+  void pushPull();
+  RGB pushPullElement(uint32_t id, const RGB &Hdown, double Fdown, double &bmin, double &bmax);
+  void pullUp(uint32_t id);
+  void iterate();
+  void computeEnergy();
+  void classifyEnclosedLeaves();
+  void growArrays();
+
+  const Scene *scene_;
+  SolverOptions options_;
+  Hierarchy hierarchy_;
+  std::unique_ptr<Visibility> visibility_;
+  std::vector<Link> links_;
+  std::vector<uint32_t> linkOffset_;
+  std::vector<RGB> B_, H_, Hleaf_;
+  std::vector<double> Fsum_, FleafSum_, spread_;
+  std::vector<int8_t> enclosed_;  // per leaf: 1 enclosed by front faces, 0 not, -1 not yet known
+  std::vector<RGB> emission_, reflectance_;  // per patch
+  double emittedLuminance_ = 0.0;            // luminance of the emitted power, W
+  double minArea_ = 0.0;                     // absolute, scene units^2
+  EnergyBalance energy_;
+  SolveStats stats_;
+};
+
+OracleKind parseOracle(const std::string &name);
+
+}  // namespace hrad

@@ -1,0 +1,65 @@
+// Ray queries against all patches of a scene (implemented with Embree 3; no Embree type appears
+// here).
+//
+// The scene is handed to Embree in normalised coordinates (centred, scaled to unit extent), so
+// ray-epsilon handling is the same for a scene in millimetres or kilometres. Both sides of every
+// patch block light. Segment queries are shrunk at both ends by a small distance relative to the
+// scene extent, so a segment between two points lying on surfaces does not hit those surfaces.
+//
+// All queries are const and thread-safe.
+#pragma once
+
+#include "core/math.h"
+#include "scene/scene.h"
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <span>
+
+namespace hrad {
+
+struct Segment {
+  Vec3 from, to;
+};
+
+struct RayHit {
+  bool hit = false;
+  uint32_t patch = kInvalidId;
+  double t = 0.0;          // distance along the (unit) direction, in scene units
+  Vec3 point{0.0};         // hit point, scene units
+  bool frontFace = false;  // the ray arrived on the patch's front side
+};
+
+class Visibility {
+ public:
+  explicit Visibility(const Scene &scene);
+  ~Visibility();
+  Visibility(const Visibility &) = delete;
+  Visibility &operator=(const Visibility &) = delete;
+
+  // 1 if nothing blocks the segment (shrunk at both ends), else 0, for each segment.
+  // Uses Embree's stream interface (rtcOccluded1M) in chunks.
+  void visible(std::span<const Segment> segments, std::span<uint8_t> out) const;
+  bool visible(const Vec3 &from, const Vec3 &to) const;
+
+  // The closest surface along the ray from origin in direction dir (need not be unit), with the
+  // distance t in (tmin, tmax) measured in scene units. A hit on the back of a two-sided face
+  // reports its reversed copy, seen from the front.
+  RayHit intersect(const Vec3 &origin, const Vec3 &dir, double tmin = 0.0,
+                   double tmax = std::numeric_limits<double>::infinity()) const;
+
+  // The segment-end shrink distance in scene units.
+  double epsilon() const { return epsilon_; }
+  uint64_t raysCast() const { return rays_.load(std::memory_order_relaxed); }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  Vec3 center_{0.0};
+  double scale_ = 1.0;  // normalised = (p - center) * scale
+  double epsilon_ = 0.0;
+  mutable std::atomic<uint64_t> rays_{0};
+};
+
+}  // namespace hrad
