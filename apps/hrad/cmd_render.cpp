@@ -1,4 +1,354 @@
+// hrad render (stills of a solved scene), hrad compare (two EXR images, numbers for validation).
 #include "commands.h"
+#include "solve_args.h"
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "core/stats.h"
+#include "image/exr.h"
+#include "image/falsecolor.h"
+#include "image/png.h"
+#include "render/render.h"
+#include "scene/scene.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <sstream>
+
 namespace hrad::cli {
-void addRenderCommand(CLI::App &, int &) {}
+
+namespace {
+
+struct RenderCommand {
+  std::string scene, camera, mode, falseColor, statsJson;
+  std::vector<std::string> outputs, layers;
+  std::optional<int> width, height, spp;
+  std::optional<double> exposure, fov;
+  std::optional<std::string> eye, target, up;
+  bool autoExposure = false, half = false;
+  int gatherRays = 16, shadowRays = 16, filterRadius = 2;
+  SolveArgs solve;
+};
+
+struct CompareCommand {
+  std::string a, b, errorImage;
+};
+
+enum class Format { EXR, PNG };
+
+Format formatOf(const std::string &path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char &c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".exr") return Format::EXR;
+  if (ext == ".png") return Format::PNG;
+  throw Error(FileLoc{path}, "unknown output format '" + ext + "' (expected .exr or .png)");
+}
+
+Vec3 parseVec3(const std::string &text, const char *option) {
+  std::stringstream ss(text);
+  std::string field;
+  Vec3 v(0.0);
+  int k = 0;
+  while (std::getline(ss, field, ',')) {
+    char *end = nullptr;
+    double x = std::strtod(field.c_str(), &end);
+    if (k >= 3 || end == field.c_str() || *end || !std::isfinite(x))
+      throw Error(FileLoc{},
+                  std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
+    v[k++] = x;
+  }
+  if (k != 3)
+    throw Error(FileLoc{},
+                std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
+  return v;
+}
+
+// The camera by precedence: --camera NAME, the scene's render.camera, its first camera; nullopt
+// when the scene has none (the caller frames the bounds).
+std::optional<Camera> pickCamera(const RenderCommand &c, const Scene &scene) {
+  auto find = [&](const std::string &name) {
+    if (const Camera *cam = scene.findCamera(name)) return *cam;
+    std::string names;
+    for (const Camera &cam : scene.cameras) names += (names.empty() ? "" : ", ") + cam.name;
+    throw Error(FileLoc{scene.path}, "no camera named '" + name + "' in the scene (cameras: " +
+                                         (names.empty() ? "none" : names) + ")");
+  };
+  if (!c.camera.empty()) return find(c.camera);
+  if (scene.render.camera) return find(*scene.render.camera);
+  if (!scene.cameras.empty()) return scene.cameras.front();
+  return std::nullopt;
+}
+
+// Resolution: command line, else camera, else the scene's render settings, else 512 x 512. When
+// only one of width and height is given, the other keeps the fallback's aspect ratio.
+void pickSize(const RenderCommand &c, const Scene &scene, const std::optional<Camera> &cam, int &w,
+              int &h) {
+  int fw = 512, fh = 512;
+  if (cam && cam->width > 0 && cam->height > 0)
+    fw = cam->width, fh = cam->height;
+  else if (scene.render.width && scene.render.height)
+    fw = *scene.render.width, fh = *scene.render.height;
+  w = fw, h = fh;
+  if (c.width && c.height)
+    w = *c.width, h = *c.height;
+  else if (c.width)
+    w = *c.width, h = std::max(1, int(std::lround(double(*c.width) * fh / fw)));
+  else if (c.height)
+    h = *c.height, w = std::max(1, int(std::lround(double(*c.height) * fw / fh)));
+}
+
+void writeRenderStats(const std::string &path, const RenderCommand &c, const Solver &solver,
+                      const RenderOptions &ro, const RenderStats &rs, const Image &img,
+                      double secondsLoad, double secondsSolve, double secondsTotal) {
+  const Hierarchy &h = solver.hierarchy();
+  RGB mean = img.mean();
+  nlohmann::json j;
+  j["scene"] = c.scene;
+  j["image"] = {{"width", img.width},
+                {"height", img.height},
+                {"mode", renderModeName(ro.mode)},
+                {"spp", rs.spp},
+                {"gather_rays", ro.gatherRays},
+                {"shadow_rays", ro.shadowRays},
+                {"filter_radius", ro.filterRadius},
+                {"mean_radiance", {mean.r, mean.g, mean.b}}};
+  j["outputs"] = c.outputs;
+  j["counts"] = {{"patches", h.patchCount()},
+                 {"elements", h.size()},
+                 {"leaves", h.leafCount()},
+                 {"links", solver.links().size()}};
+  j["time_seconds"] = {{"load", secondsLoad},
+                       {"solve", secondsSolve},
+                       {"render_setup", rs.secondsSetup},
+                       {"render", rs.secondsRender},
+                       {"total", secondsTotal}};
+  j["rays"] = {{"solve", solver.stats().rays}, {"render", rs.rays}};
+  j["memory_bytes"] = {{"peak_rss", peakMemoryBytes()}, {"solver", solver.memoryBytes()}};
+  writeFileAtomically(path, [&](std::ostream &out) { out << j.dump(2) << '\n'; });
+}
+
+void runRender(const RenderCommand &c, int &exitCode) {
+  Timer total;
+  std::vector<Format> formats;
+  for (const std::string &o : c.outputs) formats.push_back(formatOf(o));
+  bool wantIrr = false, wantId = false, wantDepth = false, wantNormal = false;
+  for (const std::string &l : c.layers) {
+    if (l == "irradiance")
+      wantIrr = true;
+    else if (l == "id" || l == "element")
+      wantId = true;
+    else if (l == "depth")
+      wantDepth = true;
+    else if (l == "normal")
+      wantNormal = true;
+    else
+      throw Error(FileLoc{}, "unknown layer '" + l + "' (expected irradiance, id, depth, normal)");
+  }
+
+  SolveEnvironment env(c.solve);
+  Timer loadTimer;
+  Scene scene = loadScene(c.scene);
+  double secondsLoad = loadTimer.seconds();
+
+  // Render settings: command line over the scene file over the defaults
+  RenderOptions ro;
+  if (!c.mode.empty())
+    ro.mode = parseRenderMode(c.mode);
+  else if (scene.render.mode)
+    ro.mode = parseRenderMode(*scene.render.mode, FileLoc{scene.path});
+  ro.spp = c.spp ? *c.spp : scene.render.spp.value_or(0);
+  ro.gatherRays = c.gatherRays;
+  ro.shadowRays = c.shadowRays;
+  ro.filterRadius = c.filterRadius;
+  bool falseColour = !c.falseColor.empty();
+  ro.irradianceLayer = wantIrr || falseColour;
+  ro.elementLayer = wantId || falseColour;
+  ro.depthLayer = wantDepth;
+  ro.normalLayer = wantNormal;
+  ro.progress = !c.solve.quiet;
+
+  std::optional<Camera> picked = pickCamera(c, scene);
+  int w = 0, h = 0;
+  pickSize(c, scene, picked, w, h);
+  Camera cam = picked ? *picked : frameBounds(scene.bounds, double(w) / double(h));
+  if (c.eye) cam.eye = parseVec3(*c.eye, "--eye");
+  if (c.target) cam.target = parseVec3(*c.target, "--target");
+  if (c.up) cam.up = parseVec3(*c.up, "--up");
+  if (c.fov) cam.vfovDeg = *c.fov;
+  PinholeCamera camera(cam, w, h);
+
+  Timer solveTimer;
+  SolverOptions options = resolveSolverOptions(c.solve, scene);
+  options.cancel = env.cancel();
+  Solver solver(scene, options);
+  solver.solve();
+  printSolveSummary(solver);
+  double secondsSolve = solveTimer.seconds();
+  if (solver.stats().cancelled) {
+    logWarning("interrupted: nothing written");
+    exitCode = 130;
+    return;
+  }
+
+  Renderer renderer(solver, ro);
+  RenderStats rs;
+  Image img = renderer.render(camera, &rs);
+
+  // The EXR gets the requested layers only; PNGs the tone-mapped radiance or the false colours
+  Image exr = img;
+  std::erase_if(exr.layers, [&](const Layer &l) {
+    return (l.name == "irradiance" && !wantIrr) || (l.name == "element" && !wantId);
+  });
+  Image png = img;
+  if (falseColour) {
+    const Layer &irr = *img.findLayer("irradiance");
+    const Layer &id = *img.findLayer("element");
+    std::vector<float> values(img.pixelCount());
+    for (size_t i = 0; i < values.size(); ++i)
+      values[i] =
+          id.data[i] < 0.0f
+              ? std::numeric_limits<float>::quiet_NaN()
+              : float(luminance(RGB(irr.data[3 * i], irr.data[3 * i + 1], irr.data[3 * i + 2])));
+    png = falseColor(values, img.width, img.height, 0.0, 0.0, true, "irradiance W/m^2");
+  }
+  ToneMap tm;
+  tm.exposureEV = c.exposure ? *c.exposure : scene.render.exposure.value_or(0.0);
+  tm.autoExposure = c.autoExposure;
+  if (falseColour) tm = ToneMap{};
+  for (size_t i = 0; i < c.outputs.size(); ++i) {
+    if (formats[i] == Format::EXR)
+      writeEXR(c.outputs[i], exr, c.half);
+    else
+      writePNG(c.outputs[i], png, tm);
+  }
+
+  double seconds = total.seconds();
+  if (!c.statsJson.empty())
+    writeRenderStats(c.statsJson, c, solver, renderer.options(), rs, img, secondsLoad, secondsSolve,
+                     seconds);
+  char line[512];
+  std::snprintf(line, sizeof line,
+                "render: %dx%d %s, %d spp, %.2f s (setup %.2f s), %.3g Mrays; total %.2f s, peak "
+                "memory %.1f MiB",
+                w, h, renderModeName(renderer.options().mode), rs.spp, rs.secondsRender,
+                rs.secondsSetup, double(rs.rays) * 1e-6, seconds,
+                double(peakMemoryBytes()) / (1024.0 * 1024.0));
+  logInfo(line);
+  exitCode = 0;
+}
+
+// Per channel: means, ratio of means, RMSE and mean relative error |a - b| / b over the pixels
+// where b is above 1e-3 of its mean (the rest are black in the reference: background).
+void runCompare(const CompareCommand &c) {
+  Image a = readEXR(c.a), b = readEXR(c.b);
+  if (a.width != b.width || a.height != b.height)
+    throw Error(FileLoc{c.a}, "size " + std::to_string(a.width) + "x" + std::to_string(a.height) +
+                                  " differs from " + c.b + " (" + std::to_string(b.width) + "x" +
+                                  std::to_string(b.height) + ")");
+  RGB ma = a.mean(), mb = b.mean();
+  std::printf("%-10s %12s %12s %10s %10s %12s %10s\n", "channel", "mean(a)", "mean(b)", "a/b",
+              "rel.err", "rmse", "mean|rel|");
+  const char *names[3] = {"R", "G", "B"};
+  double sumRel = 0.0;
+  for (int ch = 0; ch < 3; ++ch) {
+    double se = 0.0, rel = 0.0;
+    size_t n = 0;
+    for (size_t i = 0; i < a.pixelCount(); ++i) {
+      double va = a.rgb[3 * i + ch], vb = b.rgb[3 * i + ch];
+      se += (va - vb) * (va - vb);
+      if (vb > 1e-3 * mb[ch]) {
+        rel += std::abs(va - vb) / vb;
+        ++n;
+      }
+    }
+    double rmse = std::sqrt(se / double(std::max<size_t>(1, a.pixelCount())));
+    double meanRel = n ? rel / double(n) : 0.0;
+    sumRel += meanRel;
+    std::printf("%-10s %12.6g %12.6g %10.5f %+10.3f%% %12.6g %9.3f%%\n", names[ch], ma[ch], mb[ch],
+                mb[ch] > 0.0 ? ma[ch] / mb[ch] : 0.0,
+                mb[ch] > 0.0 ? 100.0 * (ma[ch] / mb[ch] - 1.0) : 0.0, rmse, 100.0 * meanRel);
+  }
+  std::printf("mean |relative error| over channels: %.3f%%\n", 100.0 * sumRel / 3.0);
+  if (c.errorImage.empty()) return;
+  // Relative error of the luminance per pixel, false colour on a log scale
+  std::vector<float> err(a.pixelCount());
+  for (size_t i = 0; i < err.size(); ++i) {
+    double la = luminance(a.pixel(int(i % size_t(a.width)), int(i / size_t(a.width))));
+    double lb = luminance(b.pixel(int(i % size_t(b.width)), int(i / size_t(b.width))));
+    err[i] = lb > 1e-3 * luminance(mb) ? float(std::abs(la - lb) / lb)
+                                       : std::numeric_limits<float>::quiet_NaN();
+  }
+  writePNG(c.errorImage, falseColor(err, a.width, a.height, 1e-3, 1.0, true, "|a-b|/b"), ToneMap{});
+}
+
+}  // namespace
+
+void addRenderCommand(CLI::App &app, int &exitCode) {
+  auto rc = std::make_shared<RenderCommand>();
+  CLI::App *render = app.add_subcommand("render", "solve a scene and render a still image");
+  render->add_option("scene", rc->scene, "scene (.obj or .json)")->required();
+  render
+      ->add_option("-o,--output", rc->outputs,
+                   "output image, repeatable: .exr (linear radiance) or .png (tone-mapped sRGB)")
+      ->required();
+  render->add_option("--camera", rc->camera, "a camera of the scene file, by name");
+  render->add_option("--width", rc->width, "image width in pixels")->check(CLI::Range(1, 32768));
+  render->add_option("--height", rc->height, "image height in pixels")->check(CLI::Range(1, 32768));
+  render
+      ->add_option("--spp", rc->spp, "samples per pixel (default 16 for gather, 4 for flat/smooth)")
+      ->check(CLI::Range(1, 65536));
+  render->add_option("--mode", rc->mode, "flat, smooth or gather (default)")
+      ->check(CLI::IsMember({"flat", "smooth", "gather"}));
+  render
+      ->add_option("--gather-rays", rc->gatherRays,
+                   "gather mode: hemisphere rays per pixel (default 16; more: less noise, slower)")
+      ->check(CLI::Range(1, 65536));
+  render
+      ->add_option("--shadow-rays", rc->shadowRays,
+                   "gather mode: shadow rays per pixel per emitter (default 16; more: smoother "
+                   "penumbrae, slower)")
+      ->check(CLI::Range(1, 65536));
+  render
+      ->add_option("--filter-radius", rc->filterRadius,
+                   "gather mode: average the indirect light over (2r+1)^2 pixels of the same "
+                   "patch (default 2; 0: off)")
+      ->check(CLI::Range(0, 16));
+  auto *exposure = render->add_option("--exposure", rc->exposure, "PNG exposure in EV (default 0)");
+  render
+      ->add_flag("--auto-exposure", rc->autoExposure, "PNG exposure from the log-average luminance")
+      ->excludes(exposure);
+  render->add_option("--eye", rc->eye, "camera position X,Y,Z (overrides the scene's camera)");
+  render->add_option("--target", rc->target, "camera target X,Y,Z");
+  render->add_option("--up", rc->up, "camera up direction X,Y,Z");
+  render->add_option("--fov", rc->fov, "vertical field of view in degrees")
+      ->check(CLI::Range(0.0, 180.0));
+  render
+      ->add_option("--false-color", rc->falseColor,
+                   "PNG outputs show this quantity in false colour (log scale, with a legend)")
+      ->check(CLI::IsMember({"irradiance"}));
+  render->add_option("--layers", rc->layers, "extra EXR layers: irradiance,id,depth,normal")
+      ->delimiter(',');
+  render->add_flag("--half", rc->half, "EXR in 16-bit half floats (ids and depth stay 32-bit)");
+  render->add_option("--stats", rc->statsJson, "write counts, timings, rays and memory as JSON");
+  addSolveOptions(render, rc->solve);
+  render->callback([rc, &exitCode]() { runRender(*rc, exitCode); });
+
+  auto cc = std::make_shared<CompareCommand>();
+  CLI::App *compare =
+      app.add_subcommand("compare", "compare two EXR images (a against reference b)");
+  compare->add_option("a", cc->a, "image to check (.exr)")->required();
+  compare->add_option("b", cc->b, "reference image (.exr)")->required();
+  compare->add_option("--error-image", cc->errorImage,
+                      "PNG: per-pixel relative luminance error in false colour (log scale)");
+  compare->callback([cc, &exitCode]() {
+    runCompare(*cc);
+    exitCode = 0;
+  });
+}
+
 }  // namespace hrad::cli

@@ -1,0 +1,415 @@
+#include "render/render.h"
+
+#include "core/error.h"
+#include "core/log.h"
+#include "core/random.h"
+#include "core/stats.h"
+#include "mesh/polygon2d.h"
+#include "radiosity/formfactor.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <span>
+
+namespace hrad {
+
+namespace {
+
+constexpr int kTileSize = 16;
+
+// Orthonormal basis around unit n (Duff et al. 2017).
+void basisAround(const Vec3 &n, Vec3 &t, Vec3 &b) {
+  double sign = std::copysign(1.0, n.z);
+  double a = -1.0 / (sign + n.z);
+  double c = n.x * n.y * a;
+  t = Vec3(1.0 + sign * n.x * n.x * a, sign * c, -sign * n.x);
+  b = Vec3(c, sign + n.y * n.y * a, -n.y);
+}
+
+// Cosine-weighted direction from a point of [0,1)^2 (Shirley-Chiu concentric map, which keeps
+// the stratification of the input points).
+Vec3 cosineDirection(double u, double v, const Vec3 &n, const Vec3 &t, const Vec3 &b) {
+  double a = 2.0 * u - 1.0, c = 2.0 * v - 1.0;
+  double r, phi;
+  if (a == 0.0 && c == 0.0) {
+    r = 0.0, phi = 0.0;
+  } else if (std::abs(a) > std::abs(c)) {
+    r = a, phi = (kPi / 4.0) * (c / a);
+  } else {
+    r = c, phi = kPi / 2.0 - (kPi / 4.0) * (a / c);
+  }
+  double dx = r * std::cos(phi), dy = r * std::sin(phi);
+  double dz = std::sqrt(std::max(0.0, 1.0 - dx * dx - dy * dy));
+  return glm::normalize(dx * t + dy * b + dz * n);
+}
+
+// perm = a permutation of 0..n-1 drawn from seed (Fisher-Yates).
+void shuffle(std::vector<uint32_t> &perm, int n, uint64_t seed) {
+  perm.resize(size_t(n));
+  for (int i = 0; i < n; ++i) perm[size_t(i)] = uint32_t(i);
+  for (int i = n - 1; i > 0; --i) {
+    uint64_t r = hashIds(seed, uint64_t(i));
+    int j = int(r % uint64_t(i + 1));
+    std::swap(perm[size_t(i)], perm[size_t(j)]);
+  }
+}
+
+}  // namespace
+
+struct Renderer::Emitter {
+  uint32_t patch = 0;
+  RGB E{0.0};                 // emitted radiosity, W/m^2
+  std::vector<Vec3> corners;  // 3 per triangle, 3D
+  std::vector<double> cdf;    // cumulative triangle areas, last = 1
+
+  Vec3 samplePoint(double u, double v) const {
+    size_t t = size_t(std::lower_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
+    t = std::min(t, cdf.size() - 1);
+    double lo = t ? cdf[t - 1] : 0.0, w = cdf[t] - lo;
+    double a = w > 0.0 ? std::clamp((u - lo) / w, 0.0, 1.0) : 0.5;
+    double s = std::sqrt(a);
+    const Vec3 *c = &corners[3 * t];
+    return (1.0 - s) * c[0] + s * (1.0 - v) * c[1] + s * v * c[2];
+  }
+};
+
+const char *renderModeName(RenderMode mode) {
+  switch (mode) {
+    case RenderMode::Flat:
+      return "flat";
+    case RenderMode::Smooth:
+      return "smooth";
+    case RenderMode::Gather:
+      return "gather";
+  }
+  return "?";
+}
+
+RenderMode parseRenderMode(const std::string &name, const FileLoc &loc) {
+  if (name == "flat") return RenderMode::Flat;
+  if (name == "smooth") return RenderMode::Smooth;
+  if (name == "gather") return RenderMode::Gather;
+  throw Error(loc, "unknown render mode '" + name + "' (expected flat, smooth or gather)");
+}
+
+int defaultSpp(RenderMode mode) {
+  return mode == RenderMode::Gather ? 16 : 4;
+}
+
+Renderer::Renderer(const Solver &solver, const RenderOptions &options)
+    : solver_(&solver), options_(options) {
+  Timer timer;
+  if (options_.spp == 0) options_.spp = defaultSpp(options_.mode);
+  if (options_.spp < 1 || options_.spp > 1 << 16)
+    throw Error(FileLoc{solver.scene().path},
+                "samples per pixel must be in [1, 65536], got " + std::to_string(options_.spp));
+  if (options_.gatherRays < 1 || options_.gatherRays > 1 << 16 || options_.shadowRays < 1 ||
+      options_.shadowRays > 1 << 16)
+    throw Error(FileLoc{solver.scene().path},
+                "gather and shadow rays per pixel must be in [1, 65536]");
+  if (options_.filterRadius < 0 || options_.filterRadius > 16)
+    throw Error(FileLoc{solver.scene().path},
+                "the indirect filter radius must be in [0, 16] pixels");
+  if (options_.mode != RenderMode::Flat) smooth_ = std::make_unique<SmoothRadiosity>(solver);
+  if (options_.mode != RenderMode::Gather) {
+    secondsSetup_ = timer.seconds();
+    return;
+  }
+
+  // Emitter tables: triangles with an area CDF for stratified shadow-ray targets
+  const Scene &scene = solver.scene();
+  for (uint32_t p = 0; p < scene.patches.size(); ++p) {
+    RGB E = solver.emission(p);
+    if (!(maxComponent(E) > 0.0)) continue;
+    const Patch &P = scene.patches[p];
+    Emitter e;
+    e.patch = p;
+    e.E = E;
+    double total = 0.0;
+    for (const mesh::Triangle2 &T : mesh::triangulatePolygon(P.polygon)) {
+      double a = 0.5 * std::abs(cross2(T[1] - T[0], T[2] - T[0]));
+      if (!(a > 0.0)) continue;
+      for (const Vec2 &q : T) e.corners.push_back(P.to3D(q));
+      total += a;
+      e.cdf.push_back(total);
+    }
+    if (e.cdf.empty()) continue;
+    for (double &c : e.cdf) c /= total;
+    e.cdf.back() = 1.0;
+    emitters_.push_back(std::move(e));
+  }
+  secondsSetup_ = timer.seconds();
+}
+
+Renderer::~Renderer() = default;
+
+RGB Renderer::surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance,
+                               uint32_t *leaf) const {
+  Vec2 q = solver_->scene().patches[patch].to2D(p);
+  if (smooth_ && options_.mode != RenderMode::Flat) {
+    SmoothRadiosity::Value v = smooth_->lookup(patch, q);
+    if (irradiance) *irradiance = v.irradiance;
+    if (leaf) *leaf = v.leaf;
+    return v.radiosity;
+  }
+  uint32_t id = solver_->hierarchy().findLeaf(patch, q);
+  if (irradiance) *irradiance = solver_->irradiance(id);
+  if (leaf) *leaf = id;
+  return solver_->radiosity(id);
+}
+
+RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir) const {
+  const Visibility &vis = solver_->visibility();
+  RayHit hit = vis.intersect(origin, dir, vis.epsilon());
+  if (!hit.hit || !hit.frontFace) return RGB(0.0);
+  // The smooth field when there is one (gather, smooth), else the leaf's value
+  Vec2 q = solver_->scene().patches[hit.patch].to2D(hit.point);
+  RGB B = smooth_ ? smooth_->lookup(hit.patch, q).radiosity
+                  : solver_->radiosity(solver_->hierarchy().findLeaf(hit.patch, q));
+  return glm::max(B - solver_->emission(hit.patch), RGB(0.0)) * kInvPi;
+}
+
+struct Renderer::Hit {
+  bool front = false;  // false: a miss or the back of a one-sided patch (black)
+  uint32_t patch = kInvalidId;
+  Vec3 p{0.0}, n{0.0};
+};
+
+void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, RGB &irradiance,
+                     RGB *indirect) const {
+  const Scene &scene = solver_->scene();
+  const Visibility &vis = solver_->visibility();
+  radiance = irradiance = RGB(0.0);
+  if (indirect) *indirect = RGB(0.0);
+  int front = 0;
+  for (int k = 0; k < count; ++k) front += hits[k].front;
+  if (front == 0) return;
+  double invCount = 1.0 / count;
+
+  if (options_.mode != RenderMode::Gather) {
+    for (int k = 0; k < count; ++k) {
+      if (!hits[k].front) continue;
+      RGB H;
+      radiance += surfaceRadiosity(hits[k].patch, hits[k].p, &H, nullptr) * (kInvPi * invCount);
+      irradiance += H * invCount;
+    }
+    return;
+  }
+
+  // Emission of the hits, and their reflectance for the gathered light
+  thread_local std::vector<RGB> rho;
+  thread_local std::vector<uint32_t> perm;
+  thread_local std::vector<double> kernel;
+  rho.resize(size_t(count));
+  for (int k = 0; k < count; ++k) {
+    if (!hits[k].front) continue;
+    radiance += solver_->emission(hits[k].patch) * (kInvPi * invCount);
+    rho[size_t(k)] = solver_->reflectance(hits[k].patch);
+  }
+
+  // Direct: E * F * R per hit, F the closed-form kernel and R the kernel-weighted visible
+  // fraction of the emitter, a ratio estimator pooled over the hits of one patch in the pixel:
+  // shadow ray j goes from hit perm[j] % count to the j-th stratified point of the emitter.
+  // Points behind the receiver's tangent plane get weight 0, as they are not part of F.
+  thread_local std::vector<uint32_t> group;
+  thread_local std::vector<double> sumW, sumWV;
+  group.assign(size_t(count), 0);
+  int groups = 0;
+  for (int k = 0; k < count; ++k) {
+    if (!hits[k].front) continue;
+    int g = 0;
+    while (g < k && !(hits[g].front && hits[g].patch == hits[k].patch)) ++g;
+    group[size_t(k)] = g < k ? group[size_t(g)] : uint32_t(groups++);
+  }
+  const int S = options_.shadowRays;
+  kernel.resize(size_t(count));
+  for (size_t e = 0; e < emitters_.size(); ++e) {
+    const Emitter &em = emitters_[e];
+    const Patch &P = scene.patches[em.patch];
+    bool any = false;
+    for (int k = 0; k < count; ++k) {
+      kernel[size_t(k)] = hits[k].front && hits[k].patch != em.patch
+                              ? pointToPolygon(hits[k].p, hits[k].n, P.vertices, P.normal)
+                              : 0.0;
+      any = any || kernel[size_t(k)] > 0.0;
+    }
+    if (!any) continue;
+    sumW.assign(size_t(groups), 0.0);
+    sumWV.assign(size_t(groups), 0.0);
+    uint64_t h = hashIds(seed, e, 1);
+    uint32_t s0 = uint32_t(h), s1 = uint32_t(h >> 32);
+    shuffle(perm, S, hashIds(seed, e, 2));
+    for (int j = 0; j < S; ++j) {
+      int k = int(perm[size_t(j)] % uint32_t(count));
+      if (!(kernel[size_t(k)] > 0.0)) continue;
+      Vec3 y = em.samplePoint(radicalInverse2(uint32_t(j), s0), sobol2(uint32_t(j), s1));
+      Vec3 d = y - hits[k].p;
+      double r2 = glm::dot(d, d);
+      double cosX = glm::dot(d, hits[k].n), cosY = -glm::dot(d, P.normal);
+      if (!(cosX > 0.0 && cosY > 0.0 && r2 > 0.0)) continue;
+      double w = cosX * cosY / (r2 * r2);
+      sumW[group[size_t(k)]] += w;
+      if (vis.visible(hits[k].p, y)) sumWV[group[size_t(k)]] += w;
+    }
+    for (int k = 0; k < count; ++k) {
+      double F = kernel[size_t(k)];
+      if (!(F > 0.0)) continue;
+      double W = sumW[group[size_t(k)]];
+      double R = W > 0.0 ? sumWV[group[size_t(k)]] / W : 0.0;
+      RGB H = em.E * (F * R * invCount);
+      irradiance += H;
+      radiance += rho[size_t(k)] * H * kInvPi;
+    }
+  }
+
+  // Indirect: gather ray j leaves hit perm[j] % count in the j-th stratified direction
+  const int G = options_.gatherRays;
+  uint64_t h = hashIds(seed, 3);
+  uint32_t g0 = uint32_t(h), g1 = uint32_t(h >> 32);
+  shuffle(perm, G, hashIds(seed, 4));
+  for (int j = 0; j < G; ++j) {
+    int k = int(perm[size_t(j)] % uint32_t(count));
+    if (!hits[k].front) continue;
+    Vec3 t, b;
+    basisAround(hits[k].n, t, b);
+    Vec3 d =
+        cosineDirection(radicalInverse2(uint32_t(j), g0), sobol2(uint32_t(j), g1), hits[k].n, t, b);
+    RGB L = reflectedRadiance(hits[k].p, d);
+    irradiance += L * (kPi / G);
+    if (indirect)
+      *indirect += L * (kPi / G);
+    else
+      radiance += rho[size_t(k)] * L / double(G);
+  }
+}
+
+Renderer::Sample Renderer::trace(const Ray &ray, uint64_t seed) const {
+  Sample out;
+  RayHit rh = solver_->visibility().intersect(ray.origin, ray.dir);
+  if (!rh.hit) return out;
+  out.hit = true;
+  const Patch &P = solver_->scene().patches[rh.patch];
+  out.leaf = solver_->hierarchy().findLeaf(rh.patch, P.to2D(rh.point));
+  Hit hit;
+  hit.front = rh.frontFace;
+  hit.patch = rh.patch;
+  hit.p = rh.point;
+  hit.n = P.normal;
+  shade(&hit, 1, seed, out.radiance, out.irradiance);
+  return out;
+}
+
+void Renderer::filterIndirect(Image &img, const std::vector<RGB> &indirect,
+                              const std::vector<uint32_t> &pixelPatch) const {
+  const int W = img.width, Hgt = img.height, r = options_.filterRadius;
+  Layer *irrLayer = img.findLayer("irradiance");
+  tbb::parallel_for(0, Hgt, [&](int y) {
+    for (int x = 0; x < W; ++x) {
+      size_t i = img.index(x, y);
+      uint32_t patch = pixelPatch[i];
+      if (patch == kInvalidId) continue;
+      RGB sum(0.0);
+      int n = 0;
+      for (int v = std::max(0, y - r); v <= std::min(Hgt - 1, y + r); ++v)
+        for (int u = std::max(0, x - r); u <= std::min(W - 1, x + r); ++u) {
+          size_t j = img.index(u, v);
+          if (pixelPatch[j] != patch) continue;
+          sum += indirect[j];
+          ++n;
+        }
+      RGB Hind = sum / double(n);
+      img.setPixel(x, y, img.pixel(x, y) + solver_->reflectance(patch) * Hind * kInvPi);
+      if (irrLayer)
+        for (int c = 0; c < 3; ++c) irrLayer->at(x, y, W, c) += float(Hind[c] - indirect[i][c]);
+    }
+  });
+}
+
+Image Renderer::render(const PinholeCamera &camera, RenderStats *stats) const {
+  Timer timer;
+  const Visibility &vis = solver_->visibility();
+  const Scene &scene = solver_->scene();
+  uint64_t raysBefore = vis.raysCast();
+  const int W = camera.width(), Hgt = camera.height(), spp = options_.spp;
+  Image img(W, Hgt);
+  if (options_.irradianceLayer) img.addLayer("irradiance", 3);
+  if (options_.elementLayer) img.addLayer("element", 1, /*alwaysFloat=*/true);
+  if (options_.depthLayer) img.addLayer("depth", 1, /*alwaysFloat=*/true);
+  if (options_.normalLayer) img.addLayer("normal", 3);
+  Layer *irrLayer = img.findLayer("irradiance"), *idLayer = img.findLayer("element"),
+        *depthLayer = img.findLayer("depth"), *normalLayer = img.findLayer("normal");
+  bool centreRay = idLayer || depthLayer || normalLayer;
+
+  // Gather with a filter: the indirect irradiance of pixels whose samples all hit one patch is
+  // kept apart, then averaged over the window of pixels on the same patch
+  bool filter = options_.mode == RenderMode::Gather && options_.filterRadius > 0;
+  std::vector<RGB> indirect(filter ? img.pixelCount() : 0, RGB(0.0));
+  std::vector<uint32_t> pixelPatch(filter ? img.pixelCount() : 0, kInvalidId);
+
+  const int tilesX = (W + kTileSize - 1) / kTileSize, tilesY = (Hgt + kTileSize - 1) / kTileSize;
+  Progress progress(std::string("render (") + renderModeName(options_.mode) + ")",
+                    options_.progress ? uint64_t(W) * uint64_t(Hgt) : 0);
+  if (!options_.progress) progress.done();
+  tbb::parallel_for(
+      tbb::blocked_range<int>(0, tilesX * tilesY, 1), [&](const tbb::blocked_range<int> &r) {
+        std::vector<Hit> hits(static_cast<size_t>(spp));
+        for (int tile = r.begin(); tile < r.end(); ++tile) {
+          int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
+          int x1 = std::min(W, x0 + kTileSize), y1 = std::min(Hgt, y0 + kTileSize);
+          for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) {
+              // Primary rays through a scrambled (0,2)-sequence over the pixel footprint
+              uint64_t seed = hashIds(uint64_t(y) * uint64_t(W) + uint64_t(x), 0x5eed);
+              uint32_t s0 = uint32_t(seed), s1 = uint32_t(seed >> 32);
+              for (int k = 0; k < spp; ++k) {
+                Ray ray = camera.generateRay(x + radicalInverse2(uint32_t(k), s0),
+                                             y + sobol2(uint32_t(k), s1));
+                RayHit rh = vis.intersect(ray.origin, ray.dir);
+                Hit &hit = hits[size_t(k)];
+                hit.front = rh.hit && rh.frontFace;
+                if (!hit.front) continue;
+                hit.patch = rh.patch;
+                hit.p = rh.point;
+                hit.n = scene.patches[rh.patch].normal;
+              }
+              RGB L, H;
+              size_t i = img.index(x, y);
+              bool pure = filter;
+              for (int k = 0; k < spp && pure; ++k)
+                pure = hits[size_t(k)].front && hits[size_t(k)].patch == hits[0].patch;
+              shade(hits.data(), spp, seed, L, H, pure ? &indirect[i] : nullptr);
+              if (pure) pixelPatch[i] = hits[0].patch;
+              img.setPixel(x, y, L);
+              if (irrLayer)
+                for (int c = 0; c < 3; ++c) irrLayer->at(x, y, W, c) = float(H[c]);
+              if (!centreRay) continue;
+              // Id, depth and normal at the pixel centre
+              Ray ray = camera.generateRay(x + 0.5, y + 0.5);
+              RayHit rh = vis.intersect(ray.origin, ray.dir);
+              const Patch *P = rh.hit ? &scene.patches[rh.patch] : nullptr;
+              if (idLayer)
+                idLayer->at(x, y, W, 0) =
+                    P ? float(solver_->hierarchy().findLeaf(rh.patch, P->to2D(rh.point))) : -1.0f;
+              if (depthLayer) depthLayer->at(x, y, W, 0) = P ? float(rh.t) : 0.0f;
+              if (normalLayer)
+                for (int c = 0; c < 3; ++c)
+                  normalLayer->at(x, y, W, c) = P ? float(P->normal[c]) : 0.0f;
+            }
+          if (options_.progress) progress.update(uint64_t(x1 - x0) * uint64_t(y1 - y0));
+        }
+      });
+  progress.done();
+  if (filter) filterIndirect(img, indirect, pixelPatch);
+  if (stats) {
+    stats->secondsSetup = secondsSetup_;
+    stats->secondsRender = timer.seconds();
+    stats->rays = vis.raysCast() - raysBefore;
+    stats->spp = spp;
+  }
+  return img;
+}
+
+}  // namespace hrad
