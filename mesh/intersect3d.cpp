@@ -74,12 +74,36 @@ bool onOutline(const Epeck::Segment_3 &s, const std::array<Epeck::Point_3, 3> &t
 // Do the interiors of two non-coplanar triangles of different faces cross?
 bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b) {
   Epick::Triangle_3 ta = triangle<Epick>(a.v), tb = triangle<Epick>(b.v);
-  if (ta.is_degenerate() || tb.is_degenerate()) return false;
-  if (!CGAL::do_intersect(ta, tb)) return false;
+
+  // Shared vertices (the common case of neighbours in a mesh) decide with predicates only
+  int sharedA[3], sharedB[3], nShared = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k)
+      if (a.v[i] == b.v[k]) sharedA[nShared] = i, sharedB[nShared++] = k;
+  if (nShared == 3) return false;
+  if (nShared == 2) {
+    // Non-coplanar triangles on a common edge meet in that edge only
+    int third = 3 - sharedB[0] - sharedB[1];
+    if (CGAL::coplanar(ta[0], ta[1], ta[2], tb[third])) return false;
+    auto edgeIndex = [](int i, int j) { return j == (i + 1) % 3 ? i : j; };
+    return !a.outline[edgeIndex(sharedA[0], sharedA[1])] &&
+           !b.outline[edgeIndex(sharedB[0], sharedB[1])];
+  }
+  if (nShared == 1) {
+    // They meet only at the common vertex unless the edge opposite it in one triangle reaches the
+    // other triangle (the intersection is a segment from that vertex to such an edge)
+    int i = sharedA[0], k = sharedB[0];
+    Epick::Segment_3 oppositeA(ta[(i + 1) % 3], ta[(i + 2) % 3]);
+    Epick::Segment_3 oppositeB(tb[(k + 1) % 3], tb[(k + 2) % 3]);
+    if (!CGAL::do_intersect(oppositeA, tb) && !CGAL::do_intersect(oppositeB, ta)) return false;
+  } else if (!CGAL::do_intersect(ta, tb)) {
+    return false;
+  }
   if (CGAL::coplanar(ta[0], ta[1], ta[2], tb[0]) && CGAL::coplanar(ta[0], ta[1], ta[2], tb[1]) &&
       CGAL::coplanar(ta[0], ta[1], ta[2], tb[2]))
     return false;
 
+  // General position: construct the intersection exactly and compare it with the outlines
   std::array<Epeck::Point_3, 3> pa{point<Epeck>(a.v[0]), point<Epeck>(a.v[1]),
                                    point<Epeck>(a.v[2])};
   std::array<Epeck::Point_3, 3> pb{point<Epeck>(b.v[0]), point<Epeck>(b.v[1]),
@@ -215,8 +239,12 @@ std::vector<FaceTriangle> triangulateFace(const std::vector<Vec3> &polygon, uint
 
 std::vector<IndexPair> crossingFaces(const std::vector<FaceTriangle> &triangles) {
   std::vector<Bounds3> boxes(triangles.size());
-  for (size_t i = 0; i < triangles.size(); ++i)
-    for (const Vec3 &p : triangles[i].v) boxes[i].extend(p);
+  for (size_t i = 0; i < triangles.size(); ++i) {
+    const Triangle3 &t = triangles[i].v;
+    if (!isFinite(t[0]) || !isFinite(t[1]) || !isFinite(t[2]) || triangle<Epick>(t).is_degenerate())
+      continue;
+    for (const Vec3 &p : t) boxes[i].extend(p);
+  }
 
   std::set<IndexPair> faces;
   for (auto [i, j] : overlappingBoxes(boxes)) {

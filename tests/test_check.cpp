@@ -151,8 +151,8 @@ TEST_CASE("check: degenerate faces, NaN vertices and repeated vertices") {
   b.face({{5, 0, 0}, {6, 0, std::nan("")}, {6, 0, 1}}, "nan");
   r = b.check();
   CHECK(count(r, "degenerate-face") == 2);
-  CHECK(r.errors == 1);
-  CHECK(r.exitCode() == 2);
+  CHECK(r.errors == 0);
+  CHECK(r.exitCode() == 1);
 }
 
 TEST_CASE("check: sliver faces") {
@@ -184,7 +184,9 @@ TEST_CASE("check: duplicate faces are reported once and left out of later checks
   CHECK(count(r, "intersecting-faces") == 0);
   CHECK(first(r, "duplicate-face").loc.line == 10);
   CHECK(first(r, "duplicate-face").message.find("same orientation") != std::string::npos);
-  CHECK(r.findings.back().message.find("opposite orientation") != std::string::npos);
+  CHECK(r.findings.back().message.find("back to back") != std::string::npos);
+  CHECK(r.findings.back().severity == Severity::Info);
+  CHECK(r.warnings == 1);
 }
 
 TEST_CASE("check: coplanar overlapping faces report the overlap area") {
@@ -384,6 +386,28 @@ TEST_CASE("intersect3d: triangulation, box overlaps and coplanar overlap") {
   CHECK(mesh::coplanarOverlapArea(a, shifted, Vec3(0, 0, 1)) == doctest::Approx(0.0));
 }
 
+TEST_CASE("intersect3d: crossing faces versus faces that touch") {
+  auto faces = [](const std::vector<std::vector<Vec3>> &polys) {
+    std::vector<mesh::FaceTriangle> tris;
+    for (uint32_t f = 0; f < polys.size(); ++f) {
+      auto t = mesh::triangulateFace(polys[f], f);
+      tris.insert(tris.end(), t.begin(), t.end());
+    }
+    return mesh::crossingFaces(tris);
+  };
+  const std::vector<Vec3> square{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  // Through the interior, from a shared vertex into the interior, along a shared outline edge,
+  // an edge resting on the interior (also along the square's diagonal), a vertex touching it
+  CHECK(faces({square, {{0.2, 0.5, -1}, {0.8, 0.5, -1}, {0.5, 0.5, 1}}}).size() == 1);
+  CHECK(faces({square, {{0, 0, 0}, {0.5, 0.2, -1}, {0.2, 0.5, 1}}}).size() == 1);
+  CHECK(faces({square, {{0, 0, 0}, {1, 0, 0}, {0.5, 0, 1}}}).empty());
+  CHECK(faces({square, {{0.2, 0.5, 0}, {0.8, 0.5, 0}, {0.5, 0.5, 1}}}).empty());
+  CHECK(faces({square, {{0.1, 0.1, 0}, {0.9, 0.9, 0}, {0.5, 0.5, 1}}}).empty());
+  CHECK(faces({square, {{0.5, 0.5, 0}, {0.2, 0.5, 1}, {0.8, 0.5, 1}}}).empty());
+  // A face crossing only at the square's diagonal (interior of the face, not of a triangle)
+  CHECK(faces({square, {{-0.5, -0.5, -1}, {1.5, 1.5, -1}, {0.5, 0.5, 1}}}).size() == 1);
+}
+
 TEST_CASE("check: McGuire's Cornell box (non-planar wall, duplicate bottoms, light gap)") {
   std::string path = sharedDir() + "/scenes-wild/cornell-box-mcguire/CornellBox-Original.obj";
   if (!std::filesystem::exists(path)) {
@@ -392,7 +416,7 @@ TEST_CASE("check: McGuire's Cornell box (non-planar wall, duplicate bottoms, lig
   }
   Scene scene = loadScene(path);
   CheckReport r = checkScene(scene);
-  MESSAGE(formatReport(r));
+  INFO(formatReport(r));
   CHECK(count(r, "non-planar") >= 1);
   REQUIRE(count(r, "duplicate-face") == 2);
   for (const Diagnostic &d : r.findings)
@@ -414,7 +438,7 @@ TEST_CASE("check: reference Cornell box (red wall 3.2 mm off, light 0.1 mm under
   }
   Scene scene = loadScene(path);
   CheckReport r = checkScene(scene);
-  MESSAGE(formatReport(r));
+  INFO(formatReport(r));
   REQUIRE(count(r, "non-planar") == 1);
   const Diagnostic &wall = first(r, "non-planar");
   CHECK(wall.object == "left_wall");

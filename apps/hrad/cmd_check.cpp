@@ -1,4 +1,46 @@
+// hrad check SCENE [--json report.json]: validates a model and reports its findings (see
+// docs/check.md). Exit code 0 when clean, 1 with warnings only, 2 with errors or unreadable input.
+#include "check/check.h"
 #include "commands.h"
+#include "core/atomic_file.h"
+#include "scene/scene.h"
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
 namespace hrad::cli {
-void addCheckCommand(CLI::App &, int &) {}
+
+namespace {
+
+struct CheckArgs {
+  std::string scene;
+  std::string json;
+  size_t maxPerCode = 50;
+};
+
+}  // namespace
+
+void addCheckCommand(CLI::App &app, int &exitCode) {
+  auto args = std::make_shared<CheckArgs>();
+  CLI::App *cmd = app.add_subcommand("check", "Validate a scene: geometry, emitters, materials");
+  cmd->add_option("scene", args->scene, "Scene file (.obj with its MTL, or .json)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--json", args->json, "Also write the findings as JSON to this file");
+  cmd->add_option("--max-per-code", args->maxPerCode,
+                  "Findings listed per code on stdout (0: all; the JSON has all)")
+      ->capture_default_str();
+  cmd->callback([args, &exitCode] {
+    Scene scene = loadScene(args->scene);
+    CheckReport report = checkScene(scene);
+    std::fputs(formatReport(report, args->maxPerCode).c_str(), stdout);
+    if (!args->json.empty()) {
+      std::string json = reportToJson(report);
+      writeFileAtomically(args->json, [&](std::ostream &os) { os << json; });
+    }
+    exitCode = report.exitCode();
+  });
+}
+
 }  // namespace hrad::cli

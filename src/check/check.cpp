@@ -171,7 +171,7 @@ class Checker {
         return;
       }
       if (!isFinite(positions[v])) {
-        add(Severity::Error, "degenerate-face", f, 0.0,
+        add(Severity::Warning, "degenerate-face", f, 0.0,
             describe(f) + " has a vertex with a NaN or infinite coordinate " + point(positions[v]));
         return;
       }
@@ -276,9 +276,10 @@ class Checker {
       face.duplicate = true;
       uint32_t g = it->second;
       bool same = glm::dot(face.normal, faces_[g].normal) > 0.0;
-      add(Severity::Warning, "duplicate-face", f, face.area,
+      add(same ? Severity::Warning : Severity::Info, "duplicate-face", f, face.area,
           describe(f) + " duplicates " + describeOther(g) + ": same " + std::to_string(key.size()) +
-              " vertices, " + (same ? "same orientation" : "opposite orientation (back to back)"));
+              " vertices, " +
+              (same ? "same orientation" : "back to back (a two-sided sheet, fine if intended)"));
     }
   }
 
@@ -309,11 +310,11 @@ class Checker {
       if (overlap <= 1e-6 * smaller) continue;
       coincident_.insert({f, g});
       bool same = glm::dot(a.normal, b.normal) > 0.0;
-      add(Severity::Warning, "coincident-face", g, overlap,
+      add(same ? Severity::Warning : Severity::Info, "coincident-face", g, overlap,
           describe(g) + " overlaps " + describeOther(f) + " in the same plane: overlap area " +
               num(overlap) + " (" + percent(std::min(1.0, overlap / smaller)) +
               " of the smaller face), " +
-              (same ? "same orientation" : "opposite orientation (back to back)"));
+              (same ? "same orientation" : "back to back (a two-sided sheet, fine if intended)"));
     }
   }
 
