@@ -45,6 +45,8 @@ struct Element {
   bool isLeaf() const { return childCount == 0; }
 };
 
+class SolutionFile;
+
 class Hierarchy {
  public:
   explicit Hierarchy(const Scene &scene);
@@ -81,6 +83,7 @@ class Hierarchy {
   static constexpr int kMaxDepth = 40;
 
  private:
+  friend class SolutionFile;
   uint32_t addElement(uint32_t patch, uint32_t parent, const Bounds2 &cell, uint8_t depth);
 
   const Scene *scene_;

@@ -12,7 +12,8 @@ namespace hrad {
 
 static std::string tempNameFor(const std::string &path) {
   std::filesystem::path p(path);
-  std::string name = "." + p.filename().string() + ".tmp." + std::to_string(::getpid());
+  std::string name(".");
+  name.append(p.filename().string()).append(".tmp.").append(std::to_string(::getpid()));
   return (p.parent_path() / name).string();
 }
 

@@ -410,6 +410,31 @@ void Solver::solve() {
   stats_.secondsTotal = total.seconds();
 }
 
+void Solver::iterateOnly() {
+  Timer total;
+  uint64_t rays0 = visibility_->raysCast();
+  stats_.cancelled = false;
+  iterate();
+  computeEnergy();
+  stats_.rays = visibility_->raysCast() - rays0;
+  stats_.secondsTotal = total.seconds();
+}
+
+void Solver::setMaterialEmission(uint32_t material, const RGB &radiance) {
+  for (uint32_t p = 0; p < scene_->patches.size(); ++p)
+    if (scene_->patches[p].material == material) emission_[p] = kPi * radiance;
+  emittedLuminance_ = 0.0;
+  for (uint32_t p = 0; p < scene_->patches.size(); ++p)
+    emittedLuminance_ += scene_->patches[p].area * luminance(emission_[p]);
+}
+
+double Solver::gatherScale(uint32_t id) const {
+  if (enclosed_[id] != 1) return 1.0;
+  double f = 0.0;
+  for (uint32_t a = id; a != kInvalidId; a = hierarchy_[a].parent) f += Fsum_[a];
+  return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
+}
+
 size_t Solver::memoryBytes() const {
   size_t perElement = 3 * sizeof(RGB) + 3 * sizeof(double) + sizeof(uint32_t);
   return hierarchy_.memoryBytes() + links_.capacity() * sizeof(Link) +

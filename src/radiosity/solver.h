@@ -80,12 +80,22 @@ struct SolveStats {
   bool cancelled = false;
 };
 
+class SolutionFile;
+
 class Solver {
  public:
   Solver(const Scene &scene, const SolverOptions &options);
   ~Solver();
 
   void solve();
+
+  // Re-solves with the current links and mesh (no refinement): for new emissions (relighting).
+  void iterateOnly();
+  // Sets the emitted radiance of every patch made of `material` (W sr^-1 m^-2).
+  void setMaterialEmission(uint32_t material, const RGB &radiance);
+  // The factor a leaf's gathered irradiance is multiplied by (1/form-factor sum for enclosed
+  // leaves, see normalizeEnclosed; else 1). Part of the operator the iterative solver applies.
+  double gatherScale(uint32_t id) const;
 
   const Scene &scene() const { return *scene_; }
   const Hierarchy &hierarchy() const { return hierarchy_; }
@@ -132,6 +142,8 @@ class Solver {
   void computeEnergy();
   void classifyEnclosedLeaves();
   void growArrays();
+
+  friend class SolutionFile;  // saves and restores the hierarchy, links and radiosities
 
   const Scene *scene_;
   SolverOptions options_;

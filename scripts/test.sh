@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Installs the dependencies, builds hrad with warnings as errors and runs the test suite.
+#   scripts/test.sh          release build + ctest
+#   scripts/test.sh --ci     also an AddressSanitizer + UndefinedBehaviorSanitizer build + ctest,
+#                            and a short run of each fuzz target (what .ci/run does)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ci=0
+[ "${1:-}" = "--ci" ] && ci=1
+jobs=$(nproc)
+
+bash scripts/install-deps.sh
+export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
+
+echo "== release build (warnings are errors)"
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DHRAD_WERROR=ON
+cmake --build build -j "$jobs"
+ctest --test-dir build --output-on-failure -j "$jobs"
+
+if [ "$ci" = 1 ]; then
+  echo "== AddressSanitizer + UndefinedBehaviorSanitizer build"
+  cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRAD_WERROR=ON \
+        -DHRAD_SANITIZE=ON -DHRAD_BENCH=OFF
+  cmake --build build-asan -j "$jobs"
+  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    ctest --test-dir build-asan --output-on-failure -j "$jobs"
+
+  if command -v clang++ >/dev/null 2>&1 && [ -f fuzz/CMakeLists.txt ]; then
+    echo "== fuzz targets (short run)"
+    CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRAD_FUZZ=ON \
+          -DHRAD_TESTS=OFF -DHRAD_BENCH=OFF
+    cmake --build build-fuzz -j "$jobs" --target hrad_fuzz_targets
+    for t in build-fuzz/fuzz_*; do
+      [ -x "$t" ] || continue
+      corpus="fuzz/corpus/$(basename "$t")"
+      mkdir -p "build-fuzz/corpus-$(basename "$t")"
+      "$t" -max_total_time=30 -rss_limit_mb=2048 "build-fuzz/corpus-$(basename "$t")" \
+           $( [ -d "$corpus" ] && echo "$corpus" )
+    done
+  fi
+fi
