@@ -10,7 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <set>
+#include <map>
 
 namespace hrad::mesh {
 
@@ -71,8 +71,13 @@ bool onOutline(const Epeck::Segment_3 &s, const std::array<Epeck::Point_3, 3> &t
   return false;
 }
 
-// Do the interiors of two non-coplanar triangles of different faces cross?
-bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b) {
+Vec3 toVec3(const Epeck::Point_3 &p) {
+  return {CGAL::to_double(p.x()), CGAL::to_double(p.y()), CGAL::to_double(p.z())};
+}
+
+// Do the interiors of two non-coplanar triangles of different faces cross? If so, piece is
+// where.
+bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b, std::array<Vec3, 2> &piece) {
   Epick::Triangle_3 ta = triangle<Epick>(a.v), tb = triangle<Epick>(b.v);
 
   // Shared vertices (the common case of neighbours in a mesh) decide with predicates only
@@ -86,6 +91,7 @@ bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b) {
     int third = 3 - sharedB[0] - sharedB[1];
     if (CGAL::coplanar(ta[0], ta[1], ta[2], tb[third])) return false;
     auto edgeIndex = [](int i, int j) { return j == (i + 1) % 3 ? i : j; };
+    piece = {a.v[sharedA[0]], a.v[sharedA[1]]};
     return !a.outline[edgeIndex(sharedA[0], sharedA[1])] &&
            !b.outline[edgeIndex(sharedB[0], sharedB[1])];
   }
@@ -111,10 +117,14 @@ bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b) {
   auto result = CGAL::intersection(Epeck::Triangle_3(pa[0], pa[1], pa[2]),
                                    Epeck::Triangle_3(pb[0], pb[1], pb[2]));
   if (!result) return false;
-  if (const auto *p = boost::get<Epeck::Point_3>(&*result))
+  if (const auto *p = boost::get<Epeck::Point_3>(&*result)) {
+    piece = {toVec3(*p), toVec3(*p)};
     return !onOutline(*p, pa, a.outline) && !onOutline(*p, pb, b.outline);
-  if (const auto *s = boost::get<Epeck::Segment_3>(&*result))
+  }
+  if (const auto *s = boost::get<Epeck::Segment_3>(&*result)) {
+    piece = {toVec3(s->source()), toVec3(s->target())};
     return !onOutline(*s, pa, a.outline) && !onOutline(*s, pb, b.outline);
+  }
   return false;
 }
 
@@ -237,7 +247,7 @@ std::vector<FaceTriangle> triangulateFace(const std::vector<Vec3> &polygon, uint
   return tris;
 }
 
-std::vector<IndexPair> crossingFaces(const std::vector<FaceTriangle> &triangles) {
+std::vector<FaceCrossing> crossingFaces(const std::vector<FaceTriangle> &triangles) {
   std::vector<Bounds3> boxes(triangles.size());
   for (size_t i = 0; i < triangles.size(); ++i) {
     const Triangle3 &t = triangles[i].v;
@@ -246,14 +256,18 @@ std::vector<IndexPair> crossingFaces(const std::vector<FaceTriangle> &triangles)
     for (const Vec3 &p : t) boxes[i].extend(p);
   }
 
-  std::set<IndexPair> faces;
+  std::map<IndexPair, std::vector<std::array<Vec3, 2>>> faces;
+  std::array<Vec3, 2> piece;
   for (auto [i, j] : overlappingBoxes(boxes)) {
     const FaceTriangle &a = triangles[i], &b = triangles[j];
     if (a.face == b.face) continue;
-    IndexPair key(std::min(a.face, b.face), std::max(a.face, b.face));
-    if (faces.count(key) == 0 && trianglesCross(a, b)) faces.insert(key);
+    bool swapped = a.face > b.face;
+    if (!trianglesCross(swapped ? b : a, swapped ? a : b, piece)) continue;
+    faces[IndexPair(std::min(a.face, b.face), std::max(a.face, b.face))].push_back(piece);
   }
-  return {faces.begin(), faces.end()};
+  std::vector<FaceCrossing> crossings;
+  for (auto &[pair, pieces] : faces) crossings.push_back({pair.first, pair.second, pieces});
+  return crossings;
 }
 
 double coplanarOverlapArea(const Triangle3 &a, const Triangle3 &b, const Vec3 &n) {

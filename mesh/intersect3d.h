@@ -41,11 +41,18 @@ std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &a,
 // returned triangle carries `face`. Triangles of zero area are kept: callers may skip them.
 std::vector<FaceTriangle> triangulateFace(const std::vector<Vec3> &polygon, uint32_t face);
 
-// Pairs of faces (a < b) whose interiors cross: some point lies in the relative interior of
-// both faces and the faces are not coplanar there. Touching at outline edges or vertices, or a
-// face's outline resting on another face, is not a crossing; coplanar overlaps are not either
-// (see coplanarOverlapArea). Triangles of the same face are never paired. Sorted, unique.
-std::vector<IndexPair> crossingFaces(const std::vector<FaceTriangle> &triangles);
+// Two faces whose interiors cross, with the pieces of their intersection that do (segments, or
+// points with p[0] == p[1], rounded to doubles).
+struct FaceCrossing {
+  uint32_t a = 0, b = 0;  // a < b
+  std::vector<std::array<Vec3, 2>> pieces;
+};
+
+// Pairs of faces whose interiors cross: some point lies in the relative interior of both faces
+// and the faces are not coplanar there. Touching at outline edges or vertices, or a face's
+// outline resting on another face, is not a crossing; coplanar overlaps are not either (see
+// coplanarOverlapArea). Triangles of the same face are never paired. Sorted by (a, b).
+std::vector<FaceCrossing> crossingFaces(const std::vector<FaceTriangle> &triangles);
 
 // Area of the overlap of two triangles after projecting both onto the plane with unit normal n
 // (use it for triangles that lie in nearly the same plane). Orientation does not matter.

@@ -214,10 +214,16 @@ TEST_CASE("check: faces whose interiors cross, but not faces that touch") {
   CheckReport r = b.check();
   CHECK(count(r, "intersecting-faces") == 0);
 
+  // A wall overshooting the floor by far less than the tolerance is modelling noise
+  b.face({{0, -1e-9, 0.9}, {1, -1e-9, 0.9}, {1, 1, 0.9}, {0, 1, 0.9}}, "overshoot");
+  r = b.check();
+  CHECK(count(r, "intersecting-faces") == 0);
+
   b.face({{0.2, -0.2, 0.3}, {0.8, -0.2, 0.3}, {0.8, 0.2, 0.3}, {0.2, 0.2, 0.3}}, "piercing");
   r = b.check();
   REQUIRE(count(r, "intersecting-faces") == 1);
   CHECK(first(r, "intersecting-faces").object == "piercing");
+  CHECK(first(r, "intersecting-faces").value == doctest::Approx(0.2));
 }
 
 TEST_CASE("check: T-junctions are reported once per vertex and edge") {
@@ -404,6 +410,8 @@ TEST_CASE("intersect3d: crossing faces versus faces that touch") {
   CHECK(faces({square, {{0.2, 0.5, 0}, {0.8, 0.5, 0}, {0.5, 0.5, 1}}}).empty());
   CHECK(faces({square, {{0.1, 0.1, 0}, {0.9, 0.9, 0}, {0.5, 0.5, 1}}}).empty());
   CHECK(faces({square, {{0.5, 0.5, 0}, {0.2, 0.5, 1}, {0.8, 0.5, 1}}}).empty());
+  // The exact test sees an overshoot of 1e-9 (checkScene then ignores it as below tolerance)
+  CHECK(faces({square, {{0, 0.5, -1e-9}, {1, 0.5, -1e-9}, {1, 0.5, 1}, {0, 0.5, 1}}}).size() == 1);
   // A face crossing only at the square's diagonal (interior of the face, not of a triangle)
   CHECK(faces({square, {{-0.5, -0.5, -1}, {1.5, 1.5, -1}, {0.5, 0.5, 1}}}).size() == 1);
 }

@@ -8,6 +8,7 @@
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <set>
@@ -318,17 +319,34 @@ class Checker {
     }
   }
 
-  // Faces whose interiors cross (exact test on their triangles)
+  // Faces whose interiors cross (exact test on their triangles), deeper than the tolerance
   void checkCrossing() {
     std::vector<mesh::FaceTriangle> tris;
     for (uint32_t f = 0; f < faces_.size(); ++f)
       if (usable(f)) tris.insert(tris.end(), faces_[f].tris.begin(), faces_[f].tris.end());
-    for (auto [f, g] : mesh::crossingFaces(tris)) {
-      if (coincident_.count({f, g})) continue;
-      add(Severity::Warning, "intersecting-faces", g, 0.0,
-          describe(g) + " intersects " + describeOther(f) +
-              ": their interiors cross (light leaks through the cut)");
+    for (const mesh::FaceCrossing &c : mesh::crossingFaces(tris)) {
+      if (coincident_.count({c.a, c.b})) continue;
+      double depth = 0.0;
+      for (const auto &piece : c.pieces)
+        for (const Vec3 &p : {piece[0], 0.5 * (piece[0] + piece[1]), piece[1]})
+          depth = std::max(
+              depth, std::min(outlineDistance(p, faces_[c.a]), outlineDistance(p, faces_[c.b])));
+      if (depth <= tol_) continue;
+      add(Severity::Warning, "intersecting-faces", c.b, depth,
+          describe(c.b) + " intersects " + describeOther(c.a) + ": their interiors cross, up to " +
+              num(depth) + " from the faces' outlines (light leaks through the cut)");
     }
+  }
+
+  // Distance from p to the outline of a face
+  static double outlineDistance(const Vec3 &p, const Face &face) {
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t i = 0, n = face.pts.size(); i < n; ++i) {
+      const Vec3 &a = face.pts[i], d = face.pts[(i + 1) % n] - a;
+      double t = std::clamp(glm::dot(p - a, d) / std::max(glm::dot(d, d), 1e-300), 0.0, 1.0);
+      best = std::min(best, glm::length(a + t * d - p));
+    }
+    return best;
   }
 
   // Edges of the usable faces, keyed by welded end points
