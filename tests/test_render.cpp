@@ -374,3 +374,193 @@ TEST_CASE("camera: frameBounds sees the whole bounding box") {
   Camera fallback = frameBounds(Bounds3{}, 1.0);
   CHECK_NOTHROW(PinholeCamera(fallback, 16, 16));
 }
+
+// ---- Renderer ----
+
+#include "radiosity/formfactor.h"
+#include "render/render.h"
+#include "scene/scene.h"
+#include "test_util.h"
+
+#include <tbb/global_control.h>
+
+namespace {
+
+// A closed unit box whose six inward faces all have reflectance rho and emitted radiance Ke.
+std::string furnaceBox(double rho, double Ke) {
+  test::ObjBuilder b;
+  b.material("wall", glm::dvec3(rho), glm::dvec3(Ke));
+  test::addClosedBox(b, "wall", 1.0, 1);
+  return b.write("render_furnace");
+}
+
+// A 10 x 10 floor (y = 0, facing up) under an a x b light (Ke 1, black) at height c centred
+// over the floor centre (5, 0, 5), facing down.
+std::string floorUnderLight(double rho, double a, double bLen, double c) {
+  test::ObjBuilder b;
+  b.material("floor", glm::dvec3(rho));
+  b.material("light", glm::dvec3(0.0), glm::dvec3(1.0));
+  b.rect("floor", glm::dvec3(0, 0, 0), glm::dvec3(0, 0, 10), glm::dvec3(10, 0, 0));
+  b.rect("light", glm::dvec3(5 - a / 2, c, 5 - bLen / 2), glm::dvec3(a, 0, 0), glm::dvec3(0, 0, bLen));
+  return b.write("render_floor");
+}
+
+// A closed 1 x 1 x 1 white box with a light below its ceiling (a small Cornell-like room).
+std::string litRoom() {
+  test::ObjBuilder b;
+  b.material("white", glm::dvec3(0.6));
+  b.material("light", glm::dvec3(0.0), glm::dvec3(5.0));
+  test::addClosedBox(b, "white", 1.0, 2);
+  b.rect("light", glm::dvec3(0.4, 0.999, 0.4), glm::dvec3(0.2, 0, 0), glm::dvec3(0, 0, 0.2));
+  return b.write("render_room");
+}
+
+Camera insideCamera() {
+  Camera cam;
+  cam.eye = Vec3(0.5, 0.45, 0.1);
+  cam.target = Vec3(0.5, 0.5, 1.0);
+  cam.vfovDeg = 80.0;
+  return cam;
+}
+
+Image renderWith(const Solver &solver, RenderMode mode, const Camera &cam, int w, int h,
+                 int spp = 0) {
+  RenderOptions o;
+  o.mode = mode;
+  o.spp = spp;
+  o.progress = false;
+  return Renderer(solver, o).render(PinholeCamera(cam, w, h));
+}
+
+}  // namespace
+
+TEST_CASE("render: closed furnace box shows Ke / (1 - rho) everywhere, in all modes") {
+  const double rho = 0.5, Ke = 1.0;
+  Scene scene = loadScene(furnaceBox(rho, Ke));
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  for (RenderMode mode : {RenderMode::Flat, RenderMode::Smooth, RenderMode::Gather}) {
+    std::string name = renderModeName(mode);
+    CAPTURE(name);
+    Image img = renderWith(solver, mode, insideCamera(), 32, 32);
+    for (size_t i = 0; i < img.rgb.size(); ++i) {
+      CAPTURE(i / 3);
+      CHECK(img.rgb[i] == doctest::Approx(Ke / (1.0 - rho)).epsilon(0.01));
+    }
+  }
+}
+
+TEST_CASE("render: gather radiance on a floor under a light is rho E F / pi (closed form)") {
+  const double rho = 0.5, a = 2.0, bLen = 1.0, c = 1.0;
+  Scene scene = loadScene(floorUnderLight(rho, a, bLen, c));
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  Camera cam;
+  cam.eye = Vec3(8.0, 0.5, 5.0);
+  cam.target = Vec3(5.0, 0.0, 5.0);
+  cam.vfovDeg = 20.0;
+  Image img = renderWith(solver, RenderMode::Gather, cam, 32, 32);
+  // The 4 central pixels' footprint is centred on the optical axis, which hits (5, 0, 5)
+  RGB centre = 0.25 * (img.pixel(15, 15) + img.pixel(16, 15) + img.pixel(15, 16) + img.pixel(16, 16));
+  double F = 4.0 * closedform::pointToRectangleCorner(a / 2, bLen / 2, c);
+  double expected = rho * (kPi * 1.0) * F / kPi;
+  CHECK(centre.r == doctest::Approx(expected).epsilon(0.005));
+  CHECK(centre.g == doctest::Approx(expected).epsilon(0.005));
+}
+
+TEST_CASE("render: smooth radiosity is continuous across leaf edges inside a patch") {
+  Scene scene = loadScene(floorUnderLight(0.5, 2.0, 1.0, 1.0));
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  SmoothRadiosity smooth(solver);
+  const Hierarchy &h = solver.hierarchy();
+  std::vector<uint32_t> leaves;
+  h.leavesOf(0, leaves);  // the floor
+  REQUIRE(leaves.size() > 16);
+  const double step = 1e-9;
+  int checked = 0, flatJumps = 0;
+  for (uint32_t id : leaves) {
+    const Bounds2 &cell = h[id].cell;
+    Vec2 q(cell.hi.x, 0.5 * (cell.lo.y + cell.hi.y));
+    if (q.x >= scene.patches[0].bounds2.hi.x - 1e-6) continue;
+    uint32_t other = h.findLeaf(0, q + Vec2(step, 0.0));
+    if (other == id || h.findLeaf(0, q - Vec2(step, 0.0)) != id) continue;
+    RGB left = smooth.lookup(0, q - Vec2(step, 0.0)).radiosity;
+    RGB right = smooth.lookup(0, q + Vec2(step, 0.0)).radiosity;
+    CHECK(left.r == doctest::Approx(right.r).epsilon(1e-6));
+    CHECK(left.b == doctest::Approx(right.b).epsilon(1e-6));
+    flatJumps += std::abs(solver.radiosity(id).r - solver.radiosity(other).r) > 1e-4 * left.r;
+    ++checked;
+  }
+  CHECK(checked > 8);
+  CHECK(flatJumps > 4);  // the flat field does jump there: the check above means something
+}
+
+TEST_CASE("render: EXR round trip of a render with layers is bit-exact") {
+  Scene scene = loadScene(litRoom());
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  RenderOptions o;
+  o.mode = RenderMode::Smooth;
+  o.progress = false;
+  o.irradianceLayer = o.elementLayer = o.depthLayer = o.normalLayer = true;
+  Image img = Renderer(solver, o).render(PinholeCamera(insideCamera(), 24, 16));
+  std::string path = tempPath("render_roundtrip.exr");
+  writeEXR(path, img, false);
+  Image back = readEXR(path);
+  REQUIRE(back.width == 24);
+  CHECK(back.rgb == img.rgb);
+  for (const char *name : {"irradiance", "element", "depth", "normal"}) {
+    REQUIRE(back.findLayer(name) != nullptr);
+    CHECK(back.findLayer(name)->data == img.findLayer(name)->data);
+  }
+  CHECK(img.layerMean("depth", 0) > 0.5);
+  CHECK(img.findLayer("element")->at(12, 8, 24, 0) >= 0.0f);
+}
+
+TEST_CASE("render: flat, smooth and gather agree on the mean radiance of a converged room") {
+  Scene scene = loadScene(litRoom());
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  RGB flat = renderWith(solver, RenderMode::Flat, insideCamera(), 32, 32).mean();
+  RGB smooth = renderWith(solver, RenderMode::Smooth, insideCamera(), 32, 32).mean();
+  RGB gather = renderWith(solver, RenderMode::Gather, insideCamera(), 32, 32).mean();
+  CHECK(smooth.g == doctest::Approx(flat.g).epsilon(0.03));
+  CHECK(gather.g == doctest::Approx(flat.g).epsilon(0.03));
+  CHECK(flat.g > 0.01);
+}
+
+TEST_CASE("render: identical across runs and across 1 and 2 threads") {
+  Scene scene = loadScene(litRoom());
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  auto once = [&](int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+    RenderOptions o;
+    o.progress = false;
+    o.irradianceLayer = true;
+    Image img = Renderer(solver, o).render(PinholeCamera(insideCamera(), 40, 24));
+    return std::make_pair(img.rgb, img.findLayer("irradiance")->data);
+  };
+  auto a = once(2), b = once(2), c = once(1);
+  CHECK(a == b);
+  CHECK(a == c);
+}
+
+TEST_CASE("render: back faces and misses are black; bad options throw") {
+  Scene scene = loadScene(floorUnderLight(0.5, 2.0, 1.0, 1.0));
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  RenderOptions o;
+  o.progress = false;
+  Renderer r(solver, o);
+  // From below the floor: its back face; looking sideways: nothing
+  CHECK(r.trace(Ray{Vec3(5, -1, 5), Vec3(0, 1, 0)}).radiance == RGB(0.0));
+  CHECK(r.trace(Ray{Vec3(5, -1, 5), Vec3(0, 1, 0)}).hit);
+  CHECK(!r.trace(Ray{Vec3(5, 0.5, 5), Vec3(0, 0.2, 1)}).hit);
+  // The light seen from below shows Ke (it does not reflect)
+  CHECK(r.trace(Ray{Vec3(5, 0.5, 5), Vec3(0, 1, 0)}).radiance.r == doctest::Approx(1.0));
+  o.spp = -1;
+  CHECK_THROWS_AS(Renderer(solver, o), Error);
+  CHECK_THROWS_AS(parseRenderMode("phong"), Error);
+}

@@ -163,7 +163,17 @@ RGB Renderer::surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance,
 
 RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir) const {
   const Visibility &vis = solver_->visibility();
-  RayHit hit = vis.intersect(origin, dir, vis.epsilon());
+  // Near contact: a hit closer than the ray epsilon (a wall meeting this one at a corner) is
+  // used as it is; only hits on a patch whose plane holds the origin are self-intersections.
+  const double eps = vis.epsilon();
+  const Scene &scene = solver_->scene();
+  auto selfHit = [&](const RayHit &h) {
+    const Patch &P = scene.patches[h.patch];
+    return h.t < eps && std::abs(glm::dot(origin - P.origin, P.normal)) < eps;
+  };
+  RayHit hit = vis.intersect(origin, dir, 0.0);
+  for (int retry = 0; retry < 4 && hit.hit && selfHit(hit); ++retry)
+    hit = vis.intersect(origin, dir, std::max(hit.t * 1.0001, 1e-3 * eps));
   if (!hit.hit || !hit.frontFace) return RGB(0.0);
   // The smooth field when there is one (gather, smooth), else the leaf's value
   Vec2 q = solver_->scene().patches[hit.patch].to2D(hit.point);
@@ -225,6 +235,7 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, R
     group[size_t(k)] = g < k ? group[size_t(g)] : uint32_t(groups++);
   }
   const int S = options_.shadowRays;
+  const double eps = vis.epsilon();
   kernel.resize(size_t(count));
   for (size_t e = 0; e < emitters_.size(); ++e) {
     const Emitter &em = emitters_[e];
@@ -252,13 +263,20 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, R
       if (!(cosX > 0.0 && cosY > 0.0 && r2 > 0.0)) continue;
       double w = cosX * cosY / (r2 * r2);
       sumW[group[size_t(k)]] += w;
-      if (vis.visible(hits[k].p, y)) sumWV[group[size_t(k)]] += w;
+      // Both ends lifted off their planes by the ray epsilon, so that a grazing segment (a
+      // point near a corner to an emitter on the adjacent wall) does not hit either plane
+      Vec3 from = hits[k].p + eps * hits[k].n, to = y + eps * P.normal;
+      if (vis.visible(from, to)) sumWV[group[size_t(k)]] += w;
     }
+    // A patch without an informative ray (all its targets behind it) takes the pixel's fraction
+    double allW = 0.0, allWV = 0.0;
+    for (int g = 0; g < groups; ++g) allW += sumW[size_t(g)], allWV += sumWV[size_t(g)];
+    double pixelR = allW > 0.0 ? allWV / allW : 1.0;
     for (int k = 0; k < count; ++k) {
       double F = kernel[size_t(k)];
       if (!(F > 0.0)) continue;
       double W = sumW[group[size_t(k)]];
-      double R = W > 0.0 ? sumWV[group[size_t(k)]] / W : 0.0;
+      double R = W > 0.0 ? sumWV[group[size_t(k)]] / W : pixelR;
       RGB H = em.E * (F * R * invCount);
       irradiance += H;
       radiance += rho[size_t(k)] * H * kInvPi;

@@ -107,7 +107,7 @@ class Renderer {
                       const std::vector<uint32_t> &pixelPatch) const;
   // Radiosity (and irradiance) of the surface at point p of a patch, by the mode's field.
   RGB surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance, uint32_t *leaf) const;
-  // Radiance (B - E) / pi seen by a gather ray; 0 on a miss or a back face.
+  // Radiance (B - E) / pi seen by a gather ray leaving a surface; 0 on a miss or a back face.
   RGB reflectedRadiance(const Vec3 &origin, const Vec3 &dir) const;
 
   const Solver *solver_;
