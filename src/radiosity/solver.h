@@ -81,6 +81,8 @@ struct SolveStats {
 };
 
 class SolutionFile;
+class ShootingSolver;
+class ExactSolver;
 
 class Solver {
  public:
@@ -144,6 +146,8 @@ class Solver {
   void growArrays();
 
   friend class SolutionFile;  // saves and restores the hierarchy, links and radiosities
+  friend class ShootingSolver;  // progressive refinement on the same links and arrays
+  friend class ExactSolver;     // direct solve of the leaf-level system of the links
 
   const Scene *scene_;
   SolverOptions options_;

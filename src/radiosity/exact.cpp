@@ -1,0 +1,209 @@
+#include "radiosity/exact.h"
+
+#include "core/error.h"
+#include "core/stats.h"
+
+#include <Eigen/Dense>
+#include <Eigen/Sparse>
+
+#include <cmath>
+#include <cstdio>
+
+namespace hrad {
+
+namespace {
+
+// Leaves in depth-first order, so the leaves below any element form one contiguous range.
+struct LeafOrder {
+  std::vector<uint32_t> leaves;
+  std::vector<uint32_t> first, count;  // per element: its range in `leaves`
+};
+
+void orderLeaves(const Hierarchy &h, uint32_t id, LeafOrder &o) {
+  o.first[id] = uint32_t(o.leaves.size());
+  const Element &e = h[id];
+  if (e.isLeaf())
+    o.leaves.push_back(id);
+  else
+    for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) orderLeaves(h, c, o);
+  o.count[id] = uint32_t(o.leaves.size()) - o.first[id];
+}
+
+LeafOrder leafOrder(const Hierarchy &h) {
+  LeafOrder o;
+  o.first.assign(h.size(), 0);
+  o.count.assign(h.size(), 0);
+  for (uint32_t p = 0; p < h.patchCount(); ++p) orderLeaves(h, p, o);
+  return o;
+}
+
+std::string humanBytes(size_t bytes) {
+  char buf[64];
+  double b = double(bytes);
+  if (b >= double(1ull << 30))
+    std::snprintf(buf, sizeof buf, "%.1f GiB", b / double(1ull << 30));
+  else
+    std::snprintf(buf, sizeof buf, "%.1f MiB", b / double(1ull << 20));
+  return buf;
+}
+
+// y = M x on leaf vectors (in leaf order), through the links: area averages up, gather, push down.
+Eigen::VectorXd applyM(const Solver &s, const LeafOrder &o, const std::vector<double> &g,
+                       const Eigen::VectorXd &x) {
+  const Hierarchy &h = s.hierarchy();
+  std::vector<double> avg(h.size(), 0.0), H(h.size(), 0.0);
+  for (uint32_t id = 0; id < h.size(); ++id) {
+    double acc = 0.0;
+    for (uint32_t k = o.first[id]; k < o.first[id] + o.count[id]; ++k)
+      acc += h[o.leaves[k]].area * x[k];
+    avg[id] = acc / h[id].area;
+  }
+  for (const Link &l : s.links()) H[l.receiver] += double(l.F) * avg[l.source];
+  Eigen::VectorXd y(o.leaves.size());
+  for (size_t k = 0; k < o.leaves.size(); ++k) {
+    double sum = 0.0;
+    for (uint32_t a = o.leaves[k]; a != kInvalidId; a = h[a].parent) sum += H[a];
+    y[Eigen::Index(k)] = g[k] * sum;
+  }
+  return y;
+}
+
+}  // namespace
+
+ExactStats ExactSolver::estimate(const Solver &s, const ExactOptions &o) {
+  const Hierarchy &h = s.hierarchy_;
+  ExactStats st;
+  st.leaves = h.leafCount();
+  st.dense = st.leaves <= o.denseMaxLeaves;
+  if (st.dense) {
+    st.entries = st.leaves * st.leaves;
+    st.bytes = st.entries * sizeof(double) + st.leaves * 64;
+  } else {
+    LeafOrder order = leafOrder(h);
+    size_t entries = st.leaves;
+    for (const Link &l : s.links_)
+      entries += size_t(order.count[l.receiver]) * size_t(order.count[l.source]);
+    st.entries = entries;
+    // Triplets while assembling, then M and one channel's matrix in compressed form
+    st.bytes = entries * (16 + 12 + 12) + st.leaves * 128;
+  }
+  return st;
+}
+
+ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
+  Timer timer;
+  ExactStats st = estimate(s, o);
+  auto need = [&]() {
+    return "the system would need about " + humanBytes(st.bytes) + " (" + std::to_string(st.bytes) +
+           " bytes)";
+  };
+  if (st.leaves > o.maxLeaves)
+    throw Error("exact solve refused: " + std::to_string(st.leaves) +
+                " leaves is more than --exact-max-leaves " + std::to_string(o.maxLeaves) + "; " +
+                need());
+  if (st.bytes > o.maxBytes)
+    throw Error("exact solve refused: " + std::to_string(st.leaves) + " leaves, " + need() +
+                ", more than the limit of " + humanBytes(o.maxBytes));
+
+  const Hierarchy &h = s.hierarchy_;
+  const LeafOrder order = leafOrder(h);
+  const Eigen::Index L = Eigen::Index(order.leaves.size());
+  std::vector<double> g(order.leaves.size());
+  for (size_t k = 0; k < order.leaves.size(); ++k) g[k] = s.gatherScale(order.leaves[k]);
+  Eigen::MatrixXd X(L, 3);  // the solution, one column per channel
+
+  if (st.dense) {
+    Eigen::MatrixXd A(L, L);
+    Eigen::VectorXd coef(L), b(L);
+    for (int c = 0; c < 3; ++c) {
+      for (Eigen::Index k = 0; k < L; ++k) {
+        uint32_t leaf = order.leaves[size_t(k)];
+        coef[k] = s.reflectance_[h[leaf].patch][c] * g[size_t(k)];
+        b[k] = s.emission_[h[leaf].patch][c];
+      }
+      // A = I - diag(rho g) M, column by column of each link's source leaves
+      A.setIdentity();
+      for (const Link &l : s.links_) {
+        const Eigen::Index r0 = order.first[l.receiver], nr = order.count[l.receiver];
+        const uint32_t s0 = order.first[l.source], ns = order.count[l.source];
+        const double Fs = double(l.F) / h[l.source].area;
+        for (uint32_t j = s0; j < s0 + ns; ++j)
+          A.col(j).segment(r0, nr) -= (Fs * h[order.leaves[j]].area) * coef.segment(r0, nr);
+      }
+      Eigen::PartialPivLU<Eigen::Ref<Eigen::MatrixXd>> lu(A);
+      X.col(c) = lu.solve(b);
+    }
+  } else {
+    using SparseMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+    SparseMatrix M(L, L);
+    {
+      std::vector<Eigen::Triplet<double>> triplets;
+      triplets.reserve(st.entries);
+      for (const Link &l : s.links_) {
+        const uint32_t r0 = order.first[l.receiver], nr = order.count[l.receiver];
+        const uint32_t s0 = order.first[l.source], ns = order.count[l.source];
+        const double Fs = double(l.F) / h[l.source].area;
+        for (uint32_t i = r0; i < r0 + nr; ++i)
+          for (uint32_t j = s0; j < s0 + ns; ++j)
+            triplets.emplace_back(int(i), int(j), g[i] * Fs * h[order.leaves[j]].area);
+      }
+      M.setFromTriplets(triplets.begin(), triplets.end());
+    }
+    st.entries = size_t(M.nonZeros());
+    SparseMatrix I(L, L);
+    I.setIdentity();
+    Eigen::VectorXd rho(L), b(L), guess(L);
+    for (int c = 0; c < 3; ++c) {
+      for (Eigen::Index k = 0; k < L; ++k) {
+        uint32_t leaf = order.leaves[size_t(k)];
+        rho[k] = s.reflectance_[h[leaf].patch][c];
+        b[k] = s.emission_[h[leaf].patch][c];
+        guess[k] = s.B_[leaf][c];
+      }
+      SparseMatrix A = I - SparseMatrix(rho.asDiagonal() * M);
+      Eigen::BiCGSTAB<SparseMatrix> bicg;
+      bicg.setTolerance(o.sparseTolerance);
+      bicg.setMaxIterations(10000);
+      bicg.compute(A);
+      X.col(c) = bicg.solveWithGuess(b, guess);
+      if (bicg.info() != Eigen::Success)
+        throw Error("exact solve: the sparse solver did not converge (" +
+                    std::to_string(bicg.iterations()) + " iterations, relative error " +
+                    std::to_string(bicg.error()) + ")");
+      st.iterations = std::max(st.iterations, int(bicg.iterations()));
+    }
+  }
+
+  // Residual against the hierarchical operator itself (a check of the assembly)
+  for (int c = 0; c < 3; ++c) {
+    Eigen::VectorXd x = X.col(c), E(L), rho(L);
+    for (Eigen::Index k = 0; k < L; ++k) {
+      uint32_t leaf = order.leaves[size_t(k)];
+      E[k] = s.emission_[h[leaf].patch][c];
+      rho[k] = s.reflectance_[h[leaf].patch][c];
+    }
+    Eigen::VectorXd r = E - x + rho.cwiseProduct(applyM(s, order, g, x));
+    double norm = E.norm();
+    if (norm > 0.0) st.residual = std::max(st.residual, r.norm() / norm);
+  }
+
+  // Irradiance and spreads from one gather with the exact radiosities, then the exact values
+  auto store = [&]() {
+    for (Eigen::Index k = 0; k < L; ++k)
+      s.B_[order.leaves[size_t(k)]] = RGB(X(k, 0), X(k, 1), X(k, 2));
+    for (uint32_t p = 0; p < h.patchCount(); ++p) s.pullUp(p);
+  };
+  store();
+  s.gather();
+  s.pushPull();
+  store();
+  s.computeEnergy();
+  s.energy_.unconverged = RGB(0.0);
+  s.stats_.converged = true;
+  st.seconds = timer.seconds();
+  s.stats_.secondsSolving += st.seconds;
+  s.stats_.secondsTotal += st.seconds;
+  return st;
+}
+
+}  // namespace hrad

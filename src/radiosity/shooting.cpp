@@ -1,0 +1,210 @@
+#include "radiosity/shooting.h"
+
+#include "core/error.h"
+#include "core/stats.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace hrad {
+
+namespace {
+double luminanceAbs(const RGB &c) {
+  return luminance(glm::abs(c));
+}
+}  // namespace
+
+// Unshot radiosity, gather scales and the links grouped by the root patch of their source.
+struct ShootingSolver::State {
+  std::vector<RGB> U, Ubar, dH;
+  std::vector<double> g, patchUnshot;
+  std::vector<uint32_t> bySourceOffset, bySource;
+  std::vector<uint32_t> touched;
+  std::vector<uint8_t> isTouched;
+  double emitted = 0.0;  // luminance of the emitted power, W
+};
+
+void ShootingSolver::prepare(Solver &s, State &st) {
+  const Hierarchy &h = s.hierarchy_;
+  const size_t n = h.size(), nPatches = h.patchCount();
+  st.U.resize(n, RGB(0.0));
+  st.Ubar.assign(n, RGB(0.0));
+  st.dH.assign(n, RGB(0.0));
+  st.g.assign(n, 1.0);
+  for (uint32_t id = 0; id < n; ++id)
+    if (h[id].isLeaf()) st.g[id] = s.gatherScale(id);
+  // Counting sort of the links by source patch, in link order
+  st.bySourceOffset.assign(nPatches + 1, 0);
+  for (const Link &l : s.links_) ++st.bySourceOffset[h[l.source].patch + 1];
+  for (size_t p = 0; p < nPatches; ++p) st.bySourceOffset[p + 1] += st.bySourceOffset[p];
+  st.bySource.assign(s.links_.size(), 0);
+  std::vector<uint32_t> fill(st.bySourceOffset.begin(), st.bySourceOffset.end() - 1);
+  for (uint32_t k = 0; k < s.links_.size(); ++k)
+    st.bySource[fill[h[s.links_[k].source].patch]++] = k;
+  st.isTouched.assign(nPatches, 0);
+  st.touched.clear();
+  st.patchUnshot.assign(nPatches, 0.0);
+  for (uint32_t id = 0; id < n; ++id)
+    if (h[id].isLeaf()) st.patchUnshot[h[id].patch] += h[id].area * luminanceAbs(st.U[id]);
+  st.emitted = 0.0;
+  for (uint32_t p = 0; p < nPatches; ++p) st.emitted += h[p].area * luminance(s.emission_[p]);
+}
+
+// One Jacobi step B' = E + M B with the current links; the change B' - B is the new unshot
+// radiosity (the residual of B for the links).
+void ShootingSolver::residualFromJacobiStep(Solver &s, State &st) {
+  const Hierarchy &h = s.hierarchy_;
+  std::vector<RGB> Bold(s.B_.begin(), s.B_.end());
+  s.gather();
+  s.pushPull();
+  st.U.assign(h.size(), RGB(0.0));
+  for (uint32_t id = 0; id < h.size(); ++id)
+    if (h[id].isLeaf()) st.U[id] = s.B_[id] - Bold[id];
+}
+
+// Interior radiosities, leaf irradiance, spreads: one gather and push-pull on the links.
+void ShootingSolver::finishRound(Solver &s) {
+  for (uint32_t p = 0; p < s.hierarchy_.patchCount(); ++p) s.pullUp(p);
+  s.gather();
+  s.pushPull();
+}
+
+void ShootingSolver::pullUnshot(const Solver &s, State &st, uint32_t id) {
+  const Element &e = s.hierarchy_[id];
+  if (e.isLeaf()) {
+    st.Ubar[id] = st.U[id];
+    return;
+  }
+  RGB acc(0.0);
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
+    pullUnshot(s, st, c);
+    acc += s.hierarchy_[c].area * st.Ubar[c];
+  }
+  st.Ubar[id] = acc / e.area;
+}
+
+void ShootingSolver::zeroUnshot(const Solver &s, State &st, uint32_t id) {
+  const Element &e = s.hierarchy_[id];
+  if (e.isLeaf()) {
+    st.U[id] = RGB(0.0);
+    return;
+  }
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) zeroUnshot(s, st, c);
+}
+
+// Pushes gathered irradiance down to the leaves below `id`; returns their unshot power.
+double ShootingSolver::pushDown(Solver &s, State &st, uint32_t id, const RGB &Hdown) {
+  const Element &e = s.hierarchy_[id];
+  RGB Hacc = Hdown + st.dH[id];
+  st.dH[id] = RGB(0.0);
+  if (e.isLeaf()) {
+    if (Hacc != RGB(0.0)) {
+      RGB dHleaf = st.g[id] * Hacc;
+      RGB dB = s.reflectance_[e.patch] * dHleaf;
+      s.Hleaf_[id] += dHleaf;
+      s.B_[id] += dB;
+      st.U[id] += dB;
+    }
+    return e.area * luminanceAbs(st.U[id]);
+  }
+  double power = 0.0;
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c)
+    power += pushDown(s, st, c, Hacc);
+  return power;
+}
+
+double ShootingSolver::shootRound(Solver &s, State &st, const ShootOptions &o, ShootStats &stats) {
+  const Hierarchy &h = s.hierarchy_;
+  const uint32_t nPatches = uint32_t(h.patchCount());
+  if (!(st.emitted > 0.0)) return 0.0;
+  for (;;) {
+    double remaining = 0.0;
+    uint32_t shooter = 0;
+    for (uint32_t p = 0; p < nPatches; ++p) {
+      remaining += st.patchUnshot[p];
+      if (st.patchUnshot[p] > st.patchUnshot[shooter]) shooter = p;
+    }
+    const double fraction = remaining / st.emitted;
+    if (fraction <= o.tolerance) return fraction;
+    if (stats.shots >= o.maxShots) return fraction;
+    if (s.options_.cancel && s.options_.cancel->load()) {
+      s.stats_.cancelled = true;
+      return fraction;
+    }
+
+    // Shoot the patch's unshot radiosity along every link leaving its subtree
+    pullUnshot(s, st, shooter);
+    zeroUnshot(s, st, shooter);
+    st.patchUnshot[shooter] = 0.0;
+    for (uint32_t k = st.bySourceOffset[shooter]; k < st.bySourceOffset[shooter + 1]; ++k) {
+      const Link &l = s.links_[st.bySource[k]];
+      st.dH[l.receiver] += double(l.F) * st.Ubar[l.source];
+      uint32_t q = h[l.receiver].patch;
+      if (!st.isTouched[q]) st.isTouched[q] = 1, st.touched.push_back(q);
+    }
+    std::sort(st.touched.begin(), st.touched.end());
+    for (uint32_t q : st.touched) {
+      st.patchUnshot[q] = pushDown(s, st, q, RGB(0.0));
+      st.isTouched[q] = 0;
+    }
+    st.touched.clear();
+    ++stats.shots;
+
+    if (o.snapshotEvery > 0 && o.snapshot && stats.shots % o.snapshotEvery == 0) {
+      for (uint32_t p = 0; p < nPatches; ++p) s.pullUp(p);
+      o.snapshot(s, stats.shots);
+    }
+  }
+}
+
+ShootStats ShootingSolver::solve(Solver &s, const ShootOptions &o) {
+  if (!(o.tolerance > 0.0 && o.tolerance < 1.0))
+    throw Error("--shoot-tolerance must be in (0, 1), got " + std::to_string(o.tolerance));
+  Timer total;
+  uint64_t rays0 = s.visibility_->raysCast();
+  ShootStats stats;
+  State st;
+  double shootSeconds = 0.0;
+  auto round = [&]() {
+    Timer t;
+    prepare(s, st);
+    stats.remainingFraction = shootRound(s, st, o, stats);
+    ++stats.rounds;
+    finishRound(s);
+    shootSeconds += t.seconds();
+  };
+
+  s.refinePass(true);
+  s.stats_.refinePasses = 1;
+  // Before any light has moved, the unshot radiosity is the emission (and B = E)
+  st.U.assign(s.hierarchy_.size(), RGB(0.0));
+  for (uint32_t id = 0; id < s.hierarchy_.size(); ++id)
+    if (s.hierarchy_[id].isLeaf()) st.U[id] = s.emission(id);
+  round();
+  for (int pass = 1; pass < s.options_.maxRefinePasses; ++pass) {
+    if (s.stats_.cancelled) break;
+    size_t splits = s.refinePass(false);
+    ++s.stats_.refinePasses;
+    if (splits == 0) break;
+    Timer t;
+    residualFromJacobiStep(s, st);
+    shootSeconds += t.seconds();
+    round();
+  }
+  stats.converged = !s.stats_.cancelled && stats.remainingFraction <= o.tolerance;
+
+  // Unconverged power: what is still unshot, as an RGB power
+  RGB unshot(0.0);
+  for (uint32_t id = 0; id < s.hierarchy_.size(); ++id)
+    if (s.hierarchy_[id].isLeaf()) unshot += s.hierarchy_[id].area * glm::abs(st.U[id]);
+  s.computeEnergy();
+  s.energy_.unconverged = unshot;
+  s.stats_.iterations = int(std::min<uint64_t>(stats.shots, uint64_t(INT32_MAX)));
+  s.stats_.converged = stats.converged;
+  s.stats_.secondsSolving += shootSeconds;
+  s.stats_.rays = s.visibility_->raysCast() - rays0;
+  s.stats_.secondsTotal = total.seconds();
+  return stats;
+}
+
+}  // namespace hrad

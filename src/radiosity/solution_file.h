@@ -1,0 +1,68 @@
+// Saved solutions (.hrad): the hierarchy, links and radiosities of a solve, for relighting and
+// rendering without re-meshing or recomputing form factors.
+//
+// Format (little-endian, version 1): a 24-byte header
+//   "HRADSOL\0" | u32 version | u32 flags (0) | u32 section count | u32 reserved (0)
+// then the sections, each a 24-byte header
+//   char[4] tag | u32 reserved (0) | u64 payload size | u64 FNV-1a 64 of the payload
+// followed by its payload: META (scene path and patch hash, options, stats, energy), ELEM
+// (elements), REGN (clipped regions), LINK (links and the receiver index), RADI (per-element
+// and per-patch arrays). Every byte is covered by a check: a corrupt, truncated, foreign or newer
+// file is refused with an hrad::Error naming the file and the problem, and so is a file whose
+// scene's patches (geometry, materials' names and reflectances) no longer hash to the saved value.
+// Emission is not part of the hash: the solution keeps the emission it was solved with, and
+// relighting changes it.
+#pragma once
+
+#include "radiosity/solver.h"
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace hrad {
+
+// FNV-1a 64 of the patches' geometry and the materials' names and reflectances.
+uint64_t scenePatchHash(const Scene &scene);
+
+// Writes the solver's state to `path` atomically. Reloading it gives bit-identical arrays.
+void saveSolution(const Solver &solver, const std::string &path);
+
+// A loaded solution owns its scene (the solver points into it).
+struct LoadedSolution {
+  std::unique_ptr<Scene> scene;
+  std::unique_ptr<Solver> solver;
+  std::string scenePath;  // as stored in the file
+};
+
+// Loads the scene the solution was saved from (or `scenePath` if not empty), checks its hash and
+// restores the solver. `cancel` becomes the solver's options().cancel.
+LoadedSolution loadSolution(const std::string &path, const std::string &scenePath = "",
+                            std::atomic<bool> *cancel = nullptr);
+
+// Restores a solution on an already loaded scene (which must hash to the saved value).
+std::unique_ptr<Solver> loadSolution(const std::string &path, const Scene &scene,
+                                     std::atomic<bool> *cancel = nullptr);
+
+// The scene path stored in a solution file (the file is fully checked).
+std::string solutionScenePath(const std::string &path);
+
+// One gather and push-pull with the current links, so every array matches them (after an
+// interrupted solve, before saving).
+void makeConsistent(Solver &solver);
+
+class SolutionFile {
+ public:
+  static constexpr uint32_t kVersion = 1;
+  static std::string encode(const Solver &solver);
+  // Checks the whole file; throws hrad::Error naming `path` on any problem.
+  struct Contents;
+  static std::unique_ptr<Contents> decode(const std::string &bytes, const std::string &path);
+  static std::string scenePath(const Contents &c);
+  static std::unique_ptr<Solver> restore(const Contents &c, const Scene &scene,
+                                         std::atomic<bool> *cancel, const std::string &path);
+  static void makeConsistent(Solver &solver);
+};
+
+}  // namespace hrad
