@@ -34,7 +34,8 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 # Layers, each linking only the layers below it:
 #   core -> mesh (CGAL) -> scene -> check
-#   scene + mesh -> hierarchy -> visibility (Embree) -> radiosity -> render (+ image: OpenEXR, stb) -> apps
+#   scene + mesh -> hierarchy -> visibility (Embree) -> radiosity -> render (+ image: OpenEXR, stb)
+#   -> export (+ check) -> apps
 add_subdirectory(src/core)
 add_subdirectory(mesh)
 add_subdirectory(src/scene)
@@ -44,6 +45,7 @@ add_subdirectory(src/visibility)
 add_subdirectory(src/radiosity)
 add_subdirectory(src/image)
 add_subdirectory(src/render)
+add_subdirectory(src/export)
 add_subdirectory(apps/hrad)
 
 if(HRAD_TESTS)

@@ -9,5 +9,6 @@ namespace hrad::cli {
 void addCheckCommand(CLI::App &app, int &exitCode);
 void addSolveCommands(CLI::App &app, int &exitCode);  // solve, probe
 void addRenderCommand(CLI::App &app, int &exitCode);
+void addMeshCommand(CLI::App &app, int &exitCode);  // mesh: exports for inspection
 
 }  // namespace hrad::cli

@@ -1,0 +1,158 @@
+// hrad mesh: solve a scene, then export its leaf mesh, links, summary and diagnostic images.
+#include "commands.h"
+#include "solve_args.h"
+
+#include "check/check.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "export/export.h"
+#include "export/views.h"
+#include "image/png.h"
+#include "scene/scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <sstream>
+
+namespace hrad::cli {
+
+namespace {
+
+struct MeshCommand {
+  std::string scene, linksOf, linksExport, image, view = "wireframe", camera;
+  std::vector<std::string> exports;
+  std::optional<int> width, height;
+  std::optional<double> fov;
+  std::optional<std::string> eye, target, up;
+  bool ascii = false;
+  double lineWidth = 1.5;
+  SolveArgs solve;
+};
+
+Vec3 parseVec3(const std::string &text, const char *option) {
+  std::stringstream ss(text);
+  std::string field;
+  Vec3 v(0.0);
+  int k = 0;
+  while (std::getline(ss, field, ',')) {
+    char *end = nullptr;
+    double x = std::strtod(field.c_str(), &end);
+    if (k >= 3 || end == field.c_str() || *end || !std::isfinite(x))
+      throw Error(std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
+    v[k++] = x;
+  }
+  if (k != 3)
+    throw Error(std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
+  return v;
+}
+
+// --camera NAME, else the scene's default camera, else a view framing the bounds; the size from
+// the command line, the camera, the scene's render settings or 512 x 512, in that order
+PinholeCamera pickCamera(const MeshCommand &c, const Scene &scene) {
+  const Camera *found = scene.findCamera(c.camera);
+  if (!c.camera.empty() && !found) {
+    std::string names;
+    for (const Camera &cam : scene.cameras) names += (names.empty() ? "" : ", ") + cam.name;
+    throw Error(FileLoc{scene.path}, "no camera named '" + c.camera + "' in the scene (cameras: " +
+                                         (names.empty() ? "none" : names) + ")");
+  }
+  int fw = 512, fh = 512;
+  if (found && found->width > 0 && found->height > 0)
+    fw = found->width, fh = found->height;
+  else if (scene.render.width && scene.render.height)
+    fw = *scene.render.width, fh = *scene.render.height;
+  int w = fw, h = fh;
+  if (c.width && c.height)
+    w = *c.width, h = *c.height;
+  else if (c.width)
+    w = *c.width, h = std::max(1, int(std::lround(double(*c.width) * fh / fw)));
+  else if (c.height)
+    h = *c.height, w = std::max(1, int(std::lround(double(*c.height) * fw / fh)));
+  Camera cam = found ? *found : frameBounds(scene.bounds, double(w) / double(h));
+  if (c.eye) cam.eye = parseVec3(*c.eye, "--eye");
+  if (c.target) cam.target = parseVec3(*c.target, "--target");
+  if (c.up) cam.up = parseVec3(*c.up, "--up");
+  if (c.fov) cam.vfovDeg = *c.fov;
+  return PinholeCamera(cam, w, h);
+}
+
+void runMesh(const MeshCommand &c, int &exitCode) {
+  if (!c.linksOf.empty() && c.linksExport.empty())
+    throw Error("--links-of needs --links-export FILE (.ply or .obj)");
+  if (c.linksOf.empty() && !c.linksExport.empty())
+    throw Error("--links-export needs --links-of ID or --links-of patch:P");
+  if (c.exports.empty() && c.linksExport.empty() && c.image.empty())
+    throw Error("nothing to write: give --export FILE, --links-export FILE or --image FILE");
+  const DiagView view = parseDiagView(c.view);
+
+  SolveEnvironment env(c.solve);
+  Scene scene = loadScene(c.scene);
+  CheckReport report = checkScene(scene);
+  SolverOptions options = resolveSolverOptions(c.solve, scene);
+  options.cancel = env.cancel();
+  Solver solver(scene, options);
+  solver.solve();
+  printSolveSummary(solver);
+  if (solver.stats().cancelled) {
+    logWarning("interrupted: nothing written");
+    exitCode = 130;
+    return;
+  }
+
+  Diagnostics diag = analyze(solver, std::move(report));
+  for (const std::string &path : c.exports) writeExport(diag, path, c.ascii);
+  if (!c.linksOf.empty()) {
+    std::vector<uint32_t> links = selectLinks(solver, c.linksOf);
+    writeLinks(diag, links, c.linksExport, c.ascii);
+    logInfo("links of " + c.linksOf + ": " + std::to_string(links.size()) + " written to " +
+            c.linksExport);
+  }
+  if (!c.image.empty()) {
+    PinholeCamera camera = pickCamera(c, scene);
+    DiagImage img = renderDiagnosticView(diag, camera, view, 0.5 * c.lineWidth);
+    writePNG(c.image, img.image, ToneMap{});
+  }
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "mesh: %zu leaves of %zu elements, %zu links, %zu flagged patches",
+                solver.hierarchy().leafCount(), solver.hierarchy().size(), solver.links().size(),
+                size_t(std::count(diag.flagged.begin(), diag.flagged.end(), uint8_t(1))));
+  logInfo(line);
+  exitCode = 0;
+}
+
+}  // namespace
+
+void addMeshCommand(CLI::App &app, int &exitCode) {
+  auto mc = std::make_shared<MeshCommand>();
+  CLI::App *cmd = app.add_subcommand(
+      "mesh", "solve a scene and export the mesh, links and a summary for inspection");
+  cmd->add_option("scene", mc->scene, "scene (.obj or .json)")->required();
+  cmd->add_option("--export", mc->exports,
+                  "output, repeatable: .ply (leaf mesh with per-face data), .gltf/.glb (glTF 2.0 "
+                  "with vertex colours), .json (summary)");
+  cmd->add_flag("--ascii", mc->ascii, "PLY in ASCII instead of binary little-endian");
+  cmd->add_option("--links-of", mc->linksOf,
+                  "element id, or patch:P: export the links it gathers (with --links-export)");
+  cmd->add_option("--links-export", mc->linksExport,
+                  "the links of --links-of as segments: .ply (edges) or .obj (l lines)");
+  cmd->add_option("--image", mc->image, "PNG of a diagnostic view (see --view)");
+  cmd->add_option("--view", mc->view, "wireframe (default), depth, links or error")
+      ->check(CLI::IsMember({"wireframe", "depth", "links", "error"}));
+  cmd->add_option("--line-width", mc->lineWidth, "wireframe line width in pixels (default 1.5)")
+      ->check(CLI::Range(0.1, 8.0));
+  cmd->add_option("--camera", mc->camera, "a camera of the scene file, by name");
+  cmd->add_option("--eye", mc->eye, "camera position X,Y,Z (overrides the scene's camera)");
+  cmd->add_option("--target", mc->target, "camera target X,Y,Z");
+  cmd->add_option("--up", mc->up, "camera up direction X,Y,Z");
+  cmd->add_option("--fov", mc->fov, "vertical field of view in degrees")
+      ->check(CLI::Range(0.0, 180.0));
+  cmd->add_option("--width", mc->width, "image width in pixels")->check(CLI::Range(1, 32768));
+  cmd->add_option("--height", mc->height, "image height in pixels")->check(CLI::Range(1, 32768));
+  addSolveOptions(cmd, mc->solve);
+  cmd->callback([mc, &exitCode]() { runMesh(*mc, exitCode); });
+}
+
+}  // namespace hrad::cli
