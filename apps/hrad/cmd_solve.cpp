@@ -22,6 +22,7 @@ namespace {
 struct SolveCommand {
   std::string scene, elementsCsv, statsJson;
   SolveArgs solve;
+  SolverChoice choice;
 };
 
 struct ProbeCommand {
@@ -89,6 +90,7 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
   solve->add_option("--stats", solveCmd->statsJson,
                     "write counts, timings, memory and energy as JSON");
   addSolveOptions(solve, solveCmd->solve);
+  addSolverChoiceOptions(solve, solveCmd->choice);
   solve->callback([solveCmd, &exitCode]() {
     SolveEnvironment env(solveCmd->solve);
     Timer loadTimer;
@@ -97,7 +99,7 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
     SolverOptions options = resolveSolverOptions(solveCmd->solve, scene);
     options.cancel = env.cancel();
     Solver solver(scene, options);
-    solver.solve();
+    runSolverChoice(solver, solveCmd->choice, solveCmd->elementsCsv);
     printSolveSummary(solver);
     if (!solveCmd->elementsCsv.empty()) writeElementsCSV(solver, solveCmd->elementsCsv);
     if (!solveCmd->statsJson.empty()) writeStatsJSON(solver, solveCmd->statsJson, loadSeconds);

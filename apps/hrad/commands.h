@@ -4,11 +4,32 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+namespace hrad {
+class Solver;
+}
+
 namespace hrad::cli {
 
 void addCheckCommand(CLI::App &app, int &exitCode);
 void addSolveCommands(CLI::App &app, int &exitCode);  // solve, probe
 void addRenderCommand(CLI::App &app, int &exitCode);
+void addRelightCommand(CLI::App &app, int &exitCode);  // relight a saved solution
 void addMeshCommand(CLI::App &app, int &exitCode);  // mesh: exports for inspection
+
+// hrad solve's choice of solver and --save (cmd_relight.cpp).
+struct SolverChoice {
+  std::string kind = "gather";  // gather, shoot or exact
+  double shootTolerance = 1e-4;
+  uint64_t snapshotEvery = 0;
+  size_t exactMaxLeaves = 20000;
+  std::string savePath;
+};
+void addSolverChoiceOptions(CLI::App *cmd, SolverChoice &choice);
+// Solves with the chosen solver (shoot snapshots go next to `elementsCsv`), then saves if asked.
+void runSolverChoice(Solver &solver, const SolverChoice &choice, const std::string &elementsCsv);
 
 }  // namespace hrad::cli

@@ -12,6 +12,7 @@ int main(int argc, char **argv) {
   hrad::cli::addCheckCommand(app, exitCode);
   hrad::cli::addSolveCommands(app, exitCode);
   hrad::cli::addRenderCommand(app, exitCode);
+  hrad::cli::addRelightCommand(app, exitCode);
   hrad::cli::addMeshCommand(app, exitCode);
   try {
     app.parse(argc, argv);
