@@ -1,1 +1,4 @@
 # Benchmarks: built with the project, never run by ctest. See docs/benchmarks.md.
+add_executable(bench_solver bench_solver.cpp)
+target_link_libraries(bench_solver PRIVATE hrad_radiosity embree TBB::tbb)
+target_compile_definitions(bench_solver PRIVATE HRAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
