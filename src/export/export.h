@@ -18,8 +18,9 @@ namespace hrad {
 // nx ny nz (float), red green blue (uchar, the display colour). Face: vertex_indices
 // (uchar count, int indices), then patch, material, element (int), depth (uchar), rad_r/g/b and
 // irr_r/g/b (float, W/m^2), links and links_total (int), error and error_path (float),
-// reason (uchar code), flagged (uchar), red green blue (uchar: the leaf's flat display colour).
-// Header comments map reason codes and material ids to names.
+// reason (uchar code: the leaf's own, none or min-area stop), split_reason (uchar code: why
+// its parent was subdivided; 0 for a root), flagged (uchar), red green blue (uchar: the leaf's flat
+// display colour). Header comments map reason codes and material ids to names.
 void writeMeshPLY(const Diagnostics &d, const std::string &path, bool ascii = false);
 
 // glTF 2.0: ".gltf" (JSON plus a ".bin" of the same stem beside it) or ".glb" (one file). One

@@ -43,6 +43,9 @@ void writeMeshPLY(const Diagnostics &d, const std::string &path, bool ascii) {
   for (size_t i = 0; i < scene.materials.size(); ++i)
     header +=
         "comment material " + std::to_string(i) + " " + oneLine(scene.materials[i].name) + "\n";
+  header +=
+      "comment reason: the leaf's own (none, or min-area stop); split_reason: why its parent "
+      "was subdivided\n";
   header += "comment flagged 1: hrad check reported a warning or error for the input face\n";
   header += "element vertex " + std::to_string(m.positions.size()) + "\n";
   header += "property float x\nproperty float y\nproperty float z\n";
@@ -57,7 +60,7 @@ void writeMeshPLY(const Diagnostics &d, const std::string &path, bool ascii) {
     header += std::string("property float ") + name + "\n";
   header += "property int links\nproperty int links_total\n";
   header += "property float error\nproperty float error_path\n";
-  header += "property uchar reason\nproperty uchar flagged\n";
+  header += "property uchar reason\nproperty uchar split_reason\nproperty uchar flagged\n";
   header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
   header += "end_header\n";
 
@@ -85,6 +88,7 @@ void writeMeshPLY(const Diagnostics &d, const std::string &path, bool ascii) {
     rec.f32(d.error[id]);
     rec.f32(d.errorPath[id]);
     rec.u8(reasonCode(e.reason));
+    rec.u8(e.parent == kInvalidId ? 0 : reasonCode(h[e.parent].reason));
     rec.u8(d.flagged[e.patch]);
     RGB c = displayColor(B, d.displayScale);
     for (int k = 0; k < 3; ++k) rec.u8(byteOf(c[k]));

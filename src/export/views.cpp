@@ -91,8 +91,11 @@ DiagImage renderDiagnosticView(const Diagnostics &d, const PinholeCamera &camera
         if (out.element[i] == kInvalidId) continue;
         RGB c =
             glm::clamp(s.radiosity(out.element[i]) * (kInvPi * d.displayScale), RGB(0.0), RGB(1.0));
-        // Lines contrast with the shading: dark on light surfaces, light on dark ones
-        if (out.edge[i]) c = RGB(luminance(c) > 0.18 ? 0.0 : 0.6);
+        // Lines contrast with the patch: dark on light patches, light on dark ones
+        if (out.edge[i]) {
+          RGB patch = s.radiosity(h[out.element[i]].patch) * (kInvPi * d.displayScale);
+          c = RGB(luminance(patch) > 0.1 ? 0.0 : 0.6);
+        }
         out.image.setPixel(x, y, c);
       }
     return out;
