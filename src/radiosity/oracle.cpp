@@ -46,13 +46,21 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   for (const auto &poly : s.sourcePolys) fc += pointToPolygon(centroid, R.normal, poly, S.normal);
   const double spread = std::max(fmax - fmin, std::abs(fc - fsum / double(nq)));
 
-  // Visibility from each receiver point to stratified source points
+  // Visibility from each receiver point to the stratified source points in front of it (points
+  // behind its tangent plane carry no kernel and would read as blocked)
   const int nv = params.visibilitySamples;
+  int counts[16];
   s.segments.clear();
   for (size_t k = 0; k < nq; ++k) {
+    counts[k] = 0;
     if (fk[k] <= 0.0) continue;
+    const Vec3 &x = s.receiverPoints[k];
     h.stratified(source, nv, hashIds(receiver, source, k), s.sourcePoints);
-    for (const Vec3 &y : s.sourcePoints) s.segments.push_back({s.receiverPoints[k], y});
+    for (const Vec3 &y : s.sourcePoints)
+      if (glm::dot(y - x, R.normal) > 0.0) {
+        s.segments.push_back({x, y});
+        ++counts[k];
+      }
   }
   s.visible.resize(s.segments.size());
   vis.visible(s.segments, s.visible);
@@ -63,11 +71,15 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   size_t seg = 0;
   for (size_t k = 0; k < nq; ++k) {
     if (fk[k] <= 0.0) continue;
+    if (counts[k] == 0) {
+      fvSum += fk[k];  // only a sliver of the source is in front: no sample landed on it
+      continue;
+    }
     int v = 0;
-    for (int m = 0; m < nv; ++m) v += s.visible[seg++];
+    for (int m = 0; m < counts[k]; ++m) v += s.visible[seg++];
     open += v;
-    blocked += nv - v;
-    fvSum += fk[k] * double(v) / double(nv);
+    blocked += counts[k] - v;
+    fvSum += fk[k] * double(v) / double(counts[k]);
   }
   est.unoccluded = fsum / double(nq);
   est.F = fvSum / double(nq);

@@ -39,14 +39,18 @@ double visibleKernel(const Solver &solver, uint32_t id, const Vec3 &x, const Vec
   for (const auto &poly : s.polys) f += pointToPolygon(x, n, poly, normal);
   if (unoccluded) *unoccluded = f;
   if (!(f > 0.0)) return 0.0;
+  // Visible fraction of the sample points in front of x's tangent plane (the others carry no
+  // kernel and would read as blocked)
   h.stratified(id, samples, hashIds(seed, id), s.points);
   s.segments.clear();
-  for (const Vec3 &y : s.points) s.segments.push_back({x, y});
+  for (const Vec3 &y : s.points)
+    if (glm::dot(y - x, n) > 0.0) s.segments.push_back({x, y});
+  if (s.segments.empty()) return f;
   s.visible.resize(s.segments.size());
   solver.visibility().visible(s.segments, s.visible);
   int v = 0;
   for (uint8_t b : s.visible) v += b;
-  return f * double(v) / double(samples);
+  return f * double(v) / double(s.segments.size());
 }
 
 void indirectFrom(const Solver &solver, uint32_t id, const Vec3 &x, const Vec3 &n,
