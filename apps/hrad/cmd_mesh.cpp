@@ -11,9 +11,12 @@
 #include "scene/scene.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <optional>
+#include <set>
 #include <sstream>
 
 namespace hrad::cli {
@@ -86,6 +89,22 @@ void runMesh(const MeshCommand &c, int &exitCode) {
   if (c.exports.empty() && c.linksExport.empty() && c.image.empty())
     throw Error("nothing to write: give --export FILE, --links-export FILE or --image FILE");
   const DiagView view = parseDiagView(c.view);
+  // Unknown formats fail before the solve, not after it
+  auto extension = [](const std::string &path) {
+    std::string ext = std::filesystem::path(path).extension().string();
+    for (char &ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+    return ext;
+  };
+  for (const std::string &path : c.exports)
+    if (!std::set<std::string>{".ply", ".gltf", ".glb", ".json"}.count(extension(path)))
+      throw Error(FileLoc{path}, "unknown export format '" + extension(path) +
+                                     "' (expected .ply, .gltf, .glb or .json)");
+  if (!c.linksExport.empty() && extension(c.linksExport) != ".ply" &&
+      extension(c.linksExport) != ".obj")
+    throw Error(FileLoc{c.linksExport}, "unknown link export format '" + extension(c.linksExport) +
+                                            "' (expected .ply or .obj)");
+  if (!c.image.empty() && extension(c.image) != ".png")
+    throw Error(FileLoc{c.image}, "--image writes PNG: expected a .png path");
 
   SolveEnvironment env(c.solve);
   Scene scene = loadScene(c.scene);
