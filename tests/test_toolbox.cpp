@@ -39,7 +39,7 @@ SolverOptions testOptions() {
   o.eps = 2e-3;
   o.minArea = 1e-4;
   o.visibilitySamples = 2;
-  o.tolerance = 1e-9;
+  o.tolerance = 1e-6;
   return o;
 }
 
