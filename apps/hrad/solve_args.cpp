@@ -22,20 +22,24 @@ struct Preset {
   double eps, minArea;
   int visibilitySamples;
 };
-// Chosen from the error-vs-time sweep in docs/benchmarks.md.
+// Chosen from the error-vs-time sweep in docs/benchmarks.md (bench/sweep.py): on the Cornell box,
+// leaf error 8.4 / 5.5 / 4.2 / 3.0 % and probe error 1.7 / 1.1 / 0.6 / 0.35 % in 0.02 / 0.08 /
+// 0.18 / 0.44 s. min-area did not bind at these eps in any swept scene; it caps the worst case.
 constexpr Preset kPresets[] = {
-    {"draft", 2e-3, 1e-4, 2},
-    {"medium", 5e-4, 3e-5, 4},
-    {"high", 2e-4, 1e-5, 4},
-    {"ultra", 5e-5, 3e-6, 8},
+    {"draft", 1e-3, 1e-4, 2},
+    {"medium", 2e-4, 3e-5, 4},
+    {"high", 5e-5, 1e-5, 4},
+    {"ultra", 2e-5, 3e-6, 4},
 };
 }  // namespace
 
 void addSolveOptions(CLI::App *cmd, SolveArgs &a) {
-  cmd->add_option("--eps", a.eps,
-                  "link error threshold relative to the emitted power (default 2e-4)");
-  cmd->add_option("--min-area", a.minArea,
-                  "smallest element area relative to the total area (default 1e-5)");
+  cmd->add_option(
+      "--eps", a.eps,
+      "link error threshold relative to the emitted power (default: the preset's, high: 5e-5)");
+  cmd->add_option(
+      "--min-area", a.minArea,
+      "smallest element area relative to the total area (default: the preset's, high: 1e-5)");
   cmd->add_option("--oracle", a.oracle, "refinement oracle: error (default) or bfa")
       ->check(CLI::IsMember({"error", "bfa"}));
   cmd->add_option("--quality", a.quality, "preset for eps, min-area and visibility samples")
