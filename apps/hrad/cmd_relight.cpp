@@ -169,6 +169,7 @@ void addRelightCommand(CLI::App &app, int &exitCode) {
     const Scene &scene = *sol.scene;
     const double solveSeconds = solver.stats().secondsTotal;
 
+    // New emissions, by material name
     std::vector<double> before = materialPower(solver);
     for (const std::string &spec : cmd->emissions) {
       EmissionChange c = parseEmission(spec, scene);

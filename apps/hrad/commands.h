@@ -17,7 +17,7 @@ namespace hrad::cli {
 void addCheckCommand(CLI::App &app, int &exitCode);
 void addSolveCommands(CLI::App &app, int &exitCode);  // solve, probe
 void addRenderCommand(CLI::App &app, int &exitCode);
-void addRelightCommand(CLI::App &app, int &exitCode);  // relight a saved solution
+void addRelightCommand(CLI::App &app, int &exitCode);
 void addMeshCommand(CLI::App &app, int &exitCode);  // mesh: exports for inspection
 
 // hrad solve's choice of solver and --save (cmd_relight.cpp).

@@ -105,6 +105,7 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
     throw Error("exact solve refused: " + std::to_string(st.leaves) + " leaves, " + need() +
                 ", more than the limit of " + humanBytes(o.maxBytes));
 
+  // Per-leaf gather scales, in leaf order
   const Hierarchy &h = s.hierarchy_;
   const LeafOrder order = leafOrder(h);
   const Eigen::Index L = Eigen::Index(order.leaves.size());
@@ -134,6 +135,7 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
       X.col(c) = lu.solve(b);
     }
   } else {
+    // M once (channel-independent), then I - diag(rho) M per channel
     using SparseMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
     SparseMatrix M(L, L);
     {

@@ -217,6 +217,7 @@ std::string SolutionFile::encode(const Solver &s) {
   for (size_t p = 0; p < s.emission_.size(); ++p)
     radi.rgb(s.emission_[p]), radi.rgb(s.reflectance_[p]);
 
+  // Header, then each section framed with its size and checksum
   Writer out;
   out.bytes(std::string(kMagic, 8));
   out.u32(kVersion), out.u32(0), out.u32(kSectionCount), out.u32(0);
@@ -281,6 +282,7 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
     fail("corrupt solution file: " + std::to_string(bytes.size() - pos) +
          " unexpected bytes after the last section");
 
+  // Payloads, each read to its exact end
   auto c = std::make_unique<Contents>();
   {
     Reader r(payloads[0], sizes[0], path, "META");
@@ -409,6 +411,7 @@ std::unique_ptr<Solver> SolutionFile::restore(const Contents &c, const Scene &sc
                     std::to_string(scene.patches.size()) + " patches hashing to " + buf + ", " +
                     std::to_string(c.patchCount) + " patches): solve it again");
   }
+  // A solver built on the scene (visibility, root elements), then the saved state over it
   SolverOptions options = c.options;
   options.cancel = cancel;
   auto solver = std::make_unique<Solver>(scene, options);

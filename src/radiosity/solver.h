@@ -40,7 +40,7 @@ struct SolverOptions {
   OracleKind oracle = OracleKind::Error;
   // Rays from each of the 4 receiver points to the source per link estimate. Range 1..64;
   // typical 4 (16 rays per link). Higher: fewer missed shadow boundaries, slower linking.
-  int visibilitySamples = 4;
+  int visibilitySamples = 16;
   // Stop iterating when the estimated remaining relative change of total power is below this.
   double tolerance = 1e-4;
   // Energy-conserving normalisation in enclosures: a leaf whose whole hemisphere is covered by
@@ -146,8 +146,9 @@ class Solver {
   void growArrays();
 
   friend class SolutionFile;  // saves and restores the hierarchy, links and radiosities
-  friend class ShootingSolver;  // progressive refinement on the same links and arrays
-  friend class ExactSolver;     // direct solve of the leaf-level system of the links
+  // Progressive refinement and the direct solve of the leaf system, on the same links and arrays
+  friend class ShootingSolver;
+  friend class ExactSolver;
 
   const Scene *scene_;
   SolverOptions options_;
