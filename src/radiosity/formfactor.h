@@ -21,6 +21,17 @@ namespace hrad {
 double pointToPolygon(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly,
                       const Vec3 &polyNormal);
 
+// The point-to-point kernel cos(theta_x) cos(theta_y) / r^2 (without 1/pi), 0 when either point
+// faces away: the weight of a visibility sample at y, so that the visible fraction
+// sum(w V) / sum(w) times the closed-form unoccluded factor is the occluded form factor.
+inline double kernelWeight(const Vec3 &x, const Vec3 &nx, const Vec3 &y, const Vec3 &ny) {
+  Vec3 d = y - x;
+  double r2 = glm::dot(d, d);
+  double cx = glm::dot(d, nx), cy = -glm::dot(d, ny);
+  if (!(cx > 0.0 && cy > 0.0 && r2 > 0.0)) return 0.0;
+  return cx * cy / (r2 * r2);
+}
+
 // Closed forms for tests and benchmarks (Howell's catalog).
 namespace closedform {
 // Two directly opposed parallel rectangles a x b at distance c (Howell C-11).

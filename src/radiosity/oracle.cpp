@@ -46,21 +46,24 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   for (const auto &poly : s.sourcePolys) fc += pointToPolygon(centroid, R.normal, poly, S.normal);
   const double spread = std::max(fmax - fmin, std::abs(fc - fsum / double(nq)));
 
-  // Visibility from each receiver point to the stratified source points in front of it (points
-  // behind its tangent plane carry no kernel and would read as blocked)
+  // Visibility from each receiver point to stratified source points, weighted by the point
+  // kernel (points behind the receiver's tangent plane carry no weight)
   const int nv = params.visibilitySamples;
   int counts[16];
   s.segments.clear();
+  s.weights.clear();
   for (size_t k = 0; k < nq; ++k) {
     counts[k] = 0;
     if (fk[k] <= 0.0) continue;
     const Vec3 &x = s.receiverPoints[k];
     h.stratified(source, nv, hashIds(receiver, source, k), s.sourcePoints);
-    for (const Vec3 &y : s.sourcePoints)
-      if (glm::dot(y - x, R.normal) > 0.0) {
-        s.segments.push_back({x, y});
-        ++counts[k];
-      }
+    for (const Vec3 &y : s.sourcePoints) {
+      double w = kernelWeight(x, R.normal, y, S.normal);
+      if (w <= 0.0) continue;
+      s.segments.push_back({x, y});
+      s.weights.push_back(w);
+      ++counts[k];
+    }
   }
   s.visible.resize(s.segments.size());
   vis.visible(s.segments, s.visible);
@@ -75,11 +78,17 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
       fvSum += fk[k];  // only a sliver of the source is in front: no sample landed on it
       continue;
     }
-    int v = 0;
-    for (int m = 0; m < counts[k]; ++m) v += s.visible[seg++];
-    open += v;
-    blocked += counts[k] - v;
-    fvSum += fk[k] * double(v) / double(counts[k]);
+    double wv = 0.0, wsum = 0.0;
+    for (int m = 0; m < counts[k]; ++m, ++seg) {
+      wsum += s.weights[seg];
+      if (s.visible[seg]) {
+        wv += s.weights[seg];
+        ++open;
+      } else {
+        ++blocked;
+      }
+    }
+    fvSum += fk[k] * wv / wsum;
   }
   est.unoccluded = fsum / double(nq);
   est.F = fvSum / double(nq);

@@ -2,7 +2,7 @@
 //
 // For a link receiver <- source, the unoccluded kernel F_k = F(x_k -> source) is evaluated in
 // closed form at the receiver's quadrature points x_k, and the visibility V_k from each x_k by
-// rays to stratified points on the source. The estimate is F = mean(F_k V_k). Two error terms
+// rays to stratified points on the source, each weighted by the point-to-point kernel. The estimate is F = mean(F_k V_k). Two error terms
 // are kept with the link so later passes can re-weigh them when radiosities change:
 //   kernelSpread     = max(max F_k - min F_k, |F(centroid) - mean F_k|)
 //                      (variation of the kernel over the receiver, and the quadrature's error)
@@ -40,6 +40,7 @@ struct OracleScratch {
   std::vector<std::vector<Vec3>> sourcePolys;
   std::vector<Segment> segments;
   std::vector<uint8_t> visible;
+  std::vector<double> weights;
 };
 
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,

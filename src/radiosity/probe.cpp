@@ -26,6 +26,7 @@ struct ProbeScratch {
   std::vector<Vec3> points;
   std::vector<Segment> segments;
   std::vector<uint8_t> visible;
+  std::vector<double> weights;
 };
 
 // Unoccluded kernel from (x, n) to element id, and the visible fraction with `samples` rays.
@@ -39,18 +40,25 @@ double visibleKernel(const Solver &solver, uint32_t id, const Vec3 &x, const Vec
   for (const auto &poly : s.polys) f += pointToPolygon(x, n, poly, normal);
   if (unoccluded) *unoccluded = f;
   if (!(f > 0.0)) return 0.0;
-  // Visible fraction of the sample points in front of x's tangent plane (the others carry no
-  // kernel and would read as blocked)
+  // Kernel-weighted visible fraction of the sample points
   h.stratified(id, samples, hashIds(seed, id), s.points);
   s.segments.clear();
-  for (const Vec3 &y : s.points)
-    if (glm::dot(y - x, n) > 0.0) s.segments.push_back({x, y});
+  s.weights.clear();
+  for (const Vec3 &y : s.points) {
+    double w = kernelWeight(x, n, y, normal);
+    if (w <= 0.0) continue;
+    s.segments.push_back({x, y});
+    s.weights.push_back(w);
+  }
   if (s.segments.empty()) return f;
   s.visible.resize(s.segments.size());
   solver.visibility().visible(s.segments, s.visible);
-  int v = 0;
-  for (uint8_t b : s.visible) v += b;
-  return f * double(v) / double(s.segments.size());
+  double wv = 0.0, wsum = 0.0;
+  for (size_t i = 0; i < s.segments.size(); ++i) {
+    wsum += s.weights[i];
+    wv += s.visible[i] ? s.weights[i] : 0.0;
+  }
+  return f * wv / wsum;
 }
 
 void indirectFrom(const Solver &solver, uint32_t id, const Vec3 &x, const Vec3 &n,

@@ -38,9 +38,9 @@ struct SolverOptions {
   // Lower: sharper shadows and near-light falloff, more elements.
   double minArea = 1e-5;
   OracleKind oracle = OracleKind::Error;
-  // Rays from each of the 4 receiver points to the source per link estimate. Range 1..64;
-  // typical 4 (16 rays per link). Higher: fewer missed shadow boundaries, slower linking.
-  int visibilitySamples = 16;
+  // Rays from each of the 4 receiver points to the source per link estimate. Range 1..256;
+  // typical 8 (32 rays per link). Higher: fewer missed shadow boundaries, slower linking.
+  int visibilitySamples = 8;
   // Stop iterating when the estimated remaining relative change of total power is below this.
   double tolerance = 1e-4;
   // Energy-conserving normalisation in enclosures: a leaf whose whole hemisphere is covered by
