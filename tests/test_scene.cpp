@@ -1,1 +1,1049 @@
+// Scene input: OBJ/MTL and JSON readers, patch building, and one regression test per kind of
+// malformed input (each must throw hrad::Error naming the file and the right line).
 #include <doctest/doctest.h>
+
+#include "scene/scene.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+
+namespace fs = std::filesystem;
+using namespace hrad;
+
+namespace {
+
+// A fresh directory under the system temp dir, removed at the end of the test.
+class TempDir {
+ public:
+  TempDir() {
+    std::string tmpl = (fs::temp_directory_path() / "hrad-test-scene-XXXXXX").string();
+    REQUIRE(mkdtemp(tmpl.data()) != nullptr);
+    dir_ = tmpl;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  TempDir(const TempDir &) = delete;
+  TempDir &operator=(const TempDir &) = delete;
+
+  std::string path(const std::string &name) const { return (dir_ / name).string(); }
+  std::string write(const std::string &name, const std::string &content) const {
+    fs::path p = dir_ / name;
+    fs::create_directories(p.parent_path());
+    std::ofstream out(p, std::ios::binary);
+    out << content;
+    return p.string();
+  }
+
+ private:
+  fs::path dir_;
+};
+
+std::string crlf(const std::string &s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '\n') out += '\r';
+    out += c;
+  }
+  return out;
+}
+
+// A material file with a white diffuse and an emitting material.
+const char *kBaseMtl =
+    "newmtl white\n"
+    "Kd 0.5 0.5 0.5\n"
+    "newmtl light\n"
+    "Kd 0.5 0.5 0.5\n"
+    "Ke 10 10 10\n";
+
+// An OBJ whose first 6 lines are a valid emitting triangle; `rest` starts on line 7.
+std::string lightObj(const TempDir &dir, const std::string &rest,
+                     const std::string &name = "t.obj") {
+  dir.write("base.mtl", kBaseMtl);
+  return dir.write(name,
+                   "mtllib base.mtl\n"   // 1
+                   "usemtl light\n"      // 2
+                   "v 0 1 0\nv 1 1 0\n"  // 3-4
+                   "v 1 1 1\n"           // 5
+                       + std::string("f 1 3 2\n") + rest);
+}
+
+size_t countCode(const Scene &s, const std::string &code) {
+  size_t n = 0;
+  for (const Diagnostic &d : s.diagnostics) n += d.code == code;
+  return n;
+}
+
+const Diagnostic *findCode(const Scene &s, const std::string &code) {
+  for (const Diagnostic &d : s.diagnostics)
+    if (d.code == code) return &d;
+  return nullptr;
+}
+
+const Material &material(const Scene &s, const std::string &name) {
+  for (const Material &m : s.materials)
+    if (m.name == name) return m;
+  FAIL("no material " << name);
+  return s.materials.front();
+}
+
+bool near(const Vec3 &a, const Vec3 &b, double tol = 1e-9) {
+  return glm::length(a - b) <= tol;
+}
+
+// Every frame and polygon invariant of a patch.
+void checkPatch(const Patch &p) {
+  CAPTURE(p.loc.str());
+  REQUIRE(p.vertices.size() >= 3);
+  REQUIRE(p.polygon.size() == p.vertices.size());
+  CHECK(std::abs(glm::length(p.normal) - 1.0) < 1e-12);
+  CHECK(std::abs(glm::length(p.tangent) - 1.0) < 1e-12);
+  CHECK(std::abs(glm::dot(p.normal, p.tangent)) < 1e-12);
+  CHECK(near(p.bitangent, glm::cross(p.normal, p.tangent), 1e-12));
+  CHECK(p.origin == p.vertices[0]);
+  CHECK(near(p.tangent, glm::normalize(p.vertices[1] - p.vertices[0]), 1e-9));
+  double extent = 0.0;
+  for (const Vec3 &v : p.vertices) extent = std::max(extent, glm::length(v - p.origin));
+  double signedArea = 0.0;
+  for (size_t i = 0; i < p.polygon.size(); ++i) {
+    CHECK(near(p.to3D(p.polygon[i]), p.vertices[i], 1e-9 * (1.0 + extent)));
+    CHECK(near(p.to3D(p.to2D(p.vertices[i])), p.vertices[i], 1e-9 * (1.0 + extent)));
+    const Vec2 &q = p.polygon[i];
+    CHECK(q.x >= p.bounds2.lo.x);
+    CHECK(q.x <= p.bounds2.hi.x);
+    CHECK(q.y >= p.bounds2.lo.y);
+    CHECK(q.y <= p.bounds2.hi.y);
+    signedArea += cross2(p.polygon[i], p.polygon[(i + 1) % p.polygon.size()]);
+  }
+  CHECK(p.area > 0.0);
+  CHECK(0.5 * signedArea == doctest::Approx(p.area));  // counter-clockwise
+  // A point inside the plane maps back to itself.
+  Vec3 inPlane = p.origin + 0.3 * p.tangent - 0.7 * p.bitangent;
+  CHECK(near(p.to3D(p.to2D(inPlane)), inPlane, 1e-12 * (1.0 + extent)));
+}
+
+// loadScene must throw an hrad::Error located at `file`:`line` whose message contains `what`.
+void expectError(const std::string &path, const std::string &file, int line,
+                 const std::string &what) {
+  try {
+    loadScene(path);
+    FAIL("loaded without an error; expected: " << what);
+  } catch (const Error &e) {
+    std::string msg = e.what();
+    INFO("message: " << msg);
+    CHECK(e.loc().file == file);
+    CHECK(e.loc().line == line);
+    CHECK(msg.rfind(file, 0) == 0);  // the message starts with the file...
+    if (line > 0) CHECK(msg.find(file + ":" + std::to_string(line) + ":") == 0);  // ...and line
+    CHECK(msg.find(what) != std::string::npos);
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// OBJ and MTL
+
+TEST_CASE("obj: CRLF, tabs, comments, continuation, groups, usemtl switches, n-gons, indices") {
+  TempDir dir;
+  dir.write("m.mtl", crlf(kBaseMtl));
+  const double s3 = std::sqrt(3.0) / 2.0;
+  std::string obj =
+      "# a test scene\n"                     // 1
+      "mtllib m.mtl   # trailing comment\n"  // 2
+      "\n"                                   // 3
+      "o box\n"                              // 4
+      "v 0 0 0\n"                            // 5
+      "v\t2 0 0\n"                           // 6
+      "v 2 2 0 1.0\n"                        // 7  (x y z w)
+      "v 0 2 0\n"                            // 8
+      "vt 0 0\n"                             // 9
+      "vn 0 0 1\n"                           // 10
+      "usemtl white\n"                       // 11
+      "f 1/1/1 2/1/1 3/1/1 4/1/1\n"          // 12
+      "g hex\n"                              // 13
+      "usemtl light\n"                       // 14
+      "v 1 5 0\n"                            // 15
+      "v 0.5 5 " +
+      std::to_string(s3) +
+      "\n"  // 16
+      "v -0.5 5 " +
+      std::to_string(s3) +
+      "\n"          // 17
+      "v -1 5 0\n"  // 18
+      "v -0.5 5 " +
+      std::to_string(-s3) +
+      "\n"  // 19
+      "v 0.5 5 " +
+      std::to_string(-s3) +
+      "\n"                                            // 20
+      "f -6/1 -5/1 -4/1 -3/1 -2/1 -1/1  # hexagon\n"  // 21
+      "s off\n"                                       // 22
+      "g tri\n"                                       // 23
+      "usemtl white\n"                                // 24
+      "v 0 0 \\\n"                                    // 25 (continued)
+      "  4\n"                                         // 26
+      "f 1//1 \\\n"                                   // 27 (continued)
+      "   2//1 -1//1\n";                              // 28
+  std::string path = dir.write("scene.obj", crlf(obj));
+  Scene s = loadScene(path);
+
+  CHECK(s.path == path);
+  REQUIRE(s.input.faces.size() == 3);
+  CHECK(s.input.positions.size() == 11);
+  CHECK(s.input.positions[10] == Vec3(0, 0, 4));
+  CHECK(s.input.faces[0].loc.line == 12);
+  CHECK(s.input.faces[1].loc.line == 21);
+  CHECK(s.input.faces[2].loc.line == 27);
+  CHECK(s.input.faces[0].loc.file == path);
+  CHECK(s.input.faces[1].vertices == std::vector<uint32_t>{4, 5, 6, 7, 8, 9});
+  CHECK(s.input.faces[2].vertices == std::vector<uint32_t>{0, 1, 10});
+  REQUIRE(s.objects == std::vector<std::string>{"box", "hex", "tri"});
+  CHECK(s.input.faces[1].object == 1);
+
+  REQUIRE(s.patches.size() == 3);
+  for (const Patch &p : s.patches) checkPatch(p);
+  const Patch &quad = s.patches[0];
+  CHECK(quad.area == doctest::Approx(4.0));
+  CHECK(near(quad.normal, Vec3(0, 0, 1)));
+  CHECK(near(quad.tangent, Vec3(1, 0, 0)));
+  CHECK(near(quad.bitangent, Vec3(0, 1, 0)));
+  CHECK(quad.polygon[2].x == doctest::Approx(2.0));
+  CHECK(quad.polygon[2].y == doctest::Approx(2.0));
+  CHECK(quad.loc.line == 12);
+  CHECK(quad.face == 0);
+  CHECK(!quad.reversed);
+  CHECK(s.materialOf(quad).name == "white");
+
+  const Patch &hex = s.patches[1];
+  CHECK(hex.vertices.size() == 6);
+  CHECK(hex.area == doctest::Approx(3.0 * std::sqrt(3.0) / 2.0).epsilon(1e-5));
+  CHECK(near(hex.normal, Vec3(0, -1, 0), 1e-6));  // CCW seen from below
+  CHECK(s.materialOf(hex).name == "light");
+  CHECK(hex.object == 1);
+
+  const Patch &tri = s.patches[2];
+  CHECK(tri.area == doctest::Approx(4.0));  // (0,0,0) (2,0,0) (0,0,4)
+  CHECK(near(tri.normal, Vec3(0, -1, 0)));
+  CHECK(tri.loc.line == 27);
+
+  const Material &white = material(s, "white");
+  const Material &light = material(s, "light");
+  CHECK(white.reflectance == RGB(0.5));
+  CHECK(!white.isEmitter());
+  CHECK(light.emission == RGB(10.0));
+  CHECK(light.loc.line == 3);
+  CHECK(light.loc.file == dir.path("m.mtl"));
+
+  CHECK(s.totalArea() == doctest::Approx(8.0 + hex.area));
+  CHECK(s.emittedPower().r == doctest::Approx(kPi * 10.0 * hex.area));
+  CHECK(s.bounds.lo.z == doctest::Approx(-s3).epsilon(1e-5));
+  CHECK(s.bounds.lo.x == doctest::Approx(-1.0));
+  CHECK(s.bounds.hi.y == doctest::Approx(5.0));
+  CHECK(s.bounds.hi.z == doctest::Approx(4.0));
+  CHECK(countCode(s, "unknown-statement") == 0);  // s, vt, vn are known
+  CHECK(countCode(s, "non-planar") == 0);
+  CHECK(countCode(s, "degenerate-face") == 0);
+}
+
+TEST_CASE("obj: default object name is the file stem; mtllib may follow usemtl; several mtllibs") {
+  TempDir dir;
+  dir.write("a.mtl", "newmtl white\nKd 0.5 0.5 0.5\n");
+  dir.write("b.mtl", "newmtl light\nKe 1 2 3\nKd 0.1 0.1 0.1\n");
+  dir.write("c.mtl", "newmtl grey\nKd 0.25\n");
+  std::string path = dir.write("room.obj",
+                               "v 0 0 0\nv 1 0 0\nv 1 1 0\n"
+                               "usemtl light\n"
+                               "f 1 2 3\n"
+                               "usemtl grey\n"
+                               "f 1 2 3\n"
+                               "mtllib a.mtl b.mtl\n"
+                               "mtllib c.mtl\n");
+  Scene s = loadScene(path);
+  CHECK(s.objects == std::vector<std::string>{"room"});
+  REQUIRE(s.patches.size() == 2);
+  CHECK(s.materialOf(s.patches[0]).emission == RGB(1, 2, 3));
+  CHECK(s.materialOf(s.patches[1]).reflectance == RGB(0.25));
+}
+
+TEST_CASE("obj: an mtllib name with blanks") {
+  TempDir dir;
+  dir.write("my materials.mtl", kBaseMtl);
+  std::string path = dir.write("x.obj",
+                               "mtllib my materials.mtl\nusemtl light\nv 0 0 0\nv 1 0 0\n"
+                               "v 0 1 0\nf 1 2 3\n");
+  CHECK(loadScene(path).patches.size() == 1);
+}
+
+TEST_CASE("mtl: Kd/Ke, ignored keys once per material, specular and range warnings") {
+  TempDir dir;
+  dir.write("m.mtl",
+            "# materials\n"        // 1
+            "newmtl a\n"           // 2
+            "  Kd 0.2 0.3 0.4\n"   // 3
+            "  Ka 1 1 1\n"         // 4
+            "  Ks 0 0 0\n"         // 5
+            "  Ka 0.5 0.5 0.5\n"   // 6
+            "  map_Kd tex.png\n"   // 7
+            "  illum 2\n"          // 8
+            "newmtl mirror\n"      // 9
+            "  Kd 0 0 0\n"         // 10
+            "  Ks 0.9 0.9 0.9\n"   // 11
+            "newmtl hot\n"         // 12
+            "  Kd 1.2 0.5 -0.1\n"  // 13
+            "  Ke 5\n"             // 14
+            "newmtl grey\n"        // 15
+            "  Kd 0.25\n");        // 16
+  std::string path = dir.write("m.obj",
+                               "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n"
+                               "usemtl a\nf 1 2 3\nusemtl mirror\nf 1 2 3\n"
+                               "usemtl hot\nf 1 2 3\nusemtl grey\nf 1 2 3\n");
+  Scene s = loadScene(path);
+
+  CHECK(material(s, "a").reflectance == RGB(0.2, 0.3, 0.4));
+  CHECK(material(s, "grey").reflectance == RGB(0.25));
+  CHECK(material(s, "hot").emission == RGB(5.0));
+  CHECK(material(s, "hot").reflectance == RGB(0.999, 0.5, 0.0));
+  CHECK(material(s, "a").loc.line == 2);
+
+  // One ignored-key finding per material that has ignored keys, listing each key once.
+  CHECK(countCode(s, "ignored-key") == 2);
+  const Diagnostic *ig = findCode(s, "ignored-key");
+  REQUIRE(ig);
+  CHECK(ig->object == "a");
+  CHECK(ig->loc.file == dir.path("m.mtl"));
+  CHECK(ig->loc.line == 4);
+  CHECK(ig->message.find("Ka, Ks, map_Kd, illum") != std::string::npos);
+  CHECK(ig->value == 4.0);
+
+  REQUIRE(countCode(s, "specular-material") == 1);
+  CHECK(findCode(s, "specular-material")->object == "mirror");
+  CHECK(findCode(s, "specular-material")->severity == Severity::Warning);
+
+  REQUIRE(countCode(s, "reflectance-range") == 1);
+  const Diagnostic *rr = findCode(s, "reflectance-range");
+  CHECK(rr->object == "hot");
+  CHECK(rr->loc.line == 13);
+  CHECK(rr->message.find("clamped to [0, 0.999]") != std::string::npos);
+}
+
+TEST_CASE("obj: faces without usemtl get the default white material and one warning") {
+  TempDir dir;
+  std::string path = lightObj(dir, "usemtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nf -1 -2 -3\n");
+  // The `usemtl` without a name (line 7) also falls back to the default.
+  Scene s = loadScene(path);
+  REQUIRE(s.patches.size() == 3);
+  CHECK(s.materialOf(s.patches[1]).reflectance == RGB(0.5));
+  CHECK(!s.materialOf(s.patches[1]).isEmitter());
+  CHECK(countCode(s, "no-material") == 1);
+  CHECK(findCode(s, "no-material")->loc.line == 11);
+  CHECK(findCode(s, "no-material")->message.find("2 faces") != std::string::npos);
+}
+
+TEST_CASE("obj: unknown statements are warned once per keyword; points and lines skipped") {
+  TempDir dir;
+  std::string path = lightObj(dir,
+                              "frobnicate 1 2\n"  // 7
+                              "frobnicate 3\n"    // 8
+                              "wibble\n"          // 9
+                              "l 1 2\n"           // 10
+                              "p 1\n"             // 11
+                              "curv 0 1 1 2\n");  // 12
+  Scene s = loadScene(path);
+  CHECK(s.patches.size() == 1);
+  REQUIRE(countCode(s, "unknown-statement") == 2);
+  const Diagnostic *d = findCode(s, "unknown-statement");
+  CHECK(d->loc.line == 7);
+  CHECK(d->message.find("'frobnicate'") != std::string::npos);
+  CHECK(d->message.find("2 times") != std::string::npos);
+  CHECK(countCode(s, "points-lines-skipped") == 1);
+  CHECK(findCode(s, "points-lines-skipped")->severity == Severity::Info);
+  CHECK(findCode(s, "points-lines-skipped")->loc.line == 10);
+  CHECK(countCode(s, "free-form-ignored") == 1);
+}
+
+TEST_CASE("obj: a UTF-8 byte order mark, old Mac line ends and vertex colours are accepted") {
+  TempDir dir;
+  dir.write("base.mtl", kBaseMtl);
+  std::string path = dir.write("bom.obj",
+                               "\xEF\xBB\xBFmtllib base.mtl\rusemtl light\r"
+                               "v 0 0 0 1 0 0\rv 1 0 0 1 0 0\rv 0 1 0 1 0 0\rf 1 2 3\r");
+  Scene s = loadScene(path);
+  REQUIRE(s.input.faces.size() == 1);
+  CHECK(s.input.faces[0].loc.line == 6);
+  CHECK(countCode(s, "vertex-colors-ignored") == 1);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Patch building
+
+TEST_CASE("patches: non-planar faces are split, degenerate ones dropped, repeats removed") {
+  TempDir dir;
+  std::string path = lightObj(dir,
+                              "usemtl white\n"                                   // 7
+                              "v 0 0 0\nv 1 0 0\nv 1 1 0.1\nv 0 1 0\n"           // 8-11
+                              "f -4 -3 -2 -1\n"                                  // 12 non-planar
+                              "v 0 0 0\nv 1 0 0\nv 2 0 0\n"                      // 13-15
+                              "f -3 -2 -1\n"                                     // 16 collinear
+                              "v 0 0 5\nv 1 0 5\nv 1 1 5\nv 0 1 5\n"             // 17-20
+                              "f -4 -3 -3 -2 -1 -4\n"                            // 21 repeats
+                              "f -4 -4 -3\n"                                     // 22 -> 2 left
+                              "v 0 0 7\nv 2 2 7\nv 2 0 7\nv 0 1 7\n"             // 23-26
+                              "f -4 -3 -2 -1\n"                                  // 27 bow tie
+                              "v 0 0 9\nv 1 0 9\nv 1 1 9.0000000001\nv 0 1 9\n"  // 28-31
+                              "f -4 -3 -2 -1\n");                                // 32 planar enough
+  Scene s = loadScene(path);
+  REQUIRE(s.input.faces.size() == 7);  // InputMesh keeps every face as read
+
+  CHECK(countCode(s, "non-planar") == 1);
+  const Diagnostic *np = findCode(s, "non-planar");
+  CHECK(np->face == 1);
+  CHECK(np->loc.line == 12);
+  CHECK(np->value == doctest::Approx(0.025).epsilon(0.05));  // 0.1 spread over the Newell plane
+  CHECK(np->severity == Severity::Warning);
+
+  CHECK(countCode(s, "degenerate-face") == 2);
+  CHECK(countCode(s, "repeated-vertex") == 2);
+  CHECK(countCode(s, "self-intersecting-face") == 1);
+  bool sawCollinear = false;
+  for (const Diagnostic &d : s.diagnostics)
+    if (d.code == "degenerate-face" && d.face == 2) sawCollinear = d.loc.line == 16;
+  CHECK(sawCollinear);
+
+  // light + 2 triangles + repeated-vertex quad + nearly planar quad.
+  REQUIRE(s.patches.size() == 5);
+  for (const Patch &p : s.patches) checkPatch(p);
+  CHECK(s.patches[1].face == 1);
+  CHECK(s.patches[2].face == 1);
+  CHECK(s.patches[1].vertices.size() == 3);
+  CHECK(s.patches[1].area + s.patches[2].area ==
+        doctest::Approx(0.5 * std::sqrt(1.01) + 0.5 * std::sqrt(1.01)).epsilon(0.02));
+  CHECK(s.patches[1].normal.z > 0.9);
+  CHECK(s.patches[2].normal.z > 0.9);
+  CHECK(s.patches[3].face == 3);
+  CHECK(s.patches[3].vertices.size() == 4);
+  CHECK(s.patches[3].area == doctest::Approx(1.0));
+  CHECK(s.patches[4].face == 6);
+  CHECK(s.patches[4].vertices.size() == 4);
+}
+
+TEST_CASE("patches: a non-planar concave face is ear-clipped into non-overlapping triangles") {
+  TempDir dir;
+  // An L shape (area 3) with one corner lifted a little.
+  std::string path = lightObj(dir,
+                              "v 0 0 0\nv 2 0 0\nv 2 1 0\nv 1 1 0.01\nv 1 2 0\nv 0 2 0\n"
+                              "f -6 -5 -4 -3 -2 -1\n");
+  Scene s = loadScene(path);
+  CHECK(countCode(s, "non-planar") == 1);
+  REQUIRE(s.patches.size() == 1 + 4);
+  double area = 0.0;
+  for (size_t i = 1; i < s.patches.size(); ++i) {
+    checkPatch(s.patches[i]);
+    CHECK(s.patches[i].normal.z > 0.99);
+    area += s.patches[i].area;
+  }
+  CHECK(area == doctest::Approx(3.0).epsilon(1e-3));
+}
+
+TEST_CASE("patches: non-finite positions after a transform are dropped as degenerate") {
+  TempDir dir;
+  dir.write("base.mtl", kBaseMtl);
+  dir.write("big.obj",
+            "mtllib base.mtl\nusemtl light\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+            "v 1e300 0 0\nv 0 1e300 0\nv 0 0 0\nf 4 5 6\n");
+  std::string path = dir.write("s.json",
+                               R"({"hrad_scene": 1, "geometry": [{"file": "big.obj",
+                                   "transform": {"scale": 1e10}}]})");
+  Scene s = loadScene(path);
+  CHECK(s.patches.size() == 1);
+  CHECK(countCode(s, "degenerate-face") == 1);
+}
+
+// ---------------------------------------------------------------------------------------------
+// JSON scene files
+
+TEST_CASE("json: settings, cameras, material overrides and new materials, transforms") {
+  TempDir dir;
+  dir.write("geo/m.mtl", "newmtl white\nKd 0.5 0.5 0.5\nnewmtl light\nKd 0.5 0.5 0.5\nKe 1 1 1\n");
+  dir.write("geo/box.obj",
+            "mtllib m.mtl\n"
+            "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+            "usemtl white\nf 1 2 3 4\n"
+            "usemtl light\nf 1 2 3 4\n"
+            "usemtl glow\nf 1 2 3 4\n");
+  std::string path = dir.write("scene.json", R"(// a scene with everything
+{
+  "hrad_scene": 1,
+  "geometry": [
+    {"file": "geo/box.obj"},
+    {"file": "geo/box.obj", "transform": {"scale": [-2, 2, 2], "translate": [10, 0, 0]}}
+  ],
+  "materials": {
+    "white": {"reflectance": [0.2, 0.4, 0.6], "two_sided": true},
+    "light": {"emission": [3, 2, 1]},
+    "glow":  {"emission": 7},   /* new: only usemtl names it */
+    "lihgt": {"emission": 1}
+  },
+  "cameras": {
+    "front": {"eye": [0, 0, 5], "target": [0, 0, 0], "fov": 30, "width": 320, "height": 240},
+    "top":   {"eye": [0, 5, 0], "target": [0, 0, 0], "up": [0, 0, -1]}
+  },
+  "solver": {"eps": 0.01, "min_area": 1e-4, "oracle": "bfa", "quality": "high",
+             "visibility_samples": 16, "tolerance": 0.001},
+  "render": {"camera": "top", "width": 64, "height": 48, "spp": 4, "mode": "smooth",
+             "exposure": -1.5}
+}
+)");
+  Scene s = loadScene(path);
+  CHECK(s.path == path);
+
+  const Material &white = material(s, "white");
+  CHECK(white.reflectance == RGB(0.2, 0.4, 0.6));
+  CHECK(white.twoSided);
+  CHECK(material(s, "light").emission == RGB(3, 2, 1));
+  CHECK(material(s, "light").reflectance == RGB(0.5));
+  const Material &glow = material(s, "glow");
+  CHECK(glow.emission == RGB(7.0));
+  CHECK(glow.reflectance == RGB(0.5));
+  CHECK(glow.loc.file == path);
+  REQUIRE(countCode(s, "unused-material") == 1);
+  CHECK(findCode(s, "unused-material")->object == "lihgt");
+  CHECK(findCode(s, "unused-material")->loc.line == 12);
+
+  // 2 files x 3 faces, the white face of each with a reversed copy.
+  REQUIRE(s.input.faces.size() == 6);
+  REQUIRE(s.patches.size() == 8);
+  for (const Patch &p : s.patches) checkPatch(p);
+  CHECK(s.patches[0].face == 0);
+  CHECK(!s.patches[0].reversed);
+  CHECK(s.patches[1].face == 0);
+  CHECK(s.patches[1].reversed);
+  CHECK(near(s.patches[1].normal, -s.patches[0].normal));
+  CHECK(s.patches[1].area == doctest::Approx(s.patches[0].area));
+  CHECK(s.input.faces[0].loc.file == dir.path("geo/box.obj"));
+
+  // The mirrored, scaled copy keeps its front facing +z and has 4x the area.
+  const Patch &mirrored = s.patches[4];
+  CHECK(mirrored.face == 3);
+  CHECK(mirrored.area == doctest::Approx(4.0));
+  CHECK(near(mirrored.normal, Vec3(0, 0, 1)));
+  CHECK(s.bounds.lo.x == doctest::Approx(0.0));
+  CHECK(s.bounds.hi.x == doctest::Approx(10.0));
+  CHECK(s.totalArea() == doctest::Approx(2 * 1.0 + 2 * 1.0 + 2 * 4.0 + 2 * 4.0));
+  CHECK(s.emittedPower().r == doctest::Approx(kPi * (3 * 1 + 7 * 1 + 3 * 4 + 7 * 4)));
+
+  REQUIRE(s.cameras.size() == 2);
+  const Camera *front = s.findCamera("front");
+  REQUIRE(front);
+  CHECK(front->eye == Vec3(0, 0, 5));
+  CHECK(front->vfovDeg == 30.0);
+  CHECK(front->width == 320);
+  CHECK(front->height == 240);
+  CHECK(front->up == Vec3(0, 1, 0));
+  CHECK(front->loc.line == 15);
+  const Camera *top = s.findCamera("top");
+  REQUIRE(top);
+  CHECK(top->up == Vec3(0, 0, -1));
+  CHECK(top->vfovDeg == 40.0);
+  CHECK(top->width == 0);
+  CHECK(s.findCamera("") == top);  // render.camera
+  CHECK(s.findCamera("nope") == nullptr);
+
+  CHECK(s.solver.eps == 0.01);
+  CHECK(s.solver.minArea == 1e-4);
+  CHECK(s.solver.oracle == std::string("bfa"));
+  CHECK(s.solver.quality == std::string("high"));
+  CHECK(s.solver.visibilitySamples == 16);
+  CHECK(s.solver.tolerance == 0.001);
+  CHECK(s.render.camera == std::string("top"));
+  CHECK(s.render.width == 64);
+  CHECK(s.render.height == 48);
+  CHECK(s.render.spp == 4);
+  CHECK(s.render.mode == std::string("smooth"));
+  CHECK(s.render.exposure == -1.5);
+}
+
+TEST_CASE("json: the minimal scene; unset settings stay unset; reflectance range is a warning") {
+  TempDir dir;
+  lightObj(dir, "", "a.obj");
+  std::string path = dir.write("s.json",
+                               "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"a.obj\"}],\n"
+                               " \"materials\": {\"light\": {\"reflectance\": 1}}}");
+  Scene s = loadScene(path);
+  CHECK(s.patches.size() == 1);
+  CHECK(!s.solver.eps);
+  CHECK(!s.render.camera);
+  CHECK(s.cameras.empty());
+  CHECK(s.findCamera("") == nullptr);
+  CHECK(material(s, "light").reflectance == RGB(0.999));
+  REQUIRE(countCode(s, "reflectance-range") == 1);
+  CHECK(findCode(s, "reflectance-range")->loc.file == path);
+  CHECK(findCode(s, "reflectance-range")->loc.line == 2);
+}
+
+TEST_CASE("json error: unknown key names its path and line") {
+  TempDir dir;
+  lightObj(dir, "", "a.obj");
+  std::string path = dir.write("s.json",
+                               "{\n"
+                               "  \"hrad_scene\": 1,\n"
+                               "  \"geometry\": [{\"file\": \"a.obj\"}],\n"
+                               "  \"materials\": {\n"
+                               "    \"light\": {\n"
+                               "      \"emision\": [1, 1, 1]\n"
+                               "    }\n"
+                               "  }\n"
+                               "}\n");
+  expectError(path, path, 6, "unknown key 'emision' at materials.light.emision");
+}
+
+TEST_CASE("json error: unknown top-level and nested keys") {
+  TempDir dir;
+  lightObj(dir, "", "a.obj");
+  std::string p1 = dir.write(
+      "s1.json", "{\"hrad_scene\": 1,\n \"geometry\": [{\"file\": \"a.obj\"}],\n \"lights\": {}}");
+  expectError(p1, p1, 3, "unknown key 'lights'");
+  std::string p2 = dir.write(
+      "s2.json", "{\"hrad_scene\": 1,\n \"geometry\": [{\"file\": \"a.obj\",\n \"scale\": 2}]}");
+  expectError(p2, p2, 3, "geometry[0].scale");
+  std::string p3 = dir.write("s3.json",
+                             "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"a.obj\"}],\n"
+                             "\"solver\": {\"epsilon\": 1}}");
+  expectError(p3, p3, 2, "solver.epsilon");
+}
+
+TEST_CASE("json error: wrong types name the path and the expected type") {
+  TempDir dir;
+  lightObj(dir, "", "a.obj");
+  std::string p1 = dir.write("s1.json",
+                             "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"a.obj\"}],\n"
+                             "\"materials\": {\"light\": {\n\"emission\": \"bright\"}}}");
+  expectError(p1, p1, 3, "materials.light.emission: expected a number or an array of 3 numbers");
+  std::string p2 = dir.write("s2.json",
+                             "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"a.obj\"}],\n"
+                             "\"render\": {\"spp\": 1.5}}");
+  expectError(p2, p2, 2, "render.spp: expected an integer, got a number");
+  std::string p3 = dir.write("s3.json", "{\"hrad_scene\": 1, \"geometry\": {\"file\": \"a.obj\"}}");
+  expectError(p3, p3, 1, "geometry: expected an array");
+  std::string p4 = dir.write("s4.json",
+                             "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"a.obj\"}],\n"
+                             "\"cameras\": {\"c\": {\"eye\": [0, 0], \"target\": [0, 0, 1]}}}");
+  expectError(p4, p4, 2, "cameras.c.eye: expected an array of 3 numbers");
+  std::string p5 = dir.write("s5.json",
+                             "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"a.obj\"}],\n"
+                             "\"materials\": {\"light\": {\"two_sided\": 1}}}");
+  expectError(p5, p5, 2, "materials.light.two_sided: expected a boolean");
+  std::string p6 = dir.write("s6.json", "[1, 2]");
+  expectError(p6, p6, 1, "expected an object");
+}
+
+TEST_CASE("json error: bad values") {
+  TempDir dir;
+  lightObj(dir, "", "a.obj");
+  auto scene = [&](const std::string &name, const std::string &extra) {
+    return dir.write(name,
+                     "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"a.obj\"}],\n" + extra + "}");
+  };
+  std::string p1 = scene("s1.json", "\"render\": {\"camera\": \"nope\"}");
+  expectError(p1, p1, 2, "no camera named 'nope'");
+  std::string p2 =
+      scene("s2.json", "\"cameras\": {\"c\": {\"eye\": [0, 0, 0], \"target\": [0, 0, 0]}}");
+  expectError(p2, p2, 2, "cameras.c");
+  std::string p3 = scene("s3.json", "\"cameras\": {\"c\": {\"eye\": [0, 0, 0]}}");
+  expectError(p3, p3, 2, "needs \"eye\" and \"target\"");
+  std::string p4 = scene("s4.json", "\"materials\": {\"light\": {\"emission\": [-1, 0, 0]}}");
+  expectError(p4, p4, 2, "emission must be >= 0");
+  std::string p5 = scene("s5.json", "\"solver\": {\"eps\": 0}");
+  expectError(p5, p5, 2, "solver.eps: must be > 0");
+  std::string p6 = scene("s6.json", "\"render\": {\"width\": 0}");
+  expectError(p6, p6, 2, "render.width: must be in [1, 65536]");
+  std::string p7 = scene(
+      "s7.json", "\"cameras\": {\"c\": {\"eye\": [0,0,1], \"target\": [0,0,0], \"fov\": 180}}");
+  expectError(p7, p7, 2, "cameras.c.fov");
+  std::string p8 = scene("s8.json", "\"solver\": {\"quality\": \"best\"}");
+  expectError(p8, p8, 2, "solver.quality: unknown value 'best' (expected one of: draft, medium");
+  std::string p9 = scene("s9.json", "\"render\": {\"mode\": \"raytrace\"}");
+  expectError(p9, p9, 2, "render.mode: unknown value 'raytrace'");
+}
+
+TEST_CASE("json error: syntax errors report line and column") {
+  TempDir dir;
+  std::string path = dir.write("s.json",
+                               "{\n"
+                               "  \"hrad_scene\": 1,\n"
+                               "  \"geometry\": [{\"file\": \"a.obj\"}]\n"
+                               "  \"materials\": {}\n"
+                               "}\n");
+  try {
+    loadScene(path);
+    FAIL("no error");
+  } catch (const Error &e) {
+    INFO(e.what());
+    CHECK(e.loc().file == path);
+    CHECK(e.loc().line == 4);
+    CHECK(e.loc().column > 0);
+    CHECK(std::string(e.what()).find(path + ":4:") == 0);
+    CHECK(std::string(e.what()).find("syntax error") != std::string::npos);
+  }
+  std::string truncated = dir.write("t.json", "{\"hrad_scene\": 1,\n \"geometry\": [");
+  expectError(truncated, truncated, 2, "JSON");
+  std::string huge = dir.write("n.json", "{\"hrad_scene\": 1,\n \"x\": 1e999}");
+  expectError(huge, huge, 2, "number overflow");
+  std::string nul = dir.write("z.json", std::string("{\"hrad_scene\"\0: 1}", 18));
+  expectError(nul, nul, 1, "JSON");
+  std::string dup = dir.write("d.json", "{\"hrad_scene\": 1,\n\"hrad_scene\": 1}");
+  expectError(dup, dup, 2, "duplicate key 'hrad_scene'");
+  std::string deep = dir.write("deep.json", std::string(100000, '[') + std::string(100000, ']'));
+  expectError(deep, deep, 1, "nested deeper than");
+}
+
+TEST_CASE("json error: version and required keys") {
+  TempDir dir;
+  lightObj(dir, "", "a.obj");
+  std::string p1 = dir.write("s1.json", "{\"geometry\": [{\"file\": \"a.obj\"}]}");
+  expectError(p1, p1, 1, "missing \"hrad_scene\": 1");
+  std::string p2 =
+      dir.write("s2.json", "{\n\"hrad_scene\": 2, \"geometry\": [{\"file\": \"a.obj\"}]}");
+  expectError(p2, p2, 2, "unsupported version 2");
+  std::string p3 = dir.write("s3.json", "{\"hrad_scene\": 1}");
+  expectError(p3, p3, 1, "missing \"geometry\"");
+  std::string p4 = dir.write("s4.json", "{\"hrad_scene\": 1, \"geometry\": []}");
+  expectError(p4, p4, 1, "no geometry files");
+  std::string p5 = dir.write("s5.json", "{\"hrad_scene\": 1, \"geometry\": [{\"transform\": {}}]}");
+  expectError(p5, p5, 1, "missing \"file\"");
+}
+
+TEST_CASE("json error: a missing geometry file names the JSON line; OBJ errors name the OBJ") {
+  TempDir dir;
+  std::string p1 =
+      dir.write("s1.json", "{\"hrad_scene\": 1,\n\"geometry\": [\n{\"file\": \"gone.obj\"}]}");
+  expectError(p1, p1, 3, "geometry[0].file: cannot open '" + dir.path("gone.obj") + "'");
+  std::string bad = dir.write("bad.obj", "v 0 0 0\nv 1 0 0\nf 1 2 3\n");
+  std::string p2 =
+      dir.write("s2.json", "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"bad.obj\"}]}");
+  expectError(p2, bad, 3, "vertex index 3 is out of range");
+  std::string p3 =
+      dir.write("s3.json", "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"x.ply\"}]}");
+  expectError(p3, p3, 1, "only .obj geometry");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Malformed OBJ/MTL input: one regression test per case.
+
+TEST_CASE("malformed: a file truncated inside a face") {
+  TempDir dir;
+  std::string path = lightObj(dir, "v 0 0 0\nv 1 0 0\nf 4 5");  // no newline at the end
+  expectError(path, path, 9, "face with 2 vertices");
+}
+
+TEST_CASE("malformed: a file truncated inside a vertex") {
+  TempDir dir;
+  std::string path = lightObj(dir, "v 0 0 0\nv 1 0");
+  expectError(path, path, 8, "needs 3 coordinates");
+}
+
+TEST_CASE("malformed: a file truncated after a line continuation") {
+  TempDir dir;
+  std::string path = lightObj(dir, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 6 7 \\\n");
+  expectError(path, path, 10, "line continuation");
+}
+
+TEST_CASE("malformed: NUL bytes (binary data)") {
+  TempDir dir;
+  std::string path = lightObj(dir, std::string("v 0 0 0\nv 1\0 0 0\n", 17));
+  expectError(path, path, 8, "NUL byte");
+}
+
+TEST_CASE("malformed: binary garbage") {
+  TempDir dir;
+  std::mt19937 rng(42);
+  std::string junk(1 << 16, '\0');
+  for (char &c : junk) c = static_cast<char>(rng() & 0xff);
+  std::string path = dir.write("junk.obj", junk);
+  try {
+    loadScene(path);
+    FAIL("no error");
+  } catch (const Error &e) {
+    CHECK(e.loc().file == path);
+    CHECK(e.loc().line >= 1);
+    CHECK(std::string(e.what()).find("binary data") != std::string::npos);
+  }
+  std::string ctl = lightObj(dir, "v 0 0 0\x01\n", "ctl.obj");
+  expectError(ctl, ctl, 7, "control byte 0x01");
+}
+
+TEST_CASE("malformed: a bad number in a vertex") {
+  TempDir dir;
+  std::string path = lightObj(dir, "v 1 x 2\n");
+  expectError(path, path, 7, "bad number 'x'");
+  std::string p2 = lightObj(dir, "v 1 2 3.5.6\n", "b.obj");
+  expectError(p2, p2, 7, "bad number '3.5.6'");
+  std::string p3 = lightObj(dir, "v 1 2 3 4 5\n", "c.obj");
+  expectError(p3, p3, 7, "needs 3 coordinates");
+}
+
+TEST_CASE("malformed: a number that is not finite") {
+  TempDir dir;
+  std::string path = lightObj(dir, "v 1 1e999 2\n");
+  expectError(path, path, 7, "'1e999' in 'v' is not finite");
+  std::string p2 = lightObj(dir, "v nan 0 0\n", "b.obj");
+  expectError(p2, p2, 7, "not finite");
+  std::string p3 = lightObj(dir, "v 1e-999 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -3\n", "c.obj");
+  CHECK(loadScene(p3).patches.size() == 2);  // underflow is zero, not an error
+}
+
+TEST_CASE("malformed: a vertex index out of range") {
+  TempDir dir;
+  std::string path = lightObj(dir, "f 1 2 4\n");
+  expectError(path, path, 7, "vertex index 4 is out of range: 3 vertices defined so far");
+}
+
+TEST_CASE("malformed: a vertex index 0") {
+  TempDir dir;
+  std::string path = lightObj(dir, "f 0 1 2\n");
+  expectError(path, path, 7, "index 0");
+}
+
+TEST_CASE("malformed: a relative index before the first vertex") {
+  TempDir dir;
+  std::string path = lightObj(dir, "f -1 -2 -4\n");
+  expectError(path, path, 7, "relative vertex index -4 reaches before the first vertex");
+}
+
+TEST_CASE("malformed: texture and normal indices are checked too") {
+  TempDir dir;
+  std::string path = lightObj(dir, "vt 0 0\nf 1/1 2/2 3/1\n");
+  expectError(path, path, 8, "texture coordinate index 2 is out of range");
+  std::string p2 = lightObj(dir, "f 1//1 2//1 3//1\n", "b.obj");
+  expectError(p2, p2, 7, "normal index 1 is out of range: 0 normals");
+}
+
+TEST_CASE("malformed: a face with fewer than 3 vertices") {
+  TempDir dir;
+  std::string path = lightObj(dir, "f 1 2\n");
+  expectError(path, path, 7, "face with 2 vertices");
+  std::string p2 = lightObj(dir, "f\n", "b.obj");
+  expectError(p2, p2, 7, "face with 0 vertices");
+}
+
+TEST_CASE("malformed: bad vertex references") {
+  TempDir dir;
+  std::string p1 = lightObj(dir, "f 1/1/1/1 2 3\n");
+  expectError(p1, p1, 7, "malformed vertex reference '1/1/1/1'");
+  std::string p2 = lightObj(dir, "f 1 2 3/\n", "b.obj");
+  expectError(p2, p2, 7, "malformed vertex reference '3/'");
+  std::string p3 = lightObj(dir, "f 1 2 x\n", "c.obj");
+  expectError(p3, p3, 7, "bad vertex index 'x'");
+  std::string p4 = lightObj(dir, "f 1 2 99999999999999999999\n", "d.obj");
+  expectError(p4, p4, 7, "bad vertex index");
+}
+
+TEST_CASE("malformed: text that is not OBJ (too many unknown statements)") {
+  TempDir dir;
+  std::string text;
+  for (int i = 0; i < 100; ++i) text += "word" + std::to_string(i) + " is not obj\n";
+  std::string path = dir.write("prose.obj", text);
+  expectError(path, path, 65, "more than 64 different unknown statements");
+}
+
+TEST_CASE("malformed: an empty scene") {
+  TempDir dir;
+  std::string p1 = dir.write("empty.obj", "");
+  expectError(p1, p1, 0, "empty scene: no faces");
+  std::string p2 = dir.write("comments.obj", "# nothing\n\n   \n# here\nv 0 0 0\n");
+  expectError(p2, p2, 0, "empty scene: no faces");
+}
+
+TEST_CASE("malformed: a scene without an emitter") {
+  TempDir dir;
+  dir.write("base.mtl", kBaseMtl);
+  std::string path =
+      dir.write("dark.obj", "mtllib base.mtl\nusemtl white\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  expectError(path, path, 0, "no emitter");
+}
+
+TEST_CASE("malformed: only degenerate faces") {
+  TempDir dir;
+  std::string path = dir.write("flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 1\n");
+  expectError(path, path, 0, "no usable faces: all 2 faces are degenerate");
+}
+
+TEST_CASE("malformed: usemtl of an unknown material") {
+  TempDir dir;
+  std::string path = lightObj(dir, "usemtl nosuch\nf 1 2 3\n");
+  expectError(path, path, 7, "usemtl 'nosuch': unknown material (defined: 'white', 'light')");
+  std::string p2 = dir.write("nomtl.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl x\nf 1 2 3\n");
+  expectError(p2, p2, 4, "no materials are defined");
+}
+
+TEST_CASE("malformed: a missing MTL file names the MTL path and the mtllib line") {
+  TempDir dir;
+  std::string path = lightObj(dir, "mtllib missing.mtl\n");
+  expectError(path, path, 7, "cannot open MTL file '" + dir.path("missing.mtl") + "'");
+  std::string p2 = dir.write("noname.obj", "mtllib\n");
+  expectError(p2, p2, 1, "'mtllib' without a file name");
+}
+
+TEST_CASE("malformed: a line longer than 1 MiB") {
+  TempDir dir;
+  std::string path = lightObj(dir, "# " + std::string((1 << 20) + 10, 'x') + "\n");
+  expectError(path, path, 7, "line longer than 1 MiB");
+  std::string joined = "v 0 0 0";
+  for (int i = 0; i < 2000; ++i) joined += " \\\n" + std::string(1000, ' ');
+  std::string p2 = lightObj(dir, joined + "\n", "b.obj");
+  expectError(p2, p2, 7, "line longer than 1 MiB");
+}
+
+TEST_CASE("malformed: bad MTL input names the MTL file and line") {
+  TempDir dir;
+  dir.write("bad.mtl", "newmtl light\nKe 1 1 1\nKd 0.5 oops 0.5\n");
+  std::string p1 = dir.write("a.obj", "mtllib bad.mtl\n");
+  expectError(p1, dir.path("bad.mtl"), 3, "bad number 'oops' in 'Kd'");
+  dir.write("neg.mtl", "newmtl light\nKe -1 1 1\n");
+  std::string p2 = dir.write("b.obj", "mtllib neg.mtl\n");
+  expectError(p2, dir.path("neg.mtl"), 2, "negative emission");
+  dir.write("two.mtl", "newmtl light\nKd 0.5 0.5\n");
+  std::string p3 = dir.write("c.obj", "mtllib two.mtl\n");
+  expectError(p3, dir.path("two.mtl"), 2, "'Kd' needs 1 or 3 numbers, got 2");
+  dir.write("bin.mtl", std::string("newmtl light\n\0\0\0", 16));
+  std::string p4 = dir.write("d.obj", "mtllib bin.mtl\n");
+  expectError(p4, dir.path("bin.mtl"), 2, "NUL byte");
+  dir.write("noname.mtl", "newmtl\n");
+  std::string p5 = dir.write("e.obj", "mtllib noname.mtl\n");
+  expectError(p5, dir.path("noname.mtl"), 1, "'newmtl' without a material name");
+}
+
+TEST_CASE("malformed: missing files, directories and unknown file types") {
+  TempDir dir;
+  std::string gone = dir.path("gone.obj");
+  expectError(gone, gone, 0, "cannot open OBJ file");
+  std::string d = dir.path("adir.obj");
+  fs::create_directories(d);
+  expectError(d, d, 0, "it is a directory");
+  std::string ply = dir.write("x.ply", "ply\n");
+  expectError(ply, ply, 0, "unknown scene file type '.ply'");
+  std::string json = dir.path("gone.json");
+  expectError(json, json, 0, "cannot open scene file");
+}
+
+TEST_CASE("malformed: a duplicate material keeps the first definition") {
+  TempDir dir;
+  dir.write("a.mtl", "newmtl light\nKe 1 1 1\nKd 0.5\nnewmtl light\nKe 9 9 9\nKd 0.5\n");
+  std::string path =
+      dir.write("a.obj", "mtllib a.mtl\nusemtl light\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  Scene s = loadScene(path);
+  CHECK(material(s, "light").emission == RGB(1.0));
+  REQUIRE(countCode(s, "duplicate-material") == 1);
+  CHECK(findCode(s, "duplicate-material")->loc.line == 4);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The documentation's example
+
+TEST_CASE("docs: the complete example of docs/scene-format.md loads as documented") {
+  std::ifstream in(HRAD_SOURCE_DIR "/docs/scene-format.md");
+  REQUIRE(in);
+  TempDir dir;
+  // Each "<!-- file: NAME -->" line is followed by a fenced block holding that file.
+  std::string line, name, body;
+  bool inBlock = false;
+  int files = 0;
+  while (std::getline(in, line)) {
+    if (line.rfind("<!-- file: ", 0) == 0) {
+      name = line.substr(11, line.find(" -->") - 11);
+    } else if (line.rfind("```", 0) == 0 && !name.empty()) {
+      if (inBlock) {
+        dir.write(name, body);
+        ++files;
+        name.clear();
+        body.clear();
+      }
+      inBlock = !inBlock;
+    } else if (inBlock) {
+      body += line + "\n";
+    }
+  }
+  REQUIRE(files == 3);
+
+  Scene obj = loadScene(dir.path("box.obj"));
+  REQUIRE(obj.patches.size() == 3);
+  CHECK(near(obj.patches[0].normal, Vec3(0, 1, 0)));   // floor, up
+  CHECK(near(obj.patches[1].normal, Vec3(0, 0, 1)));   // wall, towards the camera
+  CHECK(near(obj.patches[2].normal, Vec3(0, -1, 0)));  // lamp, down
+  CHECK(countCode(obj, "ignored-key") == 1);
+  CHECK(material(obj, "lamp").emission == RGB(17, 12, 4));
+
+  Scene s = loadScene(dir.path("scene.json"));
+  CHECK(s.input.faces.size() == 6);
+  CHECK(s.patches.size() == 8);  // the two-sided red wall gets back copies
+  CHECK(material(s, "red").reflectance == RGB(0.5, 0.05, 0.05));
+  CHECK(material(s, "lamp").emission == RGB(10.0));
+  CHECK(s.objects == std::vector<std::string>{"floor", "wall", "lamp"});
+  REQUIRE(s.findCamera("") != nullptr);
+  CHECK(s.findCamera("")->name == "front");
+  CHECK(s.findCamera("front")->width == 320);
+  CHECK(s.solver.quality == std::string("medium"));
+  CHECK(s.render.mode == std::string("smooth"));
+  CHECK(s.emittedPower().r == doctest::Approx(kPi * 10 * (0.04 + 0.01)));
+  CHECK(s.diagnostics.size() == 1);  // the ignored keys of 'white'
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real-world files
+
+TEST_CASE("wild: McGuire's CornellBox-Original.obj") {
+  std::string path =
+      HRAD_SOURCE_DIR "/../shared/scenes-wild/cornell-box-mcguire/CornellBox-Original.obj";
+  if (!fs::exists(path)) {
+    MESSAGE("skipped: " << path << " is absent");
+    return;
+  }
+  Scene s = loadScene(path);
+  CHECK(s.input.faces.size() == 18);
+  CHECK(s.input.positions.size() == 72);
+  CHECK(s.materials.size() == 8);
+  CHECK(countCode(s, "ignored-key") == 8);  // once per material
+  CHECK(countCode(s, "non-planar") >= 1);   // "the faces are imperfect"
+  CHECK(countCode(s, "degenerate-face") == 0);
+  CHECK(s.patches.size() == 18 + countCode(s, "non-planar"));
+  for (const Patch &p : s.patches) checkPatch(p);
+  const Material &light = material(s, "light");
+  CHECK(light.emission == RGB(17, 12, 4));
+  CHECK(light.reflectance == RGB(0.78));
+  CHECK(material(s, "leftWall").reflectance == RGB(0.63, 0.065, 0.05));
+  // The light quad: 0.47 x 0.38, facing down.
+  bool found = false;
+  for (const Patch &p : s.patches)
+    if (s.materialOf(p).name == "light") {
+      found = true;
+      CHECK(p.area == doctest::Approx(0.47 * 0.38));
+      CHECK(near(p.normal, Vec3(0, -1, 0), 1e-9));
+    }
+  CHECK(found);
+  CHECK(s.emittedPower().r == doctest::Approx(kPi * 17 * 0.47 * 0.38));
+}
+
+TEST_CASE("wild: the reference cornell_box.obj") {
+  std::string path = HRAD_SOURCE_DIR "/../shared/reference/cornell-box/cornell_box.obj";
+  if (!fs::exists(path)) {
+    MESSAGE("skipped: " << path << " is absent");
+    return;
+  }
+  Scene s = loadScene(path);
+  CHECK(s.input.faces.size() == 16);
+  CHECK(s.materials.size() == 4);
+  CHECK(s.objects.size() == 8);
+  CHECK(countCode(s, "ignored-key") == 4);
+  REQUIRE(countCode(s, "non-planar") == 1);  // the red wall, as published
+  CHECK(findCode(s, "non-planar")->object == "left_wall");
+  CHECK(s.patches.size() == 17);
+  for (const Patch &p : s.patches) checkPatch(p);
+  CHECK(material(s, "light").emission == RGB(17, 12, 4));
+  CHECK(s.emittedPower().g == doctest::Approx(kPi * 12 * 130 * 105));
+  CHECK(s.bounds.hi.y == doctest::Approx(548.8));
+}

@@ -1,0 +1,564 @@
+// Wavefront OBJ and MTL reader with exact line numbers (docs/scene-format.md lists the subset).
+#include "scene/readers.h"
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cerrno>
+#include <charconv>
+#include <climits>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+namespace hrad::detail {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Opens a text file that must be a regular file; throws with `from` (the statement that named
+// it) when given, else with the file itself.
+void openText(std::ifstream &in, const std::string &path, const char *kind, const FileLoc &from) {
+  std::error_code ec;
+  fs::file_status st = fs::status(path, ec);
+  auto fail = [&](const std::string &why) {
+    if (!from.file.empty())
+      throw Error(from,
+                  std::string("cannot open ") + kind + " file " + inQuotes(path, 200) + ": " + why);
+    throw Error(FileLoc{path}, std::string("cannot open ") + kind + " file: " + why);
+  };
+  if (ec || !fs::exists(st)) fail(systemError(ENOENT));
+  if (fs::is_directory(st)) fail("it is a directory");
+  if (!fs::is_regular_file(st)) fail("not a regular file");
+  in.open(path, std::ios::binary);
+  if (!in) fail(systemError(errno ? errno : EACCES));
+}
+
+// Splits a text file into statements: physical lines end at LF, CRLF or a lone CR; '#' starts a
+// comment; a line whose last non-blank character (before any comment) is a backslash continues
+// on the next line. Rejects NUL and other control bytes (binary data) and statements longer than
+// kMaxLineBytes, so memory stays bounded whatever the input.
+class LineReader {
+ public:
+  LineReader(const std::string &path, const char *kind, const FileLoc &from) : path_(path) {
+    openText(in_, path, kind, from);
+    buf_.resize(size_t(1) << 16);
+  }
+
+  // The next non-empty statement, comment stripped; false at the end of the file.
+  bool next(std::string &stmt) {
+    stmt.clear();
+    bool pending = false;
+    while (physical(raw_)) {
+      if (!pending) stmtLine_ = line_;
+      size_t hash = raw_.find('#');
+      if (hash != std::string::npos) raw_.resize(hash);
+      while (!raw_.empty() && isBlank(raw_.back())) raw_.pop_back();
+      bool continues = !raw_.empty() && raw_.back() == '\\';
+      if (continues) raw_.back() = ' ';
+      if (stmt.size() + raw_.size() > kMaxLineBytes) tooLong(stmtLine_);
+      stmt += raw_;
+      pending = continues;
+      if (continues) continue;
+      if (stmt.find_first_not_of(" \t\v\f") == std::string::npos) {
+        stmt.clear();
+        continue;
+      }
+      return true;
+    }
+    if (pending)
+      throw Error(FileLoc{path_, stmtLine_},
+                  "line continuation '\\' at the end of the file (truncated file?)");
+    return false;
+  }
+
+  FileLoc loc() const { return FileLoc{path_, stmtLine_}; }
+  const std::string &path() const { return path_; }
+
+  static bool isBlank(char c) {
+    return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f';
+  }
+
+ private:
+  int get() {
+    if (pos_ == len_) {
+      if (eof_) return -1;
+      in_.read(buf_.data(), static_cast<std::streamsize>(buf_.size()));
+      len_ = static_cast<size_t>(in_.gcount());
+      pos_ = 0;
+      if (len_ == 0) {
+        eof_ = true;
+        if (in_.bad()) throw Error(FileLoc{path_, line_}, "read error");
+        return -1;
+      }
+    }
+    return static_cast<unsigned char>(buf_[pos_++]);
+  }
+  int peek() {
+    int c = get();
+    if (c >= 0) --pos_;
+    return c;
+  }
+
+  bool physical(std::string &out) {
+    out.clear();
+    int c = get();
+    if (c < 0) return false;
+    if (line_ == INT_MAX) throw Error(FileLoc{path_, line_}, "file has too many lines");
+    ++line_;
+    if (line_ == 1 && c == 0xEF && peek() == 0xBB) {  // UTF-8 byte order mark
+      get();
+      if (peek() == 0xBF) get();
+      c = get();
+    }
+    for (; c >= 0; c = get()) {
+      if (c == '\n') break;
+      if (c == '\r') {
+        if (peek() == '\n') get();
+        break;
+      }
+      if ((c < 0x20 && c != '\t' && c != '\v' && c != '\f') || c == 0x7f) {
+        char hex[16];
+        std::snprintf(hex, sizeof hex, "0x%02x", c);
+        throw Error(FileLoc{path_, line_, static_cast<int>(out.size()) + 1},
+                    std::string(c == 0 ? "NUL byte" : "control byte ") + (c == 0 ? "" : hex) +
+                        ": binary data, not a text file");
+      }
+      if (out.size() == kMaxLineBytes) tooLong(line_);
+      out += static_cast<char>(c);
+    }
+    return true;
+  }
+
+  [[noreturn]] void tooLong(int line) {
+    throw Error(FileLoc{path_, line}, "line longer than " + std::to_string(kMaxLineBytes >> 20) +
+                                          " MiB (not a text model file?)");
+  }
+
+  std::ifstream in_;
+  std::string path_;
+  std::vector<char> buf_;
+  std::string raw_;
+  size_t pos_ = 0, len_ = 0;
+  bool eof_ = false;
+  int line_ = 0;
+  int stmtLine_ = 0;
+};
+
+void tokenize(std::string_view s, std::vector<std::string_view> &out) {
+  out.clear();
+  size_t i = 0;
+  while (i < s.size()) {
+    while (i < s.size() && LineReader::isBlank(s[i])) ++i;
+    size_t j = i;
+    while (j < s.size() && !LineReader::isBlank(s[j])) ++j;
+    if (j > i) out.push_back(s.substr(i, j - i));
+    i = j;
+  }
+}
+
+// The text after the keyword, trimmed: names may contain blanks.
+std::string restOf(std::string_view stmt, std::string_view keyword) {
+  size_t start = stmt.find(keyword) + keyword.size();
+  size_t b = stmt.find_first_not_of(" \t\r\v\f", start);
+  if (b == std::string_view::npos) return {};
+  size_t e = stmt.find_last_not_of(" \t\r\v\f");
+  return std::string(stmt.substr(b, e - b + 1));
+}
+
+std::string lower(std::string_view s) {
+  std::string out(s);
+  for (char &c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
+
+// A finite double; throws naming the token and the statement.
+double parseNumber(std::string_view tok, const FileLoc &loc, std::string_view what) {
+  std::string_view s = tok;
+  if (s.size() > 1 && s[0] == '+' && s[1] != '+' && s[1] != '-') s.remove_prefix(1);
+  double v = 0.0;
+  const char *end = s.data() + s.size();
+  auto [p, ec] = std::from_chars(s.data(), end, v);
+  if (s.empty() || p != end || (ec != std::errc() && ec != std::errc::result_out_of_range))
+    throw Error(loc, "bad number " + inQuotes(tok) + " in " + std::string(what));
+  if (ec == std::errc::result_out_of_range) {
+    std::string copy(s);
+    v = std::strtod(copy.c_str(), nullptr);  // overflow gives inf; underflow 0 or a denormal
+  }
+  if (!std::isfinite(v))
+    throw Error(loc, "number " + inQuotes(tok) + " in " + std::string(what) +
+                         " is not finite (inf, nan or beyond the double range)");
+  return v;
+}
+
+std::string plural(const char *what) {
+  std::string w = what;
+  return w == "vertex" ? "vertices" : w + "s";
+}
+
+// A 1-based or negative (relative) OBJ index into `count` elements defined so far, as 0-based.
+size_t parseIndex(std::string_view tok, size_t count, const FileLoc &loc, const char *what) {
+  int64_t idx = 0;
+  auto [p, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), idx);
+  if (ec != std::errc() || p != tok.data() + tok.size())
+    throw Error(loc, std::string("bad ") + what + " index " + inQuotes(tok) + " in a face");
+  if (idx == 0) throw Error(loc, std::string(what) + " index 0 in a face (OBJ indices start at 1)");
+  if (idx > 0) {
+    if (static_cast<uint64_t>(idx) > count)
+      throw Error(loc, std::string(what) + " index " + std::to_string(idx) +
+                           " is out of range: " + std::to_string(count) + " " +
+                           (count == 1 ? std::string(what) : plural(what)) +
+                           " defined so far in this file");
+    return static_cast<size_t>(idx - 1);
+  }
+  if (static_cast<uint64_t>(-(idx + 1)) >= count)
+    throw Error(loc, std::string("relative ") + what + " index " + std::to_string(idx) +
+                         " reaches before the first " + what + " (" + std::to_string(count) +
+                         " defined so far in this file)");
+  return count - static_cast<size_t>(-idx);
+}
+
+// Kd / Ke / Ks: one value (grey) or three; nullopt for the spectral/xyz forms.
+std::optional<RGB> parseColor(const std::vector<std::string_view> &tok, const FileLoc &loc) {
+  std::string what = "'";  // appended, not operator+: GCC 12 -Wrestrict false positive
+  what.append(tok[0]).append("'");
+  if (tok.size() >= 2 && (lower(tok[1]) == "spectral" || lower(tok[1]) == "xyz"))
+    return std::nullopt;
+  if (tok.size() != 2 && tok.size() != 4)
+    throw Error(loc, what + " needs 1 or 3 numbers, got " + std::to_string(tok.size() - 1));
+  RGB c(parseNumber(tok[1], loc, what));
+  if (tok.size() == 4) {
+    c.g = parseNumber(tok[2], loc, what);
+    c.b = parseNumber(tok[3], loc, what);
+  }
+  return c;
+}
+
+bool isIgnoredObjKeyword(std::string_view kw) {
+  static constexpr std::array<std::string_view, 13> kIgnored = {
+      "s",        "mg",         "lod",       "maplib", "usemap", "bevel", "c_interp",
+      "d_interp", "shadow_obj", "trace_obj", "ctech",  "stech",  "vp"};
+  return std::find(kIgnored.begin(), kIgnored.end(), kw) != kIgnored.end();
+}
+
+bool isFreeFormKeyword(std::string_view kw) {
+  static constexpr std::array<std::string_view, 13> kFreeForm = {
+      "cstype", "deg",  "bmat", "step", "curv", "curv2", "surf",
+      "parm",   "trim", "hole", "scrv", "sp",   "end"};
+  return std::find(kFreeForm.begin(), kFreeForm.end(), kw) != kFreeForm.end() || kw == "con";
+}
+
+// ---------------------------------------------------------------------------------------------
+// MTL
+
+struct MtlMaterial {
+  Material m;
+  bool hasKd = false;
+  RGB ks{0.0};
+  std::vector<std::string> ignored;
+  FileLoc ignoredLoc;
+};
+
+void finishMaterial(Loader &loader, MtlMaterial &cur) {
+  Material &m = cur.m;
+  if (!cur.hasKd) {
+    m.reflectance = RGB(0.5);
+    loader.diagnose(Severity::Warning, "missing-kd",
+                    "material " + inQuotes(m.name) + " has no Kd; it gets reflectance 0.5", m.loc,
+                    m.name);
+  }
+  if (maxComponent(m.reflectance) <= 1e-3 && maxComponent(cur.ks) > 0.0)
+    loader.diagnose(Severity::Warning, "specular-material",
+                    "material " + inQuotes(m.name) + " is specular only (Kd ~ 0, Ks " +
+                        fmtNumber(maxComponent(cur.ks)) +
+                        "): a diffuse engine does not model Ks, so it renders black",
+                    m.loc, m.name, -1, maxComponent(cur.ks));
+  if (!cur.ignored.empty()) {
+    std::string keys;
+    for (const std::string &k : cur.ignored) keys += (keys.empty() ? "" : ", ") + k;
+    loader.diagnose(Severity::Info, "ignored-key",
+                    "material " + inQuotes(m.name) +
+                        ": keys a diffuse engine does not model are "
+                        "ignored: " +
+                        keys,
+                    cur.ignoredLoc, m.name, -1, static_cast<double>(cur.ignored.size()));
+  }
+  loader.addMaterial(std::move(m));
+}
+
+void readMtl(Loader &loader, const std::string &path, const FileLoc &from) {
+  std::error_code ec;
+  fs::path canonical = fs::weakly_canonical(path, ec);
+  LineReader reader(path, "MTL", from);
+  if (!loader.firstLoad(ec ? path : canonical.string())) return;
+
+  std::string stmt;
+  std::vector<std::string_view> tok;
+  std::optional<MtlMaterial> cur;
+  bool warnedOutside = false;
+  while (reader.next(stmt)) {
+    tokenize(stmt, tok);
+    if (tok.empty()) continue;
+    const FileLoc loc = reader.loc();
+    std::string key = lower(tok[0]);
+    if (key == "newmtl") {
+      if (cur) finishMaterial(loader, *cur);
+      cur.emplace();
+      cur->m.name = restOf(stmt, tok[0]);
+      cur->m.loc = loc;
+      if (cur->m.name.empty()) throw Error(loc, "'newmtl' without a material name");
+      continue;
+    }
+    if (!cur) {
+      if (!warnedOutside)
+        loader.warn("mtl-outside-material",
+                    "MTL statement " + inQuotes(tok[0]) + " before any 'newmtl' is ignored", loc);
+      warnedOutside = true;
+      continue;
+    }
+    if (key == "kd" || key == "ke") {
+      std::optional<RGB> c = parseColor(tok, loc);
+      if (!c) {
+        loader.diagnose(Severity::Warning, "unsupported-color",
+                        "material " + inQuotes(cur->m.name) + ": '" + std::string(tok[0]) + " " +
+                            std::string(tok[1]) + "' is not supported; the key is ignored",
+                        loc, cur->m.name);
+        continue;
+      }
+      if (key == "kd") {
+        cur->hasKd = true;
+        cur->m.reflectance = *c;
+        checkReflectance(loader, cur->m.reflectance, cur->m.name, loc);
+      } else {
+        if (std::min({c->r, c->g, c->b}) < 0.0)
+          throw Error(loc, "material " + inQuotes(cur->m.name) + ": negative emission 'Ke'");
+        cur->m.emission = *c;
+      }
+      continue;
+    }
+    if (key == "ks" && tok.size() >= 2) {
+      try {
+        if (auto c = parseColor(tok, loc)) cur->ks = *c;
+      } catch (const Error &) {
+        // Ks is only read for the specular-material hint; a bad value is just ignored.
+      }
+    }
+    std::string name(tok[0]);
+    if (std::find(cur->ignored.begin(), cur->ignored.end(), name) == cur->ignored.end()) {
+      if (cur->ignored.empty()) cur->ignoredLoc = loc;
+      if (cur->ignored.size() < 64) cur->ignored.push_back(name.substr(0, 40));
+    }
+  }
+  if (cur) finishMaterial(loader, *cur);
+}
+
+// The MTL files of one `mtllib`: the whole rest of the line if that names a file (names with
+// blanks), else one file per token; a Windows separator is tried as '/' too.
+std::vector<std::string> mtlPaths(const fs::path &dir, const std::string &rest,
+                                  const std::vector<std::string_view> &tok) {
+  auto resolve = [&](std::string name, std::string &found) {
+    std::error_code ec;
+    found = (dir / name).lexically_normal().string();
+    if (fs::is_regular_file(found, ec)) return true;
+    if (name.find('\\') == std::string::npos) return false;
+    std::replace(name.begin(), name.end(), '\\', '/');
+    std::string alt = (dir / name).lexically_normal().string();
+    if (!fs::is_regular_file(alt, ec)) return false;
+    found = alt;
+    return true;
+  };
+  std::string found;
+  if (tok.size() > 2 && resolve(rest, found)) return {found};
+  std::vector<std::string> out;
+  for (size_t i = 1; i < tok.size(); ++i) {
+    resolve(std::string(tok[i]), found);
+    out.push_back(found);
+  }
+  return out;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// OBJ
+
+void readObj(Loader &loader, const std::string &path, const Transform &transform) {
+  Scene &scene = loader.scene;
+  LineReader reader(path, "OBJ", FileLoc{});
+  const fs::path dir = fs::path(path).parent_path();
+  std::string stem = fs::path(path).stem().string();
+  if (stem.empty()) stem = "object";
+
+  const size_t base = scene.input.positions.size();
+  const size_t firstFace = scene.input.faces.size();
+  size_t nVertices = 0, nTexcoords = 0, nNormals = 0;
+  std::string objectName = stem;
+  uint32_t object = kInvalidId;
+
+  // usemtl names are resolved at the end of the file, so that an mtllib may follow them.
+  struct Slot {
+    std::string name;
+    FileLoc loc;
+  };
+  std::vector<Slot> slots;
+  uint32_t slot = kInvalidId;
+
+  struct Seen {
+    FileLoc first;
+    size_t count = 0;
+  };
+  std::map<std::string, Seen> unknown;
+  Seen pointsLines, freeForm, colors;
+
+  std::string stmt;
+  std::vector<std::string_view> tok;
+  while (reader.next(stmt)) {
+    tokenize(stmt, tok);
+    if (tok.empty()) continue;
+    const std::string_view kw = tok[0];
+    const FileLoc loc = reader.loc();
+
+    if (kw == "v") {
+      size_t n = tok.size() - 1;
+      if (n != 3 && n != 4 && n != 6 && n != 7)
+        throw Error(loc, "vertex 'v' needs 3 coordinates (x y z [w]), got " + std::to_string(n));
+      Vec3 p(parseNumber(tok[1], loc, "'v'"), parseNumber(tok[2], loc, "'v'"),
+             parseNumber(tok[3], loc, "'v'"));
+      for (size_t i = 4; i < tok.size(); ++i) parseNumber(tok[i], loc, "'v'");
+      if (n >= 6 && colors.count++ == 0) colors.first = loc;
+      if (scene.input.positions.size() >= kInvalidId - 1) throw Error(loc, "too many vertices");
+      scene.input.positions.push_back(transform.apply(p));
+      ++nVertices;
+    } else if (kw == "vt") {
+      ++nTexcoords;
+    } else if (kw == "vn") {
+      ++nNormals;
+    } else if (kw == "f") {
+      InputFace face;
+      face.loc = loc;
+      for (size_t i = 1; i < tok.size(); ++i) {
+        std::string_view ref = tok[i];
+        std::array<std::string_view, 3> part;
+        size_t nParts = 0;
+        size_t start = 0;
+        while (true) {
+          size_t slash = ref.find('/', start);
+          if (nParts == 3)
+            throw Error(loc, "malformed vertex reference " + inQuotes(ref) + " in a face");
+          part[nParts++] =
+              ref.substr(start, slash == std::string_view::npos ? slash : slash - start);
+          if (slash == std::string_view::npos) break;
+          start = slash + 1;
+        }
+        bool ok = !part[0].empty() && (nParts < 3 || !part[2].empty()) &&
+                  (nParts != 2 || !part[1].empty());
+        if (!ok)
+          throw Error(loc, "malformed vertex reference " + inQuotes(ref) +
+                               " in a face (expected v, v/vt, v//vn or v/vt/vn)");
+        size_t v = parseIndex(part[0], nVertices, loc, "vertex");
+        if (nParts >= 2 && !part[1].empty())
+          parseIndex(part[1], nTexcoords, loc, "texture coordinate");
+        if (nParts == 3) parseIndex(part[2], nNormals, loc, "normal");
+        face.vertices.push_back(static_cast<uint32_t>(base + v));
+      }
+      if (face.vertices.size() < 3)
+        throw Error(loc, "face with " + std::to_string(face.vertices.size()) +
+                             " vertices (a face needs at least 3)");
+      if (scene.input.faces.size() >= kInvalidId - 1) throw Error(loc, "too many faces");
+      if (transform.mirrors()) std::reverse(face.vertices.begin(), face.vertices.end());
+      if (object == kInvalidId) object = loader.objectId(objectName);
+      face.object = object;
+      face.material = slot;
+      scene.input.faces.push_back(std::move(face));
+    } else if (kw == "o" || kw == "g") {
+      std::string name = restOf(stmt, kw);
+      objectName = name.empty() ? stem : name;
+      object = kInvalidId;
+    } else if (kw == "usemtl") {
+      std::string name = restOf(stmt, kw);
+      if (name.empty()) {
+        loader.warn(
+            "usemtl-without-name",
+            "'usemtl' without a material name: the following faces get the default material", loc);
+        slot = kInvalidId;
+      } else {
+        slot = static_cast<uint32_t>(slots.size());
+        slots.push_back({name, loc});
+      }
+    } else if (kw == "mtllib") {
+      if (tok.size() < 2) throw Error(loc, "'mtllib' without a file name");
+      for (const std::string &mtl : mtlPaths(dir, restOf(stmt, kw), tok)) readMtl(loader, mtl, loc);
+    } else if (kw == "p" || kw == "l") {
+      if (pointsLines.count++ == 0) pointsLines.first = loc;
+    } else if (isFreeFormKeyword(kw)) {
+      if (freeForm.count++ == 0) freeForm.first = loc;
+    } else if (!isIgnoredObjKeyword(kw)) {
+      auto it = unknown.find(std::string(kw));
+      if (it == unknown.end()) {
+        if (unknown.size() == kMaxUnknownKeywords)
+          throw Error(loc, "more than " + std::to_string(kMaxUnknownKeywords) +
+                               " different unknown statements (this one: " + inQuotes(kw) +
+                               "): not an OBJ file?");
+        it = unknown.emplace(std::string(kw), Seen{loc, 0}).first;
+      }
+      ++it->second.count;
+    }
+  }
+
+  // Resolve the material slots of this file's faces.
+  std::vector<uint32_t> slotMaterial(slots.size(), kInvalidId);
+  size_t noMaterial = 0;
+  FileLoc firstNoMaterial;
+  for (size_t f = firstFace; f < scene.input.faces.size(); ++f) {
+    InputFace &face = scene.input.faces[f];
+    uint32_t s = face.material;
+    if (s == kInvalidId) {
+      if (noMaterial++ == 0) firstNoMaterial = face.loc;
+      face.material = loader.defaultMaterial();
+      continue;
+    }
+    if (slotMaterial[s] == kInvalidId) {
+      std::optional<uint32_t> m = loader.findMaterial(slots[s].name);
+      if (!m) {
+        std::string known = loader.materialNames();
+        throw Error(slots[s].loc, "usemtl " + inQuotes(slots[s].name) + ": unknown material (" +
+                                      (known.empty() ? std::string("no materials are defined")
+                                                     : "defined: " + known) +
+                                      ")");
+      }
+      slotMaterial[s] = *m;
+    }
+    face.material = slotMaterial[s];
+  }
+
+  if (noMaterial > 0)
+    loader.warn("no-material",
+                std::to_string(noMaterial) + " face" + (noMaterial == 1 ? " has" : "s have") +
+                    " no usemtl; they get the default white material (Kd 0.5)",
+                firstNoMaterial);
+  if (scene.input.faces.size() == firstFace)
+    loader.warn("no-faces", "this OBJ file has no faces", FileLoc{path});
+  if (pointsLines.count > 0)
+    loader.diagnose(Severity::Info, "points-lines-skipped",
+                    std::to_string(pointsLines.count) +
+                        " point/line statements ('p', 'l') skipped: hrad reads only faces",
+                    pointsLines.first, {}, -1, static_cast<double>(pointsLines.count));
+  if (freeForm.count > 0)
+    loader.warn("free-form-ignored",
+                std::to_string(freeForm.count) +
+                    " free-form curve/surface statements ignored: hrad reads only polygons",
+                freeForm.first);
+  if (colors.count > 0)
+    loader.diagnose(Severity::Info, "vertex-colors-ignored",
+                    std::to_string(colors.count) + " vertices carry colours, which are ignored",
+                    colors.first);
+  for (const auto &[kw, seen] : unknown)
+    loader.warn("unknown-statement",
+                "unknown statement " + inQuotes(kw) + " ignored (" + std::to_string(seen.count) +
+                    (seen.count == 1 ? " time)" : " times, first here)"),
+                seen.first);
+}
+
+}  // namespace hrad::detail

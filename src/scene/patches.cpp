@@ -1,0 +1,268 @@
+// Root patches from input faces: Newell plane, repeated-vertex and degeneracy removal, planarity
+// split (ear clipping in the Newell plane), 2D frame, two-sided copies.
+#include "scene/readers.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+
+namespace hrad::detail {
+namespace {
+
+// Newell's normal: twice the vector area of the polygon (exact for planar polygons, the
+// least-squares-like average plane normal otherwise). Centred on the first vertex for precision.
+Vec3 newellNormal(const std::vector<Vec3> &p) {
+  Vec3 n(0.0);
+  const Vec3 c = p[0];
+  for (size_t i = 0; i < p.size(); ++i) {
+    const Vec3 a = p[i] - c;
+    const Vec3 b = p[(i + 1) % p.size()] - c;
+    n.x += (a.y - b.y) * (a.z + b.z);
+    n.y += (a.z - b.z) * (a.x + b.x);
+    n.z += (a.x - b.x) * (a.y + b.y);
+  }
+  return n;
+}
+
+double orient(const Vec2 &a, const Vec2 &b, const Vec2 &c) {
+  return cross2(b - a, c - a);
+}
+
+bool onSegment(const Vec2 &a, const Vec2 &b, const Vec2 &p) {
+  return std::min(a.x, b.x) <= p.x && p.x <= std::max(a.x, b.x) && std::min(a.y, b.y) <= p.y &&
+         p.y <= std::max(a.y, b.y);
+}
+
+// Closed segments ab and cd share a point.
+bool segmentsMeet(const Vec2 &a, const Vec2 &b, const Vec2 &c, const Vec2 &d) {
+  double o1 = orient(a, b, c), o2 = orient(a, b, d), o3 = orient(c, d, a), o4 = orient(c, d, b);
+  if (((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0)))
+    return true;
+  return (o1 == 0 && onSegment(a, b, c)) || (o2 == 0 && onSegment(a, b, d)) ||
+         (o3 == 0 && onSegment(c, d, a)) || (o4 == 0 && onSegment(c, d, b));
+}
+
+// A simple polygon: no two non-adjacent edges meet and no edge folds back onto its neighbour.
+bool isSimple(const std::vector<Vec2> &p) {
+  const size_t n = p.size();
+  for (size_t i = 0; i < n; ++i) {
+    const Vec2 &a = p[i], &b = p[(i + 1) % n], &c = p[(i + 2) % n];
+    if (orient(a, b, c) == 0.0 && glm::dot(b - a, c - b) < 0.0) return false;
+  }
+  if (n <= 3) return true;
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 2; j < n; ++j) {
+      if (i == 0 && j == n - 1) continue;  // adjacent through the closing edge
+      if (segmentsMeet(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n])) return false;
+    }
+  return true;
+}
+
+// p lies inside triangle abc grown by `margin` (a distance) along each edge.
+bool nearTriangle(const Vec2 &a, const Vec2 &b, const Vec2 &c, const Vec2 &p, double margin) {
+  return orient(a, b, p) >= -margin * glm::length(b - a) &&
+         orient(b, c, p) >= -margin * glm::length(c - b) &&
+         orient(c, a, p) >= -margin * glm::length(a - c);
+}
+
+// Shape quality of a triangle: 1 when equilateral, 0 when degenerate.
+double shapeQuality(const Vec2 &a, const Vec2 &b, const Vec2 &c) {
+  double edges = glm::dot(b - a, b - a) + glm::dot(c - b, c - b) + glm::dot(a - c, a - c);
+  return edges > 0.0 ? 2.0 * std::sqrt(3.0) * orient(a, b, c) / edges : 0.0;
+}
+
+// Ear clipping of a simple counter-clockwise polygon, clipping the best-shaped ear each time so
+// that no sliver is cut off along a nearly collinear chain; a fan for very large polygons or when
+// no ear is found (numerically hopeless input).
+std::vector<std::array<size_t, 3>> triangulate(const std::vector<Vec2> &p) {
+  std::vector<std::array<size_t, 3>> tris;
+  std::vector<size_t> idx(p.size());
+  std::iota(idx.begin(), idx.end(), size_t(0));
+  auto fan = [&]() {
+    for (size_t k = 1; k + 1 < idx.size(); ++k) tris.push_back({idx[0], idx[k], idx[k + 1]});
+  };
+  if (p.size() > kMaxEarClipVertices) {
+    fan();
+    return tris;
+  }
+  // The best ear no other vertex comes close to (a vertex just outside an ear would leave a
+  // sliver behind), else the best ear at all.
+  auto bestEar = [&](double closeRel) {
+    const size_t m = idx.size();
+    size_t best = m;
+    double bestQuality = 0.0;
+    for (size_t k = 0; k < m; ++k) {
+      size_t a = idx[(k + m - 1) % m], b = idx[k], c = idx[(k + 1) % m];
+      double quality = shapeQuality(p[a], p[b], p[c]);
+      if (quality <= bestQuality) continue;  // reflex, collinear or worse than the best so far
+      double margin = closeRel * std::max({glm::length(p[b] - p[a]), glm::length(p[c] - p[b]),
+                                           glm::length(p[a] - p[c])});
+      bool empty = true;
+      for (size_t q : idx) {
+        if (q == a || q == b || q == c || p[q] == p[a] || p[q] == p[b] || p[q] == p[c]) continue;
+        if (nearTriangle(p[a], p[b], p[c], p[q], margin)) {
+          empty = false;
+          break;
+        }
+      }
+      if (!empty) continue;
+      best = k;
+      bestQuality = quality;
+    }
+    return best;
+  };
+  while (idx.size() > 3) {
+    const size_t m = idx.size();
+    size_t best = bestEar(1e-3);
+    if (best == m) best = bestEar(0.0);
+    if (best == m) {
+      fan();
+      return tris;
+    }
+    tris.push_back({idx[(best + m - 1) % m], idx[best], idx[(best + 1) % m]});
+    idx.erase(idx.begin() + static_cast<std::ptrdiff_t>(best));
+  }
+  tris.push_back({idx[0], idx[1], idx[2]});
+  return tris;
+}
+
+// A patch on the given vertices (planar, CCW around their Newell normal). False if degenerate.
+bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch) {
+  Vec3 n = newellNormal(vertices);
+  double len = glm::length(n);
+  if (!(0.5 * len > minArea) || !std::isfinite(len)) return false;
+  patch.vertices = vertices;
+  patch.normal = n / len;
+  patch.origin = vertices[0];
+  Vec3 t = vertices[1] - vertices[0];
+  t -= glm::dot(t, patch.normal) * patch.normal;
+  double tl = glm::length(t);
+  if (!(tl > 0.0)) return false;
+  patch.tangent = t / tl;
+  patch.bitangent = glm::cross(patch.normal, patch.tangent);
+  patch.polygon.clear();
+  patch.bounds2 = Bounds2{};
+  double area2 = 0.0;
+  for (const Vec3 &v : vertices) {
+    patch.polygon.push_back(patch.to2D(v));
+    patch.bounds2.extend(patch.polygon.back());
+  }
+  for (size_t i = 0; i < patch.polygon.size(); ++i)
+    area2 += cross2(patch.polygon[i], patch.polygon[(i + 1) % patch.polygon.size()]);
+  patch.area = 0.5 * area2;
+  return patch.area > minArea && std::isfinite(patch.area);
+}
+
+}  // namespace
+
+void buildPatches(Loader &loader) {
+  Scene &scene = loader.scene;
+  scene.patches.clear();
+  scene.bounds = Bounds3{};
+  std::vector<Vec3> pts;
+  std::vector<Vec2> flat;
+
+  for (size_t fi = 0; fi < scene.input.faces.size(); ++fi) {
+    const InputFace &face = scene.input.faces[fi];
+    const std::string &objectName = scene.objects[face.object];
+    const std::string where =
+        "face " + std::to_string(fi) + " (line " + std::to_string(face.loc.line) + ")";
+    auto report = [&](const std::string &code, const std::string &message, double value) {
+      loader.diagnose(Severity::Warning, code,
+                      where + " of " + inQuotes(objectName) + ": " + message, face.loc, objectName,
+                      static_cast<int64_t>(fi), value);
+    };
+
+    pts.clear();
+    Bounds3 box;
+    bool finite = true;
+    for (uint32_t v : face.vertices) {
+      const Vec3 &p = scene.input.positions[v];
+      finite = finite && isFinite(p);
+      pts.push_back(p);
+      box.extend(p);
+    }
+    const double extent = box.extent();
+    if (!finite || !std::isfinite(extent)) {
+      report("degenerate-face", "non-finite coordinates; dropped", 0.0);
+      continue;
+    }
+
+    // Drop consecutive repeated vertices (also across the closing edge).
+    const double same = kRepeatedVertexRel * extent;
+    size_t before = pts.size();
+    std::vector<Vec3> kept;
+    for (const Vec3 &p : pts)
+      if (kept.empty() || glm::length(p - kept.back()) > same) kept.push_back(p);
+    while (kept.size() > 1 && glm::length(kept.front() - kept.back()) <= same) kept.pop_back();
+    if (kept.size() < before)
+      report("repeated-vertex",
+             std::to_string(before - kept.size()) + " repeated consecutive vertices dropped",
+             static_cast<double>(before - kept.size()));
+    if (kept.size() < 3) {
+      report("degenerate-face", "fewer than 3 distinct vertices; dropped", 0.0);
+      continue;
+    }
+
+    const double minArea = kDegenerateAreaRel * extent * extent;
+    const Vec3 n = newellNormal(kept);
+    const double area = 0.5 * glm::length(n);
+    if (!(area > minArea)) {
+      report("degenerate-face", "zero area (" + fmtNumber(area) + "); dropped", area);
+      continue;
+    }
+    const Vec3 nh = glm::normalize(n);
+
+    // Distance to the Newell plane through the centroid, and the face seen in that plane.
+    Vec3 centroid(0.0);
+    for (const Vec3 &p : kept) centroid += p;
+    centroid /= static_cast<double>(kept.size());
+    double deviation = 0.0;
+    for (const Vec3 &p : kept)
+      deviation = std::max(deviation, std::abs(glm::dot(p - centroid, nh)));
+    const Vec3 u = glm::normalize(std::abs(nh.x) > 0.9 ? glm::cross(nh, Vec3(0, 1, 0))
+                                                       : glm::cross(nh, Vec3(1, 0, 0)));
+    const Vec3 w = glm::cross(nh, u);
+    flat.clear();
+    for (const Vec3 &p : kept)
+      flat.push_back({glm::dot(p - centroid, u), glm::dot(p - centroid, w)});
+    if (kept.size() > 3 && kept.size() <= kMaxSimplicityCheck && !isSimple(flat)) {
+      report("self-intersecting-face", "the polygon crosses or touches itself; dropped", 0.0);
+      continue;
+    }
+
+    std::vector<std::vector<Vec3>> pieces;
+    if (deviation > kNonPlanarRel * extent) {
+      for (const auto &t : triangulate(flat))
+        pieces.push_back({kept[t[0]], kept[t[1]], kept[t[2]]});
+      report("non-planar",
+             "not planar (a vertex is " + fmtNumber(deviation) + " off its plane, " +
+                 fmtNumber(deviation / extent) + " of the face's extent); split into " +
+                 std::to_string(pieces.size()) + " triangles",
+             deviation);
+    } else {
+      pieces.push_back(std::move(kept));
+    }
+
+    const Material &material = scene.materials[face.material];
+    for (std::vector<Vec3> &piece : pieces) {
+      Patch patch;
+      patch.material = face.material;
+      patch.object = face.object;
+      patch.face = static_cast<uint32_t>(fi);
+      patch.loc = face.loc;
+      if (!makePatch(piece, minArea, patch)) continue;  // a sliver of a split face
+      for (const Vec3 &v : patch.vertices) scene.bounds.extend(v);
+      scene.patches.push_back(patch);
+      if (material.twoSided) {
+        std::reverse(piece.begin(), piece.end());
+        Patch back = patch;
+        back.reversed = true;
+        if (makePatch(piece, minArea, back)) scene.patches.push_back(std::move(back));
+      }
+    }
+  }
+}
+
+}  // namespace hrad::detail

@@ -1,0 +1,250 @@
+// loadScene: dispatch on the file type, shared loader state, final checks; Scene's queries.
+#include "scene/scene.h"
+#include "scene/readers.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <new>
+#include <stdexcept>
+
+namespace hrad {
+namespace detail {
+
+std::string inQuotes(std::string_view text, size_t max) {
+  std::string s = "'";
+  for (size_t i = 0; i < text.size() && i < max; ++i) {
+    unsigned char c = static_cast<unsigned char>(text[i]);
+    if (c < 0x20 || c == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      s += buf;
+    } else {
+      s += static_cast<char>(c);
+    }
+  }
+  if (text.size() > max) s += "...";
+  return s + "'";
+}
+
+std::string fmtNumber(double value) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", value);
+  return buf;
+}
+
+std::string systemError(int err) {
+  return std::strerror(err);
+}
+
+void Loader::diagnose(Severity severity, const std::string &code, const std::string &message,
+                      const FileLoc &loc, const std::string &object, int64_t face, double value) {
+  if (++codeCount_[code] > kMaxDiagnosticsPerCode) return;
+  Diagnostic d;
+  d.severity = severity;
+  d.code = code;
+  d.message = message;
+  d.loc = loc;
+  d.object = object;
+  d.face = face;
+  d.value = value;
+  scene.diagnostics.push_back(std::move(d));
+}
+
+void Loader::finishDiagnostics() {
+  for (const auto &[code, count] : codeCount_) {
+    if (count <= kMaxDiagnosticsPerCode) continue;
+    size_t omitted = count - kMaxDiagnosticsPerCode;
+    Diagnostic d;
+    d.severity = Severity::Info;
+    d.code = "diagnostics-truncated";
+    d.message = std::to_string(omitted) + " more '" + code + "' findings were not listed (" +
+                std::to_string(count) + " in all)";
+    d.loc = FileLoc{scene.path};
+    d.value = static_cast<double>(omitted);
+    scene.diagnostics.push_back(std::move(d));
+  }
+}
+
+uint32_t Loader::objectId(const std::string &name) {
+  auto it = objectIndex_.find(name);
+  if (it != objectIndex_.end()) return it->second;
+  auto id = static_cast<uint32_t>(scene.objects.size());
+  scene.objects.push_back(name);
+  objectIndex_.emplace(name, id);
+  return id;
+}
+
+uint32_t Loader::addMaterial(Material material) {
+  auto it = materialIndex_.find(material.name);
+  if (it != materialIndex_.end()) {
+    const Material &first = scene.materials[it->second];
+    warn("duplicate-material",
+         "material " + inQuotes(material.name) + " is defined again; the first definition (" +
+             first.loc.str() + ") is kept",
+         material.loc);
+    return it->second;
+  }
+  auto id = static_cast<uint32_t>(scene.materials.size());
+  materialIndex_.emplace(material.name, id);
+  scene.materials.push_back(std::move(material));
+  return id;
+}
+
+std::optional<uint32_t> Loader::findMaterial(const std::string &name) {
+  auto it = materialIndex_.find(name);
+  if (it != materialIndex_.end()) return it->second;
+  for (const MaterialOverride &o : overrides) {
+    if (o.name != name) continue;
+    Material m;
+    m.name = name;
+    m.reflectance = RGB(0.5);
+    m.loc = o.loc;
+    return addMaterial(std::move(m));  // its fields are set by applyOverrides
+  }
+  return std::nullopt;
+}
+
+uint32_t Loader::defaultMaterial() {
+  if (defaultMaterial_ != kInvalidId) return defaultMaterial_;
+  Material m;
+  m.name = "(default)";
+  m.reflectance = RGB(0.5);
+  defaultMaterial_ = static_cast<uint32_t>(scene.materials.size());
+  scene.materials.push_back(std::move(m));
+  return defaultMaterial_;
+}
+
+std::string Loader::materialNames(size_t max) const {
+  std::string s;
+  size_t n = 0;
+  for (const Material &m : scene.materials) {
+    if (static_cast<uint32_t>(&m - scene.materials.data()) == defaultMaterial_) continue;
+    if (n == max) {
+      s += ", ...";
+      break;
+    }
+    s += (n++ ? ", " : "") + inQuotes(m.name, 40);
+  }
+  return s;
+}
+
+void Loader::applyOverrides() {
+  for (const MaterialOverride &o : overrides) {
+    auto it = materialIndex_.find(o.name);
+    if (it == materialIndex_.end()) {
+      diagnose(Severity::Warning, "unused-material",
+               "material " + inQuotes(o.name) +
+                   " of the scene file matches no MTL material and no usemtl; it is unused",
+               o.loc, o.name);
+      continue;
+    }
+    Material &m = scene.materials[it->second];
+    if (o.reflectance) m.reflectance = *o.reflectance;
+    if (o.emission) m.emission = *o.emission;
+    if (o.twoSided) m.twoSided = *o.twoSided;
+  }
+}
+
+void checkReflectance(Loader &loader, RGB &reflectance, const std::string &material,
+                      const FileLoc &loc) {
+  double lo = std::min({reflectance.r, reflectance.g, reflectance.b});
+  double hi = maxComponent(reflectance);
+  if (lo >= 0.0 && hi < 1.0) return;
+  RGB clamped = glm::clamp(reflectance, RGB(0.0), RGB(0.999));
+  loader.diagnose(Severity::Warning, "reflectance-range",
+                  "material " + inQuotes(material) + ": reflectance (" + fmtNumber(reflectance.r) +
+                      ", " + fmtNumber(reflectance.g) + ", " + fmtNumber(reflectance.b) +
+                      ") is outside [0, 1); the solver uses it clamped to [0, 0.999] (" +
+                      fmtNumber(clamped.r) + ", " + fmtNumber(clamped.g) + ", " +
+                      fmtNumber(clamped.b) + ")",
+                  loc, material, -1, hi >= 1.0 ? hi : lo);
+  reflectance = clamped;
+}
+
+namespace {
+
+std::string lowerExtension(const std::string &path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char &c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+void finishScene(Loader &loader) {
+  Scene &scene = loader.scene;
+  const FileLoc whole{scene.path};
+  if (scene.input.faces.empty())
+    throw Error(whole, "empty scene: no faces (no 'f' statements in the geometry)");
+
+  buildPatches(loader);
+  if (scene.patches.empty())
+    throw Error(whole, "no usable faces: all " + std::to_string(scene.input.faces.size()) +
+                           " faces are degenerate (see the degenerate-face warnings)");
+
+  bool emits = std::any_of(scene.patches.begin(), scene.patches.end(),
+                           [&](const Patch &p) { return scene.materialOf(p).isEmitter(); });
+  if (!emits)
+    throw Error(whole,
+                "no emitter: no face uses a material with emission (MTL 'Ke' or JSON "
+                "\"emission\" > 0), so the scene would be black");
+  loader.finishDiagnostics();
+}
+
+}  // namespace
+}  // namespace detail
+
+Scene loadScene(const std::string &path) {
+  try {
+    Scene scene;
+    scene.path = path;
+    detail::Loader loader(scene);
+    std::string ext = detail::lowerExtension(path);
+    if (ext == ".json") {
+      detail::readJsonScene(loader, path);
+    } else if (ext == ".obj") {
+      detail::readObj(loader, path, detail::Transform{});
+    } else {
+      throw Error(FileLoc{path},
+                  "unknown scene file type " + detail::inQuotes(ext) + " (expected .obj or .json)");
+    }
+    loader.applyOverrides();
+    detail::finishScene(loader);
+    return scene;
+  } catch (const Error &) {
+    throw;
+  } catch (const std::bad_alloc &) {
+    throw Error(FileLoc{path}, "out of memory while loading the scene");
+  } catch (const std::exception &e) {
+    throw Error(FileLoc{path}, std::string("cannot load the scene: ") + e.what());
+  }
+}
+
+double Scene::totalArea() const {
+  double area = 0.0;
+  for (const Patch &p : patches) area += p.area;
+  return area;
+}
+
+RGB Scene::emittedPower() const {
+  RGB power(0.0);
+  for (const Patch &p : patches) {
+    const Material &m = materialOf(p);
+    if (m.isEmitter()) power += m.emittedRadiosity() * p.area;
+  }
+  return power;
+}
+
+const Camera *Scene::findCamera(const std::string &name) const {
+  if (name.empty()) {
+    if (render.camera) return findCamera(*render.camera);
+    return cameras.empty() ? nullptr : &cameras.front();
+  }
+  for (const Camera &c : cameras)
+    if (c.name == name) return &c;
+  return nullptr;
+}
+
+}  // namespace hrad

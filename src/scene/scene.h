@@ -24,10 +24,10 @@ namespace hrad {
 
 struct Material {
   std::string name;
-  RGB reflectance{0.0};  // Kd, diffuse albedo per channel
-  RGB emission{0.0};     // Ke, emitted radiance (front side only)
-  bool twoSided = false; // both sides reflect (and emit): the loader adds a reversed patch
-  FileLoc loc;           // where the material was defined (MTL or JSON)
+  RGB reflectance{0.0};   // Kd, diffuse albedo per channel
+  RGB emission{0.0};      // Ke, emitted radiance (front side only)
+  bool twoSided = false;  // both sides reflect (and emit): the loader adds a reversed patch
+  FileLoc loc;            // where the material was defined (MTL or JSON)
 
   RGB emittedRadiosity() const { return kPi * emission; }
   bool isEmitter() const { return maxComponent(emission) > 0.0; }
@@ -35,18 +35,18 @@ struct Material {
 
 struct Patch {
   uint32_t material = 0;
-  uint32_t object = 0;          // index into Scene::objects
-  uint32_t face = 0;            // index into InputMesh::faces this patch came from
-  bool reversed = false;        // the back copy of a two-sided face
-  FileLoc loc;                  // the face's place in its file
+  uint32_t object = 0;    // index into Scene::objects
+  uint32_t face = 0;      // index into InputMesh::faces this patch came from
+  bool reversed = false;  // the back copy of a two-sided face
+  FileLoc loc;            // the face's place in its file
 
-  std::vector<Vec3> vertices;   // 3D, planar, CCW from the front
-  Vec3 normal{0.0, 0.0, 1.0};   // unit, front side
-  Vec3 origin{0.0};             // 2D frame
+  std::vector<Vec3> vertices;  // 3D, planar, CCW from the front
+  Vec3 normal{0.0, 0.0, 1.0};  // unit, front side
+  Vec3 origin{0.0};            // 2D frame
   Vec3 tangent{1.0, 0.0, 0.0};
   Vec3 bitangent{0.0, 1.0, 0.0};
-  std::vector<Vec2> polygon;    // vertices in the frame, CCW
-  Bounds2 bounds2;              // of polygon
+  std::vector<Vec2> polygon;  // vertices in the frame, CCW
+  Bounds2 bounds2;            // of polygon
   double area = 0.0;
 
   Vec3 to3D(const Vec2 &p) const { return origin + p.x * tangent + p.y * bitangent; }
@@ -122,9 +122,11 @@ struct Scene {
   std::vector<Diagnostic> diagnostics;  // found while loading (dropped faces, splits, ignored keys)
   Bounds3 bounds;
 
-  double totalArea() const;
+  double totalArea() const;  // of all patches, a two-sided face's back copy included
   RGB emittedPower() const;  // sum over patches of pi * L * area, W
   const Material &materialOf(const Patch &p) const { return materials[p.material]; }
+  // The camera of that name, or nullptr. An empty name means the default camera: render.camera
+  // if set, else the first one listed.
   const Camera *findCamera(const std::string &name) const;
 };
 

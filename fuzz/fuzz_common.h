@@ -1,0 +1,55 @@
+// Shared by the libFuzzer targets: a private temp directory holding a fixed OBJ/MTL pair, and
+// loadScene on the fuzzed bytes written to a file there. Only hrad::Error may escape loadScene;
+// anything else (another exception, a crash, a sanitizer report) is a finding.
+#pragma once
+
+#include "scene/scene.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace hrad_fuzz {
+
+// Files a fuzzed input may refer to: `mtllib a.mtl`, `usemtl light`, {"file": "a.obj"}.
+// Removed when the fuzzer exits normally.
+struct FixtureDir {
+  std::string path;
+  FixtureDir() {
+    path = (std::filesystem::temp_directory_path() / "hrad-fuzz-XXXXXX").string();
+    if (!mkdtemp(path.data())) std::abort();
+    std::ofstream(path + "/a.mtl") << "newmtl white\nKd 0.5 0.5 0.5\nKs 0.1\n"
+                                      "newmtl light\nKd 0.5\nKe 10 10 10\n";
+    std::ofstream(path + "/a.obj") << "mtllib a.mtl\nusemtl light\nv 0 0 0\nv 1 0 0\nv 1 1 0\n"
+                                      "v 0 1 0.5\nf 1 2 3 4\nusemtl white\nf -1 -2 -3\n";
+  }
+  ~FixtureDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+};
+
+inline const std::string &fixtureDir() {
+  static const FixtureDir dir;
+  return dir.path;
+}
+
+inline void loadBytes(const uint8_t *data, size_t size, const char *name) {
+  const std::string path = fixtureDir() + "/" + name;
+  {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    out.write(reinterpret_cast<const char *>(data), static_cast<std::streamsize>(size));
+  }
+  try {
+    hrad::Scene scene = hrad::loadScene(path);
+    (void)scene.totalArea();
+    (void)scene.emittedPower();
+  } catch (const hrad::Error &) {
+    // Expected for malformed input.
+  }
+}
+
+}  // namespace hrad_fuzz

@@ -1,0 +1,116 @@
+// Private to the scene module: the state shared by the OBJ/MTL reader, the JSON scene reader and
+// the patch builder while one scene loads.
+//
+// Every reader throws hrad::Error with the file and line of the first hard problem and records
+// softer findings as Diagnostics through Loader::diagnose (capped per code so that a huge messy
+// model keeps memory bounded; the overflow is summarised as one "diagnostics-truncated" entry).
+#pragma once
+
+#include "scene/scene.h"
+
+#include <cstddef>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <unordered_set>
+#include <vector>
+
+namespace hrad::detail {
+
+// Input limits (see docs/scene-format.md).
+inline constexpr size_t kMaxLineBytes = size_t(1) << 20;   // one OBJ/MTL statement
+inline constexpr size_t kMaxJsonBytes = size_t(16) << 20;  // one JSON scene file
+inline constexpr int kMaxJsonDepth = 64;                   // JSON nesting
+inline constexpr size_t kMaxUnknownKeywords = 64;          // distinct unknown OBJ statements
+inline constexpr size_t kMaxDiagnosticsPerCode = 200;      // the rest is counted, not kept
+
+// Patch building thresholds, relative to a face's extent (its bounding-box diagonal).
+inline constexpr double kRepeatedVertexRel = 1e-9;   // |p_i - p_i+1| at or below: one vertex
+inline constexpr double kDegenerateAreaRel = 1e-12;  // area at or below (x extent^2): dropped
+inline constexpr double kNonPlanarRel = 1e-6;        // distance to the Newell plane above: split
+inline constexpr size_t kMaxSimplicityCheck = 4096;  // vertices; larger faces are not checked
+inline constexpr size_t kMaxEarClipVertices = 256;   // larger non-planar faces are fanned
+
+// Maps positions of one OBJ file into the scene: p' = scale * p + translate.
+struct Transform {
+  Vec3 scale{1.0};
+  Vec3 translate{0.0};
+
+  Vec3 apply(const Vec3 &p) const { return scale * p + translate; }
+  bool mirrors() const { return scale.x * scale.y * scale.z < 0.0; }
+};
+
+// A material entry of a JSON scene file: overrides the MTL material of that name, or defines a
+// new one that `usemtl` may name.
+struct MaterialOverride {
+  std::string name;
+  std::optional<RGB> reflectance;
+  std::optional<RGB> emission;
+  std::optional<bool> twoSided;
+  FileLoc loc;
+};
+
+class Loader {
+ public:
+  explicit Loader(Scene &scene) : scene(scene) {}
+
+  Scene &scene;
+  std::vector<MaterialOverride> overrides;  // from the JSON scene file, in file order
+
+  void diagnose(Severity severity, const std::string &code, const std::string &message,
+                const FileLoc &loc, const std::string &object = {}, int64_t face = -1,
+                double value = 0.0);
+  void warn(const std::string &code, const std::string &message, const FileLoc &loc) {
+    diagnose(Severity::Warning, code, message, loc);
+  }
+
+  uint32_t objectId(const std::string &name);
+
+  // Adds a material defined in an MTL file; a second definition of a name keeps the first one
+  // (with a "duplicate-material" warning). Returns the material's index.
+  uint32_t addMaterial(Material material);
+  // The material `usemtl name` refers to: one from an MTL file, or a new one from the JSON scene
+  // file's "materials" (created on first use).
+  std::optional<uint32_t> findMaterial(const std::string &name);
+  uint32_t defaultMaterial();  // white Kd 0.5, for faces without usemtl
+  std::string materialNames(size_t max = 12) const;
+
+  // True the first time a (canonical) MTL path is seen.
+  bool firstLoad(const std::string &canonicalPath) {
+    return loadedMtl_.insert(canonicalPath).second;
+  }
+
+  // Applies the JSON material overrides once all geometry is read.
+  void applyOverrides();
+  // Adds the summary of capped diagnostics.
+  void finishDiagnostics();
+
+ private:
+  std::unordered_map<std::string, uint32_t> materialIndex_;
+  std::unordered_map<std::string, uint32_t> objectIndex_;
+  std::unordered_set<std::string> loadedMtl_;
+  std::map<std::string, size_t> codeCount_;
+  uint32_t defaultMaterial_ = kInvalidId;
+};
+
+// Clamps a reflectance to [0, 0.999] with a "reflectance-range" warning if it was outside [0, 1).
+void checkReflectance(Loader &loader, RGB &reflectance, const std::string &material,
+                      const FileLoc &loc);
+
+// Reads one OBJ file (and the MTL files it names) into loader.scene.input and .materials.
+void readObj(Loader &loader, const std::string &path, const Transform &transform);
+
+// Reads a JSON scene file: settings, cameras, material overrides, then its geometry.
+void readJsonScene(Loader &loader, const std::string &path);
+
+// Turns loader.scene.input into root patches (Scene::patches, ::bounds), with diagnostics.
+void buildPatches(Loader &loader);
+
+// Small text helpers shared by the readers.
+std::string inQuotes(std::string_view text, size_t max = 60);
+std::string fmtNumber(double value);
+std::string systemError(int err);
+
+}  // namespace hrad::detail
