@@ -73,6 +73,25 @@ std::string lightObj(const TempDir &dir, const std::string &rest,
                        + std::string("f 1 3 2\n") + rest);
 }
 
+// Total area of the patches, and of the input faces (half the Newell vector of each).
+double patchArea(const Scene &s) {
+  double a = 0.0;
+  for (const Patch &p : s.patches) a += p.area;
+  return a;
+}
+double faceArea(const Scene &s) {
+  double a = 0.0;
+  for (const InputFace &f : s.input.faces) {
+    Vec3 n(0.0);
+    const Vec3 c = s.input.positions[f.vertices[0]];
+    for (size_t i = 0; i < f.vertices.size(); ++i)
+      n += glm::cross(s.input.positions[f.vertices[i]] - c,
+                      s.input.positions[f.vertices[(i + 1) % f.vertices.size()]] - c);
+    a += 0.5 * glm::length(n);
+  }
+  return a;
+}
+
 size_t countCode(const Scene &s, const std::string &code) {
   size_t n = 0;
   for (const Diagnostic &d : s.diagnostics) n += d.code == code;
@@ -415,21 +434,25 @@ TEST_CASE("patches: non-planar faces are split, degenerate ones dropped, repeats
     if (d.code == "degenerate-face" && d.face == 2) sawCollinear = d.loc.line == 16;
   CHECK(sawCollinear);
 
-  // light + 2 triangles + repeated-vertex quad + nearly planar quad.
-  REQUIRE(s.patches.size() == 5);
+  // light (cut in two where the split quad's top edge lies on it: contact-split) + 2 triangles +
+  // repeated-vertex quad + nearly planar quad.
+  CHECK(countCode(s, "contact-split") == 1);
+  REQUIRE(s.patches.size() == 6);
   for (const Patch &p : s.patches) checkPatch(p);
-  CHECK(s.patches[1].face == 1);
+  CHECK(s.patches[0].face == 0);  // the light's two pieces come first
+  CHECK(s.patches[1].face == 0);
   CHECK(s.patches[2].face == 1);
-  CHECK(s.patches[1].vertices.size() == 3);
-  CHECK(s.patches[1].area + s.patches[2].area ==
+  CHECK(s.patches[3].face == 1);
+  CHECK(s.patches[2].vertices.size() == 3);
+  CHECK(s.patches[2].area + s.patches[3].area ==
         doctest::Approx(0.5 * std::sqrt(1.01) + 0.5 * std::sqrt(1.01)).epsilon(0.02));
-  CHECK(s.patches[1].normal.z > 0.9);
   CHECK(s.patches[2].normal.z > 0.9);
-  CHECK(s.patches[3].face == 3);
-  CHECK(s.patches[3].vertices.size() == 4);
-  CHECK(s.patches[3].area == doctest::Approx(1.0));
-  CHECK(s.patches[4].face == 6);
+  CHECK(s.patches[3].normal.z > 0.9);
+  CHECK(s.patches[4].face == 3);
   CHECK(s.patches[4].vertices.size() == 4);
+  CHECK(s.patches[4].area == doctest::Approx(1.0));
+  CHECK(s.patches[5].face == 6);
+  CHECK(s.patches[5].vertices.size() == 4);
 }
 
 TEST_CASE("patches: a non-planar concave face is ear-clipped into non-overlapping triangles") {
@@ -1010,7 +1033,10 @@ TEST_CASE("wild: McGuire's CornellBox-Original.obj") {
   CHECK(countCode(s, "ignored-key") == 8);  // once per material
   CHECK(countCode(s, "non-planar") >= 1);   // "the faces are imperfect"
   CHECK(countCode(s, "degenerate-face") == 0);
-  CHECK(s.patches.size() == 18 + countCode(s, "non-planar"));
+  // The blocks stand on the floor: it is cut along their feet (contact-split); no area is lost
+  CHECK(countCode(s, "contact-split") == 1);
+  CHECK(s.patches.size() > 18 + countCode(s, "non-planar"));
+  CHECK(patchArea(s) == doctest::Approx(faceArea(s)).epsilon(1e-3).scale(0));
   for (const Patch &p : s.patches) checkPatch(p);
   const Material &light = material(s, "light");
   CHECK(light.emission == RGB(17, 12, 4));
@@ -1041,7 +1067,9 @@ TEST_CASE("wild: the reference cornell_box.obj") {
   CHECK(countCode(s, "ignored-key") == 4);
   REQUIRE(countCode(s, "non-planar") == 1);  // the red wall, as published
   CHECK(findCode(s, "non-planar")->object == "left_wall");
-  CHECK(s.patches.size() == 17);
+  CHECK(countCode(s, "contact-split") == 1);
+  CHECK(s.patches.size() > 17);
+  CHECK(patchArea(s) == doctest::Approx(faceArea(s)).epsilon(1e-3).scale(0));
   for (const Patch &p : s.patches) checkPatch(p);
   CHECK(material(s, "light").emission == RGB(17, 12, 4));
   CHECK(s.emittedPower().g == doctest::Approx(kPi * 12 * 130 * 105));

@@ -127,6 +127,8 @@ std::vector<std::array<size_t, 3>> triangulate(const std::vector<Vec2> &p) {
   return tris;
 }
 
+}  // namespace
+
 // A patch on the given vertices (planar, CCW around their Newell normal). False if degenerate.
 bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch) {
   Vec3 n = newellNormal(vertices);
@@ -153,8 +155,6 @@ bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch) 
   patch.area = 0.5 * area2;
   return patch.area > minArea && std::isfinite(patch.area);
 }
-
-}  // namespace
 
 void buildPatches(Loader &loader) {
   Scene &scene = loader.scene;

@@ -108,6 +108,14 @@ void readJsonScene(Loader &loader, const std::string &path);
 // Turns loader.scene.input into root patches (Scene::patches, ::bounds), with diagnostics.
 void buildPatches(Loader &loader);
 
+// Fills `patch` (plane, frame, 2D polygon, area) from planar CCW vertices. False if its area is
+// at most minArea or its frame is degenerate.
+bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch);
+
+// Splits patches along the lines where another surface stands on them (an edge of a
+// non-parallel patch lying inside the patch), so that no element straddles a wall's foot.
+void splitAtContacts(Loader &loader);
+
 // Small text helpers shared by the readers.
 std::string inQuotes(std::string_view text, size_t max = 60);
 std::string fmtNumber(double value);

@@ -180,6 +180,7 @@ void finishScene(Loader &loader) {
     throw Error(whole, "empty scene: no faces (no 'f' statements in the geometry)");
 
   buildPatches(loader);
+  splitAtContacts(loader);
   if (scene.patches.empty())
     throw Error(whole, "no usable faces: all " + std::to_string(scene.input.faces.size()) +
                            " faces are degenerate (see the degenerate-face warnings)");
