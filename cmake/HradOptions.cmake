@@ -5,7 +5,7 @@ if(CCACHE_PROGRAM)
 endif()
 
 add_library(hrad_options INTERFACE)
-target_compile_options(hrad_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local -Wno-unused-parameter)
+target_compile_options(hrad_options INTERFACE -Wall -Wextra -Wpedantic $<$<CXX_COMPILER_ID:GNU>:-Wshadow=local> -Wno-unused-parameter)
 if(HRAD_WERROR)
   target_compile_options(hrad_options INTERFACE -Werror)
 endif()

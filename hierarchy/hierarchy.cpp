@@ -165,9 +165,12 @@ void Hierarchy::stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> 
     total += 0.5 * std::abs(cross2(T[1] - T[0], T[2] - T[0]));
     cdf[t] = total;
   }
+  // Points keep a small distance from the element's boundary, so that a segment to a point on
+  // a ceiling never grazes the junction of that ceiling with a wall standing on it
+  constexpr double kInset = 1e-3;
   for (int k = 0; k < n; ++k) {
-    double u = radicalInverse2(uint32_t(k), s0);
-    double v = sobol2(uint32_t(k), s1);
+    double u = kInset + (1.0 - 2.0 * kInset) * radicalInverse2(uint32_t(k), s0);
+    double v = kInset + (1.0 - 2.0 * kInset) * sobol2(uint32_t(k), s1);
     Vec2 q;
     if (e.region == kInvalidId) {
       q = e.cell.lo + Vec2(u, v) * e.cell.size();
@@ -177,7 +180,7 @@ void Hierarchy::stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> 
       while (t + 1 < nt && cdf[t] < x) ++t;
       double lo = t ? cdf[t - 1] : 0.0;
       double w = cdf[t] - lo;
-      double a = w > 0.0 ? std::clamp((x - lo) / w, 0.0, 1.0) : 0.5;
+      double a = w > 0.0 ? std::clamp((x - lo) / w, kInset, 1.0 - kInset) : 0.5;
       // Uniform point in triangle t from (a, v) (square-root parameterisation)
       const mesh::Triangle2 &T = r.triangles[t];
       double sa = std::sqrt(a);

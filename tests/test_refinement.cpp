@@ -193,11 +193,16 @@ TEST_CASE("light leak: room B stays dark") {
   }
   REQUIRE(leavesB > 0);
   const double meanA = powerA / areaA;
-  const Element &w = h[worstLeaf];
-  MESSAGE("room A mean irradiance "
-          << meanA << ", worst of " << leavesB << " room-B leaves: " << worstB << " on "
-          << scene.objects[h.patchOf(worstLeaf).object] << " at (" << w.centroid.x << ", "
-          << w.centroid.y << ", " << w.centroid.z << "), area " << w.area);
+  if (worstLeaf == kInvalidId) {
+    MESSAGE("room A mean irradiance " << meanA << ", all " << leavesB
+                                      << " room-B leaves are black");
+  } else {
+    const Element &w = h[worstLeaf];
+    MESSAGE("room A mean irradiance "
+            << meanA << ", worst of " << leavesB << " room-B leaves: " << worstB << " on "
+            << scene.objects[h.patchOf(worstLeaf).object] << " at (" << w.centroid.x << ", "
+            << w.centroid.y << ", " << w.centroid.z << "), area " << w.area);
+  }
   CHECK(worstB < 1e-3 * meanA);
 
   // Probes in room B, on the floor right next to the wall and on its walls and ceiling: exactly 0
@@ -207,7 +212,9 @@ TEST_CASE("light leak: room B stays dark") {
                          {V(2.0, 0.001, 1), V(1, 0, 0)}, {V(3.5, 2, 1), V(0, -1, 0)},
                          {V(5, 1, 1), V(-1, 0, 0)}};
   for (const auto &pr : probes) {
-    CAPTURE(pr[0]);
+    CAPTURE(pr[0].x);
+    CAPTURE(pr[0].y);
+    CAPTURE(pr[1].x);
     RGB e = probeIrradiance(s, pr[0], pr[1], po);
     CHECK(e.g == 0.0);
   }

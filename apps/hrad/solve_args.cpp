@@ -28,8 +28,8 @@ struct Preset {
 constexpr Preset kPresets[] = {
     {"draft", 1e-3, 1e-4, 2},
     {"medium", 2e-4, 3e-5, 4},
-    {"high", 5e-5, 1e-5, 4},
-    {"ultra", 2e-5, 3e-6, 4},
+    {"high", 5e-5, 1e-5, 8},
+    {"ultra", 2e-5, 3e-6, 8},
 };
 }  // namespace
 

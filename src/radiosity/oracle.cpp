@@ -16,12 +16,15 @@ bool mayExchange(const Patch &a, const Patch &b) {
   return anyInFront(a, b) && anyInFront(b, a);
 }
 
-LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
-                          uint32_t source, const OracleParams &params, OracleScratch &s) {
+namespace {
+
+LinkEstimate estimateWith(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
+                          uint32_t source, int quadraturePoints, int visibilitySamples,
+                          OracleScratch &s) {
   LinkEstimate est;
   const Patch &R = h.patchOf(receiver);
   const Patch &S = h.patchOf(source);
-  h.quadrature(receiver, params.quadraturePoints, s.receiverPoints);
+  h.quadrature(receiver, quadraturePoints, s.receiverPoints);
   s.sourcePolys.clear();
   h.polygons3D(source, s.sourcePolys);
   const size_t nq = s.receiverPoints.size();
@@ -48,7 +51,7 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
 
   // Visibility from each receiver point to stratified source points, weighted by the point
   // kernel (points behind the receiver's tangent plane carry no weight)
-  const int nv = params.visibilitySamples;
+  const int nv = visibilitySamples;
   int counts[16];
   s.segments.clear();
   s.weights.clear();
@@ -94,6 +97,22 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   est.F = fvSum / double(nq);
   est.kernelSpread = spread;
   est.visibilitySpread = (open > 0 && blocked > 0) ? est.unoccluded : 0.0;
+  return est;
+}
+
+}  // namespace
+
+LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
+                          uint32_t source, const OracleParams &params, OracleScratch &s) {
+  LinkEstimate est =
+      estimateWith(h, vis, receiver, source, params.quadraturePoints, params.visibilitySamples, s);
+  // A shadow boundary crosses the link: the four-point rule cannot integrate a visibility step,
+  // so estimate again on a 3x3 grid of receiver points
+  if (est.visibilitySpread > 0.0 && params.quadraturePoints < 9) {
+    uint32_t rays = est.rays;
+    est = estimateWith(h, vis, receiver, source, 9, params.visibilitySamples, s);
+    est.rays += rays;
+  }
   return est;
 }
 

@@ -2,15 +2,17 @@
 //
 // For a link receiver <- source, the unoccluded kernel F_k = F(x_k -> source) is evaluated in
 // closed form at the receiver's quadrature points x_k, and the visibility V_k from each x_k by
-// rays to stratified points on the source, each weighted by the point-to-point kernel. The estimate is F = mean(F_k V_k). Two error terms
-// are kept with the link so later passes can re-weigh them when radiosities change:
+// rays to stratified points on the source, each weighted by the point-to-point kernel. The estimate
+// is F = mean(F_k V_k). Two error terms are kept with the link so later passes can re-weigh them
+// when radiosities change:
 //   kernelSpread     = max(max F_k - min F_k, |F(centroid) - mean F_k|)
 //                      (variation of the kernel over the receiver, and the quadrature's error)
 //   visibilitySpread = mean F_k if some but not all rays are blocked (a shadow boundary), else 0
 // The error oracle weighs them by the power they move:
 //   err = rho_r A_r (B_s (kernelSpread + visibilitySpread) + F (Bmax_s - Bmin_s))
-// in watts, against eps * (emitted power). The BF-A oracle (Hanrahan, Salzman, Aupperle 1991)
-// uses err = B_s F A_r instead.
+// in watts, against eps * (emitted power). A link with partial visibility is estimated again on a
+// 3x3 grid of receiver points, since four points cannot integrate a visibility step. The BF-A
+// oracle (Hanrahan, Salzman, Aupperle 1991) uses err = B_s F A_r instead.
 #pragma once
 
 #include "hierarchy/hierarchy.h"

@@ -74,7 +74,7 @@ Solver::Action Solver::decide(const Link &l, RefineReason &why) const {
   const bool sourceEmits = maxComponent(emission_[s.patch]) > 0.0;
   auto larger = [&](bool preferReceiver) {
     if (canR && (!canS || r.area >= s.area * (1.0 - kTie) ||
-                 (preferReceiver && r.area * 4.0 >= s.area * (1.0 - kTie))))
+                 (preferReceiver && r.area * 16.0 >= s.area * (1.0 - kTie))))
       return Action::SplitReceiver;
     return canS ? Action::SplitSource : Action::Keep;
   };
@@ -94,6 +94,8 @@ Solver::Action Solver::decide(const Link &l, RefineReason &why) const {
     const double eB = rho * r.area * double(l.F) * spread_[l.source];
     if (eK + eV + eB <= threshold) return Action::Keep;
     if (eV >= eK && eV >= eB) {
+      // A shadow boundary crosses the receiver: split it to resolve the boundary in the mesh,
+      // and the source when it is much larger (for a better visibility estimate)
       why = RefineReason::Shadow;
       action = larger(true);
     } else if (eK >= eB) {

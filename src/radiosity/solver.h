@@ -33,7 +33,7 @@ enum class OracleKind { Error, BFA };
 struct SolverOptions {
   // Link error threshold, relative to the emitted power. Range (0, 0.1]; typical 1e-4..1e-3.
   // Lower: more elements and links, slower, more accurate.
-  double eps = 2e-4;
+  double eps = 5e-5;
   // Smallest element area, relative to the total surface area. Range (0, 1); typical 1e-5.
   // Lower: sharper shadows and near-light falloff, more elements.
   double minArea = 1e-5;
