@@ -1,5 +1,6 @@
 // hrad render (stills of a solved scene), hrad compare (two EXR images, numbers for validation).
 #include "commands.h"
+#include "radiosity/solution_file.h"
 #include "solve_args.h"
 
 #include "core/atomic_file.h"
@@ -152,7 +153,14 @@ void runRender(const RenderCommand &c, int &exitCode) {
 
   SolveEnvironment env(c.solve);
   Timer loadTimer;
-  Scene scene = loadScene(c.scene);
+  // A saved solution (hrad solve --save) renders without solving again
+  const bool savedSolution = std::filesystem::path(c.scene).extension() == ".hrad";
+  LoadedSolution loaded;
+  if (savedSolution)
+    loaded = loadSolution(c.scene, "", env.cancel());
+  else
+    loaded.scene = std::make_unique<Scene>(loadScene(c.scene));
+  Scene &scene = *loaded.scene;
   double secondsLoad = loadTimer.seconds();
 
   // Render settings: command line over the scene file over the defaults
@@ -183,10 +191,13 @@ void runRender(const RenderCommand &c, int &exitCode) {
   PinholeCamera camera(cam, w, h);
 
   Timer solveTimer;
-  SolverOptions options = resolveSolverOptions(c.solve, scene);
-  options.cancel = env.cancel();
-  Solver solver(scene, options);
-  solver.solve();
+  if (!savedSolution) {
+    SolverOptions options = resolveSolverOptions(c.solve, scene);
+    options.cancel = env.cancel();
+    loaded.solver = std::make_unique<Solver>(scene, options);
+    loaded.solver->solve();
+  }
+  Solver &solver = *loaded.solver;
   printSolveSummary(solver);
   double secondsSolve = solveTimer.seconds();
   if (solver.stats().cancelled) {
@@ -291,7 +302,8 @@ void runCompare(const CompareCommand &c) {
 void addRenderCommand(CLI::App &app, int &exitCode) {
   auto rc = std::make_shared<RenderCommand>();
   CLI::App *render = app.add_subcommand("render", "solve a scene and render a still image");
-  render->add_option("scene", rc->scene, "scene (.obj or .json)")->required();
+  render->add_option("scene", rc->scene, "scene (.obj or .json) or a saved solution (.hrad)")
+      ->required();
   render
       ->add_option("-o,--output", rc->outputs,
                    "output image, repeatable: .exr (linear radiance) or .png (tone-mapped sRGB)")
