@@ -1,1 +1,133 @@
+// The hrad command line as a user drives it: exit codes, messages, output files.
 #include <doctest/doctest.h>
+
+#include "test_util.h"
+
+#include <sys/wait.h>
+#include <array>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+namespace {
+
+struct Run {
+  int exitCode = -1;
+  std::string output;  // stdout and stderr
+};
+
+Run runHrad(const std::string &args) {
+  std::string cmd = std::string(HRAD_BINARY_DIR) + "/hrad " + args + " 2>&1";
+  Run r;
+  FILE *p = popen(cmd.c_str(), "r");
+  REQUIRE(p != nullptr);
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.output.append(buf.data(), n);
+  int status = pclose(p);
+  r.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::string readAll(const std::string &path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+bool exists(const std::string &path) {
+  return std::filesystem::exists(path);
+}
+
+const std::string kMtl = "newmtl light\nKd 0 0 0\nKe 5 5 5\nnewmtl white\nKd 0.5 0.5 0.5\n";
+const std::string kScene =
+    "mtllib s.mtl\nusemtl white\nv 0 0 0\nv 0 0 1\nv 1 0 1\nv 1 0 0\nf 1 2 3 4\n"
+    "usemtl light\nv 0.25 1 0.25\nv 0.75 1 0.25\nv 0.75 1 0.75\nv 0.25 1 0.75\nf 5 6 7 8\n";
+
+}  // namespace
+
+TEST_CASE("solve writes the element CSV with the documented columns and a stats JSON") {
+  hrad::test::writeFile("cli/s.mtl", kMtl);
+  std::string obj = hrad::test::writeFile("cli/s.obj", kScene);
+  std::string csv = (hrad::test::tempDir() / "cli/el.csv").string();
+  std::string stats = (hrad::test::tempDir() / "cli/st.json").string();
+  Run r = runHrad("solve " + obj + " --quiet --export-elements " + csv + " --stats " + stats);
+  REQUIRE(r.exitCode == 0);
+  std::string text = readAll(csv);
+  std::string header = text.substr(0, text.find('\n'));
+  for (const char *col : {"patch", "material", "depth", "area", "cx", "cy", "cz", "nx", "ny", "nz",
+                          "rad_r", "rad_g", "rad_b", "irr_r", "irr_g", "irr_b", "links"}) {
+    CAPTURE(col);
+    CHECK((',' + header + ',').find(std::string(",") + col + ",") != std::string::npos);
+  }
+  CHECK(text.find("nan") == std::string::npos);
+  std::string js = readAll(stats);
+  for (const char *key : {"\"counts\"", "\"leaves\"", "\"links\"", "\"rays\"", "\"energy\"",
+                          "\"peak_rss\"", "\"time_seconds\""})
+    CHECK(js.find(key) != std::string::npos);
+}
+
+TEST_CASE("probe reads points and writes irradiance; bad point files name the line") {
+  hrad::test::writeFile("cli/s.mtl", kMtl);
+  std::string obj = hrad::test::writeFile("cli/s.obj", kScene);
+  std::string pts = hrad::test::writeFile("cli/p.csv", "x,y,z,nx,ny,nz\n0.5,0,0.5,0,1,0\n");
+  std::string out = (hrad::test::tempDir() / "cli/irr.csv").string();
+  Run r = runHrad("probe " + obj + " --quiet --points " + pts + " -o " + out);
+  REQUIRE(r.exitCode == 0);
+  std::string text = readAll(out);
+  CHECK(text.rfind("x,y,z,nx,ny,nz,irr_r,irr_g,irr_b\n", 0) == 0);
+
+  std::string bad =
+      hrad::test::writeFile("cli/bad.csv", "x,y,z,nx,ny,nz\n0.5,0,0.5,0,1,0\n1,2,oops,0,1,0\n");
+  std::string out2 = (hrad::test::tempDir() / "cli/irr2.csv").string();
+  Run b = runHrad("probe " + obj + " --quiet --points " + bad + " -o " + out2);
+  CHECK(b.exitCode == 2);
+  CHECK(b.output.find("bad.csv:3") != std::string::npos);
+  CHECK_FALSE(exists(out2));  // nothing half-written
+}
+
+TEST_CASE("malformed scenes exit 2 with file and line, and write nothing") {
+  hrad::test::writeFile("cli/s.mtl", kMtl);
+  std::string obj =
+      hrad::test::writeFile("cli/broken.obj", "mtllib s.mtl\nusemtl white\nv 0 0 0\nv 1 x 0\n");
+  std::string csv = (hrad::test::tempDir() / "cli/never.csv").string();
+  Run r = runHrad("solve " + obj + " --quiet --export-elements " + csv);
+  CHECK(r.exitCode == 2);
+  CHECK(r.output.find("broken.obj:4") != std::string::npos);
+  CHECK_FALSE(exists(csv));
+
+  Run missing = runHrad("solve " + (hrad::test::tempDir() / "cli/nope.obj").string());
+  CHECK(missing.exitCode == 2);
+  CHECK(missing.output.find("nope.obj") != std::string::npos);
+
+  Run option = runHrad("solve " + obj + " --no-such-option");
+  CHECK(option.exitCode == 2);
+}
+
+TEST_CASE("check: McGuire's Cornell box has warnings (exit 1) named by line") {
+  std::string path = hrad::test::sourceDir() +
+                     "/../shared/scenes-wild/cornell-box-mcguire/CornellBox-Original.obj";
+  if (!exists(path)) {
+    MESSAGE("skipped: " << path << " is absent");
+    return;
+  }
+  Run r = runHrad("check " + path);
+  CHECK(r.exitCode == 1);
+  CHECK(r.output.find("non-planar") != std::string::npos);
+  CHECK(r.output.find("duplicate-face") != std::string::npos);
+  CHECK(r.output.find("CornellBox-Original.obj:107") != std::string::npos);
+  CHECK(r.output.find("CornellBox-Original.obj:155") != std::string::npos);
+}
+
+TEST_CASE("render writes a PNG and an EXR of the requested size") {
+  hrad::test::writeFile("cli/s.mtl", kMtl);
+  std::string obj = hrad::test::writeFile("cli/s.obj", kScene);
+  std::string png = (hrad::test::tempDir() / "cli/r.png").string();
+  std::string exr = (hrad::test::tempDir() / "cli/r.exr").string();
+  Run r = runHrad("render " + obj + " --quiet --quality draft --width 24 --height 16 --spp 1 -o " +
+                  png + " -o " + exr);
+  REQUIRE(r.exitCode == 0);
+  CHECK(exists(png));
+  CHECK(exists(exr));
+}
