@@ -10,8 +10,11 @@ if(HRAD_WERROR)
   target_compile_options(hrad_options INTERFACE -Werror)
 endif()
 if(HRAD_SANITIZE)
+  # GCC's flow analysis reports false maybe-uninitialized warnings inside CGAL and the standard
+  # library once sanitizer instrumentation is inlined; the release build keeps the warning.
   target_compile_options(hrad_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
-                                                -fno-sanitize-recover=undefined)
+                                                -fno-sanitize-recover=undefined
+                                                $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
   target_link_options(hrad_options INTERFACE -fsanitize=address,undefined)
 endif()
 
