@@ -1,4 +1,5 @@
 // hrad mesh: solve a scene, then export its leaf mesh, links, summary and diagnostic images.
+#include "camera_args.h"
 #include "commands.h"
 #include "solve_args.h"
 
@@ -24,62 +25,13 @@ namespace hrad::cli {
 namespace {
 
 struct MeshCommand {
-  std::string scene, linksOf, linksExport, image, view = "wireframe", camera;
+  std::string scene, linksOf, linksExport, image, view = "wireframe";
   std::vector<std::string> exports;
-  std::optional<int> width, height;
-  std::optional<double> fov;
-  std::optional<std::string> eye, target, up;
+  CameraArgs camera;
   bool ascii = false;
   double lineWidth = 1.5;
   SolveArgs solve;
 };
-
-Vec3 parseVec3(const std::string &text, const char *option) {
-  std::stringstream ss(text);
-  std::string field;
-  Vec3 v(0.0);
-  int k = 0;
-  while (std::getline(ss, field, ',')) {
-    char *end = nullptr;
-    double x = std::strtod(field.c_str(), &end);
-    if (k >= 3 || end == field.c_str() || *end || !std::isfinite(x))
-      throw Error(std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
-    v[k++] = x;
-  }
-  if (k != 3)
-    throw Error(std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
-  return v;
-}
-
-// --camera NAME, else the scene's default camera, else a view framing the bounds; the size from
-// the command line, the camera, the scene's render settings or 512 x 512, in that order
-PinholeCamera pickCamera(const MeshCommand &c, const Scene &scene) {
-  const Camera *found = scene.findCamera(c.camera);
-  if (!c.camera.empty() && !found) {
-    std::string names;
-    for (const Camera &cam : scene.cameras) names += (names.empty() ? "" : ", ") + cam.name;
-    throw Error(FileLoc{scene.path}, "no camera named '" + c.camera + "' in the scene (cameras: " +
-                                         (names.empty() ? "none" : names) + ")");
-  }
-  int fw = 512, fh = 512;
-  if (found && found->width > 0 && found->height > 0)
-    fw = found->width, fh = found->height;
-  else if (scene.render.width && scene.render.height)
-    fw = *scene.render.width, fh = *scene.render.height;
-  int w = fw, h = fh;
-  if (c.width && c.height)
-    w = *c.width, h = *c.height;
-  else if (c.width)
-    w = *c.width, h = std::max(1, int(std::lround(double(*c.width) * fh / fw)));
-  else if (c.height)
-    h = *c.height, w = std::max(1, int(std::lround(double(*c.height) * fw / fh)));
-  Camera cam = found ? *found : frameBounds(scene.bounds, double(w) / double(h));
-  if (c.eye) cam.eye = parseVec3(*c.eye, "--eye");
-  if (c.target) cam.target = parseVec3(*c.target, "--target");
-  if (c.up) cam.up = parseVec3(*c.up, "--up");
-  if (c.fov) cam.vfovDeg = *c.fov;
-  return PinholeCamera(cam, w, h);
-}
 
 void runMesh(const MeshCommand &c, int &exitCode) {
   if (!c.linksOf.empty() && c.linksExport.empty())
@@ -129,7 +81,7 @@ void runMesh(const MeshCommand &c, int &exitCode) {
             c.linksExport);
   }
   if (!c.image.empty()) {
-    PinholeCamera camera = pickCamera(c, scene);
+    PinholeCamera camera = resolveCamera(c.camera, scene);
     DiagImage img = renderDiagnosticView(diag, camera, view, 0.5 * c.lineWidth);
     writePNG(c.image, img.image, ToneMap{});
   }
@@ -162,14 +114,7 @@ void addMeshCommand(CLI::App &app, int &exitCode) {
       ->check(CLI::IsMember({"wireframe", "depth", "links", "error"}));
   cmd->add_option("--line-width", mc->lineWidth, "wireframe line width in pixels (default 1.5)")
       ->check(CLI::Range(0.1, 8.0));
-  cmd->add_option("--camera", mc->camera, "a camera of the scene file, by name");
-  cmd->add_option("--eye", mc->eye, "camera position X,Y,Z (overrides the scene's camera)");
-  cmd->add_option("--target", mc->target, "camera target X,Y,Z");
-  cmd->add_option("--up", mc->up, "camera up direction X,Y,Z");
-  cmd->add_option("--fov", mc->fov, "vertical field of view in degrees")
-      ->check(CLI::Range(0.0, 180.0));
-  cmd->add_option("--width", mc->width, "image width in pixels")->check(CLI::Range(1, 32768));
-  cmd->add_option("--height", mc->height, "image height in pixels")->check(CLI::Range(1, 32768));
+  addCameraOptions(cmd, mc->camera);
   addSolveOptions(cmd, mc->solve);
   cmd->callback([mc, &exitCode]() { runMesh(*mc, exitCode); });
 }

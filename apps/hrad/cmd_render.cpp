@@ -1,4 +1,5 @@
 // hrad render (stills of a solved scene), hrad compare (two EXR images, numbers for validation).
+#include "camera_args.h"
 #include "commands.h"
 #include "radiosity/solution_file.h"
 #include "solve_args.h"
@@ -26,11 +27,11 @@ namespace hrad::cli {
 namespace {
 
 struct RenderCommand {
-  std::string scene, camera, mode, falseColor, statsJson;
+  std::string scene, mode, falseColor, statsJson;
   std::vector<std::string> outputs, layers;
-  std::optional<int> width, height, spp;
-  std::optional<double> exposure, fov;
-  std::optional<std::string> eye, target, up;
+  std::optional<int> spp;
+  std::optional<double> exposure;
+  CameraArgs camera;
   bool autoExposure = false, half = false;
   int gatherRays = 16, shadowRays = 16, filterRadius = 2;
   SolveArgs solve;
@@ -48,59 +49,6 @@ Format formatOf(const std::string &path) {
   if (ext == ".exr") return Format::EXR;
   if (ext == ".png") return Format::PNG;
   throw Error(FileLoc{path}, "unknown output format '" + ext + "' (expected .exr or .png)");
-}
-
-Vec3 parseVec3(const std::string &text, const char *option) {
-  std::stringstream ss(text);
-  std::string field;
-  Vec3 v(0.0);
-  int k = 0;
-  while (std::getline(ss, field, ',')) {
-    char *end = nullptr;
-    double x = std::strtod(field.c_str(), &end);
-    if (k >= 3 || end == field.c_str() || *end || !std::isfinite(x))
-      throw Error(FileLoc{},
-                  std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
-    v[k++] = x;
-  }
-  if (k != 3)
-    throw Error(FileLoc{},
-                std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
-  return v;
-}
-
-// The camera by precedence: --camera NAME, the scene's render.camera, its first camera; nullopt
-// when the scene has none (the caller frames the bounds).
-std::optional<Camera> pickCamera(const RenderCommand &c, const Scene &scene) {
-  auto find = [&](const std::string &name) {
-    if (const Camera *cam = scene.findCamera(name)) return *cam;
-    std::string names;
-    for (const Camera &cam : scene.cameras) names += (names.empty() ? "" : ", ") + cam.name;
-    throw Error(FileLoc{scene.path}, "no camera named '" + name + "' in the scene (cameras: " +
-                                         (names.empty() ? "none" : names) + ")");
-  };
-  if (!c.camera.empty()) return find(c.camera);
-  if (scene.render.camera) return find(*scene.render.camera);
-  if (!scene.cameras.empty()) return scene.cameras.front();
-  return std::nullopt;
-}
-
-// Resolution: command line, else camera, else the scene's render settings, else 512 x 512. When
-// only one of width and height is given, the other keeps the fallback's aspect ratio.
-void pickSize(const RenderCommand &c, const Scene &scene, const std::optional<Camera> &cam, int &w,
-              int &h) {
-  int fw = 512, fh = 512;
-  if (cam && cam->width > 0 && cam->height > 0)
-    fw = cam->width, fh = cam->height;
-  else if (scene.render.width && scene.render.height)
-    fw = *scene.render.width, fh = *scene.render.height;
-  w = fw, h = fh;
-  if (c.width && c.height)
-    w = *c.width, h = *c.height;
-  else if (c.width)
-    w = *c.width, h = std::max(1, int(std::lround(double(*c.width) * fh / fw)));
-  else if (c.height)
-    h = *c.height, w = std::max(1, int(std::lround(double(*c.height) * fw / fh)));
 }
 
 void writeRenderStats(const std::string &path, const RenderCommand &c, const Solver &solver,
@@ -180,15 +128,7 @@ void runRender(const RenderCommand &c, int &exitCode) {
   ro.normalLayer = wantNormal;
   ro.progress = !c.solve.quiet;
 
-  std::optional<Camera> picked = pickCamera(c, scene);
-  int w = 0, h = 0;
-  pickSize(c, scene, picked, w, h);
-  Camera cam = picked ? *picked : frameBounds(scene.bounds, double(w) / double(h));
-  if (c.eye) cam.eye = parseVec3(*c.eye, "--eye");
-  if (c.target) cam.target = parseVec3(*c.target, "--target");
-  if (c.up) cam.up = parseVec3(*c.up, "--up");
-  if (c.fov) cam.vfovDeg = *c.fov;
-  PinholeCamera camera(cam, w, h);
+  PinholeCamera camera = resolveCamera(c.camera, scene);
 
   Timer solveTimer;
   if (!savedSolution) {
@@ -246,8 +186,8 @@ void runRender(const RenderCommand &c, int &exitCode) {
   std::snprintf(line, sizeof line,
                 "render: %dx%d %s, %d spp, %.2f s (setup %.2f s), %.3g Mrays; total %.2f s, peak "
                 "memory %.1f MiB",
-                w, h, renderModeName(renderer.options().mode), rs.spp, rs.secondsRender,
-                rs.secondsSetup, double(rs.rays) * 1e-6, seconds,
+                camera.width(), camera.height(), renderModeName(renderer.options().mode), rs.spp,
+                rs.secondsRender, rs.secondsSetup, double(rs.rays) * 1e-6, seconds,
                 double(peakMemoryBytes()) / (1024.0 * 1024.0));
   logInfo(line);
   exitCode = 0;
@@ -308,9 +248,7 @@ void addRenderCommand(CLI::App &app, int &exitCode) {
       ->add_option("-o,--output", rc->outputs,
                    "output image, repeatable: .exr (linear radiance) or .png (tone-mapped sRGB)")
       ->required();
-  render->add_option("--camera", rc->camera, "a camera of the scene file, by name");
-  render->add_option("--width", rc->width, "image width in pixels")->check(CLI::Range(1, 32768));
-  render->add_option("--height", rc->height, "image height in pixels")->check(CLI::Range(1, 32768));
+  addCameraOptions(render, rc->camera);
   render
       ->add_option("--spp", rc->spp, "samples per pixel (default 16 for gather, 4 for flat/smooth)")
       ->check(CLI::Range(1, 65536));
@@ -334,11 +272,6 @@ void addRenderCommand(CLI::App &app, int &exitCode) {
   render
       ->add_flag("--auto-exposure", rc->autoExposure, "PNG exposure from the log-average luminance")
       ->excludes(exposure);
-  render->add_option("--eye", rc->eye, "camera position X,Y,Z (overrides the scene's camera)");
-  render->add_option("--target", rc->target, "camera target X,Y,Z");
-  render->add_option("--up", rc->up, "camera up direction X,Y,Z");
-  render->add_option("--fov", rc->fov, "vertical field of view in degrees")
-      ->check(CLI::Range(0.0, 180.0));
   render
       ->add_option("--false-color", rc->falseColor,
                    "PNG outputs show this quantity in false colour (log scale, with a legend)")

@@ -1,0 +1,75 @@
+#include "camera_args.h"
+
+#include "core/error.h"
+
+#include <cmath>
+#include <sstream>
+
+namespace hrad::cli {
+
+void addCameraOptions(CLI::App *cmd, CameraArgs &a) {
+  cmd->add_option("--camera", a.camera, "a camera of the scene file, by name");
+  cmd->add_option("--width", a.width, "image width in pixels")->check(CLI::Range(1, 32768));
+  cmd->add_option("--height", a.height, "image height in pixels")->check(CLI::Range(1, 32768));
+  cmd->add_option("--eye", a.eye, "camera position X,Y,Z (overrides the scene's camera)");
+  cmd->add_option("--target", a.target, "camera target X,Y,Z");
+  cmd->add_option("--up", a.up, "camera up direction X,Y,Z");
+  cmd->add_option("--fov", a.fov, "vertical field of view in degrees")
+      ->check(CLI::Range(0.001, 179.999));
+}
+
+Vec3 parseVec3(const std::string &text, const char *option) {
+  std::stringstream ss(text);
+  std::string field;
+  Vec3 v(0.0);
+  int k = 0;
+  bool ok = true;
+  while (ok && std::getline(ss, field, ',')) {
+    char *end = nullptr;
+    double x = std::strtod(field.c_str(), &end);
+    ok = k < 3 && end != field.c_str() && !*end && std::isfinite(x);
+    if (ok) v[k++] = x;
+  }
+  if (!ok || k != 3)
+    throw Error(std::string(option) + " expects X,Y,Z (three numbers), got '" + text + "'");
+  return v;
+}
+
+PinholeCamera resolveCamera(const CameraArgs &a, const Scene &scene) {
+  auto find = [&](const std::string &name) {
+    if (const Camera *cam = scene.findCamera(name)) return *cam;
+    std::string names;
+    for (const Camera &cam : scene.cameras) names += (names.empty() ? "" : ", ") + cam.name;
+    throw Error(FileLoc{scene.path}, "no camera named '" + name + "' in the scene (cameras: " +
+                                         (names.empty() ? "none" : names) + ")");
+  };
+  std::optional<Camera> picked;
+  if (!a.camera.empty())
+    picked = find(a.camera);
+  else if (scene.render.camera)
+    picked = find(*scene.render.camera);
+  else if (!scene.cameras.empty())
+    picked = scene.cameras.front();
+
+  int fw = 512, fh = 512;
+  if (picked && picked->width > 0 && picked->height > 0)
+    fw = picked->width, fh = picked->height;
+  else if (scene.render.width && scene.render.height)
+    fw = *scene.render.width, fh = *scene.render.height;
+  int w = fw, h = fh;
+  if (a.width && a.height)
+    w = *a.width, h = *a.height;
+  else if (a.width)
+    w = *a.width, h = std::max(1, int(std::lround(double(*a.width) * fh / fw)));
+  else if (a.height)
+    h = *a.height, w = std::max(1, int(std::lround(double(*a.height) * fw / fh)));
+
+  Camera cam = picked ? *picked : frameBounds(scene.bounds, double(w) / double(h));
+  if (a.eye) cam.eye = parseVec3(*a.eye, "--eye");
+  if (a.target) cam.target = parseVec3(*a.target, "--target");
+  if (a.up) cam.up = parseVec3(*a.up, "--up");
+  if (a.fov) cam.vfovDeg = *a.fov;
+  return PinholeCamera(cam, w, h);
+}
+
+}  // namespace hrad::cli

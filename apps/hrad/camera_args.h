@@ -1,0 +1,32 @@
+// Camera options shared by the commands that make images (render, mesh --image, bake views).
+#pragma once
+
+#include "render/camera.h"
+#include "scene/scene.h"
+
+#include <CLI/CLI.hpp>
+
+#include <optional>
+#include <string>
+
+namespace hrad::cli {
+
+struct CameraArgs {
+  std::string camera;  // a camera of the scene file, by name
+  std::optional<int> width, height;
+  std::optional<double> fov;
+  std::optional<std::string> eye, target, up;
+};
+
+void addCameraOptions(CLI::App *cmd, CameraArgs &args);
+
+// The camera by precedence: --camera NAME, the scene's render.camera, its first camera, else a
+// view framing the scene's bounds; then --eye/--target/--up/--fov override its fields. The size:
+// the command line, else the camera's, else the scene's render settings, else 512 x 512 (when
+// only one of width and height is given, the other keeps the fallback's aspect ratio).
+PinholeCamera resolveCamera(const CameraArgs &args, const Scene &scene);
+
+// "X,Y,Z" as three finite numbers; `option` names the option in the error message.
+Vec3 parseVec3(const std::string &text, const char *option);
+
+}  // namespace hrad::cli
