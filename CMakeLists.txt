@@ -46,6 +46,7 @@ add_subdirectory(src/radiosity)
 add_subdirectory(src/image)
 add_subdirectory(src/render)
 add_subdirectory(src/export)
+add_subdirectory(src/bake)
 add_subdirectory(apps/hrad)
 
 if(HRAD_TESTS)

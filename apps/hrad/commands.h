@@ -19,6 +19,7 @@ void addSolveCommands(CLI::App &app, int &exitCode);  // solve, probe
 void addRenderCommand(CLI::App &app, int &exitCode);
 void addRelightCommand(CLI::App &app, int &exitCode);
 void addMeshCommand(CLI::App &app, int &exitCode);  // mesh: exports for inspection
+void addBakeCommand(CLI::App &app, int &exitCode);  // bake: light maps
 
 // hrad solve's choice of solver and --save (cmd_relight.cpp).
 struct SolverChoice {

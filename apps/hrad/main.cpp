@@ -14,6 +14,7 @@ int main(int argc, char **argv) {
   hrad::cli::addRenderCommand(app, exitCode);
   hrad::cli::addRelightCommand(app, exitCode);
   hrad::cli::addMeshCommand(app, exitCode);
+  hrad::cli::addBakeCommand(app, exitCode);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError &e) {

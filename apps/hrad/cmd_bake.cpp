@@ -1,0 +1,115 @@
+// hrad bake: solve a scene and write its light maps (EXR/PNG pages, glTF, manifest).
+#include "commands.h"
+#include "solve_args.h"
+
+#include "bake/bake.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "core/stats.h"
+#include "scene/scene.h"
+
+#include <cmath>
+#include <cstdio>
+
+namespace hrad::cli {
+
+namespace {
+
+struct BakeCommand {
+  std::string scene, output, quantity = "irradiance", mode = "smooth";
+  std::optional<double> texelSize, texelsPerUnit;
+  int padding = 2, maxPage = 2048, directSamples = 64, indirectSamples = 2;
+  SolveArgs solve;
+};
+
+void runBake(const BakeCommand &c, int &exitCode) {
+  Timer total;
+  BakeOptions bo;
+  bo.quantity = parseBakeQuantity(c.quantity);
+  bo.mode = parseBakeMode(c.mode);
+  bo.padding = c.padding;
+  bo.maxPage = c.maxPage;
+  bo.probe = ProbeOptions{c.directSamples, c.indirectSamples};
+  bo.progress = !c.solve.quiet;
+  if (c.texelsPerUnit && !(*c.texelsPerUnit > 0.0))
+    throw Error("--texels-per-unit must be positive");
+
+  SolveEnvironment env(c.solve);
+  Scene scene = loadScene(c.scene);
+  // Texel size: given, or from the density, or about a million texels over the whole surface
+  if (c.texelSize)
+    bo.texelSize = *c.texelSize;
+  else if (c.texelsPerUnit)
+    bo.texelSize = 1.0 / *c.texelsPerUnit;
+  else
+    bo.texelSize = std::sqrt(scene.totalArea() / double(1 << 20));
+  // The atlas is checked before the solve, so a chart too large for a page fails fast
+  buildAtlas(scene, bo.texelSize, bo.padding, bo.maxPage);
+
+  SolverOptions options = resolveSolverOptions(c.solve, scene);
+  options.cancel = env.cancel();
+  Solver solver(scene, options);
+  solver.solve();
+  printSolveSummary(solver);
+  if (solver.stats().cancelled) {
+    logWarning("interrupted: nothing written");
+    exitCode = 130;
+    return;
+  }
+
+  Timer bakeTimer;
+  LightMap map = bakeLightMap(solver, bo);
+  double secondsBake = bakeTimer.seconds();
+  std::vector<std::string> files = writeLightMap(map, solver, c.output);
+  size_t covered = 0, texels = 0;
+  for (size_t p = 0; p < map.pages.size(); ++p) {
+    texels += map.state[p].size();
+    for (uint8_t s : map.state[p]) covered += s == kTexelCovered;
+  }
+  char line[512];
+  std::snprintf(line, sizeof line,
+                "bake: %zu charts on %zu page(s), texel %.4g, %zu covered texels (%.0f%% of the "
+                "pages), %s %s, %.2f s; %zu files in %s; total %.2f s",
+                map.atlas.charts.size(), map.pages.size(), bo.texelSize, covered,
+                texels ? 100.0 * double(covered) / double(texels) : 0.0,
+                bakeQuantityName(bo.quantity), bakeModeName(bo.mode), secondsBake, files.size(),
+                c.output.c_str(), total.seconds());
+  logInfo(line);
+  exitCode = 0;
+}
+
+}  // namespace
+
+void addBakeCommand(CLI::App &app, int &exitCode) {
+  auto bc = std::make_shared<BakeCommand>();
+  CLI::App *cmd = app.add_subcommand("bake", "solve a scene and bake light maps (EXR, PNG, glTF)");
+  cmd->add_option("scene", bc->scene, "scene (.obj or .json)")->required();
+  cmd->add_option("-o,--output", bc->output, "output directory (created if missing)")->required();
+  auto *size = cmd->add_option("--texel-size", bc->texelSize,
+                               "texel edge in scene units (default: ~1M texels in all)")
+                   ->check(CLI::PositiveNumber);
+  cmd->add_option("--texels-per-unit", bc->texelsPerUnit, "texels per scene unit (1/texel size)")
+      ->check(CLI::PositiveNumber)
+      ->excludes(size);
+  cmd->add_option("--padding", bc->padding, "free texels around each chart, dilated (default 2)")
+      ->check(CLI::Range(0, 64));
+  cmd->add_option("--max-page", bc->maxPage,
+                  "largest page side in texels, a power of two "
+                  "(default 2048)")
+      ->check(CLI::Range(16, 16384));
+  cmd->add_option("--quantity", bc->quantity, "irradiance (default) or radiosity")
+      ->check(CLI::IsMember({"irradiance", "radiosity"}));
+  cmd->add_option("--mode", bc->mode,
+                  "smooth (default: interpolated solution) or gather (final gather per texel)")
+      ->check(CLI::IsMember({"smooth", "gather"}));
+  cmd->add_option("--direct-samples", bc->directSamples,
+                  "gather mode: shadow rays per texel per emitter (default 64)")
+      ->check(CLI::Range(1, 65536));
+  cmd->add_option("--indirect-samples", bc->indirectSamples,
+                  "gather mode: rays per texel per leaf (default 2)")
+      ->check(CLI::Range(1, 256));
+  addSolveOptions(cmd, bc->solve);
+  cmd->callback([bc, &exitCode]() { runBake(*bc, exitCode); });
+}
+
+}  // namespace hrad::cli

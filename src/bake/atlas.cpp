@@ -1,0 +1,283 @@
+#include "bake/atlas.h"
+
+#include "core/error.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+
+namespace hrad {
+
+namespace {
+
+struct UnionFind {
+  std::vector<uint32_t> parent;
+  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  uint32_t find(uint32_t a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  }
+  void unite(uint32_t a, uint32_t b) {
+    a = find(a), b = find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  }
+};
+
+// Edges a0a1 and b0b1 are collinear (within tol) and overlap along more than tol
+bool edgesOverlap(const Vec3 &a0, const Vec3 &a1, const Vec3 &b0, const Vec3 &b1, double tol) {
+  Vec3 d = a1 - a0;
+  double len = glm::length(d);
+  if (!(len > tol)) return false;
+  Vec3 u = d / len;
+  double t0 = glm::dot(b0 - a0, u), t1 = glm::dot(b1 - a0, u);
+  if (glm::length(b0 - a0 - t0 * u) > tol || glm::length(b1 - a0 - t1 * u) > tol) return false;
+  return std::min(len, std::max(t0, t1)) - std::max(0.0, std::min(t0, t1)) > tol;
+}
+
+bool patchesShareEdge(const Patch &a, const Patch &b, double tol) {
+  const size_t na = a.vertices.size(), nb = b.vertices.size();
+  for (size_t i = 0; i < na; ++i)
+    for (size_t k = 0; k < nb; ++k)
+      if (edgesOverlap(a.vertices[i], a.vertices[(i + 1) % na], b.vertices[k],
+                       b.vertices[(k + 1) % nb], tol))
+        return true;
+  return false;
+}
+
+Bounds3 patchBounds(const Patch &p) {
+  Bounds3 b;
+  for (const Vec3 &v : p.vertices) b.extend(v);
+  return b;
+}
+
+bool boundsTouch(const Bounds3 &a, const Bounds3 &b, double tol) {
+  for (int k = 0; k < 3; ++k)
+    if (a.lo[k] > b.hi[k] + tol || b.lo[k] > a.hi[k] + tol) return false;
+  return true;
+}
+
+struct Footprint {
+  uint32_t chart;
+  int w, h;  // padded
+};
+
+// Shelf packing of `items` (sorted by height) into a side x side page. Returns the placed ones
+// (positions in px/py) and leaves the rest in `deferred`.
+std::vector<std::array<int, 3>> packShelves(const std::vector<Footprint> &items, int side,
+                                            std::vector<Footprint> &deferred) {
+  std::vector<std::array<int, 3>> placed;  // index into items, x, y
+  int x = 0, shelfY = 0, shelfH = 0;
+  for (size_t i = 0; i < items.size(); ++i) {
+    const Footprint &f = items[i];
+    if (x + f.w > side) {
+      if (f.w > side || shelfY + shelfH + f.h > side) {
+        deferred.push_back(f);
+        continue;
+      }
+      shelfY += shelfH, x = 0, shelfH = 0;
+    }
+    if (shelfY + f.h > side) {
+      deferred.push_back(f);
+      continue;
+    }
+    placed.push_back({int(i), x, shelfY});
+    x += f.w;
+    shelfH = std::max(shelfH, f.h);
+  }
+  return placed;
+}
+
+}  // namespace
+
+std::string chartName(const Scene &scene, const Chart &chart) {
+  uint32_t p = chart.patches.front();
+  return scene.objects[scene.patches[p].object] + "#" + std::to_string(p);
+}
+
+std::vector<Chart> buildCharts(const Scene &scene, double tolerance) {
+  const size_t n = scene.patches.size();
+  const double tol = tolerance > 0.0 ? tolerance : 1e-6 * std::max(scene.bounds.extent(), 1e-300);
+  // Normals within 1 degree: the halves of a slightly non-planar quad, split by the loader, stay
+  // one chart (the shared edge keeps them in one plane along it; the offset test is loose)
+  constexpr double kCosTol = 0.99984;
+  const double planeTol = 1e3 * tol;
+
+  // Union-find over coplanar, same-material, edge-adjacent patches
+  std::vector<Bounds3> bounds(n);
+  for (size_t i = 0; i < n; ++i) bounds[i] = patchBounds(scene.patches[i]);
+  UnionFind uf(n);
+  auto coplanar = [&](const Patch &a, const Patch &b) {
+    return a.material == b.material && glm::dot(a.normal, b.normal) > kCosTol &&
+           std::abs(glm::dot(a.normal, b.vertices[0] - a.vertices[0])) < planeTol;
+  };
+  for (uint32_t i = 0; i < n; ++i)
+    for (uint32_t j = i + 1; j < n; ++j) {
+      const Patch &a = scene.patches[i], &b = scene.patches[j];
+      if (coplanar(a, b) && boundsTouch(bounds[i], bounds[j], tol) && patchesShareEdge(a, b, tol))
+        uf.unite(i, j);
+    }
+
+  // Charts in the order of their first patch
+  std::vector<Chart> charts;
+  std::vector<uint32_t> chartOfRoot(n, kInvalidId);
+  for (uint32_t i = 0; i < n; ++i) {
+    uint32_t r = uf.find(i);
+    if (chartOfRoot[r] == kInvalidId) {
+      chartOfRoot[r] = uint32_t(charts.size());
+      charts.emplace_back();
+    }
+    charts[chartOfRoot[r]].patches.push_back(i);
+  }
+
+  // Frames, polygons in the frame and outline edges
+  for (Chart &c : charts) {
+    const Patch &first = scene.patches[c.patches.front()];
+    c.material = first.material;
+    c.origin = first.origin, c.tangent = first.tangent, c.bitangent = first.bitangent;
+    c.normal = first.normal;
+    // In-plane rotation with the smallest bounding box: the first patch's axes, or an edge
+    // direction of any patch (a floor cut along a rotated box's foot keeps its walls' axes)
+    std::vector<Vec2> points;
+    for (uint32_t p : c.patches)
+      for (const Vec3 &v : scene.patches[p].vertices) points.push_back(c.to2D(v));
+    Vec2 best(1.0, 0.0);
+    auto boxArea = [&](const Vec2 &d) {
+      Bounds2 b;
+      for (const Vec2 &q : points) b.extend(Vec2(d.x * q.x + d.y * q.y, -d.y * q.x + d.x * q.y));
+      return b.area();
+    };
+    double bestArea = boxArea(best);
+    for (uint32_t p : c.patches) {
+      const auto &vs = scene.patches[p].vertices;
+      for (size_t k = 0; k < vs.size(); ++k) {
+        Vec2 d = c.to2D(vs[(k + 1) % vs.size()]) - c.to2D(vs[k]);
+        if (!(glm::length(d) > tol)) continue;
+        d /= glm::length(d);
+        double a = boxArea(d);
+        if (a < bestArea * (1.0 - 1e-9)) best = d, bestArea = a;
+      }
+    }
+    const Vec3 t = c.tangent, b = c.bitangent;
+    c.tangent = best.x * t + best.y * b;
+    c.bitangent = -best.y * t + best.x * b;
+    for (uint32_t p : c.patches) {
+      const Patch &P = scene.patches[p];
+      std::vector<Vec2> poly;
+      for (const Vec3 &v : P.vertices) {
+        poly.push_back(c.to2D(v));
+        c.bounds.extend(poly.back());
+      }
+      std::vector<uint8_t> outline(poly.size(), 1);
+      const size_t m = P.vertices.size();
+      for (size_t k = 0; k < m; ++k)
+        for (uint32_t q : c.patches) {
+          if (q == p) continue;
+          const Patch &Q = scene.patches[q];
+          const size_t mq = Q.vertices.size();
+          for (size_t e = 0; e < mq && outline[k]; ++e)
+            if (edgesOverlap(P.vertices[k], P.vertices[(k + 1) % m], Q.vertices[e],
+                             Q.vertices[(e + 1) % mq], tol))
+              outline[k] = 0;
+        }
+      c.polygons.push_back(std::move(poly));
+      c.outline.push_back(std::move(outline));
+    }
+  }
+  return charts;
+}
+
+Atlas buildAtlas(const Scene &scene, double texelSize, int padding, int maxPage) {
+  if (!(texelSize > 0.0) || !std::isfinite(texelSize))
+    throw Error(FileLoc{scene.path}, "texel size must be a positive number of scene units");
+  if (padding < 0 || padding > 64) throw Error("padding must be in 0..64 texels");
+  if (maxPage < 16 || maxPage > 16384 || (maxPage & (maxPage - 1)) != 0)
+    throw Error("max page size must be a power of two in 16..16384, got " +
+                std::to_string(maxPage));
+  Atlas atlas;
+  atlas.texelSize = texelSize;
+  atlas.padding = padding;
+  atlas.charts = buildCharts(scene);
+  atlas.chartOf.assign(scene.patches.size(), kInvalidId);
+
+  // Texel counts; a chart that cannot fit is an error with a texel size that would fit
+  std::vector<Footprint> items;
+  for (uint32_t ci = 0; ci < atlas.charts.size(); ++ci) {
+    Chart &c = atlas.charts[ci];
+    for (uint32_t p : c.patches) atlas.chartOf[p] = ci;
+    Vec2 size = c.bounds.size() / texelSize;
+    c.width = std::max(1, int(std::ceil(size.x - 1e-6)));
+    c.height = std::max(1, int(std::ceil(size.y - 1e-6)));
+    int big = std::max(c.width, c.height) + 2 * padding;
+    if (big > maxPage) {
+      double fit = texelSize * double(std::max(c.width, c.height)) /
+                   double(std::max(1, maxPage - 2 * padding)) * 1.01;
+      char msg[512];
+      std::snprintf(msg, sizeof msg,
+                    "chart %u (%s, %zu patches) needs %d x %d texels plus %d padding, more than a "
+                    "%d-texel page: use --texel-size %.4g or larger, or a larger --max-page",
+                    ci, chartName(scene, c).c_str(), c.patches.size(), c.width, c.height, padding,
+                    maxPage, fit);
+      throw Error(scene.patches[c.patches.front()].loc, msg);
+    }
+    items.push_back({ci, c.width + 2 * padding, c.height + 2 * padding});
+  }
+  std::stable_sort(items.begin(), items.end(), [](const Footprint &a, const Footprint &b) {
+    return a.h != b.h ? a.h > b.h : a.w > b.w;
+  });
+
+  // Fill pages of maxPage, then shrink each to the smallest power of two that holds its charts
+  while (!items.empty()) {
+    std::vector<Footprint> deferred;
+    auto placed = packShelves(items, maxPage, deferred);
+    HRAD_CHECK(!placed.empty());
+    std::vector<Footprint> mine;
+    for (const auto &pl : placed) mine.push_back(items[size_t(pl[0])]);
+    int side = maxPage;
+    std::vector<std::array<int, 3>> best = placed;
+    for (int s = 16; s < maxPage; s *= 2) {
+      std::vector<Footprint> rest;
+      auto trial = packShelves(mine, s, rest);
+      if (rest.empty()) {
+        side = s, best = trial;
+        break;
+      }
+    }
+    const std::vector<Footprint> &order = side == maxPage ? items : mine;
+    const int page = int(atlas.pageSizes.size());
+    for (const auto &pl : best) {
+      Chart &c = atlas.charts[order[size_t(pl[0])].chart];
+      c.page = page, c.x = pl[1] + padding, c.y = pl[2] + padding;
+    }
+    atlas.pageSizes.push_back(side);
+    items = std::move(deferred);
+  }
+  return atlas;
+}
+
+Vec2 Atlas::toPage(uint32_t chart, const Vec2 &q) const {
+  const Chart &c = charts[chart];
+  return {double(c.x) + (q.x - c.bounds.lo.x) / texelSize,
+          double(c.y + c.height) - (q.y - c.bounds.lo.y) / texelSize};
+}
+
+Vec2 Atlas::fromPage(uint32_t chart, const Vec2 &pixel) const {
+  const Chart &c = charts[chart];
+  return {c.bounds.lo.x + (pixel.x - double(c.x)) * texelSize,
+          c.bounds.lo.y + (double(c.y + c.height) - pixel.y) * texelSize};
+}
+
+Vec2 Atlas::texelCenter(uint32_t chart, int i, int j) const {
+  const Chart &c = charts[chart];
+  return c.bounds.lo + Vec2(double(i) + 0.5, double(j) + 0.5) * texelSize;
+}
+
+Vec2 Atlas::uv(uint32_t patch, const Vec3 &p) const {
+  uint32_t ci = chartOf[patch];
+  const Chart &c = charts[ci];
+  double side = double(pageSizes[size_t(c.page)]);
+  return toPage(ci, c.to2D(p)) / side;
+}
+
+}  // namespace hrad
