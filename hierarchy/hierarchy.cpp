@@ -115,8 +115,14 @@ const mesh::Region &Hierarchy::region(uint32_t id, mesh::Region &scratch) const 
 
 void Hierarchy::polygons3D(uint32_t id, std::vector<std::vector<Vec3>> &out) const {
   const Patch &P = patchOf(id);
-  mesh::Region scratch;
-  for (const mesh::Ring &ring : region(id, scratch).rings) {
+  const Element &e = elements_[id];
+  if (e.region == kInvalidId) {
+    // The whole cell: one rectangle, without building a Region
+    out.push_back({P.to3D(e.cell.lo), P.to3D({e.cell.hi.x, e.cell.lo.y}), P.to3D(e.cell.hi),
+                   P.to3D({e.cell.lo.x, e.cell.hi.y})});
+    return;
+  }
+  for (const mesh::Ring &ring : regions_[e.region].rings) {
     std::vector<Vec3> poly;
     poly.reserve(ring.size());
     for (const Vec2 &q : ring) poly.push_back(P.to3D(q));
@@ -154,9 +160,9 @@ void Hierarchy::stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> 
   points.clear();
   uint64_t h = hashIds(id, seed);
   uint32_t s0 = uint32_t(h), s1 = uint32_t(h >> 32);
-  mesh::Region scratch;
-  const mesh::Region &r = region(id, scratch);
-  // Cumulative triangle areas for picking a triangle with the first coordinate
+  // Cumulative triangle areas of a clipped region, for picking a triangle with the first coordinate
+  static const mesh::Region kNoRegion;
+  const mesh::Region &r = e.region == kInvalidId ? kNoRegion : regions_[e.region];
   double total = 0.0;
   double cdf[64];
   size_t nt = std::min<size_t>(r.triangles.size(), 64);
