@@ -11,6 +11,8 @@ jobs=$(nproc)
 
 bash scripts/install-deps.sh
 export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
+# Paths relative to the checkout, so clones in other folders share the cache
+export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=true
 
 echo "== release build (warnings are errors)"
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DHRAD_WERROR=ON
@@ -19,8 +21,9 @@ ctest --test-dir build --output-on-failure -j "$jobs"
 
 if [ "$ci" = 1 ]; then
   echo "== AddressSanitizer + UndefinedBehaviorSanitizer build"
-  cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRAD_WERROR=ON \
-        -DHRAD_SANITIZE=ON -DHRAD_BENCH=OFF
+  # -O1 with line tables only: sanitizer builds of the CGAL sources are slow enough
+  cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+        -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DHRAD_WERROR=ON -DHRAD_SANITIZE=ON -DHRAD_BENCH=OFF
   cmake --build build-asan -j "$jobs"
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build-asan --output-on-failure -j "$jobs"
