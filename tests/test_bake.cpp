@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include "bake/bake.h"
+#include "render/render.h"
 #include "render/smooth.h"
 #include "scene/scene.h"
 #include "test_util.h"
@@ -291,7 +292,8 @@ TEST_CASE("no texel behind a wall picks up light") {
           litMax = std::max(litMax, l);
         }
       }
-    INFO("mode " << bakeModeName(mode) << ": lit max " << litMax << ", dark max " << darkMax);
+    INFO("mode " << std::string(bakeModeName(mode)) << ": lit max " << litMax << ", dark max "
+                 << darkMax);
     CHECK(dark > 0);
     CHECK(litMax > 0.0);
     CHECK(darkMax <= 1e-6 * litMax);
@@ -343,4 +345,50 @@ TEST_CASE("bake output: EXR and PNG pages, manifest, glTF re-read by assimp with
       CHECK(uv.y <= 1.0f);
     }
   }
+}
+
+TEST_CASE("bilinear light-map lookups match the smooth solution at visible points") {
+  Solved s = solve(test::sourceDir() + "/scenes/cornell-box/cornell-box.json");
+  REQUIRE(s.scene->findCamera("") != nullptr);
+  PinholeCamera camera(*s.scene->findCamera(""), 64, 64);
+  SmoothRadiosity smooth(*s.solver);
+  for (BakeQuantity quantity : {BakeQuantity::Irradiance, BakeQuantity::Radiosity}) {
+    BakeOptions o;
+    o.texelSize = 5.0;
+    o.quantity = quantity;
+    LightMap map = bakeLightMap(*s.solver, o);
+    double sum = 0.0;
+    size_t n = 0, far = 0;
+    for (int y = 0; y < camera.height(); ++y)
+      for (int x = 0; x < camera.width(); ++x) {
+        Ray ray = camera.generateRay(x + 0.5, y + 0.5);
+        RayHit hit = s.solver->visibility().intersect(ray.origin, ray.dir);
+        if (!hit.hit || !hit.frontFace ||
+            s.scene->materialOf(s.scene->patches[hit.patch]).isEmitter())
+          continue;
+        SmoothRadiosity::Value v =
+            smooth.lookup(hit.patch, s.scene->patches[hit.patch].to2D(hit.point));
+        double want = luminance(quantity == BakeQuantity::Irradiance ? v.irradiance : v.radiosity);
+        double got = luminance(sampleLightMap(map, hit.patch, hit.point));
+        double rel = std::abs(got - want) / std::max(want, 1e-12);
+        sum += rel, ++n, far += rel > 0.1;
+      }
+    INFO(std::string(bakeQuantityName(quantity))
+         << ": mean relative difference " << sum / double(n) << ", " << far << " of " << n
+         << " points beyond 10%");
+    CHECK(n > 2000);
+    CHECK(sum / double(n) < 0.02);
+    CHECK(double(far) < 0.02 * double(n));
+  }
+  // The view through the camera shows those lookups: its mean is that of the smooth render
+  // within the antialiasing differences at the light's edges
+  RenderOptions ro;
+  ro.mode = RenderMode::Smooth;
+  ro.spp = 4;
+  ro.progress = false;
+  BakeOptions o;
+  o.texelSize = 5.0;
+  Image view = renderLightMapView(bakeLightMap(*s.solver, o), *s.solver, camera, 4);
+  Image reference = Renderer(*s.solver, ro).render(camera);
+  CHECK(std::abs(luminance(view.mean()) / luminance(reference.mean()) - 1.0) < 0.1);
 }

@@ -1,4 +1,5 @@
 // hrad bake: solve a scene and write its light maps (EXR/PNG pages, glTF, manifest).
+#include "camera_args.h"
 #include "commands.h"
 #include "solve_args.h"
 
@@ -6,19 +7,24 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "core/stats.h"
+#include "image/exr.h"
+#include "image/png.h"
 #include "scene/scene.h"
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 namespace hrad::cli {
 
 namespace {
 
 struct BakeCommand {
-  std::string scene, output, quantity = "irradiance", mode = "smooth";
+  std::string scene, output, quantity = "irradiance", mode = "smooth", view;
   std::optional<double> texelSize, texelsPerUnit;
-  int padding = 2, maxPage = 2048, directSamples = 64, indirectSamples = 2;
+  int padding = 2, maxPage = 2048, directSamples = 64, indirectSamples = 2, viewSpp = 4;
+  std::optional<double> exposure;
+  CameraArgs camera;
   SolveArgs solve;
 };
 
@@ -34,8 +40,15 @@ void runBake(const BakeCommand &c, int &exitCode) {
   if (c.texelsPerUnit && !(*c.texelsPerUnit > 0.0))
     throw Error("--texels-per-unit must be positive");
 
+  std::string viewExt = std::filesystem::path(c.view).extension().string();
+  for (char &ch : viewExt) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  if (!c.view.empty() && viewExt != ".png" && viewExt != ".exr")
+    throw Error(FileLoc{c.view}, "--view writes .png or .exr, got '" + viewExt + "'");
+
   SolveEnvironment env(c.solve);
   Scene scene = loadScene(c.scene);
+  std::optional<PinholeCamera> camera;
+  if (!c.view.empty()) camera = resolveCamera(c.camera, scene);
   // Texel size: given, or from the density, or about a million texels over the whole surface
   if (c.texelSize)
     bo.texelSize = *c.texelSize;
@@ -61,6 +74,19 @@ void runBake(const BakeCommand &c, int &exitCode) {
   LightMap map = bakeLightMap(solver, bo);
   double secondsBake = bakeTimer.seconds();
   std::vector<std::string> files = writeLightMap(map, solver, c.output);
+  if (camera) {
+    // The baked scene as an engine shows it: light-map lookups at the primary hits
+    Image view = renderLightMapView(map, solver, *camera, c.viewSpp);
+    if (viewExt == ".exr") {
+      writeEXR(c.view, view, true);
+    } else {
+      ToneMap tm;
+      tm.autoExposure = !c.exposure;
+      tm.exposureEV = c.exposure.value_or(0.0);
+      writePNG(c.view, view, tm);
+    }
+    files.push_back(c.view);
+  }
   size_t covered = 0, texels = 0;
   for (size_t p = 0; p < map.pages.size(); ++p) {
     texels += map.state[p].size();
@@ -108,6 +134,13 @@ void addBakeCommand(CLI::App &app, int &exitCode) {
   cmd->add_option("--indirect-samples", bc->indirectSamples,
                   "gather mode: rays per texel per leaf (default 2)")
       ->check(CLI::Range(1, 256));
+  cmd->add_option("--view", bc->view,
+                  "also write the baked scene through the camera, from light-map lookups (.png "
+                  "or .exr)");
+  cmd->add_option("--view-spp", bc->viewSpp, "--view: samples per pixel (default 4)")
+      ->check(CLI::Range(1, 1024));
+  cmd->add_option("--exposure", bc->exposure, "--view PNG exposure in EV (default: automatic)");
+  addCameraOptions(cmd, bc->camera);
   addSolveOptions(cmd, bc->solve);
   cmd->callback([bc, &exitCode]() { runBake(*bc, exitCode); });
 }

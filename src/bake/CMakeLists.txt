@@ -1,4 +1,4 @@
 hrad_add_library(hrad_bake
-  SOURCES atlas.cpp bake.cpp output.cpp
+  SOURCES atlas.cpp bake.cpp output.cpp view.cpp
   DEPS hrad_render hrad_radiosity hrad_image TBB::tbb
   PRIVATE_DEPS nlohmann_json::nlohmann_json)

@@ -24,6 +24,7 @@
 #include "image/image.h"
 #include "radiosity/probe.h"
 #include "radiosity/solver.h"
+#include "render/camera.h"
 
 #include <cstdint>
 #include <string>
@@ -94,6 +95,17 @@ LightMap bakeLightMap(const Solver &solver, const BakeOptions &options);
 // Fills up to `rings` rings of empty texels around filled ones (8-neighbour mean), marking them
 // kTexelDilated.
 void dilate(Image &page, std::vector<uint8_t> &state, int rings);
+
+// The light map's value (W/m^2) at world point p of a patch, bilinearly filtered as a GPU would
+// (texel centres at half-integer page coordinates, clamped at the page border).
+RGB sampleLightMap(const LightMap &map, uint32_t patch, const Vec3 &p);
+
+// The baked scene seen through a camera, as an engine displays it: each primary hit shows the
+// radiance from the light map, (E + rho H) / pi for irradiance maps, B / pi for radiosity maps
+// (W sr^-1 m^-2); misses and back faces are black. spp: a k x k grid of samples per pixel with
+// k = round(sqrt(spp)) >= 1. Deterministic; parallel over rows.
+Image renderLightMapView(const LightMap &map, const Solver &solver, const PinholeCamera &camera,
+                         int spp = 4);
 
 // Writes into dir (created if missing): page_<k>.exr (linear, half float), page_<k>.png (one
 // auto exposure shared by all pages), scene.gltf + scene.bin (TEXCOORD_0: patch frame in scene
