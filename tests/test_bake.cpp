@@ -83,6 +83,24 @@ std::string wallScene() {
   return b.write("bake-wall");
 }
 
+// A closed box (five faces, no bottom) standing on a lit floor, turned 30 degrees so its foot
+// crosses the texel grid
+std::string boxScene() {
+  test::ObjBuilder b;
+  b.material("white", V(0.5));
+  b.material("light", V(0.0), V(10.0));
+  b.rect("white", V(-1, 0, -1), V(0, 0, 2), V(2, 0, 0));
+  b.rect("light", V(-0.2, 1.5, -0.2), V(0.4, 0, 0), V(0, 0, 0.4));
+  const double c = std::cos(0.5236), s = std::sin(0.5236);
+  const V u(0.6 * c, 0, 0.6 * s), w(-0.6 * s, 0, 0.6 * c), h(0, 0.4, 0), o(-0.1, 0, -0.35);
+  b.rect("white", o + h, w, u);  // top, +y
+  b.rect("white", o, h, u);      // the four sides, facing out
+  b.rect("white", o + u, h, w);
+  b.rect("white", o + u + w, h, -u);
+  b.rect("white", o + w, h, -w);
+  return b.write("bake-box");
+}
+
 uint32_t chartWithNormal(const Atlas &atlas, const V &n) {
   for (uint32_t c = 0; c < atlas.charts.size(); ++c)
     if (glm::dot(atlas.charts[c].normal, n) > 0.999) return c;
@@ -298,6 +316,35 @@ TEST_CASE("no texel behind a wall picks up light") {
     CHECK(litMax > 0.0);
     CHECK(darkMax <= 1e-6 * litMax);
   }
+}
+
+TEST_CASE("floor texels at a box's foot take the visible floor's value, not the hidden one") {
+  Solved s = solve(boxScene());
+  BakeOptions o;
+  o.texelSize = 0.05;
+  LightMap map = bakeLightMap(*s.solver, o);
+  const uint32_t c = chartWithNormal(map.atlas, V(0, 1, 0));
+  const Chart &C = map.atlas.charts[c];
+  // The floor is one chart; the piece under the box is hidden, the rest visible
+  REQUIRE(C.patches.size() >= 2);
+  size_t hidden = 0;
+  for (size_t k = 0; k < C.patches.size(); ++k) hidden += C.hidden[k];
+  CHECK(hidden == 1);
+  double minLit = std::numeric_limits<double>::infinity();
+  size_t covered = 0;
+  for (int j = 0; j < C.height; ++j)
+    for (int i = 0; i < C.width; ++i) {
+      const TexelSample &t = map.sample(c, i, j);
+      if (t.patch == kInvalidId) continue;
+      ++covered;
+      size_t k = size_t(std::find(C.patches.begin(), C.patches.end(), t.patch) - C.patches.begin());
+      CHECK(!C.hidden[k]);
+      minLit = std::min(
+          minLit, luminance(map.pages[size_t(C.page)].pixel(map.pixelX(c, i), map.pixelY(c, j))));
+    }
+  CHECK(covered > 1000);
+  // Every sampled floor point sees part of the light: none is black
+  CHECK(minLit > 0.0);
 }
 
 TEST_CASE("bake output: EXR and PNG pages, manifest, glTF re-read by assimp with both UV sets") {

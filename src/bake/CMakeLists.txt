@@ -1,4 +1,2 @@
-hrad_add_library(hrad_bake
-  SOURCES atlas.cpp bake.cpp output.cpp view.cpp
-  DEPS hrad_render hrad_radiosity hrad_image TBB::tbb
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+hrad_add_library(hrad_bake SOURCES atlas.cpp bake.cpp output.cpp view.cpp DEPS hrad_render
+                     hrad_radiosity hrad_image TBB::tbb PRIVATE_DEPS nlohmann_json::nlohmann_json)

@@ -89,7 +89,67 @@ std::vector<std::array<int, 3>> packShelves(const std::vector<Footprint> &items,
   return placed;
 }
 
+// Outline flags: an edge is on the outline unless an edge of another visible patch of the chart
+// overlaps it
+void computeOutline(const Scene &scene, Chart &c, double tol) {
+  c.outline.clear();
+  for (size_t a = 0; a < c.patches.size(); ++a) {
+    const Patch &P = scene.patches[c.patches[a]];
+    const size_t m = P.vertices.size();
+    std::vector<uint8_t> outline(m, 1);
+    for (size_t k = 0; k < m; ++k)
+      for (size_t b = 0; b < c.patches.size() && outline[k]; ++b) {
+        if (b == a || c.hidden[b]) continue;
+        const Patch &Q = scene.patches[c.patches[b]];
+        const size_t mq = Q.vertices.size();
+        for (size_t e = 0; e < mq && outline[k]; ++e)
+          if (edgesOverlap(P.vertices[k], P.vertices[(k + 1) % m], Q.vertices[e],
+                           Q.vertices[(e + 1) % mq], tol))
+            outline[k] = 0;
+      }
+    c.outline.push_back(std::move(outline));
+  }
+}
+
+double sceneTolerance(const Scene &scene) {
+  return 1e-6 * std::max(scene.bounds.extent(), 1e-300);
+}
+
 }  // namespace
+
+void hideEnclosedPatches(const Scene &scene, const Visibility &visibility, Atlas &atlas) {
+  const double tol = sceneTolerance(scene);
+  for (Chart &c : atlas.charts) {
+    std::vector<uint8_t> hidden(c.patches.size(), 0);
+    for (size_t k = 0; k < c.patches.size(); ++k) {
+      // Five rays from the area centroid, lifted off the surface: all must hit back faces
+      const Patch &P = scene.patches[c.patches[k]];
+      Vec2 centroid(0.0);
+      double area = 0.0;
+      for (size_t v = 0; v < P.polygon.size(); ++v) {
+        const Vec2 &a = P.polygon[v], &b = P.polygon[(v + 1) % P.polygon.size()];
+        double w = cross2(a, b);
+        centroid += w * (a + b), area += w;
+      }
+      if (!(std::abs(area) > 0.0)) continue;
+      const Vec3 x = P.to3D(centroid / (3.0 * area)) + P.normal * (4.0 * visibility.epsilon());
+      const Vec3 dirs[5] = {P.normal, P.normal + P.tangent, P.normal - P.tangent,
+                            P.normal + P.bitangent, P.normal - P.bitangent};
+      bool enclosed = true;
+      for (const Vec3 &d : dirs) {
+        RayHit hit = visibility.intersect(x, d);
+        if (!hit.hit || hit.frontFace) {
+          enclosed = false;
+          break;
+        }
+      }
+      hidden[k] = enclosed;
+    }
+    if (std::count(hidden.begin(), hidden.end(), uint8_t(1)) == ptrdiff_t(hidden.size())) continue;
+    c.hidden = std::move(hidden);
+    computeOutline(scene, c, tol);
+  }
+}
 
 std::string chartName(const Scene &scene, const Chart &chart) {
   uint32_t p = chart.patches.front();
@@ -98,7 +158,7 @@ std::string chartName(const Scene &scene, const Chart &chart) {
 
 std::vector<Chart> buildCharts(const Scene &scene, double tolerance) {
   const size_t n = scene.patches.size();
-  const double tol = tolerance > 0.0 ? tolerance : 1e-6 * std::max(scene.bounds.extent(), 1e-300);
+  const double tol = tolerance > 0.0 ? tolerance : sceneTolerance(scene);
   // Normals within 1 degree: the halves of a slightly non-planar quad, split by the loader, stay
   // one chart (the shared edge keeps them in one plane along it; the offset test is loose)
   constexpr double kCosTol = 0.99984;
@@ -169,21 +229,10 @@ std::vector<Chart> buildCharts(const Scene &scene, double tolerance) {
         poly.push_back(c.to2D(v));
         c.bounds.extend(poly.back());
       }
-      std::vector<uint8_t> outline(poly.size(), 1);
-      const size_t m = P.vertices.size();
-      for (size_t k = 0; k < m; ++k)
-        for (uint32_t q : c.patches) {
-          if (q == p) continue;
-          const Patch &Q = scene.patches[q];
-          const size_t mq = Q.vertices.size();
-          for (size_t e = 0; e < mq && outline[k]; ++e)
-            if (edgesOverlap(P.vertices[k], P.vertices[(k + 1) % m], Q.vertices[e],
-                             Q.vertices[(e + 1) % mq], tol))
-              outline[k] = 0;
-        }
       c.polygons.push_back(std::move(poly));
-      c.outline.push_back(std::move(outline));
     }
+    c.hidden.assign(c.patches.size(), 0);
+    computeOutline(scene, c, tol);
   }
   return charts;
 }

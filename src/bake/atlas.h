@@ -21,6 +21,7 @@
 
 #include "core/math.h"
 #include "scene/scene.h"
+#include "visibility/visibility.h"
 
 #include <cstdint>
 #include <vector>
@@ -36,6 +37,10 @@ struct Chart {
   // patch of this chart).
   std::vector<std::vector<Vec2>> polygons;
   std::vector<std::vector<uint8_t>> outline;
+  // Per patch: 1 if it lies inside a closed object (the floor under a box, the ceiling behind a
+  // light): never seen, so texels take no values from it (hideEnclosedPatches). The outline
+  // treats hidden patches as absent.
+  std::vector<uint8_t> hidden;
   Bounds2 bounds;               // of the polygons, in the frame
   int width = 0, height = 0;    // texels, >= 1
   int page = -1, x = 0, y = 0;  // top-left texel of the chart (inside the padding) in its page
@@ -73,6 +78,11 @@ std::vector<Chart> buildCharts(const Scene &scene, double tolerance = 0.0);
 // [16, 16384]; padding in [0, 64]. Throws hrad::Error naming the chart and suggesting a texel size
 // if a chart does not fit in a page, or for parameters out of range.
 Atlas buildAtlas(const Scene &scene, double texelSize, int padding, int maxPage);
+
+// Marks the patches whose area centroid, lifted a hair along the normal, sees only back faces on
+// five rays (the normal and four directions 45 degrees off it): the patch is enclosed by an object
+// standing on it. A chart whose patches would all be hidden keeps them all. Updates outlines.
+void hideEnclosedPatches(const Scene &scene, const Visibility &visibility, Atlas &atlas);
 
 // "<object>#<patch>" of the chart's first patch, for messages and names.
 std::string chartName(const Scene &scene, const Chart &chart);
