@@ -37,9 +37,9 @@ struct Chart {
   // patch of this chart).
   std::vector<std::vector<Vec2>> polygons;
   std::vector<std::vector<uint8_t>> outline;
-  // Per patch: 1 if it lies inside a closed object (the floor under a box, the ceiling behind a
-  // light): never seen, so texels take no values from it (hideEnclosedPatches). The outline
-  // treats hidden patches as absent.
+  // Per patch: 1 if it lies inside a closed object (the piece of floor under a box): never seen, so
+  // texels take no values from it (hideEnclosedPatches). The outline treats hidden patches as
+  // absent.
   std::vector<uint8_t> hidden;
   Bounds2 bounds;               // of the polygons, in the frame
   int width = 0, height = 0;    // texels, >= 1
