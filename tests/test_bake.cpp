@@ -169,7 +169,7 @@ TEST_CASE("a chart larger than a page is an error suggesting a texel size") {
   }
 }
 
-TEST_CASE("coplanar edge-adjacent quads and contact-cut pieces form one chart") {
+TEST_CASE("charts join coplanar neighbours, but not across a wall standing between them") {
   Scene four = loadScene(fourQuadScene());
   std::vector<Chart> charts = buildCharts(four);
   CHECK(charts.size() == 2);
@@ -179,13 +179,25 @@ TEST_CASE("coplanar edge-adjacent quads and contact-cut pieces form one chart") 
     for (uint8_t o : outline) interior += o == 0;
     CHECK(interior == 2);  // each quad shares two edges with its neighbours
   }
-  // The wall's foot cuts the floor into pieces; they stay one chart
+  // The wall's foot cuts the floor in two; the wall stands on their shared edge: two charts
   Scene wall = loadScene(wallScene());
-  size_t floorPatches = 0;
-  for (const Patch &P : wall.patches) floorPatches += P.normal.y > 0.999;
-  CHECK(floorPatches >= 2);
+  std::vector<uint32_t> floorCharts;
   Atlas atlas = buildAtlas(wall, 0.1, 2, 2048);
-  CHECK(atlas.charts[chartWithNormal(atlas, V(0, 1, 0))].patches.size() == floorPatches);
+  for (uint32_t c = 0; c < atlas.charts.size(); ++c)
+    if (atlas.charts[c].normal.y > 0.999) floorCharts.push_back(c);
+  REQUIRE(floorCharts.size() == 2);
+  for (uint32_t c : floorCharts) CHECK(atlas.charts[c].patches.size() == 1);
+  // A box cuts the floor along the chords through its foot: the pieces around it join along the
+  // chords' free parts, the piece under the box stays apart
+  Scene box = loadScene(boxScene());
+  size_t floorPatches = 0;
+  for (const Patch &P : box.patches) floorPatches += P.normal.y > 0.999 && P.vertices[0].y < 1e-9;
+  CHECK(floorPatches >= 5);
+  std::vector<size_t> sizes;
+  for (const Chart &c : buildCharts(box))
+    if (c.normal.y > 0.999 && c.origin.y < 1e-9) sizes.push_back(c.patches.size());
+  std::sort(sizes.begin(), sizes.end());
+  CHECK(sizes == std::vector<size_t>{1, floorPatches - 1});
 }
 
 TEST_CASE("smooth texels equal SmoothRadiosity at the texel's world point") {
@@ -292,44 +304,63 @@ TEST_CASE("no texel behind a wall picks up light") {
     o.texelSize = mode == BakeMode::Smooth ? 0.05 : 0.2;
     o.mode = mode;
     LightMap map = bakeLightMap(*s.solver, o);
-    const uint32_t c = chartWithNormal(map.atlas, V(0, 1, 0));
-    const Chart &C = map.atlas.charts[c];
-    double litMax = 0.0, darkMax = 0.0;
+    double litMax = 0.0, darkMax = 0.0, darkLookup = 0.0;
     size_t dark = 0;
-    for (int j = 0; j < C.height; ++j)
-      for (int i = 0; i < C.width; ++i) {
-        const TexelSample &t = map.sample(c, i, j);
-        if (t.patch == kInvalidId) continue;
-        double l = luminance(map.pages[size_t(C.page)].pixel(map.pixelX(c, i), map.pixelY(c, j)));
-        Vec3 centre = C.to3D(map.atlas.texelCenter(c, i, j));
-        if (centre.x < 0.0) {
-          ++dark;
-          darkMax = std::max(darkMax, l);
-          CHECK(t.p.x < 0.0);
-        } else {
-          litMax = std::max(litMax, l);
+    for (uint32_t c = 0; c < map.atlas.charts.size(); ++c) {
+      const Chart &C = map.atlas.charts[c];
+      if (C.normal.y < 0.999) continue;
+      for (int j = 0; j < C.height; ++j)
+        for (int i = 0; i < C.width; ++i) {
+          const TexelSample &t = map.sample(c, i, j);
+          if (t.patch == kInvalidId) continue;
+          double l = luminance(map.pages[size_t(C.page)].pixel(map.pixelX(c, i), map.pixelY(c, j)));
+          Vec3 centre = C.to3D(map.atlas.texelCenter(c, i, j));
+          if (centre.x < 0.0) {
+            ++dark;
+            darkMax = std::max(darkMax, l);
+            CHECK(t.p.x < 0.0);
+          } else {
+            litMax = std::max(litMax, l);
+          }
         }
-      }
+    }
+    // Bilinear lookups just behind the wall's foot see no light either
+    const uint32_t floorPatch = [&] {
+      for (uint32_t p = 0; p < s.scene->patches.size(); ++p)
+        if (s.scene->patches[p].normal.y > 0.999 && s.scene->patches[p].vertices[0].x < 0.0 &&
+            s.scene->patches[p].vertices[1].x < 0.0)
+          return p;
+      return kInvalidId;
+    }();
+    REQUIRE(floorPatch != kInvalidId);
+    for (double z = -0.95; z < 1.0; z += 0.1)
+      for (double x : {-1e-3, -0.25 * o.texelSize, -0.5 * o.texelSize, -o.texelSize})
+        darkLookup =
+            std::max(darkLookup, luminance(sampleLightMap(map, floorPatch, Vec3(x, 0.0, z))));
     INFO("mode " << std::string(bakeModeName(mode)) << ": lit max " << litMax << ", dark max "
-                 << darkMax);
+                 << darkMax << ", lookups behind the wall " << darkLookup);
     CHECK(dark > 0);
     CHECK(litMax > 0.0);
     CHECK(darkMax <= 1e-6 * litMax);
+    CHECK(darkLookup <= 1e-6 * litMax);
   }
 }
 
-TEST_CASE("floor texels at a box's foot take the visible floor's value, not the hidden one") {
+TEST_CASE("floor texels at a box's foot take the visible floor's value") {
   Solved s = solve(boxScene());
   BakeOptions o;
   o.texelSize = 0.05;
   LightMap map = bakeLightMap(*s.solver, o);
-  const uint32_t c = chartWithNormal(map.atlas, V(0, 1, 0));
+  // The floor chart around the box (the one with the most patches)
+  uint32_t c = kInvalidId;
+  for (uint32_t k = 0; k < map.atlas.charts.size(); ++k)
+    if (map.atlas.charts[k].normal.y > 0.999 &&
+        (c == kInvalidId ||
+         map.atlas.charts[k].patches.size() > map.atlas.charts[c].patches.size()))
+      c = k;
+  REQUIRE(c != kInvalidId);
   const Chart &C = map.atlas.charts[c];
-  // The floor is one chart; the piece under the box is hidden, the rest visible
-  REQUIRE(C.patches.size() >= 2);
-  size_t hidden = 0;
-  for (size_t k = 0; k < C.patches.size(); ++k) hidden += C.hidden[k];
-  CHECK(hidden == 1);
+  REQUIRE(C.patches.size() >= 4);
   double minLit = std::numeric_limits<double>::infinity();
   size_t covered = 0;
   for (int j = 0; j < C.height; ++j)
@@ -337,13 +368,11 @@ TEST_CASE("floor texels at a box's foot take the visible floor's value, not the 
       const TexelSample &t = map.sample(c, i, j);
       if (t.patch == kInvalidId) continue;
       ++covered;
-      size_t k = size_t(std::find(C.patches.begin(), C.patches.end(), t.patch) - C.patches.begin());
-      CHECK(!C.hidden[k]);
       minLit = std::min(
           minLit, luminance(map.pages[size_t(C.page)].pixel(map.pixelX(c, i), map.pixelY(c, j))));
     }
   CHECK(covered > 1000);
-  // Every sampled floor point sees part of the light: none is black
+  // Every sampled floor point sees part of the light: none is black, not even at the box's foot
   CHECK(minLit > 0.0);
 }
 

@@ -25,24 +25,51 @@ struct UnionFind {
   }
 };
 
-// Edges a0a1 and b0b1 are collinear (within tol) and overlap along more than tol
-bool edgesOverlap(const Vec3 &a0, const Vec3 &a1, const Vec3 &b0, const Vec3 &b1, double tol) {
+// Edges a0a1 and b0b1 are collinear (within tol) and overlap along more than tol; the overlap is
+// a0 + [t0, t1] * (a1 - a0) / |a1 - a0|
+bool edgesOverlap(const Vec3 &a0, const Vec3 &a1, const Vec3 &b0, const Vec3 &b1, double tol,
+                  double *t0 = nullptr, double *t1 = nullptr) {
   Vec3 d = a1 - a0;
   double len = glm::length(d);
   if (!(len > tol)) return false;
   Vec3 u = d / len;
-  double t0 = glm::dot(b0 - a0, u), t1 = glm::dot(b1 - a0, u);
-  if (glm::length(b0 - a0 - t0 * u) > tol || glm::length(b1 - a0 - t1 * u) > tol) return false;
-  return std::min(len, std::max(t0, t1)) - std::max(0.0, std::min(t0, t1)) > tol;
+  double s0 = glm::dot(b0 - a0, u), s1 = glm::dot(b1 - a0, u);
+  if (glm::length(b0 - a0 - s0 * u) > tol || glm::length(b1 - a0 - s1 * u) > tol) return false;
+  double lo = std::max(0.0, std::min(s0, s1)), hi = std::min(len, std::max(s0, s1));
+  if (t0) *t0 = lo, *t1 = hi;
+  return hi - lo > tol;
 }
 
-bool patchesShareEdge(const Patch &a, const Patch &b, double tol) {
+Bounds3 patchBounds(const Patch &p);
+bool boundsTouch(const Bounds3 &a, const Bounds3 &b, double tol);
+
+// Patches a and b share an edge on which no other, non-parallel surface stands (a wall standing
+// on the line between two floor pieces keeps them apart: merged, bilinear filtering would carry
+// light under the wall)
+bool shareFreeEdge(const Scene &scene, const std::vector<Bounds3> &bounds, uint32_t ia, uint32_t ib,
+                   double tol, double cosTol) {
+  const Patch &a = scene.patches[ia], &b = scene.patches[ib];
   const size_t na = a.vertices.size(), nb = b.vertices.size();
   for (size_t i = 0; i < na; ++i)
-    for (size_t k = 0; k < nb; ++k)
-      if (edgesOverlap(a.vertices[i], a.vertices[(i + 1) % na], b.vertices[k],
-                       b.vertices[(k + 1) % nb], tol))
-        return true;
+    for (size_t k = 0; k < nb; ++k) {
+      const Vec3 &a0 = a.vertices[i], &a1 = a.vertices[(i + 1) % na];
+      double t0 = 0.0, t1 = 0.0;
+      if (!edgesOverlap(a0, a1, b.vertices[k], b.vertices[(k + 1) % nb], tol, &t0, &t1)) continue;
+      const Vec3 u = glm::normalize(a1 - a0), s0 = a0 + t0 * u, s1 = a0 + t1 * u;
+      Bounds3 sb;
+      sb.extend(s0), sb.extend(s1);
+      bool stoodOn = false;
+      for (uint32_t ic = 0; ic < scene.patches.size() && !stoodOn; ++ic) {
+        const Patch &c = scene.patches[ic];
+        if (ic == ia || ic == ib || std::abs(glm::dot(c.normal, a.normal)) > cosTol ||
+            !boundsTouch(bounds[ic], sb, tol))
+          continue;
+        const size_t nc = c.vertices.size();
+        for (size_t e = 0; e < nc && !stoodOn; ++e)
+          stoodOn = edgesOverlap(s0, s1, c.vertices[e], c.vertices[(e + 1) % nc], tol);
+      }
+      if (!stoodOn) return true;
+    }
   return false;
 }
 
@@ -89,8 +116,8 @@ std::vector<std::array<int, 3>> packShelves(const std::vector<Footprint> &items,
   return placed;
 }
 
-// Outline flags: an edge is on the outline unless an edge of another visible patch of the chart
-// overlaps it
+// Outline flags: an edge is on the outline unless an edge of another patch of the chart overlaps
+// it
 void computeOutline(const Scene &scene, Chart &c, double tol) {
   c.outline.clear();
   for (size_t a = 0; a < c.patches.size(); ++a) {
@@ -99,7 +126,7 @@ void computeOutline(const Scene &scene, Chart &c, double tol) {
     std::vector<uint8_t> outline(m, 1);
     for (size_t k = 0; k < m; ++k)
       for (size_t b = 0; b < c.patches.size() && outline[k]; ++b) {
-        if (b == a || c.hidden[b]) continue;
+        if (b == a) continue;
         const Patch &Q = scene.patches[c.patches[b]];
         const size_t mq = Q.vertices.size();
         for (size_t e = 0; e < mq && outline[k]; ++e)
@@ -116,40 +143,6 @@ double sceneTolerance(const Scene &scene) {
 }
 
 }  // namespace
-
-void hideEnclosedPatches(const Scene &scene, const Visibility &visibility, Atlas &atlas) {
-  const double tol = sceneTolerance(scene);
-  for (Chart &c : atlas.charts) {
-    std::vector<uint8_t> hidden(c.patches.size(), 0);
-    for (size_t k = 0; k < c.patches.size(); ++k) {
-      // Five rays from the area centroid, lifted off the surface: all must hit back faces
-      const Patch &P = scene.patches[c.patches[k]];
-      Vec2 centroid(0.0);
-      double area = 0.0;
-      for (size_t v = 0; v < P.polygon.size(); ++v) {
-        const Vec2 &a = P.polygon[v], &b = P.polygon[(v + 1) % P.polygon.size()];
-        double w = cross2(a, b);
-        centroid += w * (a + b), area += w;
-      }
-      if (!(std::abs(area) > 0.0)) continue;
-      const Vec3 x = P.to3D(centroid / (3.0 * area)) + P.normal * (4.0 * visibility.epsilon());
-      const Vec3 dirs[5] = {P.normal, P.normal + P.tangent, P.normal - P.tangent,
-                            P.normal + P.bitangent, P.normal - P.bitangent};
-      bool enclosed = true;
-      for (const Vec3 &d : dirs) {
-        RayHit hit = visibility.intersect(x, d);
-        if (!hit.hit || hit.frontFace) {
-          enclosed = false;
-          break;
-        }
-      }
-      hidden[k] = enclosed;
-    }
-    if (std::count(hidden.begin(), hidden.end(), uint8_t(1)) == ptrdiff_t(hidden.size())) continue;
-    c.hidden = std::move(hidden);
-    computeOutline(scene, c, tol);
-  }
-}
 
 std::string chartName(const Scene &scene, const Chart &chart) {
   uint32_t p = chart.patches.front();
@@ -172,10 +165,18 @@ std::vector<Chart> buildCharts(const Scene &scene, double tolerance) {
     return a.material == b.material && glm::dot(a.normal, b.normal) > kCosTol &&
            std::abs(glm::dot(a.normal, b.vertices[0] - a.vertices[0])) < planeTol;
   };
-  for (uint32_t i = 0; i < n; ++i)
-    for (uint32_t j = i + 1; j < n; ++j) {
+  // Sweep along x over the patches sorted by their lowest x: only overlapping boxes are tested
+  std::vector<uint32_t> byX(n);
+  std::iota(byX.begin(), byX.end(), 0u);
+  std::stable_sort(byX.begin(), byX.end(),
+                   [&](uint32_t a, uint32_t b) { return bounds[a].lo.x < bounds[b].lo.x; });
+  for (size_t si = 0; si < n; ++si)
+    for (size_t sj = si + 1; sj < n; ++sj) {
+      const uint32_t i = byX[si], j = byX[sj];
+      if (bounds[j].lo.x > bounds[i].hi.x + tol) break;
       const Patch &a = scene.patches[i], &b = scene.patches[j];
-      if (coplanar(a, b) && boundsTouch(bounds[i], bounds[j], tol) && patchesShareEdge(a, b, tol))
+      if (coplanar(a, b) && boundsTouch(bounds[i], bounds[j], tol) &&
+          shareFreeEdge(scene, bounds, i, j, tol, kCosTol))
         uf.unite(i, j);
     }
 
@@ -231,7 +232,6 @@ std::vector<Chart> buildCharts(const Scene &scene, double tolerance) {
       }
       c.polygons.push_back(std::move(poly));
     }
-    c.hidden.assign(c.patches.size(), 0);
     computeOutline(scene, c, tol);
   }
   return charts;

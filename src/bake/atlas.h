@@ -4,11 +4,13 @@
 // A root patch is planar, so its 2D frame is an exact, distortion-free parameterization. Patches
 // that lie in the same plane (normals within 1 degree, offsets within 1e3 position tolerances:
 // the halves of a slightly bent quad), have the same material and share an edge (two edges
-// overlapping along a segment longer than the tolerance) are merged into one chart by union-find: a
-// floor split into quads, or cut into pieces along contact lines, is one chart without seams. The
-// chart's frame is that of its lowest-numbered patch, turned in its plane to the patch edge
-// direction that gives the smallest bounding rectangle (an in-plane rotation: still exact and
-// distortion-free).
+// overlapping along a segment longer than the tolerance) on which no other surface stands are
+// merged into one chart by union-find: a floor split into quads, or cut into pieces by contact
+// splitting along the chords through a box's foot, is one chart without seams. Pieces on either
+// side of a wall standing on their shared edge stay apart: in one chart, bilinear filtering would
+// blend the texels on both sides and carry light under the wall. The chart's frame is that of its
+// lowest-numbered patch, turned in its plane to the patch edge direction that gives the smallest
+// bounding rectangle (an in-plane rotation: still exact and distortion-free).
 //
 // Units: frame coordinates and texelSize in scene units; page coordinates in texels (x to the
 // right, y down, top row first: the glTF / image convention). A chart of W x H texels covers the
@@ -21,7 +23,6 @@
 
 #include "core/math.h"
 #include "scene/scene.h"
-#include "visibility/visibility.h"
 
 #include <cstdint>
 #include <vector>
@@ -37,10 +38,6 @@ struct Chart {
   // patch of this chart).
   std::vector<std::vector<Vec2>> polygons;
   std::vector<std::vector<uint8_t>> outline;
-  // Per patch: 1 if it lies inside a closed object (the piece of floor under a box): never seen, so
-  // texels take no values from it (hideEnclosedPatches). The outline treats hidden patches as
-  // absent.
-  std::vector<uint8_t> hidden;
   Bounds2 bounds;               // of the polygons, in the frame
   int width = 0, height = 0;    // texels, >= 1
   int page = -1, x = 0, y = 0;  // top-left texel of the chart (inside the padding) in its page
@@ -78,11 +75,6 @@ std::vector<Chart> buildCharts(const Scene &scene, double tolerance = 0.0);
 // [16, 16384]; padding in [0, 64]. Throws hrad::Error naming the chart and suggesting a texel size
 // if a chart does not fit in a page, or for parameters out of range.
 Atlas buildAtlas(const Scene &scene, double texelSize, int padding, int maxPage);
-
-// Marks the patches whose area centroid, lifted a hair along the normal, sees only back faces on
-// five rays (the normal and four directions 45 degrees off it): the patch is enclosed by an object
-// standing on it. A chart whose patches would all be hidden keeps them all. Updates outlines.
-void hideEnclosedPatches(const Scene &scene, const Visibility &visibility, Atlas &atlas);
 
 // "<object>#<patch>" of the chart's first patch, for messages and names.
 std::string chartName(const Scene &scene, const Chart &chart);

@@ -55,10 +55,10 @@ bool overlapsBox(const std::vector<Vec2> &poly, const Vec2 &lo, const Vec2 &hi) 
   return false;
 }
 
-// The visible polygon of the chart containing q, or -1
+// The polygon of the chart containing q, or -1
 int containingPolygon(const Chart &c, const Vec2 &q) {
   for (size_t k = 0; k < c.polygons.size(); ++k)
-    if (!c.hidden[k] && insidePolygon(c.polygons[k], q)) return int(k);
+    if (insidePolygon(c.polygons[k], q)) return int(k);
   return -1;
 }
 
@@ -98,7 +98,7 @@ TexelSample texelSample(const Scene &scene, const Visibility *visibility, const 
   const Vec2 half(0.5 * s * (1.0 - 1e-9));
   bool covered = false;
   for (size_t pk = 0; pk < c.polygons.size() && !covered; ++pk)
-    covered = !c.hidden[pk] && overlapsBox(c.polygons[pk], centre - half, centre + half);
+    covered = overlapsBox(c.polygons[pk], centre - half, centre + half);
   if (!covered) return out;
 
   // Outline edges within half a texel of the centre (the texel square touches them), and the
@@ -113,7 +113,7 @@ TexelSample texelSample(const Scene &scene, const Visibility *visibility, const 
   for (size_t pk = 0; pk < c.polygons.size(); ++pk) {
     const auto &poly = c.polygons[pk];
     for (size_t e = 0; e < poly.size(); ++e) {
-      if (!c.outline[pk][e] || c.hidden[pk]) continue;
+      if (!c.outline[pk][e]) continue;
       const Vec2 &a0 = poly[e], &a1 = poly[(e + 1) % poly.size()];
       Vec2 dir = a1 - a0;
       Near n{glm::length(closestOnSegment(a0, a1, centre) - centre), a0, a1,
@@ -212,7 +212,6 @@ LightMap bakeLightMap(const Solver &solver, const BakeOptions &options) {
   LightMap map;
   map.options = options;
   map.atlas = buildAtlas(scene, options.texelSize, options.padding, options.maxPage);
-  hideEnclosedPatches(scene, solver.visibility(), map.atlas);
   const Atlas &atlas = map.atlas;
   for (int side : atlas.pageSizes) {
     map.pages.emplace_back(side, side);

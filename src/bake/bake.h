@@ -1,10 +1,8 @@
 // Light maps: the solved irradiance or radiosity of every surface stored in texture pages, for
 // real-time engines and DCC tools ("hrad bake").
 //
-// Every texel of a chart (atlas.h) whose square overlaps the chart's visible polygons with
-// positive area is covered and gets the value at one sample point (patches enclosed by an object
-// standing on them, hideEnclosedPatches, are left out: the texels under a box's foot take the
-// floor's value beside it, or are dilated):
+// Every texel of a chart (atlas.h) whose square overlaps the chart's polygons with positive area
+// is covered and gets the value at one sample point:
 //   - the texel centre, if it lies inside the chart at least half a texel from its outline;
 //   - otherwise the closest point of the outline to the centre, pulled 1e-3 texel inside. Both
 //     sides of a seam (the edge where two charts meet) thus sample the shared edge itself, and
