@@ -135,7 +135,9 @@ TexelSample texelSample(const Scene &scene, const Visibility *visibility, const 
       inward += n.inward;
     }
     const Vec2 b = q;
-    const double pull = 1e-3 * s;
+    // At least a few ray epsilons, so a gather there does not see through the neighbour's seam
+    const double pull =
+        std::min(0.25 * s, std::max(1e-3 * s, visibility ? 4.0 * visibility->epsilon() : 0.0));
     const int kb = near.front().polygon;
     if (glm::length(inward) > 0.0) q = b + pull * inward / glm::length(inward);
     k = containingPolygon(c, q);

@@ -4,9 +4,11 @@
 // Every texel of a chart (atlas.h) whose square overlaps the chart's polygons with positive area
 // is covered and gets the value at one sample point:
 //   - the texel centre, if it lies inside the chart at least half a texel from its outline;
-//   - otherwise the closest point of the outline to the centre, pulled 1e-3 texel inside. Both
-//     sides of a seam (the edge where two charts meet) thus sample the shared edge itself, and
-//     partly covered texels never sample outside the surface.
+//   - otherwise the centre clamped onto each outline edge the texel square touches (a corner
+//     texel lands on the corner), or onto the closest outline edge, then pulled inside by 1e-3
+//     texel (at least 4 ray epsilons, at most a quarter texel). Both sides of a seam (the edge
+//     where two charts meet) thus sample the shared edge itself, and partly covered texels never
+//     sample outside the surface.
 //   - If the segment from a point half a texel further inside the patch to the sample is occluded
 //     (both lifted a hair along the normal: a surface crossing the chart), the sample moves toward
 //     that interior point until it is visible, so no sample sits behind or inside another surface.
