@@ -120,6 +120,12 @@ TEST_CASE("a 1 x 2 quad at texel size 0.1 is a 10 x 20 texel chart plus padding"
   CHECK(size == Vec2(10, 20));
   CHECK(floor.x >= 2);
   CHECK(floor.y >= 2);
+  // Page coordinates: the chart's frame corner is its top-left or bottom-left texel corner, and
+  // fromPage inverts toPage
+  const uint32_t fc = chartWithNormal(atlas, V(0, 1, 0));
+  CHECK(atlas.toPage(fc, floor.bounds.lo) == Vec2(floor.x, floor.y + floor.height));
+  Vec2 q(0.37, 0.81);
+  CHECK(glm::length(atlas.fromPage(fc, atlas.toPage(fc, q)) - q) < 1e-12);
   // The smallest power of two holding 14 x 24 plus the light's 6 x 6
   CHECK(atlas.pageSizes == std::vector<int>{32});
   // A texel size twice as large halves the texel counts
