@@ -170,7 +170,10 @@ size_t Solver::refinePass(bool initial) {
     });
     stats_.linkEstimates += work.size();
 
-    // Decide in order, so element ids are assigned the same way on every run
+    // Decide in order, so element ids are assigned the same way on every run. Once cancelled,
+    // every estimated candidate is kept as it is: a coarser but consistent set of links.
+    const bool cancelled = options_.cancel && options_.cancel->load();
+    if (cancelled) stats_.cancelled = true;
     std::vector<Candidate> next;
     for (size_t i = 0; i < work.size(); ++i) {
       const LinkEstimate &e = estimates[i];
@@ -178,7 +181,7 @@ size_t Solver::refinePass(bool initial) {
       Link l{work[i].receiver, work[i].source, float(e.F), float(e.kernelSpread),
              float(e.visibilitySpread)};
       RefineReason why = RefineReason::None;
-      Action a = decide(l, why);
+      Action a = cancelled ? Action::Keep : decide(l, why);
       if (a == Action::Keep) {
         if (why == RefineReason::MinArea) markMinArea(l.receiver);
         kept.push_back(l);
