@@ -200,10 +200,15 @@ uint32_t Hierarchy::findLeaf(uint32_t patch, const Vec2 &q) const {
   uint32_t id = patch;
   while (!elements_[id].isLeaf()) {
     const Element &e = elements_[id];
+    // The child whose cell holds q; the nearest one for points just outside every cell
     uint32_t next = kInvalidId;
     double bestDist = std::numeric_limits<double>::infinity();
     for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
       const Bounds2 &b = elements_[c].cell;
+      if (q.x >= b.lo.x && q.x <= b.hi.x && q.y >= b.lo.y && q.y <= b.hi.y) {
+        next = c;
+        break;
+      }
       Vec2 d = glm::max(glm::max(b.lo - q, q - b.hi), Vec2(0.0));
       double dist = glm::dot(d, d);
       if (dist < bestDist) bestDist = dist, next = c;

@@ -250,7 +250,7 @@ void addRenderCommand(CLI::App &app, int &exitCode) {
       ->required();
   addCameraOptions(render, rc->camera);
   render
-      ->add_option("--spp", rc->spp, "samples per pixel (default 16 for gather, 4 for flat/smooth)")
+      ->add_option("--spp", rc->spp, "samples per pixel (default 8 for gather, 4 for flat/smooth)")
       ->check(CLI::Range(1, 65536));
   render->add_option("--mode", rc->mode, "flat, smooth or gather (default)")
       ->check(CLI::IsMember({"flat", "smooth", "gather"}));

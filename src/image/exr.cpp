@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <thread>
 
 namespace hrad {
 
@@ -81,7 +82,9 @@ void writeEXR(const std::string &path, const Image &img, bool halfFloat) {
 
   writeFileAtomicallyByName(path, [&](const std::string &tmpPath) {
     try {
-      Imf::OutputFile out(tmpPath.c_str(), header);
+      // Compress line blocks on all cores
+      Imf::OutputFile out(tmpPath.c_str(), header,
+                          int(std::max(1u, std::thread::hardware_concurrency())));
       out.setFrameBuffer(frameBuffer);
       out.writePixels(img.height);
     } catch (const std::exception &e) {

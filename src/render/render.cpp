@@ -96,7 +96,7 @@ RenderMode parseRenderMode(const std::string &name, const FileLoc &loc) {
 }
 
 int defaultSpp(RenderMode mode) {
-  return mode == RenderMode::Gather ? 16 : 4;
+  return mode == RenderMode::Gather ? 8 : 4;
 }
 
 Renderer::Renderer(const Solver &solver, const RenderOptions &options)

@@ -43,7 +43,7 @@ RenderMode parseRenderMode(const std::string &name, const FileLoc &loc = {});
 
 struct RenderOptions {
   RenderMode mode = RenderMode::Gather;
-  // Samples per pixel, >= 1; 0 picks the mode's default (16 for gather, 4 for flat and smooth).
+  // Samples per pixel, >= 1; 0 picks the mode's default (8 for gather, 4 for flat and smooth).
   // Higher: smoother edges and, in gather mode, less noise; time grows linearly.
   int spp = 0;
   // Gather mode: hemisphere rays per pixel, >= 1; typical 16..64. Higher: less noise in the
