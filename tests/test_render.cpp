@@ -401,7 +401,8 @@ std::string floorUnderLight(double rho, double a, double bLen, double c) {
   b.material("floor", glm::dvec3(rho));
   b.material("light", glm::dvec3(0.0), glm::dvec3(1.0));
   b.rect("floor", glm::dvec3(0, 0, 0), glm::dvec3(0, 0, 10), glm::dvec3(10, 0, 0));
-  b.rect("light", glm::dvec3(5 - a / 2, c, 5 - bLen / 2), glm::dvec3(a, 0, 0), glm::dvec3(0, 0, bLen));
+  b.rect("light", glm::dvec3(5 - a / 2, c, 5 - bLen / 2), glm::dvec3(a, 0, 0),
+         glm::dvec3(0, 0, bLen));
   return b.write("render_floor");
 }
 
@@ -461,7 +462,8 @@ TEST_CASE("render: gather radiance on a floor under a light is rho E F / pi (clo
   cam.vfovDeg = 20.0;
   Image img = renderWith(solver, RenderMode::Gather, cam, 32, 32);
   // The 4 central pixels' footprint is centred on the optical axis, which hits (5, 0, 5)
-  RGB centre = 0.25 * (img.pixel(15, 15) + img.pixel(16, 15) + img.pixel(15, 16) + img.pixel(16, 16));
+  RGB centre =
+      0.25 * (img.pixel(15, 15) + img.pixel(16, 15) + img.pixel(15, 16) + img.pixel(16, 16));
   double F = 4.0 * closedform::pointToRectangleCorner(a / 2, bLen / 2, c);
   double expected = rho * (kPi * 1.0) * F / kPi;
   CHECK(centre.r == doctest::Approx(expected).epsilon(0.005));

@@ -59,16 +59,12 @@ void runBake(const BakeCommand &c, int &exitCode) {
   // The atlas is checked before the solve, so a chart too large for a page fails fast
   buildAtlas(scene, bo.texelSize, bo.padding, bo.maxPage);
 
-  SolverOptions options = resolveSolverOptions(c.solve, scene);
-  options.cancel = env.cancel();
-  Solver solver(scene, options);
-  solver.solve();
-  printSolveSummary(solver);
-  if (solver.stats().cancelled) {
-    logWarning("interrupted: nothing written");
+  std::unique_ptr<Solver> solved = solveScene(c.solve, scene, env);
+  if (!solved) {
     exitCode = 130;
     return;
   }
+  const Solver &solver = *solved;
 
   Timer bakeTimer;
   LightMap map = bakeLightMap(solver, bo);

@@ -61,16 +61,12 @@ void runMesh(const MeshCommand &c, int &exitCode) {
   SolveEnvironment env(c.solve);
   Scene scene = loadScene(c.scene);
   CheckReport report = checkScene(scene);
-  SolverOptions options = resolveSolverOptions(c.solve, scene);
-  options.cancel = env.cancel();
-  Solver solver(scene, options);
-  solver.solve();
-  printSolveSummary(solver);
-  if (solver.stats().cancelled) {
-    logWarning("interrupted: nothing written");
+  std::unique_ptr<Solver> solved = solveScene(c.solve, scene, env);
+  if (!solved) {
     exitCode = 130;
     return;
   }
+  const Solver &solver = *solved;
 
   Diagnostics diag = analyze(solver, std::move(report));
   for (const std::string &path : c.exports) writeExport(diag, path, c.ascii);

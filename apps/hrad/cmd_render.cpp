@@ -131,20 +131,17 @@ void runRender(const RenderCommand &c, int &exitCode) {
   PinholeCamera camera = resolveCamera(c.camera, scene);
 
   Timer solveTimer;
-  if (!savedSolution) {
-    SolverOptions options = resolveSolverOptions(c.solve, scene);
-    options.cancel = env.cancel();
-    loaded.solver = std::make_unique<Solver>(scene, options);
-    loaded.solver->solve();
+  if (savedSolution) {
+    printSolveSummary(*loaded.solver);
+  } else {
+    loaded.solver = solveScene(c.solve, scene, env);
+    if (!loaded.solver) {
+      exitCode = 130;
+      return;
+    }
   }
-  Solver &solver = *loaded.solver;
-  printSolveSummary(solver);
+  const Solver &solver = *loaded.solver;
   double secondsSolve = solveTimer.seconds();
-  if (solver.stats().cancelled) {
-    logWarning("interrupted: nothing written");
-    exitCode = 130;
-    return;
-  }
 
   Renderer renderer(solver, ro);
   RenderStats rs;

@@ -122,11 +122,12 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
     SolveEnvironment env(probeCmd->solve);
     std::vector<ProbePoint> points = readProbePoints(probeCmd->points);
     Scene scene = loadScene(probeCmd->scene);
-    SolverOptions options = resolveSolverOptions(probeCmd->solve, scene);
-    options.cancel = env.cancel();
-    Solver solver(scene, options);
-    solver.solve();
-    printSolveSummary(solver);
+    std::unique_ptr<Solver> solved = solveScene(probeCmd->solve, scene, env);
+    if (!solved) {
+      exitCode = 130;
+      return;
+    }
+    const Solver &solver = *solved;
     ProbeOptions po;
     po.directSamples = probeCmd->directSamples;
     std::vector<RGB> irr(points.size());

@@ -120,4 +120,18 @@ void printSolveSummary(const Solver &s) {
       st.cancelled ? " (interrupted)" : (st.converged ? "" : " (not converged)"));
 }
 
+std::unique_ptr<Solver> solveScene(const SolveArgs &args, const Scene &scene,
+                                   SolveEnvironment &env) {
+  SolverOptions options = resolveSolverOptions(args, scene);
+  options.cancel = env.cancel();
+  auto solver = std::make_unique<Solver>(scene, options);
+  solver->solve();
+  printSolveSummary(*solver);
+  if (solver->stats().cancelled) {
+    logWarning("interrupted: nothing written");
+    return nullptr;
+  }
+  return solver;
+}
+
 }  // namespace hrad::cli

@@ -38,4 +38,10 @@ class SolveEnvironment {
 // Prints the one-paragraph solve summary (counts, times, energy balance) on stderr unless quiet.
 void printSolveSummary(const Solver &solver);
 
+// Resolves the options, solves `scene` (Ctrl-C routed through env) and prints the summary.
+// Returns null after an "interrupted" warning when the solve was interrupted: the caller then
+// writes nothing and exits with 130.
+std::unique_ptr<Solver> solveScene(const SolveArgs &args, const Scene &scene,
+                                   SolveEnvironment &env);
+
 }  // namespace hrad::cli
