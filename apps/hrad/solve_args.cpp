@@ -5,6 +5,7 @@
 
 #include <tbb/global_control.h>
 
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <thread>
@@ -116,7 +117,8 @@ void printSolveSummary(const Solver &s) {
       "  emitted power %.6g W: %.2f%% absorbed, %.2f%% escaped, %.4f%% unconverged%s\n",
       h.patchCount(), h.size(), h.leafCount(), s.links().size(), h.maxDepth(), st.secondsTotal,
       st.secondsLinking, st.secondsSolving, st.refinePasses, st.iterations,
-      (unsigned long long)st.rays, emitted, pct(e.absorbed), pct(e.escaped), pct(e.unconverged),
+      (unsigned long long)st.rays, emitted, pct(e.absorbed), pct(e.escaped),
+      std::abs(pct(e.unconverged)),
       st.cancelled ? " (interrupted)" : (st.converged ? "" : " (not converged)"));
 }
 

@@ -1,5 +1,7 @@
 #include "core/log.h"
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <mutex>
 
@@ -45,6 +47,12 @@ void Progress::update(uint64_t n) {
   if (percent == last) return;
   auto elapsed = std::chrono::steady_clock::now() - start_;
   if (elapsed < std::chrono::seconds(1)) return;
+  // A log file gets the final line only, not every redraw
+  static const bool terminal = ::isatty(STDERR_FILENO) != 0;
+  if (!terminal) {
+    shown_ = true;
+    return;
+  }
   if (lastPercent_.compare_exchange_strong(last, percent)) draw(false);
 }
 

@@ -1,7 +1,8 @@
 // Diagnostics on stderr: warnings, information and a progress display.
 //
-// Progress is shown only when stderr is a terminal-like sink and the task runs longer than a
-// second; setQuiet(true) silences everything but warnings and errors.
+// Progress is shown for tasks that run longer than a second: redrawn in place on a terminal, as
+// one final line when stderr is a file or pipe; setQuiet(true) silences everything but warnings
+// and errors.
 #pragma once
 
 #include <atomic>
