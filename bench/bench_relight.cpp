@@ -9,6 +9,7 @@
 //     colour, each followed by Solver::iterateOnly() (what hrad relight does after loading);
 //   ratio: solve / relight, and solve / (load + relight).
 // The relit radiosities are checked against the live solver relit the same way (bit-identical).
+#include "bench_util.h"
 #include "core/stats.h"
 #include "radiosity/solution_file.h"
 #include "radiosity/solver.h"
@@ -27,24 +28,8 @@ using namespace hrad;
 
 namespace {
 
-std::string cpuModel() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
-}
-
-template <class F>
-double minSeconds(int repeat, F &&f) {
-  double best = std::numeric_limits<double>::infinity();
-  for (int i = 0; i < repeat; ++i) {
-    Timer t;
-    f();
-    best = std::min(best, t.seconds());
-  }
-  return best;
-}
+using bench::cpuModel;
+using bench::minSeconds;
 
 // Scales every emitting material by 2, then sets it to a warm white, re-solving after each.
 void relight(Solver &s) {

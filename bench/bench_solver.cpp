@@ -16,6 +16,7 @@
 //     on a scene built the same way; all loops run on all cores;
 //   bytes per link: Solver::memoryBytes() / links, and sizeof(Link).
 // Ratios are against baselines measured in the same run (the bare Embree rate, the fine solve).
+#include "bench_util.h"
 #include "core/random.h"
 #include "core/stats.h"
 #include "mesh/polygon2d.h"
@@ -37,24 +38,8 @@ using namespace hrad;
 
 namespace {
 
-std::string cpuModel() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
-}
-
-template <class F>
-double minSeconds(int repeat, F &&f) {
-  double best = std::numeric_limits<double>::infinity();
-  for (int i = 0; i < repeat; ++i) {
-    Timer t;
-    f();
-    best = std::min(best, t.seconds());
-  }
-  return best;
-}
+using bench::cpuModel;
+using bench::minSeconds;
 
 // Area-weighted mean relative irradiance error of `coarse` against `fine` (same scene).
 double meanRelativeError(const Solver &coarse, const Solver &fine) {

@@ -227,6 +227,12 @@ void Hierarchy::leavesOf(uint32_t id, std::vector<uint32_t> &out) const {
   for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) leavesOf(c, out);
 }
 
+std::vector<uint32_t> Hierarchy::leaves() const {
+  std::vector<uint32_t> out;
+  for (uint32_t p = 0; p < patchCount(); ++p) leavesOf(p, out);
+  return out;
+}
+
 int Hierarchy::maxDepth() const {
   int d = 0;
   for (const Element &e : elements_) d = std::max(d, int(e.depth));

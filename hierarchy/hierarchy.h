@@ -76,6 +76,8 @@ class Hierarchy {
   // Leaf element containing patch-frame point q, descending from the root of `patch`.
   uint32_t findLeaf(uint32_t patch, const Vec2 &q) const;
   void leavesOf(uint32_t id, std::vector<uint32_t> &out) const;
+  // Every leaf, patch by patch, each patch's leaves in depth-first order.
+  std::vector<uint32_t> leaves() const;
   int maxDepth() const;
   size_t leafCount() const;
   size_t memoryBytes() const;

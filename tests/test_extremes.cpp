@@ -63,12 +63,6 @@ std::string openRoom(double scale, double ke, const std::string &tag) {
   return b.write(name);
 }
 
-std::vector<uint32_t> leaves(const Solver &s) {
-  std::vector<uint32_t> out;
-  for (uint32_t p = 0; p < s.hierarchy().patchCount(); ++p) s.hierarchy().leavesOf(p, out);
-  return out;
-}
-
 // Mean irradiance over the leaves of a patch (area-weighted).
 double meanIrradiance(const Solver &s, uint32_t patch) {
   std::vector<uint32_t> ls;
@@ -102,7 +96,7 @@ TEST_CASE("furnace at reflectance 0 and 0.999: B = E / (1 - rho), power balances
     requireFinite(s);
     const double expected = 1.0 / (1.0 - rho);
     double worst = 0.0;
-    for (uint32_t id : leaves(s))
+    for (uint32_t id : s.hierarchy().leaves())
       worst = std::max(worst, test::relDiff(s.radiosity(id).r, expected));
     MESSAGE("worst relative error of B: " << worst);
     CHECK(worst < 2e-3);

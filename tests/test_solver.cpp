@@ -41,12 +41,6 @@ std::string shadowScene(double scale) {
   return b.write(name);
 }
 
-std::vector<uint32_t> allLeaves(const Solver &s) {
-  std::vector<uint32_t> out;
-  for (uint32_t p = 0; p < s.hierarchy().patchCount(); ++p) s.hierarchy().leavesOf(p, out);
-  return out;
-}
-
 }  // namespace
 
 TEST_CASE("furnace: B = E / (1 - rho) on every element") {
@@ -58,7 +52,7 @@ TEST_CASE("furnace: B = E / (1 - rho) on every element") {
     Solver s(scene, o);
     s.solve();
     const double expected = 1.0 / (1.0 - rho);
-    for (uint32_t id : allLeaves(s)) {
+    for (uint32_t id : s.hierarchy().leaves()) {
       REQUIRE(std::isfinite(s.radiosity(id).r));
       CHECK(test::relDiff(s.radiosity(id).r, expected) < 2e-3);
     }
@@ -90,7 +84,7 @@ TEST_CASE("push-pull conserves power") {
   double gathered = 0.0, arrived = 0.0;
   for (const Link &l : s.links())
     gathered += h[l.receiver].area * double(l.F) * s.radiosity(l.source).g;
-  for (uint32_t id : allLeaves(s)) arrived += h[id].area * s.irradiance(id).g;
+  for (uint32_t id : s.hierarchy().leaves()) arrived += h[id].area * s.irradiance(id).g;
   CHECK(test::relDiff(arrived, gathered) < 1e-9);
 }
 

@@ -43,12 +43,6 @@ SolverOptions testOptions() {
   return o;
 }
 
-std::vector<uint32_t> leaves(const Solver &s) {
-  std::vector<uint32_t> out;
-  for (uint32_t p = 0; p < s.hierarchy().patchCount(); ++p) s.hierarchy().leavesOf(p, out);
-  return out;
-}
-
 std::vector<RGB> radiosities(const Solver &s) {
   std::vector<RGB> out;
   for (uint32_t id = 0; id < s.hierarchy().size(); ++id) out.push_back(s.radiosity(id));
@@ -57,7 +51,7 @@ std::vector<RGB> radiosities(const Solver &s) {
 
 double meanLeafLuminance(const Solver &s) {
   double sum = 0.0, area = 0.0;
-  for (uint32_t id : leaves(s)) {
+  for (uint32_t id : s.hierarchy().leaves()) {
     sum += s.hierarchy()[id].area * luminance(s.radiosity(id));
     area += s.hierarchy()[id].area;
   }
@@ -97,7 +91,7 @@ void checkAgreement(const std::string &scenePath) {
     CHECK(st.residual < 1e-10);
     const double floor = 1e-6 * meanLeafLuminance(s);
     double worst = 0.0;
-    for (uint32_t id : leaves(s)) {
+    for (uint32_t id : s.hierarchy().leaves()) {
       double a = luminance(gathered[id]), b = luminance(s.radiosity(id));
       worst = std::max(worst, std::abs(a - b) / std::max(std::abs(b), floor));
     }
@@ -114,7 +108,7 @@ void checkAgreement(const std::string &scenePath) {
     ExactSolver::solve(s, ExactOptions{});
     const double mean = meanLeafLuminance(s);
     double worst = 0.0;
-    for (uint32_t id : leaves(s))
+    for (uint32_t id : s.hierarchy().leaves())
       worst = std::max(worst, std::abs(luminance(shot[id]) - luminance(s.radiosity(id))));
     CAPTURE(sst.shots);
     CHECK(worst < 1e-3 * mean);
@@ -143,7 +137,7 @@ TEST_CASE("exact: the furnace closed form B = E / (1 - rho)") {
   Solver s(scene, testOptions());
   s.solve();
   ExactSolver::solve(s, ExactOptions{});
-  for (uint32_t id : leaves(s)) CHECK(test::relDiff(s.radiosity(id).g, 10.0) < 1e-9);
+  for (uint32_t id : s.hierarchy().leaves()) CHECK(test::relDiff(s.radiosity(id).g, 10.0) < 1e-9);
 }
 
 TEST_CASE("exact: the sparse path agrees with the dense one") {
@@ -155,7 +149,7 @@ TEST_CASE("exact: the sparse path agrees with the dense one") {
   ExactStats st = ExactSolver::solve(b, sparse);
   CHECK_FALSE(st.dense);
   ExactSolver::solve(a, ExactOptions{});
-  for (uint32_t id : leaves(a))
+  for (uint32_t id : a.hierarchy().leaves())
     CHECK(test::relDiff(luminance(a.radiosity(id)), luminance(b.radiosity(id))) < 1e-9);
 }
 
@@ -199,7 +193,7 @@ TEST_CASE("shooting: snapshots, and an interrupt leaves consistent arrays") {
   CHECK_FALSE(st.converged);
   CHECK(seen == std::vector<uint64_t>{3, 6});
   CHECK(st.shots == 6);
-  for (uint32_t id : leaves(s)) {
+  for (uint32_t id : s.hierarchy().leaves()) {
     RGB expect = s.emission(id) + s.reflectance(id) * s.irradiance(id);
     CHECK(s.radiosity(id) == expect);
   }
@@ -308,7 +302,7 @@ TEST_CASE("an interrupted gather solve saved after makeConsistent reloads consis
   const std::string path = tempPath("toolbox_interrupted.hrad");
   saveSolution(s, path);
   auto loaded = loadSolution(path, scene);
-  for (uint32_t id : leaves(*loaded)) {
+  for (uint32_t id : loaded->hierarchy().leaves()) {
     RGB expect = loaded->emission(id) + loaded->reflectance(id) * loaded->irradiance(id);
     CHECK(loaded->radiosity(id) == expect);
   }
