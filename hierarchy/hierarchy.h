@@ -73,6 +73,13 @@ class Hierarchy {
   void quadrature(uint32_t id, int n, std::vector<Vec3> &points) const;
   void stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> &points) const;
 
+  // Centroid of `to` minus centroid of `from` (elements of one patch), in the patch frame.
+  Vec2 centroidOffset(uint32_t from, uint32_t to) const {
+    const Patch &P = patchOf(from);
+    const Vec3 d = elements_[to].centroid - elements_[from].centroid;
+    return {glm::dot(d, P.tangent), glm::dot(d, P.bitangent)};
+  }
+
   // Leaf element containing patch-frame point q, descending from the root of `patch`.
   uint32_t findLeaf(uint32_t patch, const Vec2 &q) const;
   void leavesOf(uint32_t id, std::vector<uint32_t> &out) const;

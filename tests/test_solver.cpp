@@ -63,29 +63,47 @@ TEST_CASE("furnace: B = E / (1 - rho) on every element") {
 }
 
 TEST_CASE("push-pull conserves power") {
-  Scene scene = loadScene(shadowScene(1.0));
-  Solver s(scene, SolverOptions{});
-  s.solve();
-  const Hierarchy &h = s.hierarchy();
-  // Every interior element's radiosity is the area average of its children
-  for (uint32_t id = 0; id < h.size(); ++id) {
-    const Element &e = h[id];
-    if (e.isLeaf()) continue;
-    RGB acc(0.0);
-    double area = 0.0;
-    for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
-      acc += h[c].area * s.radiosity(c);
-      area += h[c].area;
+  // The shadow scene, and the Cornell box, where links carry radiosity gradients across their
+  // sources and deliver gradients across their receivers
+  for (const std::string &path :
+       {shadowScene(1.0), test::sourceDir() + "/scenes/cornell-box/cornell_box.obj"}) {
+    CAPTURE(path);
+    Scene scene = loadScene(path);
+    SolverOptions o;
+    o.eps = 5e-4;
+    o.tolerance = 1e-10;          // converged: one more gather would not move power
+    o.normalizeEnclosed = false;  // which rescales enclosed leaves after the push
+    Solver s(scene, o);
+    s.solve();
+    const Hierarchy &h = s.hierarchy();
+    // Every interior element's radiosity is the area average of its children
+    for (uint32_t id = 0; id < h.size(); ++id) {
+      const Element &e = h[id];
+      if (e.isLeaf()) continue;
+      RGB acc(0.0);
+      double area = 0.0;
+      for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
+        acc += h[c].area * s.radiosity(c);
+        area += h[c].area;
+      }
+      CHECK(test::relDiff(area, e.area) < 1e-12);
+      CHECK(test::relDiff(acc.r / area, s.radiosity(id).r) < 1e-12);
     }
-    CHECK(test::relDiff(area, e.area) < 1e-12);
-    CHECK(test::relDiff(acc.r / area, s.radiosity(id).r) < 1e-12);
+    // Power gathered on all links (what each carries from its source: Link::sourceValue) equals
+    // the power arriving at the leaves after the push
+    std::vector<double> B(h.size());
+    for (uint32_t id = 0; id < h.size(); ++id) B[id] = s.radiosity(id).g;
+    std::vector<Moment<double>> m;
+    firstMoments(h, B, m);
+    double gathered = 0.0, arrived = 0.0, plain = 0.0;
+    for (const Link &l : s.links()) {
+      gathered += h[l.receiver].area * double(l.F) * l.sourceValue(B[l.source], m[l.source]);
+      plain += h[l.receiver].area * double(l.F) * B[l.source];
+    }
+    for (uint32_t id : s.hierarchy().leaves()) arrived += h[id].area * s.irradiance(id).g;
+    CHECK(test::relDiff(arrived, gathered) < 1e-8);
+    MESSAGE("gathered with source gradients / without: " << gathered / plain);
   }
-  // Power gathered on all links equals the power arriving at the leaves after the push
-  double gathered = 0.0, arrived = 0.0;
-  for (const Link &l : s.links())
-    gathered += h[l.receiver].area * double(l.F) * s.radiosity(l.source).g;
-  for (uint32_t id : s.hierarchy().leaves()) arrived += h[id].area * s.irradiance(id).g;
-  CHECK(test::relDiff(arrived, gathered) < 1e-9);
 }
 
 TEST_CASE("identical results across runs and thread counts") {
@@ -140,4 +158,50 @@ TEST_CASE("probe on the unshadowed floor matches the point-to-rectangle closed f
   CHECK(test::relDiff(direct.r, kPi * 10.0 * F) < 1e-9);
   // Straight below the occluder's centre the light is hidden entirely
   CHECK(probeDirect(s, Vec3(0, 0, 0), n, po).r == 0.0);
+}
+
+TEST_CASE("a link's slopes predict how its receiver's and source's parts exchange light") {
+  // A floor and a wall standing on its edge (near field: the kernel varies strongly)
+  test::ObjBuilder b;
+  b.material("white", V(0.5));
+  b.material("light", V(0.0), V(1.0));
+  b.rect("white", V(0, 0, 0), V(0, 0, 1), V(1, 0, 0));  // floor, faces +y
+  b.rect("light", V(0, 0, 0), V(0, 1, 0), V(0, 0, 1));  // wall at x = 0, faces +x
+  Scene scene = loadScene(b.write("slopes_corner"));
+  Hierarchy h(scene);
+  Visibility vis(scene);
+  OracleParams params;
+  OracleScratch scratch;
+  const uint32_t floor = 0, wall = 1;
+  REQUIRE(glm::dot(scene.patches[floor].normal, V(0, 1, 0)) > 0.99);
+  const LinkEstimate parent = estimateLink(h, vis, floor, wall, params, scratch);
+  REQUIRE(parent.F > 0.0);
+  // Split both ends and estimate the children's links on their own
+  REQUIRE(h.subdivide(floor) == 4);
+  REQUIRE(h.subdivide(wall) == 4);
+  Link l{floor, wall, float(parent.F), 0.0f, 0.0f, float(parent.slope.x), float(parent.slope.y),
+         float(parent.sourceSlope.x), float(parent.sourceSlope.y)};
+  double constErr = 0.0, linearErr = 0.0, share = 0.0;
+  for (uint32_t c = h[floor].firstChild; c < h[floor].firstChild + h[floor].childCount; ++c) {
+    const double own = estimateLink(h, vis, c, wall, params, scratch).F;
+    const double predicted = parent.F * l.factorAt(h.centroidOffset(floor, c));
+    constErr += std::abs(parent.F - own), linearErr += std::abs(predicted - own);
+    share += h[c].area * l.factorAt(h.centroidOffset(floor, c));
+  }
+  MESSAGE("receiver children: constant error " << constErr << ", linear " << linearErr);
+  CHECK(linearErr < 0.1 * constErr);
+  CHECK(test::relDiff(share, h[floor].area) < 1e-12);  // the delivery averages to F
+  // Source side: what each quarter of the wall sends to the whole floor, F(floor <- quarter)
+  // per unit area of the quarter, against the wall's mean and the linear weight
+  constErr = linearErr = share = 0.0;
+  for (uint32_t c = h[wall].firstChild; c < h[wall].firstChild + h[wall].childCount; ++c) {
+    const double own = estimateLink(h, vis, floor, c, params, scratch).F / h[c].area;
+    const double mean = parent.F / h[wall].area;
+    const double predicted = mean * l.sourceWeightAt(h.centroidOffset(wall, c));
+    constErr += std::abs(mean - own), linearErr += std::abs(predicted - own);
+    share += h[c].area * l.sourceWeightAt(h.centroidOffset(wall, c));
+  }
+  MESSAGE("source children: constant error " << constErr << ", linear " << linearErr);
+  CHECK(linearErr < 0.1 * constErr);
+  CHECK(test::relDiff(share, h[wall].area) < 1e-12);
 }

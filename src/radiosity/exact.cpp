@@ -52,17 +52,26 @@ Eigen::VectorXd applyM(const Solver &s, const LeafOrder &o, const std::vector<do
                        const Eigen::VectorXd &x) {
   const Hierarchy &h = s.hierarchy();
   std::vector<double> avg(h.size(), 0.0), H(h.size(), 0.0);
+  std::vector<Vec2> G(h.size(), Vec2(0.0));  // gradient of each element's gathered irradiance
   for (uint32_t id = 0; id < h.size(); ++id) {
     double acc = 0.0;
     for (uint32_t k = o.first[id]; k < o.first[id] + o.count[id]; ++k)
       acc += h[o.leaves[k]].area * x[k];
     avg[id] = acc / h[id].area;
   }
-  for (const Link &l : s.links()) H[l.receiver] += double(l.F) * avg[l.source];
+  std::vector<Moment<double>> moment;
+  firstMoments(h, avg, moment);
+  for (const Link &l : s.links()) {
+    const double carried = double(l.F) * l.sourceValue(avg[l.source], moment[l.source]);
+    H[l.receiver] += carried;
+    G[l.receiver] += carried * Vec2(l.slopeX, l.slopeY);
+  }
   Eigen::VectorXd y(o.leaves.size());
   for (size_t k = 0; k < o.leaves.size(); ++k) {
     double sum = 0.0;
-    for (uint32_t a = o.leaves[k]; a != kInvalidId; a = h[a].parent) sum += H[a];
+    const uint32_t leaf = o.leaves[k];
+    for (uint32_t a = leaf; a != kInvalidId; a = h[a].parent)
+      sum += H[a] + glm::dot(G[a], h.centroidOffset(a, leaf));
     y[Eigen::Index(k)] = g[k] * sum;
   }
   return y;
@@ -112,6 +121,19 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
   std::vector<double> g(order.leaves.size());
   for (size_t k = 0; k < order.leaves.size(); ++k) g[k] = s.gatherScale(order.leaves[k]);
   Eigen::MatrixXd X(L, 3);  // the solution, one column per channel
+  // A link's share at each leaf below its receiver (Link::factorAt), and the weight of each
+  // leaf below its source (Link::sourceWeightAt)
+  std::vector<double> share, weight;
+  auto shares = [&](const Link &l) {
+    const uint32_t r0 = order.first[l.receiver], nr = order.count[l.receiver];
+    share.resize(nr);
+    for (uint32_t i = 0; i < nr; ++i)
+      share[i] = l.factorAt(h.centroidOffset(l.receiver, order.leaves[r0 + i]));
+    const uint32_t s0 = order.first[l.source], ns = order.count[l.source];
+    weight.resize(ns);
+    for (uint32_t j = 0; j < ns; ++j)
+      weight[j] = l.sourceWeightAt(h.centroidOffset(l.source, order.leaves[s0 + j]));
+  };
 
   if (st.dense) {
     Eigen::MatrixXd A(L, L);
@@ -128,8 +150,11 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
         const Eigen::Index r0 = order.first[l.receiver], nr = order.count[l.receiver];
         const uint32_t s0 = order.first[l.source], ns = order.count[l.source];
         const double Fs = double(l.F) / h[l.source].area;
+        shares(l);
+        const Eigen::VectorXd col =
+            coef.segment(r0, nr).cwiseProduct(Eigen::Map<const Eigen::VectorXd>(share.data(), nr));
         for (uint32_t j = s0; j < s0 + ns; ++j)
-          A.col(j).segment(r0, nr) -= (Fs * h[order.leaves[j]].area) * coef.segment(r0, nr);
+          A.col(j).segment(r0, nr) -= (Fs * weight[j - s0] * h[order.leaves[j]].area) * col;
       }
       Eigen::PartialPivLU<Eigen::Ref<Eigen::MatrixXd>> lu(A);
       X.col(c) = lu.solve(b);
@@ -145,9 +170,12 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
         const uint32_t r0 = order.first[l.receiver], nr = order.count[l.receiver];
         const uint32_t s0 = order.first[l.source], ns = order.count[l.source];
         const double Fs = double(l.F) / h[l.source].area;
+        shares(l);
         for (uint32_t i = r0; i < r0 + nr; ++i)
           for (uint32_t j = s0; j < s0 + ns; ++j)
-            triplets.emplace_back(int(i), int(j), g[i] * Fs * h[order.leaves[j]].area);
+            triplets.emplace_back(
+                int(i), int(j),
+                g[i] * share[i - r0] * Fs * weight[j - s0] * h[order.leaves[j]].area);
       }
       M.setFromTriplets(triplets.begin(), triplets.end());
     }
@@ -196,8 +224,7 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
     for (uint32_t p = 0; p < h.patchCount(); ++p) s.pullUp(p);
   };
   store();
-  s.gather();
-  s.pushPull();
+  s.gatherPushPull();
   store();
   s.computeEnergy();
   s.energy_.unconverged = RGB(0.0);

@@ -18,6 +18,43 @@ bool mayExchange(const Patch &a, const Patch &b) {
 
 namespace {
 
+// Relative gradient of the least-squares plane through the kernel values f[k] at the receiver
+// points, in the receiver's patch frame; limited so that the plane stays >= 0 on the cell.
+Vec2 kernelSlope(const Hierarchy &h, uint32_t receiver, const std::vector<Vec3> &points,
+                 const double *f) {
+  const size_t n = points.size();
+  if (n < 3) return Vec2(0.0);
+  const Patch &P = h.patchOf(receiver);
+  Vec2 q[16], qm(0.0);
+  double fm = 0.0;
+  for (size_t k = 0; k < n; ++k) {
+    q[k] = P.to2D(points[k]);
+    qm += q[k];
+    fm += f[k];
+  }
+  qm /= double(n), fm /= double(n);
+  if (!(fm > 0.0)) return Vec2(0.0);
+  double sxx = 0.0, sxy = 0.0, syy = 0.0, sxf = 0.0, syf = 0.0;
+  for (size_t k = 0; k < n; ++k) {
+    Vec2 d = q[k] - qm;
+    double df = f[k] - fm;
+    sxx += d.x * d.x, sxy += d.x * d.y, syy += d.y * d.y, sxf += d.x * df, syf += d.y * df;
+  }
+  const double det = sxx * syy - sxy * sxy;
+  if (!(det > 1e-9 * (sxx + syy) * (sxx + syy))) return Vec2(0.0);
+  Vec2 g((syy * sxf - sxy * syf) / det, (sxx * syf - sxy * sxf) / det);
+  g /= fm;
+  // The plane's minimum over the cell is at a corner (the element's region lies in its cell)
+  const Element &e = h[receiver];
+  const Vec2 c = P.to2D(e.centroid);
+  double lowest = 0.0;
+  for (Vec2 corner :
+       {e.cell.lo, e.cell.hi, Vec2(e.cell.lo.x, e.cell.hi.y), Vec2(e.cell.hi.x, e.cell.lo.y)})
+    lowest = std::min(lowest, glm::dot(g, corner - c));
+  if (lowest < -1.0) g /= -lowest;
+  return g;
+}
+
 LinkEstimate estimateWith(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
                           uint32_t source, int quadraturePoints, int visibilitySamples,
                           OracleScratch &s) {
@@ -48,6 +85,20 @@ LinkEstimate estimateWith(const Hierarchy &h, const Visibility &vis, uint32_t re
   const Vec3 centroid = h[receiver].centroid;
   for (const auto &poly : s.sourcePolys) fc += pointToPolygon(centroid, R.normal, poly, S.normal);
   const double spread = std::max(fmax - fmin, std::abs(fc - fsum / double(nq)));
+  est.slope = kernelSlope(h, receiver, s.receiverPoints, fk);
+  {
+    // Reciprocal kernel at the source's quadrature points
+    s.receiverPolys.clear();
+    h.polygons3D(receiver, s.receiverPolys);
+    h.quadrature(source, quadraturePoints, s.sourcePoints);
+    double gk[16];
+    for (size_t k = 0; k < s.sourcePoints.size(); ++k) {
+      gk[k] = 0.0;
+      for (const auto &poly : s.receiverPolys)
+        gk[k] += pointToPolygon(s.sourcePoints[k], S.normal, poly, R.normal);
+    }
+    est.sourceSlope = kernelSlope(h, source, s.sourcePoints, gk);
+  }
 
   // Visibility from each receiver point to stratified source points, weighted by the point
   // kernel (points behind the receiver's tangent plane carry no weight)

@@ -8,6 +8,12 @@
 //   kernelSpread     = max(max F_k - min F_k, |F(centroid) - mean F_k|)
 //                      (variation of the kernel over the receiver, and the quadrature's error)
 //   visibilitySpread = mean F_k if some but not all rays are blocked (a shadow boundary), else 0
+// The kernel's first-order variation over the receiver is kept too: `slope`, the least-squares
+// plane through the F_k in the receiver's patch frame, relative to mean F_k (units 1/length), so
+// the irradiance the link delivers can be pushed down as a linear function (solver.h). It is
+// scaled down where needed so that 1 + slope . (q - centroid) >= 0 on the whole receiver cell.
+// `sourceSlope` is the same over the source, from the reciprocal kernel (source points to the
+// receiver polygon): the parts of the source nearer the receiver send it more of their light.
 // The error oracle weighs them by the power they move:
 //   err = rho_r A_r (B_s (kernelSpread + visibilitySpread) + F (Bmax_s - Bmin_s))
 // in watts, against eps * (emitted power). A link with partial visibility is estimated again on a
@@ -28,6 +34,9 @@ struct LinkEstimate {
   double unoccluded = 0.0;  // mean unoccluded kernel
   double kernelSpread = 0.0;
   double visibilitySpread = 0.0;
+  Vec2 slope{0.0};
+  Vec2 sourceSlope{
+      0.0};  // the same over the source, of the kernel from source points to the receiver
   uint32_t rays = 0;
 };
 
@@ -39,7 +48,7 @@ struct OracleParams {
 // Scratch buffers reused across estimates by one thread.
 struct OracleScratch {
   std::vector<Vec3> receiverPoints, sourcePoints;
-  std::vector<std::vector<Vec3>> sourcePolys;
+  std::vector<std::vector<Vec3>> sourcePolys, receiverPolys;
   std::vector<Segment> segments;
   std::vector<uint8_t> visible;
   std::vector<double> weights;

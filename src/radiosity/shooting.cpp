@@ -16,7 +16,9 @@ double luminanceAbs(const RGB &c) {
 
 // Unshot radiosity, gather scales and the links grouped by the root patch of their source.
 struct ShootingSolver::State {
-  std::vector<RGB> U, Ubar, dH;
+  std::vector<RGB> U, Ubar;
+  std::vector<Moment<RGB>> Umoment;  // first moments of the unshot radiosity
+  std::vector<PushedLight> dH;       // irradiance shot to each element, not yet pushed down
   std::vector<double> g, patchUnshot;
   std::vector<uint32_t> bySourceOffset, bySource;
   std::vector<uint32_t> touched;
@@ -29,7 +31,8 @@ void ShootingSolver::prepare(Solver &s, State &st) {
   const size_t n = h.size(), nPatches = h.patchCount();
   st.U.resize(n, RGB(0.0));
   st.Ubar.assign(n, RGB(0.0));
-  st.dH.assign(n, RGB(0.0));
+  st.Umoment.assign(n, Moment<RGB>{});
+  st.dH.assign(n, PushedLight{});
   st.g.assign(n, 1.0);
   for (uint32_t id = 0; id < n; ++id)
     if (h[id].isLeaf()) st.g[id] = s.gatherScale(id);
@@ -55,8 +58,7 @@ void ShootingSolver::prepare(Solver &s, State &st) {
 void ShootingSolver::residualFromJacobiStep(Solver &s, State &st) {
   const Hierarchy &h = s.hierarchy_;
   std::vector<RGB> Bold(s.B_.begin(), s.B_.end());
-  s.gather();
-  s.pushPull();
+  s.gatherPushPull();
   st.U.assign(h.size(), RGB(0.0));
   for (uint32_t id = 0; id < h.size(); ++id)
     if (h[id].isLeaf()) st.U[id] = s.B_[id] - Bold[id];
@@ -65,22 +67,32 @@ void ShootingSolver::residualFromJacobiStep(Solver &s, State &st) {
 // Interior radiosities, leaf irradiance, spreads: one gather and push-pull on the links.
 void ShootingSolver::finishRound(Solver &s) {
   for (uint32_t p = 0; p < s.hierarchy_.patchCount(); ++p) s.pullUp(p);
-  s.gather();
-  s.pushPull();
+  s.gatherPushPull();
 }
 
+// Area averages and first moments (as firstMoments()) of the unshot radiosity below `id`.
 void ShootingSolver::pullUnshot(const Solver &s, State &st, uint32_t id) {
-  const Element &e = s.hierarchy_[id];
+  const Hierarchy &h = s.hierarchy_;
+  const Element &e = h[id];
   if (e.isLeaf()) {
     st.Ubar[id] = st.U[id];
+    st.Umoment[id] = Moment<RGB>{};
     return;
   }
   RGB acc(0.0);
   for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
     pullUnshot(s, st, c);
-    acc += s.hierarchy_[c].area * st.Ubar[c];
+    acc += h[c].area * st.Ubar[c];
   }
   st.Ubar[id] = acc / e.area;
+  Moment<RGB> m;
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
+    const double w = h[c].area / e.area;
+    const Vec2 d = h.centroidOffset(id, c);
+    m.x += w * (st.Umoment[c].x + d.x * st.Ubar[c]);
+    m.y += w * (st.Umoment[c].y + d.y * st.Ubar[c]);
+  }
+  st.Umoment[id] = m;
 }
 
 void ShootingSolver::zeroUnshot(const Solver &s, State &st, uint32_t id) {
@@ -93,10 +105,12 @@ void ShootingSolver::zeroUnshot(const Solver &s, State &st, uint32_t id) {
 }
 
 // Pushes gathered irradiance down to the leaves below `id`; returns their unshot power.
-double ShootingSolver::pushDown(Solver &s, State &st, uint32_t id, const RGB &Hdown) {
+double ShootingSolver::pushDown(Solver &s, State &st, uint32_t id, const PushedLight &down) {
   const Element &e = s.hierarchy_[id];
-  RGB Hacc = Hdown + st.dH[id];
-  st.dH[id] = RGB(0.0);
+  PushedLight acc = down;
+  acc.H += st.dH[id].H, acc.Hx += st.dH[id].Hx, acc.Hy += st.dH[id].Hy;
+  st.dH[id] = PushedLight{};
+  const RGB Hacc = acc.H;
   if (e.isLeaf()) {
     if (Hacc != RGB(0.0)) {
       RGB dHleaf = st.g[id] * Hacc;
@@ -109,7 +123,7 @@ double ShootingSolver::pushDown(Solver &s, State &st, uint32_t id, const RGB &Hd
   }
   double power = 0.0;
   for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c)
-    power += pushDown(s, st, c, Hacc);
+    power += pushDown(s, st, c, acc.shifted(s.hierarchy_.centroidOffset(id, c)));
   return power;
 }
 
@@ -138,13 +152,13 @@ double ShootingSolver::shootRound(Solver &s, State &st, const ShootOptions &o, S
     st.patchUnshot[shooter] = 0.0;
     for (uint32_t k = st.bySourceOffset[shooter]; k < st.bySourceOffset[shooter + 1]; ++k) {
       const Link &l = s.links_[st.bySource[k]];
-      st.dH[l.receiver] += double(l.F) * st.Ubar[l.source];
+      st.dH[l.receiver].add(l, l.sourceValue(st.Ubar[l.source], st.Umoment[l.source]));
       uint32_t q = h[l.receiver].patch;
       if (!st.isTouched[q]) st.isTouched[q] = 1, st.touched.push_back(q);
     }
     std::sort(st.touched.begin(), st.touched.end());
     for (uint32_t q : st.touched) {
-      st.patchUnshot[q] = pushDown(s, st, q, RGB(0.0));
+      st.patchUnshot[q] = pushDown(s, st, q, PushedLight{});
       st.isTouched[q] = 0;
     }
     st.touched.clear();

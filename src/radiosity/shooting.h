@@ -53,7 +53,7 @@ class ShootingSolver {
   static void finishRound(Solver &solver);
   static void pullUnshot(const Solver &solver, State &state, uint32_t id);
   static void zeroUnshot(const Solver &solver, State &state, uint32_t id);
-  static double pushDown(Solver &solver, State &state, uint32_t id, const RGB &Hdown);
+  static double pushDown(Solver &solver, State &state, uint32_t id, const PushedLight &down);
   // Shoots until the remaining unshot power is below tolerance; returns that remaining fraction.
   static double shootRound(Solver &solver, State &state, const ShootOptions &options,
                            ShootStats &stats);

@@ -201,7 +201,8 @@ std::string SolutionFile::encode(const Solver &s) {
   link.u64(s.links_.size());
   for (const Link &l : s.links_)
     link.u32(l.receiver), link.u32(l.source), link.f32(l.F), link.f32(l.kernelSpread),
-        link.f32(l.visibilitySpread);
+        link.f32(l.visibilitySpread), link.f32(l.slopeX), link.f32(l.slopeY),
+        link.f32(l.sourceSlopeX), link.f32(l.sourceSlopeY);
   link.u64(s.linkOffset_.size());
   for (uint32_t v : s.linkOffset_) link.u32(v);
 
@@ -338,10 +339,15 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
   }
   {
     Reader r(payloads[3], sizes[3], path, "LINK");
-    c->links.resize(r.count(20));
+    // Version 1 had no slopes: its links are uniform over the receiver and the source
+    c->links.resize(r.count(version >= 2 ? 36 : 20));
     for (Link &l : c->links) {
       l.receiver = r.u32(), l.source = r.u32();
       l.F = r.f32(), l.kernelSpread = r.f32(), l.visibilitySpread = r.f32();
+      if (version >= 2) {
+        l.slopeX = r.f32(), l.slopeY = r.f32();
+        l.sourceSlopeX = r.f32(), l.sourceSlopeY = r.f32();
+      }
     }
     c->linkOffset.resize(r.count(4));
     for (uint32_t &v : c->linkOffset) v = r.u32();
@@ -422,6 +428,7 @@ std::unique_ptr<Solver> SolutionFile::restore(const Contents &c, const Scene &sc
   s.linkOffset_ = c.linkOffset;
   s.B_ = c.B, s.H_ = c.H, s.Hleaf_ = c.Hleaf;
   s.Fsum_ = c.Fsum, s.FleafSum_ = c.FleafSum, s.spread_ = c.spread, s.enclosed_ = c.enclosed;
+  s.raysClosed_.assign(c.enclosed.size(), -1);  // re-tested if the solution is refined further
   s.emission_ = c.emission, s.reflectance_ = c.reflectance;
   s.emittedLuminance_ = c.emittedLuminance, s.minArea_ = c.minArea;
   s.energy_ = c.energy;
@@ -430,8 +437,7 @@ std::unique_ptr<Solver> SolutionFile::restore(const Contents &c, const Scene &sc
 }
 
 void SolutionFile::makeConsistent(Solver &s) {
-  s.gather();
-  s.pushPull();
+  s.gatherPushPull();
   s.computeEnergy();
 }
 

@@ -54,7 +54,7 @@ void makeConsistent(Solver &solver);
 
 class SolutionFile {
  public:
-  static constexpr uint32_t kVersion = 1;
+  static constexpr uint32_t kVersion = 2;
   static std::string encode(const Solver &solver);
   // Checks the whole file; throws hrad::Error naming `path` on any problem.
   struct Contents;

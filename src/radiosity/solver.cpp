@@ -52,7 +52,8 @@ void Solver::growArrays() {
   size_t old = B_.size(), n = hierarchy_.size();
   B_.resize(n), H_.resize(n, RGB(0.0)), Hleaf_.resize(n, RGB(0.0));
   Fsum_.resize(n, 0.0), FleafSum_.resize(n, 0.0), spread_.resize(n, 0.0);
-  enclosed_.resize(n, -1);
+  enclosed_.resize(n, 0);
+  raysClosed_.resize(n, -1);
   // New elements start with their parent's values (what a push would give them)
   for (size_t id = old; id < n; ++id) {
     uint32_t parent = hierarchy_[uint32_t(id)].parent;
@@ -178,8 +179,9 @@ size_t Solver::refinePass(bool initial) {
     for (size_t i = 0; i < work.size(); ++i) {
       const LinkEstimate &e = estimates[i];
       if (!(e.F > 0.0)) continue;  // nothing arrives: no link
-      Link l{work[i].receiver, work[i].source, float(e.F), float(e.kernelSpread),
-             float(e.visibilitySpread)};
+      Link l{work[i].receiver,          work[i].source,   float(e.F),       float(e.kernelSpread),
+             float(e.visibilitySpread), float(e.slope.x), float(e.slope.y), float(e.sourceSlope.x),
+             float(e.sourceSlope.y)};
       RefineReason why = RefineReason::None;
       Action a = cancelled ? Action::Keep : decide(l, why);
       if (a == Action::Keep) {
@@ -193,6 +195,7 @@ size_t Solver::refinePass(bool initial) {
     work.swap(next);
   }
   links_.swap(kept);
+  links_.shrink_to_fit();  // the links are kept until the next pass: no growth slack
   buildLinkIndex();
   classifyEnclosedLeaves();
   stats_.secondsLinking += timer.seconds();
@@ -206,7 +209,7 @@ void Solver::classifyEnclosedLeaves() {
                     [&](const auto &range) {
                       std::vector<Vec3> origins;
                       for (uint32_t id = range.begin(); id != range.end(); ++id) {
-                        if (!hierarchy_[id].isLeaf() || enclosed_[id] != -1) continue;
+                        if (!hierarchy_[id].isLeaf() || raysClosed_[id] != -1) continue;
                         const Patch &P = hierarchy_.patchOf(id);
                         hierarchy_.stratified(id, kRays, 0xe7c105edu, origins);
                         uint64_t h = hashIds(id, 0x9d1u);
@@ -230,9 +233,27 @@ void Solver::classifyEnclosedLeaves() {
                           }
                           if (!hit.hit || !hit.frontFace) closed = 0;
                         }
-                        enclosed_[id] = closed;
+                        raysClosed_[id] = closed;
                       }
                     });
+  // Sixteen rays miss openings of a few percent (a room's open side seen at a grazing angle),
+  // and a leaf wrongly taken as enclosed has its irradiance scaled up by the missing fraction.
+  // Openings seen from a leaf are seen from its neighbours too: a leaf counts as enclosed only if
+  // no ray escapes from any leaf below its ancestor kPool levels up (16 times its area).
+  constexpr int kPool = 2;
+  const uint32_t n = uint32_t(hierarchy_.size());
+  std::vector<uint8_t> open(n, 0);
+  for (uint32_t id = n; id-- > 0;) {  // children have larger ids than their parents
+    const Element &e = hierarchy_[id];
+    if (e.isLeaf()) open[id] = raysClosed_[id] == 0;
+    if (open[id] && e.parent != kInvalidId) open[e.parent] = 1;
+  }
+  for (uint32_t id = 0; id < n; ++id) {
+    if (!hierarchy_[id].isLeaf()) continue;
+    uint32_t a = id;
+    for (int k = 0; k < kPool && hierarchy_[a].parent != kInvalidId; ++k) a = hierarchy_[a].parent;
+    enclosed_[id] = open[a] ? 0 : 1;
+  }
 }
 
 void Solver::buildLinkIndex() {
@@ -246,23 +267,45 @@ void Solver::buildLinkIndex() {
   for (const Link &l : links_) Fsum_[l.receiver] += double(l.F);
 }
 
-void Solver::gather() {
+void Solver::gatherPushPull() {
+  // The linear part of each element's gathered light, needed only on the way down: transient
+  std::vector<Gradient> grad(hierarchy_.size());
+  std::vector<Moment<RGB>> moment;
+  firstMoments(hierarchy_, B_, moment);
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.size()), 256),
                     [&](const auto &range) {
                       for (uint32_t id = range.begin(); id != range.end(); ++id) {
                         RGB h(0.0);
-                        for (uint32_t k = linkOffset_[id]; k < linkOffset_[id + 1]; ++k)
-                          h += double(links_[k].F) * B_[links_[k].source];
+                        Gradient g;
+                        for (uint32_t k = linkOffset_[id]; k < linkOffset_[id + 1]; ++k) {
+                          const Link &l = links_[k];
+                          const double f = double(l.F);
+                          const RGB fb = f * l.sourceValue(B_[l.source], moment[l.source]);
+                          h += fb;
+                          g.Hx += double(l.slopeX) * fb, g.Hy += double(l.slopeY) * fb;
+                          g.F += f * Vec2(l.slopeX, l.slopeY);
+                        }
                         H_[id] = h;
+                        grad[id] = g;
+                      }
+                    });
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.patchCount()), 16),
+                    [&](const auto &range) {
+                      for (uint32_t p = range.begin(); p != range.end(); ++p) {
+                        double bmin, bmax;
+                        pushPullElement(p, PushedLight{}, grad, bmin, bmax);
                       }
                     });
 }
 
-RGB Solver::pushPullElement(uint32_t id, const RGB &Hdown, double Fdown, double &bmin,
-                            double &bmax) {
+RGB Solver::pushPullElement(uint32_t id, const PushedLight &down, const std::vector<Gradient> &grad,
+                            double &bmin, double &bmax) {
   const Element &e = hierarchy_[id];
-  RGB Htot = H_[id] + Hdown;
-  double Ftot = Fsum_[id] + Fdown;
+  PushedLight total = down;
+  total.H += H_[id], total.Hx += grad[id].Hx, total.Hy += grad[id].Hy;
+  total.F += Fsum_[id], total.Fg += grad[id].F;
+  RGB Htot = total.H;
+  double Ftot = total.F;
   if (e.isLeaf()) {
     if (enclosed_[id] == 1 && Ftot > 0.5 && Ftot < 2.0) {
       Htot /= Ftot;
@@ -279,22 +322,13 @@ RGB Solver::pushPullElement(uint32_t id, const RGB &Hdown, double Fdown, double 
   bmin = 1e300, bmax = -1e300;
   for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
     double cmin, cmax;
-    acc += hierarchy_[c].area * pushPullElement(c, Htot, Ftot, cmin, cmax);
+    acc += hierarchy_[c].area *
+           pushPullElement(c, total.shifted(hierarchy_.centroidOffset(id, c)), grad, cmin, cmax);
     bmin = std::min(bmin, cmin), bmax = std::max(bmax, cmax);
   }
   B_[id] = acc / e.area;
   spread_[id] = bmax - bmin;
   return B_[id];
-}
-
-void Solver::pushPull() {
-  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.patchCount()), 16),
-                    [&](const auto &range) {
-                      for (uint32_t p = range.begin(); p != range.end(); ++p) {
-                        double bmin, bmax;
-                        pushPullElement(p, RGB(0.0), 0.0, bmin, bmax);
-                      }
-                    });
 }
 
 // Recomputes interior radiosities as area averages of the leaves below `id` (after leaves moved).
@@ -327,8 +361,7 @@ void Solver::iterate() {
       stats_.cancelled = true;
       break;
     }
-    gather();
-    pushPull();
+    gatherPushPull();
     ++stats_.iterations;
     RGB power = totalPower();
     RGB delta = power - prevPower;
@@ -436,12 +469,16 @@ void Solver::setMaterialEmission(uint32_t material, const RGB &radiance) {
 double Solver::gatherScale(uint32_t id) const {
   if (enclosed_[id] != 1) return 1.0;
   double f = 0.0;
-  for (uint32_t a = id; a != kInvalidId; a = hierarchy_[a].parent) f += Fsum_[a];
+  for (uint32_t a = id; a != kInvalidId; a = hierarchy_[a].parent) {
+    const Vec2 d = hierarchy_.centroidOffset(a, id);
+    for (uint32_t k = linkOffset_[a]; k < linkOffset_[a + 1]; ++k)
+      f += double(links_[k].F) * links_[k].factorAt(d);
+  }
   return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
 }
 
 size_t Solver::memoryBytes() const {
-  size_t perElement = 3 * sizeof(RGB) + 3 * sizeof(double) + sizeof(uint32_t);
+  size_t perElement = 3 * sizeof(RGB) + 3 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t);
   return hierarchy_.memoryBytes() + links_.capacity() * sizeof(Link) +
          hierarchy_.size() * perElement;
 }

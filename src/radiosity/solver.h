@@ -44,9 +44,10 @@ struct SolverOptions {
   // Stop iterating when the estimated remaining relative change of total power is below this.
   double tolerance = 1e-4;
   // Energy-conserving normalisation in enclosures: a leaf whose whole hemisphere is covered by
-  // front faces (all of 16 stratified cosine-weighted rays hit one) has a true form-factor sum of
-  // exactly 1; its gathered irradiance is divided by the hierarchy's form-factor sum, so closed
-  // rooms conserve energy exactly even for reflectances near 1.
+  // front faces has a true form-factor sum of exactly 1; its gathered irradiance is divided by the
+  // hierarchy's form-factor sum, so closed rooms conserve energy exactly even for reflectances
+  // near 1. A leaf is enclosed when all of 16 stratified cosine-weighted rays from each leaf
+  // near it (below its ancestor two levels up) hit a front face.
   bool normalizeEnclosed = true;
   int maxRefinePasses = 6;
   int maxIterations = 100000;
@@ -54,13 +55,79 @@ struct SolverOptions {
   std::atomic<bool> *cancel = nullptr;
 };
 
-// A link: `receiver` gathers F * B[source]. 20 bytes.
+// A link: `receiver` gathers F * B[source], spread over the receiver in proportion to
+// factorAt(): a point at offset d (patch frame) from the receiver's centroid gets
+// F * factorAt(d) * B[source]. The factor is 1 + slope . d, the linear part of the unoccluded
+// kernel's variation over the receiver (oracle.h); it averages to 1 over the receiver and is
+// >= 0 on it. Likewise the source's leaves contribute in proportion to sourceWeightAt(), so the
+// link carries sourceValue(B, first moment of B) instead of the source's mean. 36 bytes.
 struct Link {
   uint32_t receiver;
   uint32_t source;
   float F;
   float kernelSpread;
   float visibilitySpread;
+  float slopeX = 0.0f, slopeY = 0.0f;              // 1/length, in the receiver's patch frame
+  float sourceSlopeX = 0.0f, sourceSlopeY = 0.0f;  // the same over the source, in its frame
+
+  double factorAt(const Vec2 &d) const { return 1.0 + double(slopeX) * d.x + double(slopeY) * d.y; }
+  // Weight of the source's point at offset d from its centroid in what the link carries
+  double sourceWeightAt(const Vec2 &d) const {
+    return 1.0 + double(sourceSlopeX) * d.x + double(sourceSlopeY) * d.y;
+  }
+  // What the link carries from a source with mean radiosity B and first moment M
+  template <class V, class M>
+  V sourceValue(const V &B, const M &moment) const {
+    return B + double(sourceSlopeX) * moment.x + double(sourceSlopeY) * moment.y;
+  }
+};
+
+// First moment of a quantity v over an element about its centroid, per unit area:
+// (1/A) * integral of v(q) (q - c) dq, in the patch frame (x and y parts). Leaves hold v
+// constant, so theirs is 0.
+template <class V>
+struct Moment {
+  V x{0.0}, y{0.0};
+};
+
+// Moments of every element from per-element values (leaves: their value; interior: the area
+// average of their leaves), bottom-up (children have larger ids than their parents).
+template <class V>
+void firstMoments(const Hierarchy &h, const std::vector<V> &value, std::vector<Moment<V>> &out) {
+  const uint32_t n = uint32_t(h.size());
+  out.assign(n, Moment<V>{});
+  for (uint32_t id = n; id-- > 0;) {
+    const uint32_t p = h[id].parent;
+    if (p == kInvalidId) continue;
+    const double w = h[id].area / h[p].area;
+    const Vec2 d = h.centroidOffset(p, id);
+    out[p].x += w * (out[id].x + d.x * value[id]);
+    out[p].y += w * (out[id].y + d.y * value[id]);
+  }
+}
+
+// Irradiance on its way down the hierarchy: linear over an element in the element's patch
+// frame (value at the element's centroid and gradient), with the form-factor sum alike. The
+// mean of a linear function over a region is its value at the centroid, so each child receives
+// its exact share and the children's area-weighted sum is the parent's.
+struct PushedLight {
+  RGB H{0.0}, Hx{0.0}, Hy{0.0};
+  double F = 0.0;
+  Vec2 Fg{0.0};
+
+  // Adds a link's delivery F * factorAt(.) * Bs
+  void add(const Link &l, const RGB &Bs) {
+    const double f = double(l.F), gx = f * double(l.slopeX), gy = f * double(l.slopeY);
+    H += f * Bs, Hx += gx * Bs, Hy += gy * Bs;
+    F += f, Fg += Vec2(gx, gy);
+  }
+  // The same function seen from a point at offset d from the centroid (a child's centroid)
+  PushedLight shifted(const Vec2 &d) const {
+    PushedLight p = *this;
+    p.H += d.x * Hx + d.y * Hy;
+    p.F += glm::dot(Fg, d);
+    return p;
+  }
 };
 
 struct EnergyBalance {
@@ -136,9 +203,17 @@ class Solver {
   size_t refinePass(bool initial);
   Action decide(const Link &l, RefineReason &why) const;
   void buildLinkIndex();
-  void gather();
-  void pushPull();
-  RGB pushPullElement(uint32_t id, const RGB &Hdown, double Fdown, double &bmin, double &bmax);
+  // Gradient (patch frame) of an element's gathered irradiance and form-factor sum: the linear
+  // part of its links' delivery, pushed down to its children (PushedLight)
+  struct Gradient {
+    RGB Hx{0.0}, Hy{0.0};
+    Vec2 F{0.0};
+  };
+  // One Jacobi step: gather along every link, push down to the leaves (B = E + rho H there),
+  // pull area averages up
+  void gatherPushPull();
+  RGB pushPullElement(uint32_t id, const PushedLight &down, const std::vector<Gradient> &grad,
+                      double &bmin, double &bmax);
   void pullUp(uint32_t id);
   void iterate();
   void computeEnergy();
@@ -157,8 +232,11 @@ class Solver {
   std::vector<Link> links_;
   std::vector<uint32_t> linkOffset_;
   std::vector<RGB> B_, H_, Hleaf_;
+
   std::vector<double> Fsum_, FleafSum_, spread_;
-  std::vector<int8_t> enclosed_;  // per leaf: 1 enclosed by front faces, 0 not, -1 not yet known
+  std::vector<int8_t> enclosed_;  // per leaf: 1 enclosed by front faces (normalised), else 0
+  std::vector<int8_t>
+      raysClosed_;  // per leaf: 1 its own rays all hit front faces, 0 not, -1 untested
   std::vector<RGB> emission_, reflectance_;  // per patch
   double emittedLuminance_ = 0.0;            // luminance of the emitted power, W
   double minArea_ = 0.0;                     // absolute, scene units^2
