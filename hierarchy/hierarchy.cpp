@@ -24,6 +24,7 @@ const char *refineReasonName(RefineReason r) {
 }
 
 Hierarchy::Hierarchy(const Scene &scene) : scene_(&scene) {
+  if (scene.bounds.extent() > 0.0) inverseExtent_ = 1.0 / scene.bounds.extent();
   elements_.reserve(scene.patches.size() * 4);
   convex_.resize(scene.patches.size());
   for (uint32_t p = 0; p < scene.patches.size(); ++p) {

@@ -73,12 +73,15 @@ class Hierarchy {
   void quadrature(uint32_t id, int n, std::vector<Vec3> &points) const;
   void stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> &points) const;
 
-  // Centroid of `to` minus centroid of `from` (elements of one patch), in the patch frame.
+  // Centroid of `to` minus centroid of `from` (elements of one patch), in the patch frame, in
+  // units of the scene's extent (so that slopes per unit of it are the same at every scale).
   Vec2 centroidOffset(uint32_t from, uint32_t to) const {
     const Patch &P = patchOf(from);
-    const Vec3 d = elements_[to].centroid - elements_[from].centroid;
+    const Vec3 d = (elements_[to].centroid - elements_[from].centroid) * inverseExtent_;
     return {glm::dot(d, P.tangent), glm::dot(d, P.bitangent)};
   }
+  // 1 / the scene's extent (the unit of centroidOffset())
+  double inverseExtent() const { return inverseExtent_; }
 
   // Leaf element containing patch-frame point q, descending from the root of `patch`.
   uint32_t findLeaf(uint32_t patch, const Vec2 &q) const;
@@ -99,6 +102,7 @@ class Hierarchy {
   std::vector<Element> elements_;
   std::vector<mesh::Region> regions_;  // elements whose cell is cut by the patch boundary
   std::vector<bool> convex_;           // per patch
+  double inverseExtent_ = 1.0;
 };
 
 }  // namespace hrad

@@ -152,7 +152,9 @@ TEST_CASE("scene scale from 1e-4 to 1e4: same mesh, same irradiance") {
     for (uint32_t id = 0; id < a.hierarchy().size(); ++id)
       worst = std::max(worst, test::relDiff(b.irradiance(id).g, a.irradiance(id).g));
     MESSAGE("worst relative irradiance deviation: " << worst);
-    CHECK(worst < 1e-6);
+    // Every stored quantity is dimensionless (form factors, spreads, slopes per scene extent), so
+    // only double round-off separates the scales
+    CHECK(worst < 1e-12);
     CHECK(std::abs(balanceError(b) - balanceError(a)) < 1e-6);
     RGB pa = probeIrradiance(a, V(1.5, 0, 1.5), V(0, 1, 0), ProbeOptions{});
     RGB pb = probeIrradiance(b, V(1.5, 0, 1.5) * k, V(0, 1, 0), ProbeOptions{});

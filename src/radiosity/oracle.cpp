@@ -52,7 +52,9 @@ Vec2 kernelSlope(const Hierarchy &h, uint32_t receiver, const std::vector<Vec3> 
        {e.cell.lo, e.cell.hi, Vec2(e.cell.lo.x, e.cell.hi.y), Vec2(e.cell.hi.x, e.cell.lo.y)})
     lowest = std::min(lowest, glm::dot(g, corner - c));
   if (lowest < -1.0) g /= -lowest;
-  return g;
+  // Per unit of the scene's extent, the unit of Hierarchy::centroidOffset (dimensionless, so a
+  // scaled scene stores the same floats)
+  return g / h.inverseExtent();
 }
 
 LinkEstimate estimateWith(const Hierarchy &h, const Visibility &vis, uint32_t receiver,

@@ -9,8 +9,9 @@
 //                      (variation of the kernel over the receiver, and the quadrature's error)
 //   visibilitySpread = mean F_k if some but not all rays are blocked (a shadow boundary), else 0
 // The kernel's first-order variation over the receiver is kept too: `slope`, the least-squares
-// plane through the F_k in the receiver's patch frame, relative to mean F_k (units 1/length), so
-// the irradiance the link delivers can be pushed down as a linear function (solver.h). It is
+// plane through the F_k in the receiver's patch frame, relative to mean F_k (per unit length), so
+// the irradiance the link delivers can be pushed down as a linear function (solver.h); stored
+// per unit of the scene's extent (Hierarchy::centroidOffset), so it is dimensionless. It is
 // scaled down where needed so that 1 + slope . (q - centroid) >= 0 on the whole receiver cell.
 // `sourceSlope` is the same over the source, from the reciprocal kernel (source points to the
 // receiver polygon): the parts of the source nearer the receiver send it more of their light.

@@ -67,7 +67,7 @@ struct Link {
   float F;
   float kernelSpread;
   float visibilitySpread;
-  float slopeX = 0.0f, slopeY = 0.0f;              // 1/length, in the receiver's patch frame
+  float slopeX = 0.0f, slopeY = 0.0f;              // per scene extent, receiver patch frame
   float sourceSlopeX = 0.0f, sourceSlopeY = 0.0f;  // the same over the source, in its frame
 
   double factorAt(const Vec2 &d) const { return 1.0 + double(slopeX) * d.x + double(slopeY) * d.y; }
