@@ -23,9 +23,9 @@ struct Preset {
   double eps, minArea;
   int visibilitySamples;
 };
-// Chosen from the error-vs-time sweep in docs/benchmarks.md (bench/sweep.py): on the Cornell box,
-// leaf error 8.4 / 5.5 / 4.2 / 3.0 % and probe error 1.7 / 1.1 / 0.6 / 0.35 % in 0.02 / 0.08 /
-// 0.18 / 0.44 s. min-area did not bind at these eps in any swept scene; it caps the worst case.
+// Chosen from the error-vs-time sweep (bench/sweep.py); each preset's time and errors on the
+// Cornell box are in docs/benchmarks.md. min-area did not bind at these eps in any swept scene;
+// it caps the worst case.
 constexpr Preset kPresets[] = {
     {"draft", 1e-3, 1e-4, 2},
     {"medium", 2e-4, 3e-5, 4},
