@@ -179,8 +179,15 @@ TEST_CASE("a link's slopes predict how its receiver's and source's parts exchang
   // Split both ends and estimate the children's links on their own
   REQUIRE(h.subdivide(floor) == 4);
   REQUIRE(h.subdivide(wall) == 4);
-  Link l{floor, wall, float(parent.F), 0.0f, 0.0f, float(parent.slope.x), float(parent.slope.y),
-         float(parent.sourceSlope.x), float(parent.sourceSlope.y)};
+  Link l{floor,
+         wall,
+         float(parent.F),
+         0.0f,
+         0.0f,
+         float(parent.slope.x),
+         float(parent.slope.y),
+         float(parent.sourceSlope.x),
+         float(parent.sourceSlope.y)};
   double constErr = 0.0, linearErr = 0.0, share = 0.0;
   for (uint32_t c = h[floor].firstChild; c < h[floor].firstChild + h[floor].childCount; ++c) {
     const double own = estimateLink(h, vis, c, wall, params, scratch).F;
