@@ -12,7 +12,8 @@
 //   link rate: link estimates per second of linking time;
 //   ray rates: the oracle's segments of every final link (4 receiver points x visibility samples)
 //     traced through Visibility::visible one link at a time (the solver's call pattern), against a
-//     bare Embree loop over the same rays (rtcOccluded1 each, and rtcOccluded1M in chunks of 64)
+//     bare Embree loop over the same rays (rtcOccluded1 each, and rtcOccluded1M in chunks of 64,
+//     with the incoherent and the coherent context flag; the fastest is the baseline)
 //     on a scene built the same way; all loops run on all cores;
 //   bytes per link: Solver::memoryBytes() / links, and sizeof(Link).
 // Ratios are against baselines measured in the same run (the bare Embree rate, the fine solve).
@@ -257,19 +258,25 @@ int main(int argc, char **argv) {
     });
   });
   for (const RTCRay &r : rays) bareVisible += r.tfar != -std::numeric_limits<float>::infinity();
-  double tBareM = minSeconds(repeat, [&] {
-    rays = rays0;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, rays.size() / 64 + 1, 16), [&](const auto &r) {
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      for (size_t c = r.begin(); c != r.end(); ++c) {
-        size_t b = c * 64, n = std::min<size_t>(64, rays.size() - std::min(rays.size(), b));
-        if (n) rtcOccluded1M(bare.scene, &ctx, &rays[b], unsigned(n), sizeof(RTCRay));
-      }
+  auto streams = [&](RTCIntersectContextFlags flags) {
+    return minSeconds(repeat, [&] {
+      rays = rays0;
+      tbb::parallel_for(
+          tbb::blocked_range<size_t>(0, rays.size() / 64 + 1, 16), [&](const auto &r) {
+            RTCIntersectContext ctx;
+            rtcInitIntersectContext(&ctx);
+            ctx.flags = flags;
+            for (size_t c = r.begin(); c != r.end(); ++c) {
+              size_t b = c * 64, n = std::min<size_t>(64, rays.size() - std::min(rays.size(), b));
+              if (n) rtcOccluded1M(bare.scene, &ctx, &rays[b], unsigned(n), sizeof(RTCRay));
+            }
+          });
     });
-  });
+  };
+  const double tBareM = streams(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
+  const double tBareMC = streams(RTC_INTERSECT_CONTEXT_FLAG_COHERENT);
   const double n = double(segs.size());
-  const double bareRate = n / std::min(tBare1, tBareM);
+  const double bareRate = n / std::min({tBare1, tBareM, tBareMC});
   std::printf("visibility, %zu rays of the final links (%.1f%% visible; bare loop %.1f%%):\n",
               segs.size(), 100.0 * double(visibleCount) / n, 100.0 * double(bareVisible) / n);
   std::printf("  Visibility::visible per link: %.3g rays/s = %.2f x bare\n", n / tVis,
@@ -278,6 +285,8 @@ int main(int argc, char **argv) {
               n / tBare1 / bareRate);
   std::printf("  bare rtcOccluded1M (64):      %.3g rays/s = %.2f x bare\n", n / tBareM,
               n / tBareM / bareRate);
+  std::printf("  bare rtcOccluded1M coherent:  %.3g rays/s = %.2f x bare\n", n / tBareMC,
+              n / tBareMC / bareRate);
   std::printf(
       "memory: %zu bytes in the solver, %.1f bytes per link (sizeof(Link) = %zu), "
       "peak RSS %.1f MB\n",

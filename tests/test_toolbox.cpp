@@ -273,6 +273,9 @@ TEST_CASE("solution file: corrupt, truncated, foreign and newer files are refuse
   std::string newer = good;
   newer[8] = char(SolutionFile::kVersion + 1);
   CHECK(refused(newer, "newer"));
+  std::string older = good;
+  older[8] = char(SolutionFile::kVersion - 1);
+  CHECK(refused(older, "older hrad"));
   CHECK(refused(good + "x", "unexpected bytes"));
 
   // A scene whose patches changed

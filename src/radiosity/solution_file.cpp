@@ -248,6 +248,11 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
     fail("solution file format version " + std::to_string(version) +
          " is newer than this hrad reads (up to " + std::to_string(kVersion) + "): update hrad");
   if (version == 0) fail("corrupt solution file: format version 0");
+  // Version 1 links carried no slopes: its radiosities belong to another transfer operator
+  if (version < kVersion)
+    fail("solution file format version " + std::to_string(version) +
+         " was written by an older hrad (its links lack the transfer slopes): solve the scene "
+         "again");
   if (flags != 0 || reserved != 0) fail("corrupt solution file header (reserved fields not zero)");
   if (count != kSectionCount)
     fail("corrupt solution file header: " + std::to_string(count) + " sections, expected " +
@@ -339,15 +344,12 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
   }
   {
     Reader r(payloads[3], sizes[3], path, "LINK");
-    // Version 1 had no slopes: its links are uniform over the receiver and the source
-    c->links.resize(r.count(version >= 2 ? 36 : 20));
+    c->links.resize(r.count(36));
     for (Link &l : c->links) {
       l.receiver = r.u32(), l.source = r.u32();
       l.F = r.f32(), l.kernelSpread = r.f32(), l.visibilitySpread = r.f32();
-      if (version >= 2) {
-        l.slopeX = r.f32(), l.slopeY = r.f32();
-        l.sourceSlopeX = r.f32(), l.sourceSlopeY = r.f32();
-      }
+      l.slopeX = r.f32(), l.slopeY = r.f32();
+      l.sourceSlopeX = r.f32(), l.sourceSlopeY = r.f32();
     }
     c->linkOffset.resize(r.count(4));
     for (uint32_t &v : c->linkOffset) v = r.u32();

@@ -139,6 +139,7 @@ void Visibility::visible(std::span<const Segment> segments, std::span<uint8_t> o
     }
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     rtcOccluded1M(impl_->scene, &context, rays, unsigned(n), sizeof(RTCRay));
     for (size_t i = 0; i < n; ++i)
       out[base + i] = rays[i].tfar == -std::numeric_limits<float>::infinity() ? 0 : 1;
