@@ -212,3 +212,20 @@ TEST_CASE("a link's slopes predict how its receiver's and source's parts exchang
   CHECK(linearErr < 0.1 * constErr);
   CHECK(test::relDiff(share, h[wall].area) < 1e-12);
 }
+
+TEST_CASE("energy report: emitted = absorbed + escaped with a black emitter that never refines") {
+  // The light and the occluder are black (rho = 0), so the oracle never refines their incoming
+  // links; the light's outgoing light is accounted for by the links that carry it (refined for
+  // the floor), not by its own coarse gathering form factors.
+  Scene scene = loadScene(shadowScene(1.0));
+  Solver s(scene, SolverOptions{});
+  s.solve();
+  const EnergyBalance &e = s.energy();
+  const double emitted = luminance(e.emitted), absorbed = luminance(e.absorbed),
+               escaped = luminance(e.escaped);
+  MESSAGE("absorbed " << absorbed / emitted << ", escaped " << escaped / emitted);
+  CHECK(std::abs(emitted - absorbed - escaped) < 1e-3 * emitted);
+  // An 8 x 8 floor under a 1 x 1 light 3 above: most light reaches the floor, much escapes
+  CHECK(escaped > 0.3 * emitted);
+  CHECK(absorbed > 0.3 * emitted);
+}

@@ -415,16 +415,39 @@ void Solver::iterate() {
 }
 
 void Solver::computeEnergy() {
+  // The fraction of each leaf's outgoing light that the links carry to a receiver (source side):
+  // a link l = (r <- s) carries A_r F_l w_l(j) A_j / A_s B_j from leaf j below s, so the fraction
+  // is the sum over the links of j and its ancestors of (A_r F_l / A_s) w_l(j), linear over s
+  // like the receiver side's delivery and pushed down the same way (parents have smaller ids).
+  // The links are refined by what their receivers need, so this is accurate even for sources
+  // that are never refined as receivers (a black emitter), unlike the leaf's own gathering sum.
+  const uint32_t n = uint32_t(hierarchy_.size());
+  std::vector<double> carried(n, 0.0);
+  std::vector<Vec2> gradient(n, Vec2(0.0));
+  for (const Link &l : links_) {
+    const double c = hierarchy_[l.receiver].area * double(l.F) / hierarchy_[l.source].area;
+    carried[l.source] += c;
+    gradient[l.source] += c * Vec2(l.sourceSlopeX, l.sourceSlopeY);
+  }
+  for (uint32_t id = 0; id < n; ++id) {
+    const uint32_t p = hierarchy_[id].parent;
+    if (p == kInvalidId) continue;
+    carried[id] += carried[p] + glm::dot(gradient[p], hierarchy_.centroidOffset(p, id));
+    gradient[id] += gradient[p];
+  }
+
   EnergyBalance e;
   e.unconverged = energy_.unconverged;
-  for (uint32_t id = 0; id < hierarchy_.size(); ++id) {
+  for (uint32_t id = 0; id < n; ++id) {
     const Element &el = hierarchy_[id];
     if (!el.isLeaf()) continue;
     RGB E = emission_[el.patch], rho = reflectance_[el.patch];
     e.emitted += el.area * E;
     e.absorbed += el.area * (RGB(1.0) - rho) * Hleaf_[id];
-    e.escaped += el.area * B_[id] * std::max(0.0, 1.0 - FleafSum_[id]);
+    // Nothing escapes from an enclosed leaf (its whole hemisphere is covered by front faces)
+    if (enclosed_[id] != 1) e.escaped += el.area * B_[id] * (1.0 - carried[id]);
   }
+  e.escaped = glm::max(e.escaped, RGB(0.0));
   energy_ = e;
 }
 

@@ -131,9 +131,11 @@ struct PushedLight {
 };
 
 struct EnergyBalance {
-  RGB emitted{0.0};      // sum E A, W
-  RGB absorbed{0.0};     // sum (1 - rho) H A over leaves
-  RGB escaped{0.0};      // sum B A (1 - sum of form factors): light leaving through openings
+  RGB emitted{0.0};   // sum E A, W
+  RGB absorbed{0.0};  // sum (1 - rho) H A over leaves
+  // Light leaving through openings or onto back faces: sum over leaves that are not enclosed of
+  // B A (1 - the fraction of their light the links carry to receivers)
+  RGB escaped{0.0};
   RGB unconverged{0.0};  // estimated power still to be added by further iterations
 };
 
