@@ -36,6 +36,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 #   core -> mesh (CGAL) -> scene -> check
 #   scene + mesh -> hierarchy -> visibility (Embree) -> radiosity -> render (+ image: OpenEXR, stb)
 #   -> export (+ check) -> apps
+#   core -> gltf (nlohmann-json): the one glTF writer of export and bake
 add_subdirectory(src/core)
 add_subdirectory(mesh)
 add_subdirectory(src/scene)
@@ -45,6 +46,7 @@ add_subdirectory(src/visibility)
 add_subdirectory(src/radiosity)
 add_subdirectory(src/image)
 add_subdirectory(src/render)
+add_subdirectory(src/gltf)
 add_subdirectory(src/export)
 add_subdirectory(src/bake)
 add_subdirectory(apps/hrad)

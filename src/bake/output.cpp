@@ -3,6 +3,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "gltf/gltf.h"
 #include "image/exr.h"
 #include "image/png.h"
 #include "mesh/polygon2d.h"
@@ -18,21 +19,7 @@ namespace {
 
 using json = nlohmann::json;
 
-constexpr int kFloat = 5126, kUnsignedInt = 5125;
-constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963;
 constexpr int kLinear = 9729, kLinearMipmapLinear = 9987, kClampToEdge = 33071;
-
-template <typename V>
-void appendFloats(std::string &bin, const V &v) {
-  for (int k = 0; k < V::length(); ++k) {
-    float f = float(v[k]);
-    bin.append(reinterpret_cast<const char *>(&f), sizeof f);
-  }
-}
-
-void padTo4(std::string &s) {
-  while (s.size() % 4) s += '\0';
-}
 
 json vec(const Vec3 &v) {
   return {v.x, v.y, v.z};
@@ -63,44 +50,32 @@ void writeGLTF(const LightMap &map, const Solver &solver, const std::filesystem:
   std::string positions, normals, uv0, uv1, indices;
   struct Part {
     uint32_t patch, first, count;
-    Vec3 lo, hi;
   };
   std::vector<Part> parts;
   uint32_t corner = 0;
   for (uint32_t p = 0; p < scene.patches.size(); ++p) {
     const Patch &P = scene.patches[p];
-    Part part{p, corner, 0, Vec3(std::numeric_limits<double>::infinity()),
-              Vec3(-std::numeric_limits<double>::infinity())};
+    Part part{p, corner, 0};
     for (const mesh::Triangle2 &tri : mesh::triangulatePolygon(P.polygon))
       for (const Vec2 &q : tri) {
         Vec3 x = P.to3D(q);
-        Vec3 f = Vec3(glm::vec3(x));
-        part.lo = glm::min(part.lo, f), part.hi = glm::max(part.hi, f);
-        appendFloats(positions, x);
-        appendFloats(normals, P.normal);
-        appendFloats(uv0, q);
-        appendFloats(uv1, atlas.uv(p, x));
-        uint32_t local = corner - part.first;
-        indices.append(reinterpret_cast<const char *>(&local), 4);
+        gltf::appendFloats(positions, x);
+        gltf::appendFloats(normals, P.normal);
+        gltf::appendFloats(uv0, q);
+        gltf::appendFloats(uv1, atlas.uv(p, x));
+        gltf::appendU32(indices, corner - part.first);
         ++corner;
       }
     part.count = corner - part.first;
     if (part.count > 0) parts.push_back(part);
   }
-  std::string bin;
-  json views = json::array();
-  for (auto [data, target] : {std::pair{&positions, kArrayBuffer},
-                              {&normals, kArrayBuffer},
-                              {&uv0, kArrayBuffer},
-                              {&uv1, kArrayBuffer},
-                              {&indices, kElementArrayBuffer}}) {
-    views.push_back({{"buffer", 0},
-                     {"byteOffset", bin.size()},
-                     {"byteLength", data->size()},
-                     {"target", target}});
-    bin += *data;
-    padTo4(bin);
-  }
+  gltf::Buffer buffer;
+  for (auto [data, target] : {std::pair{&positions, gltf::kArrayBuffer},
+                              {&normals, gltf::kArrayBuffer},
+                              {&uv0, gltf::kArrayBuffer},
+                              {&uv1, gltf::kArrayBuffer},
+                              {&indices, gltf::kElementArrayBuffer}})
+    buffer.addView(*data, target);
 
   // Materials: one per (page, scene material) pair, created on first use
   const bool irradiance = map.options.quantity == BakeQuantity::Irradiance;
@@ -111,17 +86,11 @@ void writeGLTF(const LightMap &map, const Solver &solver, const std::filesystem:
     if (!inserted) return it->second;
     const Material &mat = scene.materials[m];
     RGB factor = irradiance ? glm::clamp(mat.reflectance, 0.0, 1.0) : RGB(1.0);
-    materials.push_back({{"name", mat.name + "@page_" + std::to_string(page)},
-                         {"pbrMetallicRoughness",
-                          {{"baseColorFactor", {factor.r, factor.g, factor.b, 1.0}},
-                           {"baseColorTexture", {{"index", page}, {"texCoord", 1}}},
-                           {"metallicFactor", 0.0},
-                           {"roughnessFactor", 1.0}}},
-                         {"extensions", {{"KHR_materials_unlit", json::object()}}},
-                         {"extras",
-                          {{"reflectance", vec(mat.reflectance)},
-                           {"emission", vec(mat.emission)},
-                           {"lightmap_page", pageName(size_t(page), ".exr")}}}});
+    json material = gltf::unlitMaterial(mat.name + "@page_" + std::to_string(page), factor,
+                                        mat.reflectance, mat.emission);
+    material["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", page}, {"texCoord", 1}};
+    material["extras"]["lightmap_page"] = pageName(size_t(page), ".exr");
+    materials.push_back(material);
     return it->second;
   };
 
@@ -130,36 +99,21 @@ void writeGLTF(const LightMap &map, const Solver &solver, const std::filesystem:
   for (const Part &part : parts) {
     const Patch &P = scene.patches[part.patch];
     size_t a = accessors.size();
-    auto accessor = [&](int view, int bytes, const char *type) {
-      return json{{"bufferView", view},
-                  {"byteOffset", size_t(part.first) * size_t(bytes)},
-                  {"componentType", kFloat},
-                  {"count", part.count},
-                  {"type", type}};
+    auto floats = [&](size_t view, size_t bytes, const char *type) {
+      return gltf::accessor(view, part.first * bytes, gltf::kFloat, part.count, type);
     };
-    json pos = accessor(0, 12, "VEC3");
-    pos["min"] = vec(part.lo);
-    pos["max"] = vec(part.hi);
-    accessors.push_back(pos);
-    accessors.push_back(accessor(1, 12, "VEC3"));
-    accessors.push_back(accessor(2, 8, "VEC2"));
-    accessors.push_back(accessor(3, 8, "VEC2"));
-    accessors.push_back({{"bufferView", 4},
-                         {"byteOffset", size_t(part.first) * 4},
-                         {"componentType", kUnsignedInt},
-                         {"count", part.count},
-                         {"type", "SCALAR"}});
+    accessors.push_back(buffer.positions(0, part.first, part.count));
+    accessors.push_back(floats(1, 12, "VEC3"));
+    accessors.push_back(floats(2, 8, "VEC2"));
+    accessors.push_back(floats(3, 8, "VEC2"));
+    accessors.push_back(
+        gltf::accessor(4, part.first * size_t(4), gltf::kUnsignedInt, part.count, "SCALAR"));
     const uint32_t chart = atlas.chartOf[part.patch];
     const int page = atlas.charts[chart].page;
     std::string name = scene.objects[P.object] + "#" + std::to_string(part.patch);
-    meshes.push_back(
-        {{"name", name},
-         {"primitives",
-          {{{"attributes",
-             {{"POSITION", a}, {"NORMAL", a + 1}, {"TEXCOORD_0", a + 2}, {"TEXCOORD_1", a + 3}}},
-            {"indices", a + 4},
-            {"material", materialFor(page, P.material)},
-            {"mode", 4}}}}});
+    meshes.push_back(gltf::triangleMesh(
+        name, {{"POSITION", a}, {"NORMAL", a + 1}, {"TEXCOORD_0", a + 2}, {"TEXCOORD_1", a + 3}},
+        a + 4, materialFor(page, P.material)));
     sceneNodes.push_back(nodes.size());
     nodes.push_back({{"name", name},
                      {"mesh", meshes.size() - 1},
@@ -171,35 +125,25 @@ void writeGLTF(const LightMap &map, const Solver &solver, const std::filesystem:
     images.push_back({{"uri", pageName(p, ".png")}, {"mimeType", "image/png"}});
     textures.push_back({{"sampler", 0}, {"source", p}});
   }
-  json doc = {
-      {"asset",
-       {{"version", "2.0"},
-        {"generator", "hrad bake"},
-        {"extras",
-         {{"scene", scene.path},
-          {"quantity", bakeQuantityName(map.options.quantity)},
-          {"note",
-           "glTF cannot reference EXR: the textures are the tone-mapped PNG previews; the linear "
-           "values are in the page_<k>.exr files (see manifest.json)"}}}}},
-      {"extensionsUsed", {"KHR_materials_unlit"}},
-      {"scene", 0},
-      {"scenes", {{{"name", "hrad light map"}, {"nodes", sceneNodes}}}},
-      {"nodes", nodes},
-      {"meshes", meshes},
-      {"materials", materials},
-      {"textures", textures},
-      {"images", images},
-      {"samplers",
-       {{{"magFilter", kLinear},
-         {"minFilter", kLinearMipmapLinear},
-         {"wrapS", kClampToEdge},
-         {"wrapT", kClampToEdge}}}},
-      {"accessors", accessors},
-      {"bufferViews", views},
-      {"buffers", {{{"byteLength", bin.size()}, {"uri", "scene.bin"}}}}};
-  writeFileAtomically((dir / "scene.bin").string(), [&](std::ostream &out) { out << bin; }, true);
-  writeFileAtomically((dir / "scene.gltf").string(),
-                      [&](std::ostream &out) { out << doc.dump(1) << '\n'; });
+  json doc = gltf::document(
+      "hrad bake",
+      {{"scene", scene.path},
+       {"quantity", bakeQuantityName(map.options.quantity)},
+       {"note",
+        "glTF cannot reference EXR: the textures are the tone-mapped PNG previews; the linear "
+        "values are in the page_<k>.exr files (see manifest.json)"}},
+      "hrad light map", sceneNodes);
+  doc["nodes"] = nodes;
+  doc["meshes"] = meshes;
+  doc["materials"] = materials;
+  doc["textures"] = textures;
+  doc["images"] = images;
+  doc["samplers"] = {{{"magFilter", kLinear},
+                      {"minFilter", kLinearMipmapLinear},
+                      {"wrapS", kClampToEdge},
+                      {"wrapT", kClampToEdge}}};
+  doc["accessors"] = accessors;
+  gltf::write(doc, buffer, (dir / "scene.gltf").string());  // and scene.bin beside it
 }
 
 void writeManifest(const LightMap &map, const Solver &solver, const std::filesystem::path &dir,
