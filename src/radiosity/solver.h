@@ -56,7 +56,8 @@ struct SolverOptions {
 };
 
 // A link: `receiver` gathers F * B[source], spread over the receiver in proportion to
-// factorAt(): a point at offset d (patch frame) from the receiver's centroid gets
+// factorAt(): a point at offset d from the receiver's centroid (patch frame, in units of the
+// scene's extent: Hierarchy::centroidOffset) gets
 // F * factorAt(d) * B[source]. The factor is 1 + slope . d, the linear part of the unoccluded
 // kernel's variation over the receiver (oracle.h); it averages to 1 over the receiver and is
 // >= 0 on it. Likewise the source's leaves contribute in proportion to sourceWeightAt(), so the
@@ -234,11 +235,10 @@ class Solver {
   std::vector<Link> links_;
   std::vector<uint32_t> linkOffset_;
   std::vector<RGB> B_, H_, Hleaf_;
-
   std::vector<double> Fsum_, FleafSum_, spread_;
   std::vector<int8_t> enclosed_;  // per leaf: 1 enclosed by front faces (normalised), else 0
-  std::vector<int8_t>
-      raysClosed_;  // per leaf: 1 its own rays all hit front faces, 0 not, -1 untested
+  // per leaf: 1 if its own rays all hit front faces, 0 if not, -1 untested
+  std::vector<int8_t> raysClosed_;
   std::vector<RGB> emission_, reflectance_;  // per patch
   double emittedLuminance_ = 0.0;            // luminance of the emitted power, W
   double minArea_ = 0.0;                     // absolute, scene units^2
