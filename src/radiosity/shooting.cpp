@@ -108,7 +108,7 @@ void ShootingSolver::zeroUnshot(const Solver &s, State &st, uint32_t id) {
 double ShootingSolver::pushDown(Solver &s, State &st, uint32_t id, const PushedLight &down) {
   const Element &e = s.hierarchy_[id];
   PushedLight acc = down;
-  acc.H += st.dH[id].H, acc.Hx += st.dH[id].Hx, acc.Hy += st.dH[id].Hy;
+  acc += st.dH[id];
   st.dH[id] = PushedLight{};
   const RGB Hacc = acc.H;
   if (e.isLeaf()) {

@@ -268,42 +268,36 @@ void Solver::buildLinkIndex() {
 }
 
 void Solver::gatherPushPull() {
-  // The linear part of each element's gathered light, needed only on the way down: transient
-  std::vector<Gradient> grad(hierarchy_.size());
+  // What each element gathers, with its linear part (needed only on the way down: transient)
+  std::vector<PushedLight> gathered(hierarchy_.size());
   std::vector<Moment<RGB>> moment;
   firstMoments(hierarchy_, B_, moment);
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.size()), 256),
                     [&](const auto &range) {
                       for (uint32_t id = range.begin(); id != range.end(); ++id) {
-                        RGB h(0.0);
-                        Gradient g;
+                        PushedLight g;
                         for (uint32_t k = linkOffset_[id]; k < linkOffset_[id + 1]; ++k) {
                           const Link &l = links_[k];
-                          const double f = double(l.F);
-                          const RGB fb = f * l.sourceValue(B_[l.source], moment[l.source]);
-                          h += fb;
-                          g.Hx += double(l.slopeX) * fb, g.Hy += double(l.slopeY) * fb;
-                          g.F += f * Vec2(l.slopeX, l.slopeY);
+                          g.add(l, l.sourceValue(B_[l.source], moment[l.source]));
                         }
-                        H_[id] = h;
-                        grad[id] = g;
+                        H_[id] = g.H;
+                        gathered[id] = g;
                       }
                     });
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.patchCount()), 16),
                     [&](const auto &range) {
                       for (uint32_t p = range.begin(); p != range.end(); ++p) {
                         double bmin, bmax;
-                        pushPullElement(p, PushedLight{}, grad, bmin, bmax);
+                        pushPullElement(p, PushedLight{}, gathered, bmin, bmax);
                       }
                     });
 }
 
-RGB Solver::pushPullElement(uint32_t id, const PushedLight &down, const std::vector<Gradient> &grad,
-                            double &bmin, double &bmax) {
+RGB Solver::pushPullElement(uint32_t id, const PushedLight &down,
+                            const std::vector<PushedLight> &gathered, double &bmin, double &bmax) {
   const Element &e = hierarchy_[id];
   PushedLight total = down;
-  total.H += H_[id], total.Hx += grad[id].Hx, total.Hy += grad[id].Hy;
-  total.F += Fsum_[id], total.Fg += grad[id].F;
+  total += gathered[id];
   RGB Htot = total.H;
   double Ftot = total.F;
   if (e.isLeaf()) {
@@ -322,8 +316,8 @@ RGB Solver::pushPullElement(uint32_t id, const PushedLight &down, const std::vec
   bmin = 1e300, bmax = -1e300;
   for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
     double cmin, cmax;
-    acc += hierarchy_[c].area *
-           pushPullElement(c, total.shifted(hierarchy_.centroidOffset(id, c)), grad, cmin, cmax);
+    acc += hierarchy_[c].area * pushPullElement(c, total.shifted(hierarchy_.centroidOffset(id, c)),
+                                                gathered, cmin, cmax);
     bmin = std::min(bmin, cmin), bmax = std::max(bmax, cmax);
   }
   B_[id] = acc / e.area;

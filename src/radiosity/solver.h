@@ -122,6 +122,11 @@ struct PushedLight {
     H += f * Bs, Hx += gx * Bs, Hy += gy * Bs;
     F += f, Fg += Vec2(gx, gy);
   }
+  PushedLight &operator+=(const PushedLight &o) {
+    H += o.H, Hx += o.Hx, Hy += o.Hy;
+    F += o.F, Fg += o.Fg;
+    return *this;
+  }
   // The same function seen from a point at offset d from the centroid (a child's centroid)
   PushedLight shifted(const Vec2 &d) const {
     PushedLight p = *this;
@@ -206,17 +211,11 @@ class Solver {
   size_t refinePass(bool initial);
   Action decide(const Link &l, RefineReason &why) const;
   void buildLinkIndex();
-  // Gradient (patch frame) of an element's gathered irradiance and form-factor sum: the linear
-  // part of its links' delivery, pushed down to its children (PushedLight)
-  struct Gradient {
-    RGB Hx{0.0}, Hy{0.0};
-    Vec2 F{0.0};
-  };
   // One Jacobi step: gather along every link, push down to the leaves (B = E + rho H there),
   // pull area averages up
   void gatherPushPull();
-  RGB pushPullElement(uint32_t id, const PushedLight &down, const std::vector<Gradient> &grad,
-                      double &bmin, double &bmax);
+  RGB pushPullElement(uint32_t id, const PushedLight &down,
+                      const std::vector<PushedLight> &gathered, double &bmin, double &bmax);
   void pullUp(uint32_t id);
   void iterate();
   void computeEnergy();
