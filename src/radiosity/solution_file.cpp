@@ -128,7 +128,7 @@ struct SolutionFile::Contents {
   std::vector<Link> links;
   std::vector<uint32_t> linkOffset;
   std::vector<RGB> B, H, Hleaf;
-  std::vector<double> Fsum, FleafSum, spread;
+  std::vector<double> FleafSum, spread;
   std::vector<int8_t> enclosed;
   std::vector<RGB> emission, reflectance;
 };
@@ -211,7 +211,7 @@ std::string SolutionFile::encode(const Solver &s) {
   radi.u64(n);
   for (uint32_t id = 0; id < n; ++id) {
     radi.rgb(s.B_[id]), radi.rgb(s.H_[id]), radi.rgb(s.Hleaf_[id]);
-    radi.f64(s.Fsum_[id]), radi.f64(s.FleafSum_[id]), radi.f64(s.spread_[id]);
+    radi.f64(s.FleafSum_[id]), radi.f64(s.spread_[id]);
     radi.u8(uint8_t(s.enclosed_[id]));
   }
   radi.u64(s.emission_.size());
@@ -357,12 +357,12 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
   }
   {
     Reader r(payloads[4], sizes[4], path, "RADI");
-    size_t n = r.count(97);
+    size_t n = r.count(89);
     c->B.resize(n), c->H.resize(n), c->Hleaf.resize(n);
-    c->Fsum.resize(n), c->FleafSum.resize(n), c->spread.resize(n), c->enclosed.resize(n);
+    c->FleafSum.resize(n), c->spread.resize(n), c->enclosed.resize(n);
     for (size_t id = 0; id < n; ++id) {
       c->B[id] = r.rgb(), c->H[id] = r.rgb(), c->Hleaf[id] = r.rgb();
-      c->Fsum[id] = r.f64(), c->FleafSum[id] = r.f64(), c->spread[id] = r.f64();
+      c->FleafSum[id] = r.f64(), c->spread[id] = r.f64();
       c->enclosed[id] = int8_t(r.u8());
     }
     size_t np = r.count(48);
@@ -429,7 +429,7 @@ std::unique_ptr<Solver> SolutionFile::restore(const Contents &c, const Scene &sc
   s.links_ = c.links;
   s.linkOffset_ = c.linkOffset;
   s.B_ = c.B, s.H_ = c.H, s.Hleaf_ = c.Hleaf;
-  s.Fsum_ = c.Fsum, s.FleafSum_ = c.FleafSum, s.spread_ = c.spread, s.enclosed_ = c.enclosed;
+  s.FleafSum_ = c.FleafSum, s.spread_ = c.spread, s.enclosed_ = c.enclosed;
   s.raysClosed_.assign(c.enclosed.size(), -1);  // re-tested if the solution is refined further
   s.emission_ = c.emission, s.reflectance_ = c.reflectance;
   s.emittedLuminance_ = c.emittedLuminance, s.minArea_ = c.minArea;

@@ -51,7 +51,7 @@ RGB Solver::reflectance(uint32_t id) const {
 void Solver::growArrays() {
   size_t old = B_.size(), n = hierarchy_.size();
   B_.resize(n), H_.resize(n, RGB(0.0)), Hleaf_.resize(n, RGB(0.0));
-  Fsum_.resize(n, 0.0), FleafSum_.resize(n, 0.0), spread_.resize(n, 0.0);
+  FleafSum_.resize(n, 0.0), spread_.resize(n, 0.0);
   enclosed_.resize(n, 0);
   raysClosed_.resize(n, -1);
   // New elements start with their parent's values (what a push would give them)
@@ -263,8 +263,6 @@ void Solver::buildLinkIndex() {
   linkOffset_.assign(n + 1, 0);
   for (const Link &l : links_) ++linkOffset_[l.receiver + 1];
   for (size_t i = 0; i < n; ++i) linkOffset_[i + 1] += linkOffset_[i];
-  std::fill(Fsum_.begin(), Fsum_.end(), 0.0);
-  for (const Link &l : links_) Fsum_[l.receiver] += double(l.F);
 }
 
 void Solver::gatherPushPull() {
@@ -495,7 +493,7 @@ double Solver::gatherScale(uint32_t id) const {
 }
 
 size_t Solver::memoryBytes() const {
-  size_t perElement = 3 * sizeof(RGB) + 3 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t);
+  size_t perElement = 3 * sizeof(RGB) + 2 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t);
   return hierarchy_.memoryBytes() + links_.capacity() * sizeof(Link) +
          hierarchy_.size() * perElement;
 }

@@ -234,7 +234,7 @@ class Solver {
   std::vector<Link> links_;
   std::vector<uint32_t> linkOffset_;
   std::vector<RGB> B_, H_, Hleaf_;
-  std::vector<double> Fsum_, FleafSum_, spread_;
+  std::vector<double> FleafSum_, spread_;
   std::vector<int8_t> enclosed_;  // per leaf: 1 enclosed by front faces (normalised), else 0
   // per leaf: 1 if its own rays all hit front faces, 0 if not, -1 untested
   std::vector<int8_t> raysClosed_;
