@@ -59,7 +59,7 @@ Vec2 kernelSlope(const Hierarchy &h, uint32_t receiver, const std::vector<Vec3> 
 
 LinkEstimate estimateWith(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
                           uint32_t source, int quadraturePoints, int visibilitySamples,
-                          OracleScratch &s) {
+                          const Vec2 *knownSourceSlope, OracleScratch &s) {
   LinkEstimate est;
   const Patch &R = h.patchOf(receiver);
   const Patch &S = h.patchOf(source);
@@ -88,7 +88,9 @@ LinkEstimate estimateWith(const Hierarchy &h, const Visibility &vis, uint32_t re
   for (const auto &poly : s.sourcePolys) fc += pointToPolygon(centroid, R.normal, poly, S.normal);
   const double spread = std::max(fmax - fmin, std::abs(fc - fsum / double(nq)));
   est.slope = kernelSlope(h, receiver, s.receiverPoints, fk);
-  {
+  if (knownSourceSlope) {
+    est.sourceSlope = *knownSourceSlope;  // it does not depend on the receiver's points
+  } else {
     // Reciprocal kernel at the source's quadrature points
     s.receiverPolys.clear();
     h.polygons3D(receiver, s.receiverPolys);
@@ -157,13 +159,14 @@ LinkEstimate estimateWith(const Hierarchy &h, const Visibility &vis, uint32_t re
 
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
                           uint32_t source, const OracleParams &params, OracleScratch &s) {
-  LinkEstimate est =
-      estimateWith(h, vis, receiver, source, params.quadraturePoints, params.visibilitySamples, s);
+  LinkEstimate est = estimateWith(h, vis, receiver, source, params.quadraturePoints,
+                                  params.visibilitySamples, nullptr, s);
   // A shadow boundary crosses the link: the four-point rule cannot integrate a visibility step,
   // so estimate again on a 3x3 grid of receiver points
   if (est.visibilitySpread > 0.0 && params.quadraturePoints < 9) {
     uint32_t rays = est.rays;
-    est = estimateWith(h, vis, receiver, source, 9, params.visibilitySamples, s);
+    const Vec2 sourceSlope = est.sourceSlope;
+    est = estimateWith(h, vis, receiver, source, 9, params.visibilitySamples, &sourceSlope, s);
     est.rays += rays;
   }
   return est;

@@ -86,12 +86,8 @@ void ShootingSolver::pullUnshot(const Solver &s, State &st, uint32_t id) {
   }
   st.Ubar[id] = acc / e.area;
   Moment<RGB> m;
-  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c) {
-    const double w = h[c].area / e.area;
-    const Vec2 d = h.centroidOffset(id, c);
-    m.x += w * (st.Umoment[c].x + d.x * st.Ubar[c]);
-    m.y += w * (st.Umoment[c].y + d.y * st.Ubar[c]);
-  }
+  for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c)
+    addChildMoment(m, st.Umoment[c], st.Ubar[c], h[c].area / e.area, h.centroidOffset(id, c));
   st.Umoment[id] = m;
 }
 

@@ -91,6 +91,15 @@ struct Moment {
   V x{0.0}, y{0.0};
 };
 
+// Adds a child's share to its parent's moment: the child's own moment plus its mean value at
+// its centroid's offset d from the parent's, weighted by the child's fraction w of the area.
+template <class V>
+void addChildMoment(Moment<V> &parent, const Moment<V> &child, const V &childValue, double w,
+                    const Vec2 &d) {
+  parent.x += w * (child.x + d.x * childValue);
+  parent.y += w * (child.y + d.y * childValue);
+}
+
 // Moments of every element from per-element values (leaves: their value; interior: the area
 // average of their leaves), bottom-up (children have larger ids than their parents).
 template <class V>
@@ -100,10 +109,7 @@ void firstMoments(const Hierarchy &h, const std::vector<V> &value, std::vector<M
   for (uint32_t id = n; id-- > 0;) {
     const uint32_t p = h[id].parent;
     if (p == kInvalidId) continue;
-    const double w = h[id].area / h[p].area;
-    const Vec2 d = h.centroidOffset(p, id);
-    out[p].x += w * (out[id].x + d.x * value[id]);
-    out[p].y += w * (out[id].y + d.y * value[id]);
+    addChildMoment(out[p], out[id], value[id], h[id].area / h[p].area, h.centroidOffset(p, id));
   }
 }
 
