@@ -89,7 +89,7 @@ struct BareEmbree {
   explicit BareEmbree(const Scene &sc) {
     center = sc.bounds.center();
     scale = sc.bounds.extent() > 0.0 ? 1.0 / sc.bounds.extent() : 1.0;
-    device = rtcNewDevice("threads=1");
+    device = rtcNewDevice(nullptr);
     scene = rtcNewScene(device);
     rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
     rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);

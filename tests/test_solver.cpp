@@ -111,6 +111,9 @@ TEST_CASE("identical results across runs and thread counts") {
   auto run = [&](int threads) {
     tbb::global_control c(tbb::global_control::max_allowed_parallelism, size_t(threads));
     Solver s(scene, SolverOptions{});
+    // Nothing the solver sets up (Embree's device included) may lower the parallelism asked for
+    CHECK(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism) ==
+          size_t(threads));
     s.solve();
     std::vector<double> out;
     for (uint32_t id = 0; id < s.hierarchy().size(); ++id) {

@@ -46,7 +46,7 @@ Visibility::Visibility(const Scene &scene) : impl_(std::make_unique<Impl>()) {
   epsilon_ = kRelativeEpsilon * (extent > 0.0 ? extent : 1.0);
 
   // Device, scene, one triangle geometry of all patches
-  impl_->device = rtcNewDevice("threads=1");
+  impl_->device = rtcNewDevice(nullptr);
   if (!impl_->device) throw Error("cannot create an Embree device");
   rtcSetDeviceErrorFunction(impl_->device, embreeError, nullptr);
   impl_->scene = rtcNewScene(impl_->device);
