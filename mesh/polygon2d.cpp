@@ -258,6 +258,39 @@ Region clipCell(const Bounds2 &cell, const Ring &polygon) {
   for (const Vec2 &p : withoutDuplicates(polygon)) poly.push_back(KExact::Point_2(p.x, p.y));
   if (poly.size() < 3) return region;
   if (poly.orientation() == CGAL::CLOCKWISE) poly.reverse_orientation();
+  if (poly.is_convex()) {
+    // A convex polygon is the intersection of its edges' left half-planes: clip the cell by
+    // each in turn (Sutherland-Hodgman with exact predicates and constructions), which is much
+    // cheaper than the general Boolean operation and gives the same exact region.
+    std::vector<KExact::Point_2> ring(cellPoly.vertices_begin(), cellPoly.vertices_end()), next;
+    for (auto e = poly.edges_begin(); e != poly.edges_end() && ring.size() >= 3; ++e) {
+      const KExact::Point_2 &a = e->source(), &b = e->target();
+      next.clear();
+      const size_t m = ring.size();
+      for (size_t i = 0; i < m; ++i) {
+        const KExact::Point_2 &p = ring[i], &q = ring[(i + 1) % m];
+        const CGAL::Orientation op = CGAL::orientation(a, b, p), oq = CGAL::orientation(a, b, q);
+        if (op != CGAL::RIGHT_TURN) next.push_back(p);
+        if ((op == CGAL::LEFT_TURN && oq == CGAL::RIGHT_TURN) ||
+            (op == CGAL::RIGHT_TURN && oq == CGAL::LEFT_TURN)) {
+          // p + t (q - p) on the line ab, t = cross(b - a, p - a) / cross(b - a, p - q)
+          const KExact::Vector_2 d = b - a;
+          const KExact::FT cp = CGAL::determinant(d, p - a), cq = CGAL::determinant(d, q - a);
+          next.push_back(p + (q - p) * (cp / (cp - cq)));
+        }
+      }
+      ring.swap(next);
+    }
+    if (ring.size() >= 3) {
+      Ring out;
+      out.reserve(ring.size());
+      for (const KExact::Point_2 &p : ring)
+        out.emplace_back(CGAL::to_double(p.x()), CGAL::to_double(p.y()));
+      addRing(region, std::move(out), minArea);
+    }
+    if (region.area < minArea) return Region{};
+    return region;
+  }
   std::vector<ExactPolygonWithHoles> pieces;
   CGAL::intersection(cellPoly, poly, std::back_inserter(pieces));
   // Back to double (the intersection of a convex cell and a simple polygon has no holes)

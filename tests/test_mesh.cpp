@@ -126,6 +126,66 @@ TEST_CASE("clipCell: square, triangle, L and U against hand-computed areas") {
   checkRegion(clipCell(box(0.5, 0.5, 2.5, 2.5), kU), 4.0 - 1.5, 1);  // minus the slot's 1 x 1.5
 }
 
+TEST_CASE("clipCell: convex polygons (the half-plane path) against a floating-point clip") {
+  // Clip the cell by each edge's half-plane in doubles: an independent reference for the area
+  auto referenceArea = [](const Bounds2 &cell, const Ring &poly) {
+    Ring ring = boxRing(cell.lo.x, cell.lo.y, cell.hi.x, cell.hi.y), next;
+    for (size_t e = 0; e < poly.size(); ++e) {
+      Vec2 a = poly[e], d = poly[(e + 1) % poly.size()] - a;
+      next.clear();
+      for (size_t i = 0; i < ring.size(); ++i) {
+        Vec2 p = ring[i], q = ring[(i + 1) % ring.size()];
+        double cp = cross2(d, p - a), cq = cross2(d, q - a);
+        if (cp >= 0.0) next.push_back(p);
+        if ((cp > 0.0 && cq < 0.0) || (cp < 0.0 && cq > 0.0))
+          next.push_back(p + (q - p) * (cp / (cp - cq)));
+      }
+      ring.swap(next);
+    }
+    return ring.size() < 3 ? 0.0 : signedArea(ring);
+  };
+  uint64_t state = 12345;
+  auto uniform = [&state]() {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) * 0x1.0p-53;
+  };
+  int boundaryCells = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    // A convex polygon: points on an ellipse, sorted by angle, one collinear midpoint
+    const int n = 3 + trial % 6;
+    std::vector<double> angles;
+    for (int i = 0; i < n; ++i) angles.push_back(2.0 * kPi * uniform());
+    std::sort(angles.begin(), angles.end());
+    Ring poly;
+    for (double t : angles) poly.push_back({2.0 + 1.5 * std::cos(t), 1.0 + 0.7 * std::sin(t)});
+    if (trial % 3 == 0) poly.insert(poly.begin() + 1, 0.5 * (poly[0] + poly[1]));
+    if (std::abs(signedArea(poly)) < 1e-3 || !isConvex(poly)) continue;
+    if (trial % 2 == 1) std::reverse(poly.begin(), poly.end());  // clockwise input
+    Ring ccw = poly;
+    if (signedArea(ccw) < 0.0) std::reverse(ccw.begin(), ccw.end());
+    for (int c = 0; c < 8; ++c) {
+      double x = 0.5 + 3.0 * uniform(), y = 0.3 * uniform(), w = 0.05 + 0.6 * uniform();
+      Bounds2 cell = box(x, y, x + w, y + w);
+      if (classifyCell(cell, ccw) != CellClass::Boundary) continue;
+      ++boundaryCells;
+      Region r = clipCell(cell, poly);
+      double expected = referenceArea(cell, ccw);
+      CAPTURE(trial);
+      CAPTURE(c);
+      if (expected < 1e-12 * cell.area()) {
+        CHECK(r.empty());
+        continue;
+      }
+      REQUIRE(r.rings.size() == 1);
+      CHECK(r.area == doctest::Approx(expected).epsilon(1e-12));
+      CHECK(signedArea(r.rings[0]) > 0.0);
+      checkCcw(r.triangles);
+      CHECK(trianglesArea(r.triangles) == doctest::Approx(r.area).epsilon(1e-12));
+    }
+  }
+  CHECK(boundaryCells > 100);
+}
+
 TEST_CASE("clipCell: slivers below 1e-12 of the cell area count as empty") {
   Ring thin = {{0, 0}, {1, 0}, {1, 1e-14}, {0, 1e-14}};
   CHECK(clipCell(box(0, -0.5, 1, 0.5), thin).empty());
