@@ -155,7 +155,8 @@ void Hierarchy::quadrature(uint32_t id, int n, std::vector<Vec3> &points) const 
   stratified(id, n, 0x51ed27u, points);
 }
 
-void Hierarchy::stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> &points) const {
+void Hierarchy::stratified(uint32_t id, int first, int n, uint64_t seed,
+                           std::vector<Vec3> &points) const {
   const Element &e = elements_[id];
   const Patch &P = patchOf(id);
   points.clear();
@@ -175,7 +176,7 @@ void Hierarchy::stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> 
   // Points keep a small distance from the element's boundary, so that a segment to a point on
   // a ceiling never grazes the junction of that ceiling with a wall standing on it
   constexpr double kInset = 1e-3;
-  for (int k = 0; k < n; ++k) {
+  for (int k = first; k < first + n; ++k) {
     double u = kInset + (1.0 - 2.0 * kInset) * radicalInverse2(uint32_t(k), s0);
     double v = kInset + (1.0 - 2.0 * kInset) * sobol2(uint32_t(k), s1);
     Vec2 q;

@@ -71,7 +71,12 @@ class Hierarchy {
   // weights area/n (Gauss-Legendre on the cell, or area-proportional points on the triangles of
   // a clipped region). stratified(): the k-th of n stratified random points, seeded by the id.
   void quadrature(uint32_t id, int n, std::vector<Vec3> &points) const;
-  void stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> &points) const;
+  void stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> &points) const {
+    stratified(id, 0, n, seed, points);
+  }
+  // Points first .. first + n - 1 of the same sequence (a point depends on its index and the
+  // seed only, so a set can be drawn in rounds).
+  void stratified(uint32_t id, int first, int n, uint64_t seed, std::vector<Vec3> &points) const;
 
   // Centroid of `to` minus centroid of `from` (elements of one patch), in the patch frame, in
   // units of the scene's extent (so that slopes per unit of it are the same at every scale).

@@ -140,3 +140,28 @@ TEST_CASE("form factors out of each face of a closed cube sum to one") {
   s.solve();
   for (uint32_t p = 0; p < 6; ++p) CHECK(test::relDiff(formFactorOut(s, {p}), 1.0) < 3e-3);
 }
+
+TEST_CASE("atan2Upper agrees with std::atan2 over the upper half-plane") {
+  uint64_t state = 99;
+  auto uniform = [&state]() {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) * 0x1.0p-53;
+  };
+  double worst = 0.0;
+  for (int i = 0; i < 200000; ++i) {
+    // Magnitudes over 40 decades, both signs of x, angles near every reduction boundary
+    double r = std::pow(10.0, 40.0 * uniform() - 20.0);
+    double t = kPi * uniform();
+    if (i % 4 == 1) t = kPi / 8.0 * double(1 + i % 7) + 1e-12 * (uniform() - 0.5);
+    double y = r * std::sin(t), x = r * std::cos(t);
+    if (!(y > 0.0)) continue;
+    double expected = std::atan2(y, x);
+    worst = std::max(worst, std::abs(atan2Upper(y, x) - expected) / expected);
+  }
+  CHECK(worst < 1e-15);
+  CHECK(atan2Upper(0.0, 1.0) == 0.0);
+  CHECK(atan2Upper(0.0, -1.0) == kPi);
+  CHECK(atan2Upper(1.0, 0.0) == doctest::Approx(0.5 * kPi).epsilon(1e-16));
+  CHECK(atan2Upper(1.0, 1.0) == doctest::Approx(0.25 * kPi).epsilon(1e-16));
+  CHECK(atan2Upper(1.0, -1.0) == doctest::Approx(0.75 * kPi).epsilon(1e-16));
+}

@@ -12,37 +12,35 @@ double pointToPolygon(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly,
 
   // Clip the polygon to the half-space in front of the tangent plane at x (Sutherland-Hodgman),
   // working with vertices relative to x.
-  thread_local std::vector<Vec3> clipped;
-  size_t count = poly.size();
-  clipped.resize(2 * count);
-  size_t m = 0;
-  bool allFront = true;
-  for (size_t i = 0; i < count; ++i)
-    if (glm::dot(poly[i] - x, n) <= 0.0) allFront = false;
-  if (allFront) {
-    for (size_t i = 0; i < count; ++i) clipped[m++] = poly[i] - x;
-  } else {
-    for (size_t i = 0; i < count; ++i) {
-      Vec3 a = poly[i] - x, b = poly[(i + 1) % count] - x;
-      double da = glm::dot(a, n), db = glm::dot(b, n);
-      if (da > 0.0) clipped[m++] = a;
-      if ((da > 0.0) != (db > 0.0)) {
-        double t = da / (da - db);
-        clipped[m++] = a + t * (b - a);
-      }
-    }
-    if (m < 3) return 0.0;
+  const size_t count = poly.size();
+  Vec3 local[32];
+  thread_local std::vector<Vec3> big;
+  Vec3 *clipped = local;
+  if (2 * count > 32) {
+    big.resize(2 * count);
+    clipped = big.data();
   }
+  size_t m = 0;
+  for (size_t i = 0; i < count; ++i) {
+    Vec3 a = poly[i] - x, b = poly[i + 1 < count ? i + 1 : 0] - x;
+    double da = glm::dot(a, n), db = glm::dot(b, n);
+    if (da > 0.0) clipped[m++] = a;
+    if ((da > 0.0) != (db > 0.0)) {
+      double t = da / (da - db);
+      clipped[m++] = a + t * (b - a);
+    }
+  }
+  if (m < 3) return 0.0;
 
   // Lambert's contour integral
   double sum = 0.0;
   for (size_t i = 0; i < m; ++i) {
     const Vec3 &a = clipped[i];
-    const Vec3 &b = clipped[(i + 1) % m];
+    const Vec3 &b = clipped[i + 1 < m ? i + 1 : 0];
     Vec3 c = glm::cross(a, b);
     double cl = glm::length(c);
     if (!(cl > 0.0)) continue;
-    double angle = std::atan2(cl, glm::dot(a, b));
+    double angle = atan2Upper(cl, glm::dot(a, b));
     sum += angle * glm::dot(c, n) / cl;
   }
   double f = std::abs(sum) / (2.0 * kPi);

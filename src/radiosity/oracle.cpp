@@ -4,6 +4,8 @@
 #include "core/random.h"
 #include "radiosity/formfactor.h"
 
+#include <algorithm>
+
 namespace hrad {
 
 bool mayExchange(const Patch &a, const Patch &b) {
@@ -57,118 +59,167 @@ Vec2 kernelSlope(const Hierarchy &h, uint32_t receiver, const std::vector<Vec3> 
   return g / h.inverseExtent();
 }
 
-LinkEstimate estimateWith(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
-                          uint32_t source, int quadraturePoints, int visibilitySamples,
-                          const Vec2 *knownSourceSlope, OracleScratch &s) {
-  LinkEstimate est;
+// The receiver side of an estimate: kernels at n quadrature points, their spread and slope.
+struct ReceiverKernels {
+  double f[16];
+  size_t n = 0;
+};
+
+bool receiverKernels(const Hierarchy &h, uint32_t receiver, uint32_t source, int points,
+                     OracleScratch &s, ReceiverKernels &k, LinkEstimate &est) {
   const Patch &R = h.patchOf(receiver);
   const Patch &S = h.patchOf(source);
-  h.quadrature(receiver, quadraturePoints, s.receiverPoints);
-  s.sourcePolys.clear();
-  h.polygons3D(source, s.sourcePolys);
-  const size_t nq = s.receiverPoints.size();
-  HRAD_CHECK(nq <= 16);
-
-  // Unoccluded kernel at each receiver point
-  double fk[16];
+  h.quadrature(receiver, points, s.receiverPoints);
+  k.n = s.receiverPoints.size();
+  HRAD_CHECK(k.n <= 16);
   double fmin = 1e300, fmax = -1e300, fsum = 0.0;
-  for (size_t k = 0; k < nq; ++k) {
+  for (size_t i = 0; i < k.n; ++i) {
     double f = 0.0;
     for (const auto &poly : s.sourcePolys)
-      f += pointToPolygon(s.receiverPoints[k], R.normal, poly, S.normal);
-    fk[k] = f;
+      f += pointToPolygon(s.receiverPoints[i], R.normal, poly, S.normal);
+    k.f[i] = f;
     fmin = std::min(fmin, f), fmax = std::max(fmax, f);
     fsum += f;
   }
-  if (!(fmax > 0.0)) return est;
+  if (!(fmax > 0.0)) return false;
   // The one-point rule at the centroid against the quadrature: an estimate of the quadrature
   // error that symmetric configurations (where all points agree) cannot hide.
   double fc = 0.0;
   const Vec3 centroid = h[receiver].centroid;
   for (const auto &poly : s.sourcePolys) fc += pointToPolygon(centroid, R.normal, poly, S.normal);
-  const double spread = std::max(fmax - fmin, std::abs(fc - fsum / double(nq)));
-  est.slope = kernelSlope(h, receiver, s.receiverPoints, fk);
-  if (knownSourceSlope) {
-    est.sourceSlope = *knownSourceSlope;  // it does not depend on the receiver's points
-  } else {
-    // Reciprocal kernel at the source's quadrature points
-    s.receiverPolys.clear();
-    h.polygons3D(receiver, s.receiverPolys);
-    h.quadrature(source, quadraturePoints, s.sourcePoints);
-    double gk[16];
-    for (size_t k = 0; k < s.sourcePoints.size(); ++k) {
-      gk[k] = 0.0;
-      for (const auto &poly : s.receiverPolys)
-        gk[k] += pointToPolygon(s.sourcePoints[k], S.normal, poly, R.normal);
-    }
-    est.sourceSlope = kernelSlope(h, source, s.sourcePoints, gk);
-  }
+  est.unoccluded = fsum / double(k.n);
+  est.kernelSpread = std::max(fmax - fmin, std::abs(fc - est.unoccluded));
+  est.slope = kernelSlope(h, receiver, s.receiverPoints, k.f);
+  return true;
+}
 
-  // Visibility from each receiver point to stratified source points, weighted by the point
-  // kernel (points behind the receiver's tangent plane carry no weight)
-  const int nv = visibilitySamples;
+// Kernel-weighted visibility from each receiver point, accumulated over rounds of samples.
+struct VisibilityTally {
+  double wv[16], wsum[16];
+  int open = 0, blocked = 0;
+  void reset(size_t n) {
+    std::fill(wv, wv + n, 0.0);
+    std::fill(wsum, wsum + n, 0.0);
+    open = blocked = 0;
+  }
+  bool partial() const { return open > 0 && blocked > 0; }
+};
+
+// Casts samples first .. first + count - 1 of every receiver point's sequence to the source.
+void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uint32_t source,
+               const ReceiverKernels &k, int first, int count, OracleScratch &s, VisibilityTally &t,
+               LinkEstimate &est) {
+  const Vec3 &nr = h.patchOf(receiver).normal, &ns = h.patchOf(source).normal;
   int counts[16];
   s.segments.clear();
   s.weights.clear();
-  for (size_t k = 0; k < nq; ++k) {
-    counts[k] = 0;
-    if (fk[k] <= 0.0) continue;
-    const Vec3 &x = s.receiverPoints[k];
-    h.stratified(source, nv, hashIds(receiver, source, k), s.sourcePoints);
+  for (size_t i = 0; i < k.n; ++i) {
+    counts[i] = 0;
+    if (k.f[i] <= 0.0) continue;
+    const Vec3 &x = s.receiverPoints[i];
+    h.stratified(source, first, count, hashIds(receiver, source, i), s.sourcePoints);
     for (const Vec3 &y : s.sourcePoints) {
-      double w = kernelWeight(x, R.normal, y, S.normal);
+      double w = kernelWeight(x, nr, y, ns);
       if (w <= 0.0) continue;
       s.segments.push_back({x, y});
       s.weights.push_back(w);
-      ++counts[k];
+      ++counts[i];
     }
   }
   s.visible.resize(s.segments.size());
   vis.visible(s.segments, s.visible);
-  est.rays = uint32_t(s.segments.size());
-
-  double fvSum = 0.0;
-  int blocked = 0, open = 0;
+  est.rays += uint32_t(s.segments.size());
   size_t seg = 0;
-  for (size_t k = 0; k < nq; ++k) {
-    if (fk[k] <= 0.0) continue;
-    if (counts[k] == 0) {
-      fvSum += fk[k];  // only a sliver of the source is in front: no sample landed on it
-      continue;
-    }
-    double wv = 0.0, wsum = 0.0;
-    for (int m = 0; m < counts[k]; ++m, ++seg) {
-      wsum += s.weights[seg];
+  for (size_t i = 0; i < k.n; ++i)
+    for (int m = 0; m < counts[i]; ++m, ++seg) {
+      t.wsum[i] += s.weights[seg];
       if (s.visible[seg]) {
-        wv += s.weights[seg];
-        ++open;
+        t.wv[i] += s.weights[seg];
+        ++t.open;
       } else {
-        ++blocked;
+        ++t.blocked;
       }
     }
-    fvSum += fk[k] * wv / wsum;
+}
+
+// F and the visibility term from the tally so far.
+void settle(const ReceiverKernels &k, const VisibilityTally &t, LinkEstimate &est) {
+  double fv = 0.0;
+  for (size_t i = 0; i < k.n; ++i) {
+    if (k.f[i] <= 0.0) continue;
+    // No sample with positive weight: only a sliver of the source is in front of this point
+    fv += t.wsum[i] > 0.0 ? k.f[i] * t.wv[i] / t.wsum[i] : k.f[i];
   }
-  est.unoccluded = fsum / double(nq);
-  est.F = fvSum / double(nq);
-  est.kernelSpread = spread;
-  est.visibilitySpread = (open > 0 && blocked > 0) ? est.unoccluded : 0.0;
-  return est;
+  est.F = fv / double(k.n);
+  est.visibilitySpread = t.partial() ? est.unoccluded : 0.0;
+}
+
+// True when the link is split, and split the same way, for every F in [0, unoccluded]: the rule
+// then does not depend on the rays still to be cast (they only change F).
+bool splitsForAnyF(const SplitTest &test, const LinkEstimate &est) {
+  LinkEstimate lo = est, hi = est;
+  lo.F = 0.0, hi.F = est.unoccluded;
+  const int a = test(lo);
+  return a != 0 && a == test(hi);
 }
 
 }  // namespace
 
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
-                          uint32_t source, const OracleParams &params, OracleScratch &s) {
-  LinkEstimate est = estimateWith(h, vis, receiver, source, params.quadraturePoints,
-                                  params.visibilitySamples, nullptr, s);
+                          uint32_t source, const OracleParams &params, OracleScratch &s,
+                          bool parentUnoccluded, const SplitTest &splitTest) {
+  LinkEstimate est;
+  s.sourcePolys.clear();
+  h.polygons3D(source, s.sourcePolys);
+  ReceiverKernels k;
+  if (!receiverKernels(h, receiver, source, params.quadraturePoints, s, k, est)) return est;
+  const int nv = params.visibilitySamples;
+  auto stop = [&]() {
+    est.stoppedEarly = true;
+    return est;
+  };
+
+  // First sample of every receiver point
+  VisibilityTally t;
+  t.reset(k.n);
+  castRound(h, vis, receiver, source, k, 0, 1, s, t, est);
+  settle(k, t, est);
+  if (splitTest && t.partial() && splitsForAnyF(splitTest, est)) return stop();
+  const bool unoccluded = parentUnoccluded && t.blocked == 0 && t.open > 0;
+  if (!unoccluded && nv > 1) {
+    castRound(h, vis, receiver, source, k, 1, nv - 1, s, t, est);
+    settle(k, t, est);
+  }
+
   // A shadow boundary crosses the link: the four-point rule cannot integrate a visibility step,
   // so estimate again on a 3x3 grid of receiver points
-  if (est.visibilitySpread > 0.0 && params.quadraturePoints < 9) {
-    uint32_t rays = est.rays;
-    const Vec2 sourceSlope = est.sourceSlope;
-    est = estimateWith(h, vis, receiver, source, 9, params.visibilitySamples, &sourceSlope, s);
-    est.rays += rays;
+  if (t.partial() && params.quadraturePoints < 9) {
+    if (splitTest && splitTest(est) != 0) return stop();
+    LinkEstimate fine;
+    fine.rays = est.rays;
+    if (receiverKernels(h, receiver, source, 9, s, k, fine)) {
+      t.reset(k.n);
+      castRound(h, vis, receiver, source, k, 0, nv, s, t, fine);
+      settle(k, t, fine);
+    }
+    est = fine;
   }
+  if (!(est.F > 0.0)) return est;
+  if (splitTest && splitTest(est) != 0) return stop();
+
+  // Reciprocal kernel at the source's quadrature points
+  s.receiverPolys.clear();
+  h.polygons3D(receiver, s.receiverPolys);
+  h.quadrature(source, params.quadraturePoints, s.sourcePoints);
+  const Patch &R = h.patchOf(receiver), &S = h.patchOf(source);
+  double g[16];
+  HRAD_CHECK(s.sourcePoints.size() <= 16);
+  for (size_t i = 0; i < s.sourcePoints.size(); ++i) {
+    g[i] = 0.0;
+    for (const auto &poly : s.receiverPolys)
+      g[i] += pointToPolygon(s.sourcePoints[i], S.normal, poly, R.normal);
+  }
+  est.sourceSlope = kernelSlope(h, source, s.sourcePoints, g);
   return est;
 }
 

@@ -20,12 +20,25 @@
 // in watts, against eps * (emitted power). A link with partial visibility is estimated again on a
 // 3x3 grid of receiver points, since four points cannot integrate a visibility step. The BF-A
 // oracle (Hanrahan, Salzman, Aupperle 1991) uses err = B_s F A_r instead.
+//
+// The estimate is staged so that work the decision does not need is skipped:
+//   1. the receiver kernels, then the first visibility sample of every receiver point;
+//   2. if those rays are both clear and blocked, visibility is partial whatever the rest show:
+//      when the link must be split for any F in [0, unoccluded], stop;
+//   3. a pair split from a link none of whose rays was blocked (`parentUnoccluded`) is taken as
+//      unoccluded when its first samples are all clear too (each level adds fresh rays);
+//      otherwise the remaining samples are cast;
+//   4. partial visibility: stop if the link must be split, else estimate again on 3x3 points;
+//   5. the source slope is computed only for a link that is kept.
+// The caller's split test (the solver's decision rule) drives the early stops; without one every
+// stage is carried out.
 #pragma once
 
 #include "hierarchy/hierarchy.h"
 #include "visibility/visibility.h"
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace hrad {
@@ -36,9 +49,12 @@ struct LinkEstimate {
   double kernelSpread = 0.0;
   double visibilitySpread = 0.0;
   Vec2 slope{0.0};
-  Vec2 sourceSlope{
-      0.0};  // the same over the source, of the kernel from source points to the receiver
+  Vec2 sourceSlope{0.0};  // the same over the source, of the kernel from source points to the
+                          // receiver
   uint32_t rays = 0;
+  // The estimate stopped once the link was certain to be split: F may rest on fewer rays and
+  // sourceSlope was not computed (a split link is replaced by its children).
+  bool stoppedEarly = false;
 };
 
 struct OracleParams {
@@ -55,8 +71,13 @@ struct OracleScratch {
   std::vector<double> weights;
 };
 
+// What the caller's decision rule does with a link of this estimate: 0 keeps it, any other
+// value is one way of splitting it (two estimates split the same way when the values agree).
+using SplitTest = std::function<int(const LinkEstimate &)>;
+
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
-                          uint32_t source, const OracleParams &params, OracleScratch &scratch);
+                          uint32_t source, const OracleParams &params, OracleScratch &scratch,
+                          bool parentUnoccluded = false, const SplitTest &splitTest = {});
 
 // True when some part of `b` can lie in front of `a` and vice versa (a cheap root-pair filter).
 bool mayExchange(const Patch &a, const Patch &b);

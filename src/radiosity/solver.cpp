@@ -112,6 +112,21 @@ Solver::Action Solver::decide(const Link &l, RefineReason &why) const {
   return action;
 }
 
+namespace {
+template <class C>
+Link makeLink(const C &c, const LinkEstimate &e) {
+  return Link{c.receiver,
+              c.source,
+              float(e.F),
+              float(e.kernelSpread),
+              float(e.visibilitySpread),
+              float(e.slope.x),
+              float(e.slope.y),
+              float(e.sourceSlope.x),
+              float(e.sourceSlope.y)};
+}
+}  // namespace
+
 size_t Solver::refinePass(bool initial) {
   Timer timer;
   std::vector<Link> kept;
@@ -126,7 +141,9 @@ size_t Solver::refinePass(bool initial) {
     uint32_t first = hierarchy_[e].firstChild;
     for (int i = 0; i < n; ++i) {
       uint32_t c = first + uint32_t(i);
-      out.push_back(a == Action::SplitReceiver ? Candidate{c, l.source} : Candidate{l.receiver, c});
+      const bool clear = l.visibilitySpread == 0.0f;
+      out.push_back(a == Action::SplitReceiver ? Candidate{c, l.source, clear}
+                                               : Candidate{l.receiver, c, clear});
     }
     ++splits;
     return true;
@@ -165,23 +182,29 @@ size_t Solver::refinePass(bool initial) {
     estimates.assign(work.size(), LinkEstimate{});
     tbb::parallel_for(tbb::blocked_range<size_t>(0, work.size(), 64), [&](const auto &range) {
       OracleScratch &s = scratch.local();
-      for (size_t i = range.begin(); i != range.end(); ++i)
+      for (size_t i = range.begin(); i != range.end(); ++i) {
+        // The decision rule below, so the oracle can stop once a link is certain to be split
+        const SplitTest test = [&](const LinkEstimate &e) {
+          RefineReason why = RefineReason::None;
+          return int(decide(makeLink(work[i], e), why));
+        };
         estimates[i] =
-            estimateLink(hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s);
+            estimateLink(hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s,
+                         options_.inheritVisibility && work[i].parentUnoccluded, test);
+      }
     });
     stats_.linkEstimates += work.size();
 
-    // Decide in order, so element ids are assigned the same way on every run. Once cancelled,
-    // every estimated candidate is kept as it is: a coarser but consistent set of links.
+    // Decide in order, so element ids are assigned the same way on every run; the decisions
+    // are those the oracle's split test made. Once cancelled, every estimated candidate is kept
+    // as it is (an estimate stopped early too): a coarser but consistent set of links.
     const bool cancelled = options_.cancel && options_.cancel->load();
     if (cancelled) stats_.cancelled = true;
     std::vector<Candidate> next;
     for (size_t i = 0; i < work.size(); ++i) {
       const LinkEstimate &e = estimates[i];
       if (!(e.F > 0.0)) continue;  // nothing arrives: no link
-      Link l{work[i].receiver,          work[i].source,   float(e.F),       float(e.kernelSpread),
-             float(e.visibilitySpread), float(e.slope.x), float(e.slope.y), float(e.sourceSlope.x),
-             float(e.sourceSlope.y)};
+      Link l = makeLink(work[i], e);
       RefineReason why = RefineReason::None;
       Action a = cancelled ? Action::Keep : decide(l, why);
       if (a == Action::Keep) {
