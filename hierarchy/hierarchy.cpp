@@ -117,17 +117,19 @@ const mesh::Region &Hierarchy::region(uint32_t id, mesh::Region &scratch) const 
 void Hierarchy::polygons3D(uint32_t id, std::vector<std::vector<Vec3>> &out) const {
   const Patch &P = patchOf(id);
   const Element &e = elements_[id];
+  // Reuse the storage of `out`'s inner vectors (this runs for every link estimate)
   if (e.region == kInvalidId) {
     // The whole cell: one rectangle, without building a Region
-    out.push_back({P.to3D(e.cell.lo), P.to3D({e.cell.hi.x, e.cell.lo.y}), P.to3D(e.cell.hi),
+    out.resize(1);
+    out[0].assign({P.to3D(e.cell.lo), P.to3D({e.cell.hi.x, e.cell.lo.y}), P.to3D(e.cell.hi),
                    P.to3D({e.cell.lo.x, e.cell.hi.y})});
     return;
   }
-  for (const mesh::Ring &ring : regions_[e.region].rings) {
-    std::vector<Vec3> poly;
-    poly.reserve(ring.size());
-    for (const Vec2 &q : ring) poly.push_back(P.to3D(q));
-    out.push_back(std::move(poly));
+  const std::vector<mesh::Ring> &rings = regions_[e.region].rings;
+  out.resize(rings.size());
+  for (size_t r = 0; r < rings.size(); ++r) {
+    out[r].clear();
+    for (const Vec2 &q : rings[r]) out[r].push_back(P.to3D(q));
   }
 }
 

@@ -64,7 +64,7 @@ class Hierarchy {
 
   // The element's region (rings and triangles) in its patch frame.
   const mesh::Region &region(uint32_t id, mesh::Region &scratch) const;
-  // The element's outline as 3D polygons (CCW from the front), appended to `out`.
+  // The element's outline as 3D polygons (CCW from the front): replaces the contents of `out`.
   void polygons3D(uint32_t id, std::vector<std::vector<Vec3>> &out) const;
 
   // Deterministic sample points on the element. quadrature(): `n` points (1, 4 or 9) with equal

@@ -61,6 +61,7 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
                  {"max_depth", h.maxDepth()}, {"elements_per_depth", depth}};
   j["time_seconds"] = {{"load", secondsLoading},
                        {"linking", st.secondsLinking},
+                       {"linking_enclosure_test", st.secondsEnclosure},
                        {"iterating", st.secondsSolving},
                        {"solve_total", st.secondsTotal}};
   j["rays"] = st.rays;

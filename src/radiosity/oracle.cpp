@@ -169,7 +169,6 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
                           uint32_t source, const OracleParams &params, OracleScratch &s,
                           bool parentUnoccluded, const SplitTest &splitTest) {
   LinkEstimate est;
-  s.sourcePolys.clear();
   h.polygons3D(source, s.sourcePolys);
   ReceiverKernels k;
   if (!receiverKernels(h, receiver, source, params.quadraturePoints, s, k, est)) return est;
@@ -208,7 +207,6 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   if (splitTest && splitTest(est) != 0) return stop();
 
   // Reciprocal kernel at the source's quadrature points
-  s.receiverPolys.clear();
   h.polygons3D(receiver, s.receiverPolys);
   h.quadrature(source, params.quadraturePoints, s.sourcePoints);
   const Patch &R = h.patchOf(receiver), &S = h.patchOf(source);

@@ -33,7 +33,6 @@ struct ProbeScratch {
 double visibleKernel(const Solver &solver, uint32_t id, const Vec3 &x, const Vec3 &n, int samples,
                      uint64_t seed, ProbeScratch &s, double *unoccluded = nullptr) {
   const Hierarchy &h = solver.hierarchy();
-  s.polys.clear();
   h.polygons3D(id, s.polys);
   const Vec3 &normal = h.patchOf(id).normal;
   double f = 0.0;
@@ -72,7 +71,6 @@ void indirectFrom(const Solver &solver, uint32_t id, const Vec3 &x, const Vec3 &
     return;
   }
   // Skip whole subtrees that x cannot see
-  s.polys.clear();
   h.polygons3D(id, s.polys);
   double f = 0.0;
   for (const auto &poly : s.polys) f += pointToPolygon(x, n, poly, h.patchOf(id).normal);

@@ -218,9 +218,10 @@ size_t Solver::refinePass(bool initial) {
     work.swap(next);
   }
   links_.swap(kept);
-  links_.shrink_to_fit();  // the links are kept until the next pass: no growth slack
-  buildLinkIndex();
+  buildLinkIndex();  // also leaves links_ without growth slack (kept until the next pass)
+  Timer enclosure;
   classifyEnclosedLeaves();
+  stats_.secondsEnclosure += enclosure.seconds();
   stats_.secondsLinking += timer.seconds();
   return splits;
 }
@@ -280,12 +281,15 @@ void Solver::classifyEnclosedLeaves() {
 }
 
 void Solver::buildLinkIndex() {
-  std::stable_sort(links_.begin(), links_.end(),
-                   [](const Link &a, const Link &b) { return a.receiver < b.receiver; });
-  size_t n = hierarchy_.size();
+  // Counting sort by receiver (stable: each receiver's links keep their order)
+  const size_t n = hierarchy_.size();
   linkOffset_.assign(n + 1, 0);
   for (const Link &l : links_) ++linkOffset_[l.receiver + 1];
   for (size_t i = 0; i < n; ++i) linkOffset_[i + 1] += linkOffset_[i];
+  std::vector<Link> sorted(links_.size());
+  std::vector<uint32_t> next(linkOffset_.begin(), linkOffset_.end() - 1);
+  for (const Link &l : links_) sorted[next[l.receiver]++] = l;
+  links_.swap(sorted);
 }
 
 void Solver::gatherPushPull() {

@@ -157,6 +157,9 @@ struct EnergyBalance {
 
 struct SolveStats {
   double secondsLinking = 0.0, secondsSolving = 0.0, secondsTotal = 0.0;
+  // The part of secondsLinking spent classifying new leaves as enclosed (the rays of
+  // SolverOptions::normalizeEnclosed; not kept in solution files)
+  double secondsEnclosure = 0.0;
   uint64_t rays = 0;
   uint64_t linkEstimates = 0;
   int refinePasses = 0;
