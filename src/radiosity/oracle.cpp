@@ -178,15 +178,16 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
     return est;
   };
 
-  // First sample of every receiver point
+  // A quarter of every receiver point's samples, at least two (2 of 8, 4 of 16)
+  const int first = std::min(nv, std::max(2, nv / 4));
   VisibilityTally t;
   t.reset(k.n);
-  castRound(h, vis, receiver, source, k, 0, 1, s, t, est);
+  castRound(h, vis, receiver, source, k, 0, first, s, t, est);
   settle(k, t, est);
   if (splitTest && t.partial() && splitsForAnyF(splitTest, est)) return stop();
   const bool unoccluded = parentUnoccluded && t.blocked == 0 && t.open > 0;
-  if (!unoccluded && nv > 1) {
-    castRound(h, vis, receiver, source, k, 1, nv - 1, s, t, est);
+  if (!unoccluded && nv > first) {
+    castRound(h, vis, receiver, source, k, first, nv - first, s, t, est);
     settle(k, t, est);
   }
 

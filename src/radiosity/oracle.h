@@ -22,11 +22,12 @@
 // oracle (Hanrahan, Salzman, Aupperle 1991) uses err = B_s F A_r instead.
 //
 // The estimate is staged so that work the decision does not need is skipped:
-//   1. the receiver kernels, then the first visibility sample of every receiver point;
+//   1. the receiver kernels, then the first quarter of every receiver point's visibility samples
+//      (at least two);
 //   2. if those rays are both clear and blocked, visibility is partial whatever the rest show:
 //      when the link must be split for any F in [0, unoccluded], stop;
 //   3. a pair split from a link none of whose rays was blocked (`parentUnoccluded`) is taken as
-//      unoccluded when its first samples are all clear too (each level adds fresh rays);
+//      unoccluded when those first samples are all clear too (each level adds fresh rays);
 //      otherwise the remaining samples are cast;
 //   4. partial visibility: stop if the link must be split, else estimate again on 3x3 points;
 //   5. the source slope is computed only for a link that is kept.
