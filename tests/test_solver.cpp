@@ -232,3 +232,84 @@ TEST_CASE("energy report: emitted = absorbed + escaped with a black emitter that
   CHECK(escaped > 0.3 * emitted);
   CHECK(absorbed > 0.3 * emitted);
 }
+
+TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped one is split") {
+  Scene scene = loadScene(test::sourceDir() + "/scenes/cornell-box/cornell_box.obj");
+  Hierarchy h(scene);
+  Visibility vis(scene);
+  OracleParams params;
+  params.visibilitySamples = 8;
+  OracleScratch scratch;
+  // Two levels below every root: pairs of varied sizes, with and without shadows
+  std::vector<uint32_t> elements;
+  for (uint32_t p = 0; p < h.patchCount(); ++p) {
+    h.subdivide(p);
+    for (uint32_t c = h[p].firstChild; c < h[p].firstChild + h[p].childCount; ++c)
+      elements.push_back(c);
+  }
+  // A rule with the shape of Solver::decide: a threshold on three terms, split by the largest
+  const double totalArea = scene.totalArea();
+  const double threshold = 2e-4;
+  auto rule = [&](uint32_t r) {
+    return [&, r](const LinkEstimate &e) {
+      const double a = h[r].area / totalArea;
+      const double eK = a * e.kernelSpread, eV = a * e.visibilitySpread, eB = a * e.F * 0.5;
+      if (eK + eV + eB <= threshold) return 0;
+      if (eV >= eK && eV >= eB) return 1;
+      return eK >= eB ? 2 : 3;
+    };
+  };
+  int finished = 0, stopped = 0, stoppedPartial = 0, confirmed = 0;
+  for (uint32_t r : elements)
+    for (uint32_t s : elements) {
+      if (h[r].patch == h[s].patch || !mayExchange(h.patchOf(r), h.patchOf(s))) continue;
+      const SplitTest test = rule(r);
+      const LinkEstimate full = estimateLink(h, vis, r, s, params, scratch);
+      const LinkEstimate staged = estimateLink(h, vis, r, s, params, scratch, false, test);
+      CAPTURE(r);
+      CAPTURE(s);
+      if (!staged.stoppedEarly) {
+        ++finished;
+        CHECK(staged.F == full.F);
+        CHECK(staged.kernelSpread == full.kernelSpread);
+        CHECK(staged.visibilitySpread == full.visibilitySpread);
+        CHECK(staged.slope == full.slope);
+        CHECK(staged.sourceSlope == full.sourceSlope);
+        CHECK(staged.rays == full.rays);
+        if (full.F > 0.0) CHECK(test(staged) == 0);
+      } else {
+        ++stopped;
+        CHECK(test(staged) != 0);
+        CHECK(staged.rays <= full.rays);
+        if (staged.rays == full.rays) {
+          // Stopped before the source slope: everything the rule reads is the full estimate's
+          CHECK(staged.F == full.F);
+          CHECK(staged.kernelSpread == full.kernelSpread);
+          CHECK(staged.visibilitySpread == full.visibilitySpread);
+          CHECK(test(full) == test(staged));
+        } else {
+          // Stopped on partial visibility (some rays clear, some blocked, which more rays
+          // cannot undo), before or instead of the 3x3 re-estimate
+          ++stoppedPartial;
+          CHECK(staged.rays < full.rays);
+          CHECK(staged.visibilitySpread > 0.0);
+        }
+      }
+      // A pair known to be unoccluded from its parent: the same F (up to the rounding of the
+      // visible fraction) from a quarter of the rays
+      const bool reestimated = full.rays > 4u * uint32_t(params.visibilitySamples);
+      if (full.F > 0.0 && !reestimated && full.F == full.unoccluded) {
+        const LinkEstimate inherited = estimateLink(h, vis, r, s, params, scratch, true);
+        CHECK(test::relDiff(inherited.F, full.F) < 1e-14);
+        CHECK(inherited.visibilitySpread == 0.0);
+        CHECK(inherited.rays <= full.rays);
+        confirmed += inherited.rays < full.rays;
+      }
+    }
+  MESSAGE(finished << " finished, " << stopped << " stopped (" << stoppedPartial << " partial), "
+                   << confirmed << " confirmed unoccluded");
+  CHECK(finished > 100);
+  CHECK(stopped > 100);
+  CHECK(stoppedPartial > 10);
+  CHECK(confirmed > 100);
+}
