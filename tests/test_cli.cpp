@@ -1,5 +1,6 @@
 // The hrad command line as a user drives it: exit codes, messages, output files.
 #include <doctest/doctest.h>
+#include <nlohmann/json.hpp>
 
 #include "test_util.h"
 
@@ -66,6 +67,14 @@ TEST_CASE("solve writes the element CSV with the documented columns and a stats 
   for (const char *key : {"\"counts\"", "\"leaves\"", "\"links\"", "\"rays\"", "\"energy\"",
                           "\"peak_rss\"", "\"time_seconds\""})
     CHECK(js.find(key) != std::string::npos);
+  nlohmann::json j = nlohmann::json::parse(js);
+  const auto &t = j["time_seconds"], &m = j["memory_bytes"];
+  CHECK(t["linking_enclosure_test"].get<double>() <= t["linking"].get<double>());
+  CHECK(m["link_struct_bytes"].get<double>() == 36.0);
+  // Per link, the whole solver's memory (elements included) exceeds one link's size
+  CHECK(m["bytes_per_link"].get<double>() > m["link_struct_bytes"].get<double>());
+  CHECK(m["bytes_per_link"].get<double>() ==
+        doctest::Approx(m["solver"].get<double>() / j["counts"]["links"].get<double>()));
 }
 
 TEST_CASE("probe reads points and writes irradiance; bad point files name the line") {

@@ -70,11 +70,15 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
   j["iterations"] = st.iterations;
   j["converged"] = st.converged;
   j["interrupted"] = st.cancelled;
-  j["memory_bytes"] = {{"peak_rss", peakMemoryBytes()},
-                       {"solver", s.memoryBytes()},
-                       {"links", s.links().capacity() * sizeof(Link)},
-                       {"hierarchy", h.memoryBytes()},
-                       {"bytes_per_link", sizeof(Link)}};
+  j["memory_bytes"] = {
+      {"peak_rss", peakMemoryBytes()},
+      {"solver", s.memoryBytes()},
+      {"links", s.links().capacity() * sizeof(Link)},
+      {"hierarchy", h.memoryBytes()},
+      // the solver's memory per link (elements included), and one link's size
+      {"bytes_per_link",
+       s.links().empty() ? 0.0 : double(s.memoryBytes()) / double(s.links().size())},
+      {"link_struct_bytes", sizeof(Link)}};
   double emitted = luminance(e.emitted);
   auto frac = [&](const RGB &v) { return emitted > 0.0 ? luminance(v) / emitted : 0.0; };
   j["energy"] = {{"emitted_w", rgb(e.emitted)},
