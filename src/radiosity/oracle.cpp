@@ -178,8 +178,8 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
     return est;
   };
 
-  // A quarter of every receiver point's samples, at least two (2 of 8, 4 of 16)
-  const int first = std::min(nv, std::max(2, nv / 4));
+  // Half of every receiver point's samples, at least two (4 of 8)
+  const int first = std::min(nv, std::max(2, nv / 2));
   VisibilityTally t;
   t.reset(k.n);
   castRound(h, vis, receiver, source, k, 0, first, s, t, est);

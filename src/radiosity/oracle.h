@@ -22,7 +22,7 @@
 // oracle (Hanrahan, Salzman, Aupperle 1991) uses err = B_s F A_r instead.
 //
 // The estimate is staged so that work the decision does not need is skipped:
-//   1. the receiver kernels, then the first quarter of every receiver point's visibility samples
+//   1. the receiver kernels, then the first half of every receiver point's visibility samples
 //      (at least two);
 //   2. if those rays are both clear and blocked, visibility is partial whatever the rest show:
 //      when the link must be split for any F in [0, unoccluded], stop;

@@ -41,8 +41,8 @@ struct SolverOptions {
   // Rays from each of the 4 receiver points to the source per link estimate. Range 1..256;
   // typical 8 (32 rays per link). Higher: fewer missed shadow boundaries, slower linking.
   int visibilitySamples = 8;
-  // A pair split from a link none of whose rays was blocked casts a quarter of its samples first
-  // (2 of 8 per receiver point) and is taken as unoccluded if they are all clear too (each level
+  // A pair split from a link none of whose rays was blocked casts half of its samples first
+  // (4 of 8 per receiver point) and is taken as unoccluded if they are all clear too (each level
   // adds fresh rays); false: every estimate casts the full set. See docs/algorithms.md.
   bool inheritVisibility = true;
   // Stop iterating when the estimated remaining relative change of total power is below this.
