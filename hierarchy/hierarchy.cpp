@@ -33,41 +33,56 @@ Hierarchy::Hierarchy(const Scene &scene) : scene_(&scene) {
   }
 }
 
-uint32_t Hierarchy::addElement(uint32_t patch, uint32_t parent, const Bounds2 &cell,
-                               uint8_t depth) {
+bool Hierarchy::makeElement(uint32_t patch, uint32_t parent, const Bounds2 &cell, uint8_t depth,
+                            Element &e, mesh::Region &region) const {
   const Patch &P = scene_->patches[patch];
-  Element e;
+  e = Element{};
   e.cell = cell;
   e.patch = patch;
   e.parent = parent;
   e.depth = depth;
+  region = mesh::Region{};
   mesh::CellClass cls = mesh::classifyCell(cell, P.polygon);
-  if (cls == mesh::CellClass::Outside) return kInvalidId;
+  if (cls == mesh::CellClass::Outside) return false;
   if (cls == mesh::CellClass::Inside) {
     e.area = cell.area();
     e.centroid = P.to3D(cell.center());
-  } else {
-    mesh::Region region = mesh::clipCell(cell, P.polygon);
-    if (region.empty() || !(region.area > 0.0)) return kInvalidId;
-    e.area = region.area;
-    // Centroid of the region from its triangles
-    Vec2 c(0.0);
-    for (const mesh::Triangle2 &t : region.triangles) {
-      double a = 0.5 * cross2(t[1] - t[0], t[2] - t[0]);
-      c += a * (t[0] + t[1] + t[2]) / 3.0;
-    }
-    e.centroid = P.to3D(c / region.area);
+    return true;
+  }
+  region = mesh::clipCell(cell, P.polygon);
+  if (region.empty() || !(region.area > 0.0)) return false;
+  e.area = region.area;
+  // Centroid of the region from its triangles
+  Vec2 c(0.0);
+  for (const mesh::Triangle2 &t : region.triangles) {
+    double a = 0.5 * cross2(t[1] - t[0], t[2] - t[0]);
+    c += a * (t[0] + t[1] + t[2]) / 3.0;
+  }
+  e.centroid = P.to3D(c / region.area);
+  return true;
+}
+
+uint32_t Hierarchy::addElement(uint32_t patch, uint32_t parent, const Bounds2 &cell,
+                               uint8_t depth) {
+  Element e;
+  mesh::Region region;
+  if (!makeElement(patch, parent, cell, depth, e, region)) return kInvalidId;
+  pushElement(e, std::move(region));
+  return uint32_t(elements_.size() - 1);
+}
+
+void Hierarchy::pushElement(Element e, mesh::Region &&region) {
+  if (!region.empty()) {
     e.region = uint32_t(regions_.size());
     regions_.push_back(std::move(region));
   }
   elements_.push_back(e);
-  return uint32_t(elements_.size() - 1);
 }
 
-int Hierarchy::subdivide(uint32_t id) {
-  if (!elements_[id].isLeaf()) return elements_[id].childCount;
-  const Element e = elements_[id];
-  if (e.depth >= kMaxDepth) return 0;
+Hierarchy::Subdivision Hierarchy::planSubdivision(uint32_t id) const {
+  Subdivision plan;
+  const Element &e = elements_[id];
+  if (!e.isLeaf() || e.depth >= kMaxDepth) return plan;
   Vec2 lo = e.cell.lo, hi = e.cell.hi, mid = e.cell.center();
   Vec2 size = e.cell.size();
   Bounds2 cells[4];
@@ -84,23 +99,35 @@ int Hierarchy::subdivide(uint32_t id) {
     cells[nCells++] = Bounds2{{lo.x, mid.y}, {mid.x, hi.y}};
     cells[nCells++] = Bounds2{mid, hi};
   }
-  uint32_t first = kInvalidId;
-  int count = 0;
   double areaSum = 0.0;
   for (int i = 0; i < nCells; ++i) {
-    uint32_t c = addElement(e.patch, id, cells[i], uint8_t(e.depth + 1));
-    if (c == kInvalidId) continue;
-    if (first == kInvalidId) first = c;
-    areaSum += elements_[c].area;
-    ++count;
+    Element &c = plan.children[plan.count];
+    if (!makeElement(e.patch, id, cells[i], uint8_t(e.depth + 1), c, plan.regions[plan.count]))
+      continue;
+    areaSum += c.area;
+    ++plan.count;
   }
-  if (count == 0) return 0;
   // Children partition the parent: make their areas sum to it exactly (clipping round-off).
-  double scale = e.area / areaSum;
-  for (int i = 0; i < count; ++i) elements_[first + i].area *= scale;
+  if (plan.count > 0) {
+    double scale = e.area / areaSum;
+    for (int i = 0; i < plan.count; ++i) plan.children[i].area *= scale;
+  }
+  return plan;
+}
+
+int Hierarchy::applySubdivision(uint32_t id, Subdivision &&plan) {
+  if (!elements_[id].isLeaf()) return elements_[id].childCount;
+  if (plan.count == 0) return 0;
+  const uint32_t first = uint32_t(elements_.size());
+  for (int i = 0; i < plan.count; ++i) pushElement(plan.children[i], std::move(plan.regions[i]));
   elements_[id].firstChild = first;
-  elements_[id].childCount = uint8_t(count);
-  return count;
+  elements_[id].childCount = uint8_t(plan.count);
+  return plan.count;
+}
+
+int Hierarchy::subdivide(uint32_t id) {
+  if (!elements_[id].isLeaf()) return elements_[id].childCount;
+  return applySubdivision(id, planSubdivision(id));
 }
 
 const mesh::Region &Hierarchy::region(uint32_t id, mesh::Region &scratch) const {

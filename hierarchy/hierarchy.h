@@ -60,6 +60,16 @@ class Hierarchy {
   // Creates the children of leaf `id` (no-op if it has children already). Returns the number of
   // children (0 if the element cannot be split: it is at the depth limit).
   int subdivide(uint32_t id);
+  // subdivide() in two steps: the children's geometry, computed without changing the hierarchy
+  // (so several can be planned in parallel), then appended. Applying plans in a given order gives
+  // the same ids as subdividing in that order.
+  struct Subdivision {
+    Element children[4];
+    mesh::Region regions[4];
+    int count = 0;
+  };
+  Subdivision planSubdivision(uint32_t id) const;
+  int applySubdivision(uint32_t id, Subdivision &&plan);
   void setReason(uint32_t id, RefineReason r) { elements_[id].reason = r; }
 
   // The element's region (rings and triangles) in its patch frame.
@@ -102,6 +112,11 @@ class Hierarchy {
  private:
   friend class SolutionFile;
   uint32_t addElement(uint32_t patch, uint32_t parent, const Bounds2 &cell, uint8_t depth);
+  // The element of `cell` (false when the cell does not overlap the polygon) and, for a cell cut
+  // by the patch boundary, its clipped region.
+  bool makeElement(uint32_t patch, uint32_t parent, const Bounds2 &cell, uint8_t depth, Element &e,
+                   mesh::Region &region) const;
+  void pushElement(Element e, mesh::Region &&region);
 
   const Scene *scene_;
   std::vector<Element> elements_;

@@ -132,11 +132,16 @@ size_t Solver::refinePass(bool initial) {
   std::vector<Link> kept;
   std::vector<Candidate> work;
   size_t splits = 0;
+  // Plans of the subdivisions the current decisions need (planned in parallel), by element
+  std::vector<Hierarchy::Subdivision> plans;
+  std::vector<int32_t> planOf;
   auto split = [&](const Link &l, Action a, RefineReason why, std::vector<Candidate> &out) {
     uint32_t e = a == Action::SplitReceiver ? l.receiver : l.source;
     if (hierarchy_[e].isLeaf() && hierarchy_[e].reason == RefineReason::None)
       hierarchy_.setReason(e, why);
-    int n = hierarchy_.subdivide(e);
+    int n = e < planOf.size() && planOf[e] >= 0
+                ? hierarchy_.applySubdivision(e, std::move(plans[size_t(planOf[e])]))
+                : hierarchy_.subdivide(e);
     if (n == 0) return false;
     uint32_t first = hierarchy_[e].firstChild;
     for (int i = 0; i < n; ++i) {
@@ -152,6 +157,47 @@ size_t Solver::refinePass(bool initial) {
     if (hierarchy_[r].isLeaf() && hierarchy_[r].reason == RefineReason::None)
       hierarchy_.setReason(r, RefineReason::MinArea);
   };
+  // Decides `links` in order, as if one by one: kept links go to `kept`, split ones put their
+  // children's candidates into `out`. The decisions (read-only) and the children's geometry are
+  // computed in parallel first; subdivisions are then applied in order, so ids do not depend on
+  // the thread count.
+  auto resolve = [&](const std::vector<Link> &links, bool keepAll, std::vector<Candidate> &out) {
+    const size_t n = links.size();
+    std::vector<Action> actions(n, Action::Keep);
+    std::vector<RefineReason> reasons(n, RefineReason::None);
+    if (!keepAll)
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const auto &range) {
+        for (size_t i = range.begin(); i != range.end(); ++i)
+          actions[i] = decide(links[i], reasons[i]);
+      });
+    std::vector<uint32_t> toSplit;
+    planOf.assign(hierarchy_.size(), -1);
+    for (size_t i = 0; i < n; ++i) {
+      if (actions[i] == Action::Keep) continue;
+      uint32_t e = actions[i] == Action::SplitReceiver ? links[i].receiver : links[i].source;
+      if (hierarchy_[e].isLeaf() && planOf[e] < 0) {
+        planOf[e] = int32_t(toSplit.size());
+        toSplit.push_back(e);
+      }
+    }
+    plans.assign(toSplit.size(), Hierarchy::Subdivision{});
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, toSplit.size(), 16), [&](const auto &range) {
+      for (size_t j = range.begin(); j != range.end(); ++j)
+        plans[j] = hierarchy_.planSubdivision(toSplit[j]);
+    });
+    for (size_t i = 0; i < n; ++i) {
+      const Link &l = links[i];
+      if (actions[i] == Action::Keep) {
+        if (reasons[i] == RefineReason::MinArea) markMinArea(l.receiver);
+        kept.push_back(l);
+      } else if (!split(l, actions[i], reasons[i], out)) {
+        kept.push_back(l);
+      }
+    }
+    planOf.clear();
+    plans.clear();
+    growArrays();
+  };
 
   if (initial) {
     const auto &patches = scene_->patches;
@@ -159,17 +205,7 @@ size_t Solver::refinePass(bool initial) {
       for (uint32_t s = 0; s < patches.size(); ++s)
         if (r != s && mayExchange(patches[r], patches[s])) work.push_back({r, s});
   } else {
-    for (const Link &l : links_) {
-      RefineReason why = RefineReason::None;
-      Action a = decide(l, why);
-      if (a == Action::Keep) {
-        if (why == RefineReason::MinArea) markMinArea(l.receiver);
-        kept.push_back(l);
-      } else if (!split(l, a, why, work)) {
-        kept.push_back(l);
-      }
-    }
-    growArrays();
+    resolve(links_, false, work);
   }
 
   OracleParams params;
@@ -201,20 +237,11 @@ size_t Solver::refinePass(bool initial) {
     const bool cancelled = options_.cancel && options_.cancel->load();
     if (cancelled) stats_.cancelled = true;
     std::vector<Candidate> next;
-    for (size_t i = 0; i < work.size(); ++i) {
-      const LinkEstimate &e = estimates[i];
-      if (!(e.F > 0.0)) continue;  // nothing arrives: no link
-      Link l = makeLink(work[i], e);
-      RefineReason why = RefineReason::None;
-      Action a = cancelled ? Action::Keep : decide(l, why);
-      if (a == Action::Keep) {
-        if (why == RefineReason::MinArea) markMinArea(l.receiver);
-        kept.push_back(l);
-      } else if (!split(l, a, why, next)) {
-        kept.push_back(l);
-      }
-    }
-    growArrays();
+    std::vector<Link> estimated;
+    estimated.reserve(work.size());
+    for (size_t i = 0; i < work.size(); ++i)
+      if (estimates[i].F > 0.0) estimated.push_back(makeLink(work[i], estimates[i]));
+    resolve(estimated, cancelled, next);  // F = 0: nothing arrives, no link
     work.swap(next);
   }
   links_.swap(kept);
