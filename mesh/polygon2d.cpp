@@ -1,8 +1,10 @@
 // 2D polygon geometry of the element quadtree, implemented with CGAL.
 //
-// classifyCell uses exact orientation predicates on the input doubles; clipCell uses exact
-// constructions (Boolean set operations) and rounds the result back to double; the
-// triangulations are constrained Delaunay triangulations with exact predicates.
+// classifyCell tests distances to the polygon's edges with a tolerance of 1e-9 of the cell size
+// (contacts within it do not cut the cell, so scaled copies of a scene classify alike); clipCell
+// uses exact constructions (half-planes for convex polygons, Boolean set operations otherwise)
+// and rounds the result back to double; triangulations are fans of convex rings from a canonical
+// vertex, or constrained Delaunay triangulations with exact predicates.
 #include "mesh/polygon2d.h"
 
 #include "core/error.h"
@@ -24,6 +26,9 @@
 
 namespace hrad::mesh {
 namespace {
+
+// Relative tolerance of cell classification (of the cell's size)
+constexpr double kCellTolerance = 1e-9;
 
 // CGAL type choices (private to this file)
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
@@ -92,14 +97,16 @@ Ring withoutDuplicates(const Ring &ring) {
   return out;
 }
 
-// Fan triangulation of a convex ring, skipping exactly collinear vertices; CCW output.
+// Fan triangulation of a convex ring, skipping collinear vertices (to 1e-12 relative, so that a
+// vertex collinear at one scale and off by the last bits at another gives the same triangles);
+// CCW output.
 std::vector<Triangle2> fan(const Ring &ring) {
   Ring corners;
   const size_t n = ring.size();
   for (size_t i = 0; i < n; ++i) {
     const Vec2 &a = ring[(i + n - 1) % n], &b = ring[i], &c = ring[(i + 1) % n];
-    if (CGAL::orientation(toPoint(a), toPoint(b), toPoint(c)) != CGAL::COLLINEAR)
-      corners.push_back(b);
+    const Vec2 u = b - a, v = c - b;
+    if (std::abs(cross2(u, v)) > 1e-12 * glm::length(u) * glm::length(v)) corners.push_back(b);
   }
   std::vector<Triangle2> tris;
   if (corners.size() < 3) return tris;
@@ -117,20 +124,22 @@ Ring cellRing(const Bounds2 &cell) {
   return {cell.lo, {cell.hi.x, cell.lo.y}, cell.hi, {cell.lo.x, cell.hi.y}};
 }
 
-// True if the closed segment pq meets the open rectangle `cell` (separating axis test: the two
-// box axes and the segment's normal, with exact orientation predicates).
-bool segmentEntersCell(const Vec2 &p, const Vec2 &q, const Bounds2 &cell) {
-  if (std::max(p.x, q.x) <= cell.lo.x || std::min(p.x, q.x) >= cell.hi.x) return false;
-  if (std::max(p.y, q.y) <= cell.lo.y || std::min(p.y, q.y) >= cell.hi.y) return false;
-  if (p == q) return true;  // a point strictly inside the cell
-  const Point pp = toPoint(p), pq = toPoint(q);
-  const Point corners[4] = {Point(cell.lo.x, cell.lo.y), Point(cell.hi.x, cell.lo.y),
-                            Point(cell.hi.x, cell.hi.y), Point(cell.lo.x, cell.hi.y)};
+// True if the closed segment pq reaches into the rectangle `cell` by more than `tol` (separating
+// axis test: the two box axes and the segment's normal). A contact within `tol` -- an edge through
+// a cell's corner, or along its side -- does not count: such contacts are exact at one scale and
+// off by the last bits of the coordinates at another, and must classify the cell the same way.
+bool segmentEntersCell(const Vec2 &p, const Vec2 &q, const Bounds2 &cell, double tol) {
+  if (std::max(p.x, q.x) <= cell.lo.x + tol || std::min(p.x, q.x) >= cell.hi.x - tol) return false;
+  if (std::max(p.y, q.y) <= cell.lo.y + tol || std::min(p.y, q.y) >= cell.hi.y - tol) return false;
+  const Vec2 d = q - p;
+  const double len = glm::length(d);
+  if (!(len > tol)) return true;  // a (near-)point well inside the cell
+  const Vec2 corners[4] = {cell.lo, {cell.hi.x, cell.lo.y}, cell.hi, {cell.lo.x, cell.hi.y}};
   bool anyLeft = false, anyRight = false;
-  for (const Point &c : corners) {
-    CGAL::Orientation o = CGAL::orientation(pp, pq, c);
-    anyLeft |= o == CGAL::LEFT_TURN;
-    anyRight |= o == CGAL::RIGHT_TURN;
+  for (const Vec2 &c : corners) {
+    const double side = cross2(d, c - p) / len;  // signed distance of the corner from the line
+    anyLeft |= side > tol;
+    anyRight |= side < -tol;
   }
   return anyLeft && anyRight;
 }
@@ -140,6 +149,27 @@ CGAL::Bounded_side sideOf(const Vec2 &p, const std::vector<Point> &ring) {
 }
 
 // Region of one or more rings: drop tiny rings, triangulate the rest.
+// The same region computed from a scaled copy of the polygon differs in the last bits of its
+// coordinates; its triangles, which place the sample points, must not. So vertices closer than
+// 1e-12 of the ring's size to the previous one are dropped, and the ring starts at the vertex
+// furthest along a fixed generic direction (no two vertices of an axis-aligned shape tie on it).
+void canonicalRing(Ring &ring) {
+  Bounds2 b;
+  for (const Vec2 &p : ring) b.extend(p);
+  const double merge = 1e-12 * std::max(b.size().x, b.size().y);
+  Ring kept;
+  kept.reserve(ring.size());
+  for (const Vec2 &p : ring)
+    if (kept.empty() || glm::length(p - kept.back()) > merge) kept.push_back(p);
+  while (kept.size() > 1 && glm::length(kept.front() - kept.back()) <= merge) kept.pop_back();
+  const Vec2 direction(0.7548776662466927, 0.5698402909980532);
+  size_t start = 0;
+  for (size_t i = 1; i < kept.size(); ++i)
+    if (glm::dot(kept[i], direction) > glm::dot(kept[start], direction)) start = i;
+  std::rotate(kept.begin(), kept.begin() + std::ptrdiff_t(start), kept.end());
+  ring.swap(kept);
+}
+
 void addRing(Region &region, Ring ring, double minArea) {
   ring = withoutDuplicates(ring);
   if (ring.size() < 3) return;
@@ -149,6 +179,8 @@ void addRing(Region &region, Ring ring, double minArea) {
     a = -a;
   }
   if (a < minArea) return;
+  canonicalRing(ring);
+  if (ring.size() < 3) return;
   std::vector<Triangle2> tris = triangulatePolygon(ring);
   region.triangles.insert(region.triangles.end(), tris.begin(), tris.end());
   region.rings.push_back(std::move(ring));
@@ -221,14 +253,17 @@ bool isConvex(const Ring &ring) {
 CellClass classifyCell(const Bounds2 &cell, const Ring &polygon) {
   const size_t n = polygon.size();
   if (n < 3) return CellClass::Outside;
+  // Contacts closer than this to the cell's boundary do not cut it (see segmentEntersCell)
+  const double tol = kCellTolerance * std::max(cell.size().x, cell.size().y);
   // Bounding boxes overlapping with positive area
   Bounds2 pb;
   for (const Vec2 &p : polygon) pb.extend(p);
-  if (pb.hi.x <= cell.lo.x || pb.lo.x >= cell.hi.x || pb.hi.y <= cell.lo.y || pb.lo.y >= cell.hi.y)
+  if (pb.hi.x <= cell.lo.x + tol || pb.lo.x >= cell.hi.x - tol || pb.hi.y <= cell.lo.y + tol ||
+      pb.lo.y >= cell.hi.y - tol)
     return CellClass::Outside;
-  // Any edge (or reflex vertex) reaching into the open cell makes it a boundary cell
+  // Any edge (or reflex vertex) reaching into the cell makes it a boundary cell
   for (size_t i = 0; i < n; ++i)
-    if (segmentEntersCell(polygon[i], polygon[(i + 1) % n], cell)) return CellClass::Boundary;
+    if (segmentEntersCell(polygon[i], polygon[(i + 1) % n], cell, tol)) return CellClass::Boundary;
   // Otherwise the open cell lies wholly on one side: test its centre
   std::vector<Point> pts;
   pts.reserve(n);

@@ -18,8 +18,8 @@ using Ring = std::vector<Vec2>;
 using Triangle2 = std::array<Vec2, 3>;
 
 struct Region {
-  std::vector<Ring> rings;             // CCW, simple, pairwise disjoint interiors
-  std::vector<Triangle2> triangles;    // a triangulation of the rings, CCW
+  std::vector<Ring> rings;           // CCW, simple, pairwise disjoint interiors
+  std::vector<Triangle2> triangles;  // a triangulation of the rings, CCW
   double area = 0.0;
   bool empty() const { return rings.empty(); }
 };
@@ -30,7 +30,9 @@ double signedArea(const Ring &ring);
 // True if the ring is convex (collinear vertices allowed), in either orientation.
 bool isConvex(const Ring &ring);
 
-// Where a cell lies relative to a simple polygon (CCW).
+// Where a cell lies relative to a simple polygon (CCW). An edge cuts the cell only if it reaches
+// more than 1e-9 of the cell's size into it: an edge through a cell's corner or along its side
+// does not, whatever the last bits of the coordinates say.
 enum class CellClass { Outside, Inside, Boundary };
 CellClass classifyCell(const Bounds2 &cell, const Ring &polygon);
 

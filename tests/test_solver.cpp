@@ -9,6 +9,8 @@
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <fstream>
+#include <sstream>
 
 using namespace hrad;
 using V = glm::dvec3;
@@ -145,6 +147,59 @@ TEST_CASE("scale invariance: the same mesh and irradiance at 1e-3 and 1e3") {
       CHECK(test::relDiff(b.irradiance(id).r, a.irradiance(id).r) < 1e-6);
       CHECK(test::relDiff(b.hierarchy()[id].area, a.hierarchy()[id].area * k * k) < 1e-9);
     }
+  }
+}
+
+TEST_CASE("scale invariance on the Cornell box: cut floors and diagonals through cell corners") {
+  // The floor is cut along the blocks' feet into triangles and quads whose edges pass exactly
+  // through quadtree cell corners; scaled by 1000 (not a power of two) those contacts are off by
+  // the last bits of the coordinates. The mesh and the irradiance must not notice.
+  const std::string dir = test::sourceDir() + "/scenes/cornell-box/";
+  auto readText = [](const std::string &path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
+  const std::string obj = readText(dir + "cornell_box.obj");
+  test::writeFile("scaled_cornell/cornell_box.mtl", readText(dir + "cornell_box.mtl"));
+  auto scaled = [&](double k) {
+    std::istringstream in(obj);
+    std::ostringstream out;
+    out.precision(17);
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind("v ", 0) == 0) {
+        std::istringstream v(line.substr(2));
+        double x, y, z;
+        v >> x >> y >> z;
+        out << "v " << x * k << ' ' << y * k << ' ' << z * k << '\n';
+      } else {
+        out << line << '\n';
+      }
+    }
+    return loadScene(test::writeFile("scaled_cornell/k" + std::to_string(k) + ".obj", out.str()));
+  };
+  Scene s1 = scaled(1.0);
+  Solver a(s1, SolverOptions{});
+  a.solve();
+  for (double k : {1e-3, 1e3}) {
+    CAPTURE(k);
+    Scene sk = scaled(k);
+    Solver b(sk, SolverOptions{});
+    b.solve();
+    REQUIRE(b.hierarchy().size() == a.hierarchy().size());
+    CHECK(b.links().size() == a.links().size());
+    double worst = 0.0;
+    for (uint32_t id = 0; id < a.hierarchy().size(); ++id) {
+      CHECK(b.hierarchy()[id].depth == a.hierarchy()[id].depth);
+      const double ha = luminance(a.irradiance(id)), hb = luminance(b.irradiance(id));
+      if (ha > 1e-9 * luminance(a.irradiance(0)) + 1e-300)
+        worst = std::max(worst, test::relDiff(hb, ha));
+    }
+    MESSAGE("largest relative irradiance difference " << worst);
+    // Links store F as a float: a last-bit difference of the double estimate can round to the
+    // neighbouring float (6e-8 relative); anything beyond that is a different solution
+    CHECK(worst < 1e-7);
   }
 }
 
