@@ -142,11 +142,7 @@ TEST_CASE("form factors out of each face of a closed cube sum to one") {
 }
 
 TEST_CASE("atan2Upper agrees with std::atan2 over the upper half-plane") {
-  uint64_t state = 99;
-  auto uniform = [&state]() {
-    state = state * 6364136223846793005ull + 1442695040888963407ull;
-    return double(state >> 11) * 0x1.0p-53;
-  };
+  test::Uniform uniform(99);
   double worst = 0.0;
   for (int i = 0; i < 200000; ++i) {
     // Magnitudes over 40 decades, both signs of x, angles near every reduction boundary

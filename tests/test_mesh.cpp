@@ -1,6 +1,7 @@
 // Tests of mesh/: cell classification and clipping against hand-computed areas, polygon
 // triangulation, and the conforming triangulation of quadtree leaves.
 #include "mesh/polygon2d.h"
+#include "test_util.h"
 
 #include <doctest/doctest.h>
 
@@ -144,11 +145,7 @@ TEST_CASE("clipCell: convex polygons (the half-plane path) against a floating-po
     }
     return ring.size() < 3 ? 0.0 : signedArea(ring);
   };
-  uint64_t state = 12345;
-  auto uniform = [&state]() {
-    state = state * 6364136223846793005ull + 1442695040888963407ull;
-    return double(state >> 11) * 0x1.0p-53;
-  };
+  test::Uniform uniform(12345);
   int boundaryCells = 0;
   for (int trial = 0; trial < 200; ++trial) {
     // A convex polygon: points on an ellipse, sorted by angle, one collinear midpoint

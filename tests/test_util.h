@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -116,4 +117,17 @@ inline double relDiff(double a, double b) {
   double m = std::max(std::abs(a), std::abs(b));
   return m > 0.0 ? std::abs(a - b) / m : 0.0;
 }
+
+// Deterministic uniform numbers in [0, 1) for randomised tests (a 64-bit LCG, top 53 bits).
+class Uniform {
+ public:
+  explicit Uniform(uint64_t seed) : state_(seed) {}
+  double operator()() {
+    state_ = state_ * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state_ >> 11) * 0x1.0p-53;
+  }
+
+ private:
+  uint64_t state_;
+};
 }  // namespace hrad::test
