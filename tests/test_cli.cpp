@@ -77,6 +77,22 @@ TEST_CASE("solve writes the element CSV with the documented columns and a stats 
         doctest::Approx(m["solver"].get<double>() / j["counts"]["links"].get<double>()));
 }
 
+TEST_CASE("--quality medium inherits visibility; high with the same eps and samples does not") {
+  // The Cornell box: enough shadowing for unoccluded links to be split and their children
+  // confirmed by fewer rays (docs/algorithms.md)
+  const std::string scene = hrad::test::sourceDir() + "/scenes/cornell-box/cornell_box.obj";
+  auto rays = [&](const std::string &options) {
+    std::string stats = (hrad::test::tempDir() / "quality_stats.json").string();
+    Run r = runHrad("solve " + scene + " --quiet " + options + " --stats " + stats);
+    REQUIRE(r.exitCode == 0);
+    return nlohmann::json::parse(readAll(stats))["rays"].get<double>();
+  };
+  const double medium = rays("--quality medium");
+  const double explicitHigh =
+      rays("--quality high --eps 2e-4 --min-area 3e-5 --visibility-samples 4");
+  CHECK(medium < 0.95 * explicitHigh);
+}
+
 TEST_CASE("probe reads points and writes irradiance; bad point files name the line") {
   hrad::test::writeFile("cli/s.mtl", kMtl);
   std::string obj = hrad::test::writeFile("cli/s.obj", kScene);

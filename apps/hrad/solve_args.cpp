@@ -22,15 +22,17 @@ struct Preset {
   const char *name;
   double eps, minArea;
   int visibilitySamples;
+  bool inheritVisibility;  // SolverOptions::inheritVisibility: faster, less sure of small occluders
 };
 // Chosen from the error-vs-time sweep (bench/sweep.py); each preset's time and errors on the
 // Cornell box are in docs/benchmarks.md. min-area did not bind at these eps in any swept scene;
-// it caps the worst case.
+// it caps the worst case. The two faster presets take unoccluded links' children as unoccluded
+// after a few confirming rays (docs/algorithms.md); high and ultra cast every sample.
 constexpr Preset kPresets[] = {
-    {"draft", 1e-3, 1e-4, 2},
-    {"medium", 2e-4, 3e-5, 4},
-    {"high", 5e-5, 1e-5, 8},
-    {"ultra", 2e-5, 3e-6, 8},
+    {"draft", 1e-3, 1e-4, 2, true},
+    {"medium", 2e-4, 3e-5, 4, true},
+    {"high", 5e-5, 1e-5, 8, false},
+    {"ultra", 2e-5, 3e-6, 8, false},
 };
 }  // namespace
 
@@ -65,6 +67,7 @@ SolverOptions resolveSolverOptions(const SolveArgs &a, const Scene &scene) {
   o.eps = preset->eps;
   o.minArea = preset->minArea;
   o.visibilitySamples = preset->visibilitySamples;
+  o.inheritVisibility = preset->inheritVisibility;
   auto pick = [](auto &dst, const auto &cli, const auto &file) {
     if (cli)
       dst = *cli;

@@ -26,9 +26,9 @@
 //      (at least two);
 //   2. if those rays are both clear and blocked, visibility is partial whatever the rest show:
 //      when the link must be split for any F in [0, unoccluded], stop;
-//   3. a pair split from a link none of whose rays was blocked (`parentUnoccluded`) is taken as
-//      unoccluded when those first samples are all clear too (each level adds fresh rays);
-//      otherwise the remaining samples are cast;
+//   3. if asked (`parentUnoccluded`: the solver's inheritVisibility option and a parent link none
+//      of whose rays was blocked), the pair is taken as unoccluded when those first samples are
+//      all clear too (each level adds fresh rays); otherwise the remaining samples are cast;
 //   4. partial visibility: stop if the link must be split, else estimate again on 3x3 points;
 //   5. the source slope is computed only for a link that is kept.
 // The caller's split test (the solver's decision rule) drives the early stops; without one every

@@ -41,10 +41,12 @@ struct SolverOptions {
   // Rays from each of the 4 receiver points to the source per link estimate. Range 1..256;
   // typical 8 (32 rays per link). Higher: fewer missed shadow boundaries, slower linking.
   int visibilitySamples = 8;
-  // A pair split from a link none of whose rays was blocked casts half of its samples first
+  // true: a pair split from a link none of whose rays was blocked casts half of its samples first
   // (4 of 8 per receiver point) and is taken as unoccluded if they are all clear too (each level
-  // adds fresh rays); false: every estimate casts the full set. See docs/algorithms.md.
-  bool inheritVisibility = true;
+  // adds fresh rays). 19-31% fewer rays, but occluders that block a small part of a pair are
+  // missed more often (up to 1.5x the leaf error under a thin pole); off by default.
+  // See docs/algorithms.md.
+  bool inheritVisibility = false;
   // Stop iterating when the estimated remaining relative change of total power is below this.
   double tolerance = 1e-4;
   // Energy-conserving normalisation in enclosures: a leaf whose whole hemisphere is covered by
