@@ -21,6 +21,14 @@ namespace hrad {
 double pointToPolygon(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly,
                       const Vec3 &polyNormal);
 
+// pointToPolygon summed over the outline polygons of one element (Hierarchy::polygons3D).
+inline double pointToPolygons(const Vec3 &x, const Vec3 &n,
+                              const std::vector<std::vector<Vec3>> &polys, const Vec3 &polyNormal) {
+  double f = 0.0;
+  for (const auto &poly : polys) f += pointToPolygon(x, n, poly, polyNormal);
+  return f;
+}
+
 // The point-to-point kernel cos(theta_x) cos(theta_y) / r^2 (without 1/pi), 0 when either point
 // faces away: the weight of a visibility sample at y, so that the visible fraction
 // sum(w V) / sum(w) times the closed-form unoccluded factor is the occluded form factor.

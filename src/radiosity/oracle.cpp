@@ -74,9 +74,7 @@ bool receiverKernels(const Hierarchy &h, uint32_t receiver, uint32_t source, int
   HRAD_CHECK(k.n <= 16);
   double fmin = 1e300, fmax = -1e300, fsum = 0.0;
   for (size_t i = 0; i < k.n; ++i) {
-    double f = 0.0;
-    for (const auto &poly : s.sourcePolys)
-      f += pointToPolygon(s.receiverPoints[i], R.normal, poly, S.normal);
+    const double f = pointToPolygons(s.receiverPoints[i], R.normal, s.sourcePolys, S.normal);
     k.f[i] = f;
     fmin = std::min(fmin, f), fmax = std::max(fmax, f);
     fsum += f;
@@ -84,9 +82,7 @@ bool receiverKernels(const Hierarchy &h, uint32_t receiver, uint32_t source, int
   if (!(fmax > 0.0)) return false;
   // The one-point rule at the centroid against the quadrature: an estimate of the quadrature
   // error that symmetric configurations (where all points agree) cannot hide.
-  double fc = 0.0;
-  const Vec3 centroid = h[receiver].centroid;
-  for (const auto &poly : s.sourcePolys) fc += pointToPolygon(centroid, R.normal, poly, S.normal);
+  const double fc = pointToPolygons(h[receiver].centroid, R.normal, s.sourcePolys, S.normal);
   est.unoccluded = fsum / double(k.n);
   est.kernelSpread = std::max(fmax - fmin, std::abs(fc - est.unoccluded));
   est.slope = kernelSlope(h, receiver, s.receiverPoints, k.f);
@@ -213,11 +209,8 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   const Patch &R = h.patchOf(receiver), &S = h.patchOf(source);
   double g[16];
   HRAD_CHECK(s.sourcePoints.size() <= 16);
-  for (size_t i = 0; i < s.sourcePoints.size(); ++i) {
-    g[i] = 0.0;
-    for (const auto &poly : s.receiverPolys)
-      g[i] += pointToPolygon(s.sourcePoints[i], S.normal, poly, R.normal);
-  }
+  for (size_t i = 0; i < s.sourcePoints.size(); ++i)
+    g[i] = pointToPolygons(s.sourcePoints[i], S.normal, s.receiverPolys, R.normal);
   est.sourceSlope = kernelSlope(h, source, s.sourcePoints, g);
   return est;
 }

@@ -35,8 +35,7 @@ double visibleKernel(const Solver &solver, uint32_t id, const Vec3 &x, const Vec
   const Hierarchy &h = solver.hierarchy();
   h.polygons3D(id, s.polys);
   const Vec3 &normal = h.patchOf(id).normal;
-  double f = 0.0;
-  for (const auto &poly : s.polys) f += pointToPolygon(x, n, poly, normal);
+  double f = pointToPolygons(x, n, s.polys, normal);
   if (unoccluded) *unoccluded = f;
   if (!(f > 0.0)) return 0.0;
   // Kernel-weighted visible fraction of the sample points
@@ -72,8 +71,7 @@ void indirectFrom(const Solver &solver, uint32_t id, const Vec3 &x, const Vec3 &
   }
   // Skip whole subtrees that x cannot see
   h.polygons3D(id, s.polys);
-  double f = 0.0;
-  for (const auto &poly : s.polys) f += pointToPolygon(x, n, poly, h.patchOf(id).normal);
+  double f = pointToPolygons(x, n, s.polys, h.patchOf(id).normal);
   // A zero kernel means x is behind the element or the element behind x: so are its children
   if (!(f > 0.0)) return;
   for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c)
