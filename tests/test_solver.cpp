@@ -314,7 +314,7 @@ TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped 
       return eK >= eB ? 2 : 3;
     };
   };
-  int finished = 0, stopped = 0, stoppedPartial = 0, confirmed = 0;
+  int finished = 0, stopped = 0, stoppedPartial = 0, confirmed = 0, skipped = 0;
   for (uint32_t r : elements)
     for (uint32_t s : elements) {
       if (h[r].patch == h[s].patch || !mayExchange(h.patchOf(r), h.patchOf(s))) continue;
@@ -330,7 +330,13 @@ TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped 
         CHECK(staged.visibilitySpread == full.visibilitySpread);
         CHECK(staged.slope == full.slope);
         CHECK(staged.sourceSlope == full.sourceSlope);
-        CHECK(staged.rays == full.rays);
+        CHECK(staged.rays <= full.rays);
+        if (staged.rays < full.rays) {
+          // A partial link kept for any F skips the rest of its 2x2 samples: the 3x3
+          // estimate replaces them
+          ++skipped;
+          CHECK(full.rays - staged.rays <= 4u * uint32_t(params.visibilitySamples / 2));
+        }
         if (full.F > 0.0) CHECK(test(staged) == 0);
       } else {
         ++stopped;
@@ -362,9 +368,11 @@ TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped 
       }
     }
   MESSAGE(finished << " finished, " << stopped << " stopped (" << stoppedPartial << " partial), "
-                   << confirmed << " confirmed unoccluded");
+                   << confirmed << " confirmed unoccluded, " << skipped
+                   << " re-estimated without the rest of their 2x2 samples");
   CHECK(finished > 100);
   CHECK(stopped > 100);
   CHECK(stoppedPartial > 10);
   CHECK(confirmed > 100);
+  CHECK(skipped > 10);
 }

@@ -159,6 +159,14 @@ bool splitsForAnyF(const SplitTest &test, const LinkEstimate &est) {
   return a != 0 && a == test(hi);
 }
 
+// True when the link is kept for every F in [0, unoccluded] (the rule's keep condition is
+// monotone in F, so the two ends decide).
+bool keepsForAnyF(const SplitTest &test, const LinkEstimate &est) {
+  LinkEstimate lo = est, hi = est;
+  lo.F = 0.0, hi.F = est.unoccluded;
+  return test(lo) == 0 && test(hi) == 0;
+}
+
 }  // namespace
 
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
@@ -182,7 +190,11 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   settle(k, t, est);
   if (splitTest && t.partial() && splitsForAnyF(splitTest, est)) return stop();
   const bool unoccluded = parentUnoccluded && t.blocked == 0 && t.open > 0;
-  if (!unoccluded && nv > first) {
+  // Partial visibility and kept for any F: the 3x3 estimate below replaces this one, so the
+  // rest of the 2x2 samples would change nothing
+  const bool reestimate =
+      t.partial() && params.quadraturePoints < 9 && splitTest && keepsForAnyF(splitTest, est);
+  if (!unoccluded && !reestimate && nv > first) {
     castRound(h, vis, receiver, source, k, first, nv - first, s, t, est);
     settle(k, t, est);
   }

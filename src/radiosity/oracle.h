@@ -29,6 +29,8 @@
 //   3. if asked (`parentUnoccluded`: the solver's inheritVisibility option and a parent link none
 //      of whose rays was blocked), the pair is taken as unoccluded when those first samples are
 //      all clear too (each level adds fresh rays); otherwise the remaining samples are cast;
+//      (skipped when visibility is already partial and the link is kept for any F: the 3x3
+//      estimate of stage 4 replaces this one);
 //   4. partial visibility: stop if the link must be split, else estimate again on 3x3 points;
 //   5. the source slope is computed only for a link that is kept.
 // The caller's split test (the solver's decision rule) drives the early stops; without one every
