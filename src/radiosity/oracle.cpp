@@ -112,15 +112,9 @@ void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uin
   for (size_t i = 0; i < k.n; ++i) {
     counts[i] = 0;
     if (k.f[i] <= 0.0) continue;
-    const Vec3 &x = s.receiverPoints[i];
     h.stratified(source, first, count, hashIds(receiver, source, i), s.sourcePoints);
-    for (const Vec3 &y : s.sourcePoints) {
-      double w = kernelWeight(x, nr, y, ns);
-      if (w <= 0.0) continue;
-      s.segments.push_back({x, y});
-      s.weights.push_back(w);
-      ++counts[i];
-    }
+    counts[i] =
+        appendWeightedSegments(s.receiverPoints[i], nr, s.sourcePoints, ns, s.segments, s.weights);
   }
   s.visible.resize(s.segments.size());
   vis.visible(s.segments, s.visible);

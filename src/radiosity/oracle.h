@@ -38,10 +38,12 @@
 #pragma once
 
 #include "hierarchy/hierarchy.h"
+#include "radiosity/formfactor.h"
 #include "visibility/visibility.h"
 
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <vector>
 
 namespace hrad {
@@ -81,6 +83,24 @@ using SplitTest = std::function<int(const LinkEstimate &)>;
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
                           uint32_t source, const OracleParams &params, OracleScratch &scratch,
                           bool parentUnoccluded = false, const SplitTest &splitTest = {});
+
+// Visibility samples from a receiving point (x, nx) to points on a surface of normal ny: appends
+// the segments of positive point-to-point kernel weight (formfactor.h) and their weights, and
+// returns how many. The kernel-weighted visible fraction of those segments, times the
+// closed-form unoccluded factor, is the occluded form factor (oracle, probes).
+inline int appendWeightedSegments(const Vec3 &x, const Vec3 &nx, std::span<const Vec3> points,
+                                  const Vec3 &ny, std::vector<Segment> &segments,
+                                  std::vector<double> &weights) {
+  int n = 0;
+  for (const Vec3 &y : points) {
+    const double w = kernelWeight(x, nx, y, ny);
+    if (w <= 0.0) continue;
+    segments.push_back({x, y});
+    weights.push_back(w);
+    ++n;
+  }
+  return n;
+}
 
 // True when some part of `b` can lie in front of `a` and vice versa (a cheap root-pair filter).
 bool mayExchange(const Patch &a, const Patch &b);

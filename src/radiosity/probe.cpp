@@ -2,6 +2,7 @@
 
 #include "core/random.h"
 #include "radiosity/formfactor.h"
+#include "radiosity/oracle.h"
 
 #include <cstring>
 
@@ -42,13 +43,7 @@ double visibleKernel(const Solver &solver, uint32_t id, const Vec3 &x, const Vec
   h.stratified(id, samples, hashIds(seed, id), s.points);
   s.segments.clear();
   s.weights.clear();
-  for (const Vec3 &y : s.points) {
-    double w = kernelWeight(x, n, y, normal);
-    if (w <= 0.0) continue;
-    s.segments.push_back({x, y});
-    s.weights.push_back(w);
-  }
-  if (s.segments.empty()) return f;
+  if (appendWeightedSegments(x, n, s.points, normal, s.segments, s.weights) == 0) return f;
   s.visible.resize(s.segments.size());
   solver.visibility().visible(s.segments, s.visible);
   double wv = 0.0, wsum = 0.0;
