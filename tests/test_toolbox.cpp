@@ -274,7 +274,7 @@ TEST_CASE("solution file: corrupt, truncated, foreign and newer files are refuse
   newer[8] = char(SolutionFile::kVersion + 1);
   CHECK(refused(newer, "newer"));
   std::string older = good;
-  older[8] = char(SolutionFile::kVersion - 1);
+  older[8] = char(1);  // links without slopes (version 2, without cluster links, is read)
   CHECK(refused(older, "older hrad"));
   CHECK(refused(good + "x", "unexpected bytes"));
 

@@ -32,17 +32,19 @@ void writeElementsCSV(const Solver &s, const std::string &path) {
       const Element &e = h[id];
       if (!e.isLeaf()) continue;
       const Patch &p = scene.patches[e.patch];
-      uint32_t total = 0;
+      // Cluster links land on the patch's root element
+      const uint32_t clustered = s.clusterLinkCount(e.patch);
+      uint32_t total = clustered;
       for (uint32_t a = id; a != kInvalidId; a = h[a].parent)
         total += s.linkEnd(a) - s.linkBegin(a);
+      const uint32_t own = s.linkEnd(id) - s.linkBegin(id) + (id == e.patch ? clustered : 0);
       const RGB &B = s.radiosity(id), &H = s.irradiance(id);
       out << e.patch << ',' << scene.objects[p.object] << ',' << scene.materials[p.material].name
           << ',' << id << ',' << int(e.depth) << ',' << refineReasonName(e.reason) << ','
           << num(e.area) << ',' << num(e.centroid.x) << ',' << num(e.centroid.y) << ','
           << num(e.centroid.z) << ',' << num(p.normal.x) << ',' << num(p.normal.y) << ','
           << num(p.normal.z) << ',' << num(B.r) << ',' << num(B.g) << ',' << num(B.b) << ','
-          << num(H.r) << ',' << num(H.g) << ',' << num(H.b) << ','
-          << (s.linkEnd(id) - s.linkBegin(id)) << ',' << total << '\n';
+          << num(H.r) << ',' << num(H.g) << ',' << num(H.b) << ',' << own << ',' << total << '\n';
     }
   });
 }
@@ -56,9 +58,13 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
   for (uint32_t id = 0; id < h.size(); ++id) perDepth[h[id].depth]++;
   nlohmann::json depth = nlohmann::json::object();
   for (auto [d, n] : perDepth) depth[std::to_string(d)] = n;
-  j["counts"] = {{"patches", h.patchCount()}, {"elements", h.size()},
-                 {"leaves", h.leafCount()},   {"links", s.links().size()},
-                 {"max_depth", h.maxDepth()}, {"elements_per_depth", depth}};
+  j["counts"] = {{"patches", h.patchCount()},
+                 {"elements", h.size()},
+                 {"leaves", h.leafCount()},
+                 {"links", s.links().size()},
+                 {"cluster_links", s.clusterLinks().size()},
+                 {"max_depth", h.maxDepth()},
+                 {"elements_per_depth", depth}};
   j["time_seconds"] = {{"load", secondsLoading},
                        {"linking", st.secondsLinking},
                        {"linking_enclosure_test", st.secondsEnclosure},
@@ -94,7 +100,8 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
                   {"min_area", o.minArea},
                   {"oracle", o.oracle == OracleKind::Error ? "error" : "bfa"},
                   {"visibility_samples", o.visibilitySamples},
-                  {"tolerance", o.tolerance}};
+                  {"tolerance", o.tolerance},
+                  {"clusters", o.clusters}};
   writeFileAtomically(path, [&](std::ostream &out) { out << j.dump(2) << '\n'; });
 }
 

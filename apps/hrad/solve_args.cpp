@@ -54,6 +54,8 @@ void addSolveOptions(CLI::App *cmd, SolveArgs &a) {
                   "relative power change at which iteration stops (default 1e-4)");
   cmd->add_option("--threads", a.threads, "worker threads (0: all cores)")
       ->check(CLI::Range(0, 1024));
+  cmd->add_flag("--no-clusters", a.noClusters,
+                "link every pair of input polygons, never groups of them (slower on large scenes)");
   cmd->add_flag("--quiet,-q", a.quiet, "no progress or summary on stderr");
 }
 
@@ -80,6 +82,7 @@ SolverOptions resolveSolverOptions(const SolveArgs &a, const Scene &scene) {
   pick(o.tolerance, a.tolerance, scene.solver.tolerance);
   std::optional<std::string> oracle = a.oracle ? a.oracle : scene.solver.oracle;
   if (oracle) o.oracle = parseOracle(*oracle);
+  o.clusters = !a.noClusters;
   return o;
 }
 
@@ -115,12 +118,12 @@ void printSolveSummary(const Solver &s) {
   auto pct = [&](const RGB &v) { return emitted > 0.0 ? 100.0 * luminance(v) / emitted : 0.0; };
   std::fprintf(
       stderr,
-      "solved: %zu patches, %zu elements, %zu leaves, %zu links, depth %d\n"
+      "solved: %zu patches, %zu elements, %zu leaves, %zu links (%zu between clusters), depth %d\n"
       "  %.3f s (linking %.3f s, iterating %.3f s), %d refine passes, %d iterations, %llu rays\n"
       "  emitted power %.6g W: %.2f%% absorbed, %.2f%% escaped, %.4f%% unconverged%s\n",
-      h.patchCount(), h.size(), h.leafCount(), s.links().size(), h.maxDepth(), st.secondsTotal,
-      st.secondsLinking, st.secondsSolving, st.refinePasses, st.iterations,
-      (unsigned long long)st.rays, emitted, pct(e.absorbed), pct(e.escaped),
+      h.patchCount(), h.size(), h.leafCount(), s.links().size(), s.clusterLinks().size(),
+      h.maxDepth(), st.secondsTotal, st.secondsLinking, st.secondsSolving, st.refinePasses,
+      st.iterations, (unsigned long long)st.rays, emitted, pct(e.absorbed), pct(e.escaped),
       std::abs(pct(e.unconverged)),
       st.cancelled ? " (interrupted)" : (st.converged ? "" : " (not converged)"));
 }

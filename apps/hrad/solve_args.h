@@ -16,6 +16,7 @@ struct SolveArgs {
   std::optional<int> visibilitySamples;
   int threads = 0;
   bool quiet = false;
+  bool noClusters = false;
 };
 
 void addSolveOptions(CLI::App *cmd, SolveArgs &args);

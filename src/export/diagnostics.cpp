@@ -41,6 +41,9 @@ Diagnostics analyze(const Solver &s, CheckReport check) {
   d.errorPath.assign(n, 0.0f);
   for (uint32_t id = 0; id < n; ++id) {
     d.ownLinks[id] = s.linkEnd(id) - s.linkBegin(id);
+    // Cluster links land on the root element (their error is below the threshold by
+    // construction, src/radiosity/cluster.h)
+    if (h[id].parent == kInvalidId) d.ownLinks[id] += s.clusterLinkCount(h[id].patch);
     double worst = 0.0;
     for (uint32_t k = s.linkBegin(id); k < s.linkEnd(id); ++k)
       worst = std::max(worst, linkError(s, s.links()[k]));

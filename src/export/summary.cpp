@@ -36,6 +36,7 @@ std::string summaryJSON(const Diagnostics &d) {
   j["elements"] = h.size();
   j["leaves"] = h.leafCount();
   j["links"] = s.links().size();
+  j["cluster_links"] = s.clusterLinks().size();
   j["max_depth"] = h.maxDepth();
 
   // Elements, leaves and reasons per depth

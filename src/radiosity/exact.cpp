@@ -47,9 +47,17 @@ std::string humanBytes(size_t bytes) {
   return buf;
 }
 
+// The element links and the cluster links as links between root patches.
+std::vector<Link> allLinks(const Solver &s) {
+  std::vector<Link> links = s.links();
+  const std::vector<Link> expanded = s.expandClusterLinks();
+  links.insert(links.end(), expanded.begin(), expanded.end());
+  return links;
+}
+
 // y = M x on leaf vectors (in leaf order), through the links: area averages up, gather, push down.
-Eigen::VectorXd applyM(const Solver &s, const LeafOrder &o, const std::vector<double> &g,
-                       const Eigen::VectorXd &x) {
+Eigen::VectorXd applyM(const Solver &s, const std::vector<Link> &links, const LeafOrder &o,
+                       const std::vector<double> &g, const Eigen::VectorXd &x) {
   const Hierarchy &h = s.hierarchy();
   std::vector<double> avg(h.size(), 0.0), H(h.size(), 0.0);
   std::vector<Vec2> G(h.size(), Vec2(0.0));  // gradient of each element's gathered irradiance
@@ -61,7 +69,7 @@ Eigen::VectorXd applyM(const Solver &s, const LeafOrder &o, const std::vector<do
   }
   std::vector<Moment<double>> moment;
   firstMoments(h, avg, moment);
-  for (const Link &l : s.links()) {
+  for (const Link &l : links) {
     const double carried = double(l.F) * l.sourceValue(avg[l.source], moment[l.source]);
     H[l.receiver] += carried;
     G[l.receiver] += carried * Vec2(l.slopeX, l.slopeY);
@@ -90,7 +98,7 @@ ExactStats ExactSolver::estimate(const Solver &s, const ExactOptions &o) {
   } else {
     LeafOrder order = leafOrder(h);
     size_t entries = st.leaves;
-    for (const Link &l : s.links_)
+    for (const Link &l : allLinks(s))
       entries += size_t(order.count[l.receiver]) * size_t(order.count[l.source]);
     st.entries = entries;
     // Triplets while assembling, then M and one channel's matrix in compressed form
@@ -116,6 +124,7 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
 
   // Per-leaf gather scales, in leaf order
   const Hierarchy &h = s.hierarchy_;
+  const std::vector<Link> links = allLinks(s);
   const LeafOrder order = leafOrder(h);
   const Eigen::Index L = Eigen::Index(order.leaves.size());
   std::vector<double> g(order.leaves.size());
@@ -146,7 +155,7 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
       }
       // A = I - diag(rho g) M, column by column of each link's source leaves
       A.setIdentity();
-      for (const Link &l : s.links_) {
+      for (const Link &l : links) {
         const Eigen::Index r0 = order.first[l.receiver], nr = order.count[l.receiver];
         const uint32_t s0 = order.first[l.source], ns = order.count[l.source];
         const double Fs = double(l.F) / h[l.source].area;
@@ -166,7 +175,7 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
     {
       std::vector<Eigen::Triplet<double>> triplets;
       triplets.reserve(st.entries);
-      for (const Link &l : s.links_) {
+      for (const Link &l : links) {
         const uint32_t r0 = order.first[l.receiver], nr = order.count[l.receiver];
         const uint32_t s0 = order.first[l.source], ns = order.count[l.source];
         const double Fs = double(l.F) / h[l.source].area;
@@ -212,7 +221,7 @@ ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
       E[k] = s.emission_[h[leaf].patch][c];
       rho[k] = s.reflectance_[h[leaf].patch][c];
     }
-    Eigen::VectorXd r = E - x + rho.cwiseProduct(applyM(s, order, g, x));
+    Eigen::VectorXd r = E - x + rho.cwiseProduct(applyM(s, links, order, g, x));
     double norm = E.norm();
     if (norm > 0.0) st.residual = std::max(st.residual, r.norm() / norm);
   }

@@ -21,6 +21,11 @@ struct ShootingSolver::State {
   std::vector<PushedLight> dH;       // irradiance shot to each element, not yet pushed down
   std::vector<double> g, patchUnshot;
   std::vector<uint32_t> bySourceOffset, bySource;
+  // Links: the solver's, then its cluster links between root patches
+  std::vector<Link> expanded;
+  const Link &link(const Solver &s, uint32_t k) const {
+    return k < s.links_.size() ? s.links_[k] : expanded[k - s.links_.size()];
+  }
   std::vector<uint32_t> touched;
   std::vector<uint8_t> isTouched;
   double emitted = 0.0;  // luminance of the emitted power, W
@@ -37,13 +42,14 @@ void ShootingSolver::prepare(Solver &s, State &st) {
   for (uint32_t id = 0; id < n; ++id)
     if (h[id].isLeaf()) st.g[id] = s.gatherScale(id);
   // Counting sort of the links by source patch, in link order
+  st.expanded = s.expandClusterLinks();
+  const uint32_t links = uint32_t(s.links_.size() + st.expanded.size());
   st.bySourceOffset.assign(nPatches + 1, 0);
-  for (const Link &l : s.links_) ++st.bySourceOffset[h[l.source].patch + 1];
+  for (uint32_t k = 0; k < links; ++k) ++st.bySourceOffset[h[st.link(s, k).source].patch + 1];
   for (size_t p = 0; p < nPatches; ++p) st.bySourceOffset[p + 1] += st.bySourceOffset[p];
-  st.bySource.assign(s.links_.size(), 0);
+  st.bySource.assign(links, 0);
   std::vector<uint32_t> fill(st.bySourceOffset.begin(), st.bySourceOffset.end() - 1);
-  for (uint32_t k = 0; k < s.links_.size(); ++k)
-    st.bySource[fill[h[s.links_[k].source].patch]++] = k;
+  for (uint32_t k = 0; k < links; ++k) st.bySource[fill[h[st.link(s, k).source].patch]++] = k;
   st.isTouched.assign(nPatches, 0);
   st.touched.clear();
   st.patchUnshot.assign(nPatches, 0.0);
@@ -147,7 +153,7 @@ double ShootingSolver::shootRound(Solver &s, State &st, const ShootOptions &o, S
     zeroUnshot(s, st, shooter);
     st.patchUnshot[shooter] = 0.0;
     for (uint32_t k = st.bySourceOffset[shooter]; k < st.bySourceOffset[shooter + 1]; ++k) {
-      const Link &l = s.links_[st.bySource[k]];
+      const Link &l = st.link(s, st.bySource[k]);
       st.dH[l.receiver].add(l, l.sourceValue(st.Ubar[l.source], st.Umoment[l.source]));
       uint32_t q = h[l.receiver].patch;
       if (!st.isTouched[q]) st.isTouched[q] = 1, st.touched.push_back(q);

@@ -127,6 +127,8 @@ struct SolutionFile::Contents {
   std::vector<mesh::Region> regions;
   std::vector<Link> links;
   std::vector<uint32_t> linkOffset;
+  uint32_t clusterNodes = 0;
+  std::vector<ClusterLink> clusterLinks;
   std::vector<RGB> B, H, Hleaf;
   std::vector<double> FleafSum, spread;
   std::vector<int8_t> enclosed;
@@ -205,6 +207,13 @@ std::string SolutionFile::encode(const Solver &s) {
         link.f32(l.sourceSlopeX), link.f32(l.sourceSlopeY);
   link.u64(s.linkOffset_.size());
   for (uint32_t v : s.linkOffset_) link.u32(v);
+  // Version 3: the cluster links (the tree is rebuilt from the scene; its size is checked)
+  link.u8(s.options_.clusters);
+  link.u32(uint32_t(s.clusters_.size()));
+  link.u64(s.clusterLinks_.size());
+  for (const ClusterLink &l : s.clusterLinks_)
+    link.u32(l.receiver), link.u32(l.source), link.f32(l.visibility),
+        link.f32(l.geometricVisibility), link.f32(l.scale);
 
   // RADI
   Writer &radi = sec[4];
@@ -248,8 +257,9 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
     fail("solution file format version " + std::to_string(version) +
          " is newer than this hrad reads (up to " + std::to_string(kVersion) + "): update hrad");
   if (version == 0) fail("corrupt solution file: format version 0");
-  // Version 1 links carried no slopes: its radiosities belong to another transfer operator
-  if (version < kVersion)
+  // Version 1 links carried no slopes: its radiosities belong to another transfer operator.
+  // Version 2 had no cluster links (its solutions linked every pair of patches).
+  if (version < 2)
     fail("solution file format version " + std::to_string(version) +
          " was written by an older hrad (its links lack the transfer slopes): solve the scene "
          "again");
@@ -353,6 +363,21 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
     }
     c->linkOffset.resize(r.count(4));
     for (uint32_t &v : c->linkOffset) v = r.u32();
+    c->options.clusters = false;
+    if (version >= 3) {
+      c->options.clusters = r.u8() != 0;
+      c->clusterNodes = r.u32();
+      c->clusterLinks.resize(r.count(20));
+      for (ClusterLink &l : c->clusterLinks) {
+        l.receiver = r.u32(), l.source = r.u32(), l.visibility = r.f32();
+        l.geometricVisibility = r.f32(), l.scale = r.f32();
+        if (!(l.visibility >= 0.0f && l.visibility <= 1.0f && l.geometricVisibility >= 0.0f &&
+              l.geometricVisibility <= 1.0f))
+          r.fail("a cluster link's visibility is not in [0, 1]");
+        if (!(l.scale >= 0.0f && std::isfinite(l.scale)))
+          r.fail("a cluster link's kernel scale is not a finite non-negative number");
+      }
+    }
     r.end();
   }
   {
@@ -428,6 +453,20 @@ std::unique_ptr<Solver> SolutionFile::restore(const Contents &c, const Scene &sc
   s.hierarchy_.regions_ = c.regions;
   s.links_ = c.links;
   s.linkOffset_ = c.linkOffset;
+  if (!c.clusterLinks.empty()) {
+    const ClusterTree &tree = s.clusters_;
+    if (c.clusterNodes != tree.size())
+      throw Error(FileLoc{path}, "inconsistent solution file: " + std::to_string(c.clusterNodes) +
+                                     " cluster nodes saved, the scene builds " +
+                                     std::to_string(tree.size()));
+    for (const ClusterLink &l : c.clusterLinks)
+      if (l.receiver >= tree.size() || l.source >= tree.size() || !tree[l.receiver].isLeaf())
+        throw Error(FileLoc{path},
+                    "inconsistent solution file: a cluster link refers to a "
+                    "missing node");
+  }
+  s.clusterLinks_ = c.clusterLinks;
+  s.buildClusterIndex();
   s.B_ = c.B, s.H_ = c.H, s.Hleaf_ = c.Hleaf;
   s.FleafSum_ = c.FleafSum, s.spread_ = c.spread, s.enclosed_ = c.enclosed;
   s.raysClosed_.assign(c.enclosed.size(), -1);  // re-tested if the solution is refined further

@@ -1,12 +1,14 @@
 // Saved solutions (.hrad): the hierarchy, links and radiosities of a solve, for relighting and
 // rendering without re-meshing or recomputing form factors.
 //
-// Format (little-endian, version 1): a 24-byte header
+// Format (little-endian, version 3; version 2, without cluster links, is read too): a 24-byte
+// header
 //   "HRADSOL\0" | u32 version | u32 flags (0) | u32 section count | u32 reserved (0)
 // then the sections, each a 24-byte header
 //   char[4] tag | u32 reserved (0) | u64 payload size | u64 FNV-1a 64 of the payload
 // followed by its payload: META (scene path and patch hash, options, stats, energy), ELEM
-// (elements), REGN (clipped regions), LINK (links and the receiver index), RADI (per-element
+// (elements), REGN (clipped regions), LINK (links, the receiver index and the cluster links),
+// RADI (per-element
 // and per-patch arrays). Every byte is covered by a check: a corrupt, truncated, foreign or newer
 // file is refused with an hrad::Error naming the file and the problem, and so is a file whose
 // scene's patches (geometry, materials' names and reflectances) no longer hash to the saved value.
@@ -54,7 +56,7 @@ void makeConsistent(Solver &solver);
 
 class SolutionFile {
  public:
-  static constexpr uint32_t kVersion = 2;
+  static constexpr uint32_t kVersion = 3;
   static std::string encode(const Solver &solver);
   // Checks the whole file; throws hrad::Error naming `path` on any problem.
   struct Contents;

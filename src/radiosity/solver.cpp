@@ -35,6 +35,8 @@ Solver::Solver(const Scene &scene, const SolverOptions &options)
   }
   emittedLuminance_ = luminance(scene.emittedPower());
   minArea_ = options_.minArea * scene.totalArea();
+  clusters_ = ClusterTree(scene, hierarchy_);
+  clusterLinkOffset_.assign(clusters_.size() + 1, 0);
   growArrays();
   for (uint32_t id = 0; id < hierarchy_.size(); ++id) B_[id] = emission(id);
 }
@@ -113,6 +115,19 @@ Solver::Action Solver::decide(const Link &l, RefineReason &why) const {
 }
 
 namespace {
+// Counting sort of links by receiver (stable: each receiver's links keep their order), with
+// offset[r] .. offset[r + 1] the links of receiver r among n
+template <class L>
+void sortByReceiver(std::vector<L> &links, size_t n, std::vector<uint32_t> &offset) {
+  offset.assign(n + 1, 0);
+  for (const L &l : links) ++offset[l.receiver + 1];
+  for (size_t i = 0; i < n; ++i) offset[i + 1] += offset[i];
+  std::vector<L> sorted(links.size());
+  std::vector<uint32_t> next(offset.begin(), offset.end() - 1);
+  for (const L &l : links) sorted[next[l.receiver]++] = l;
+  links.swap(sorted);
+}
+
 template <class C>
 Link makeLink(const C &c, const LinkEstimate &e) {
   return Link{c.receiver,
@@ -201,12 +216,41 @@ size_t Solver::refinePass(bool initial) {
 
   if (initial) {
     const auto &patches = scene_->patches;
-    for (uint32_t r = 0; r < patches.size(); ++r)
-      for (uint32_t s = 0; s < patches.size(); ++s)
-        if (r != s && mayExchange(patches[r], patches[s])) work.push_back({r, s});
+    if (options_.clusters && clusters_.size() > 1) {
+      clusterLinks_.clear();
+      linkClusters({{ClusterTree::root(), ClusterTree::root()}}, true, clusterLinks_, work);
+      estimateClusterVisibility(clusterLinks_, clusterRadiosity(true));
+    } else {
+      for (uint32_t r = 0; r < patches.size(); ++r)
+        for (uint32_t s = 0; s < patches.size(); ++s)
+          if (r != s && mayExchange(patches[r], patches[s])) work.push_back({r, s});
+    }
   } else {
     resolve(links_, false, work);
+    if (!clusterLinks_.empty()) {
+      // Cluster links re-weighed with the new radiosities: kept, or split into their children
+      const std::vector<double> radiosity = clusterRadiosity(false);
+      const std::vector<double> power = clusterPower(radiosity);
+      std::vector<ClusterLink> next;
+      std::vector<std::pair<uint32_t, uint32_t>> refined;
+      for (const ClusterLink &l : clusterLinks_) {
+        if (clusterAcceptable(l.receiver, l.source, power))
+          next.push_back(l);
+        else
+          refined.push_back({l.receiver, l.source});
+      }
+      splits += refined.size();
+      const bool changed = !refined.empty();
+      std::vector<Candidate> roots;
+      linkClusters(std::move(refined), false, next, roots);
+      // When links change, every link's visibility again, weighted by the sources' new
+      // radiosities (when none changes, the operator stays the one the last iteration solved)
+      if (changed) estimateClusterVisibility(next, radiosity);
+      work.insert(work.end(), roots.begin(), roots.end());
+      clusterLinks_.swap(next);
+    }
   }
+  buildClusterIndex();
 
   OracleParams params;
   params.visibilitySamples = options_.visibilitySamples;
@@ -251,6 +295,244 @@ size_t Solver::refinePass(bool initial) {
   stats_.secondsEnclosure += enclosure.seconds();
   stats_.secondsLinking += timer.seconds();
   return splits;
+}
+
+std::vector<double> Solver::clusterRadiosity(bool initial) const {
+  // Luminance of each patch's radiosity. Before the first gather only emission is known: each
+  // patch is given E + rho * (emitted power / area) / (1 - mean rho), the radiosity of a closed
+  // room of that mean reflectance lit uniformly.
+  const auto &patches = scene_->patches;
+  std::vector<double> B(patches.size());
+  if (!initial) {
+    for (uint32_t p = 0; p < patches.size(); ++p) B[p] = std::max(0.0, luminance(B_[p]));
+    return B;
+  }
+  double rhoMean = 0.0, area = 0.0;
+  for (uint32_t p = 0; p < patches.size(); ++p) {
+    rhoMean += patches[p].area * luminance(reflectance_[p]);
+    area += patches[p].area;
+  }
+  rhoMean = area > 0.0 ? std::min(rhoMean / area, 0.999) : 0.0;
+  const double ambient = area > 0.0 ? emittedLuminance_ / area / (1.0 - rhoMean) : 0.0;
+  for (uint32_t p = 0; p < patches.size(); ++p)
+    B[p] = std::max(0.0, luminance(emission_[p]) + luminance(reflectance_[p]) * ambient);
+  return B;
+}
+
+std::vector<double> Solver::clusterPower(const std::vector<double> &radiosity) const {
+  // Luminance of the power leaving each node's patches
+  std::vector<double> power(clusters_.size(), 0.0);
+  for (uint32_t id = uint32_t(clusters_.size()); id-- > 0;) {  // children after their parents
+    const ClusterNode &n = clusters_[id];
+    if (n.isLeaf()) {
+      const uint32_t p = clusters_.patches(id)[0];
+      power[id] = scene_->patches[p].area * radiosity[p];
+    } else {
+      power[id] = power[n.child[0]] + power[n.child[1]];
+    }
+  }
+  return power;
+}
+
+bool Solver::clusterAcceptable(uint32_t r, uint32_t s, const std::vector<double> &power) const {
+  const ClusterNode &R = clusters_[r], &S = clusters_[s];
+  if (r == s) return false;
+  // Comparisons tolerate round-off, so that a scaled scene makes the same choices on ties
+  // (common in regular grids of patches)
+  constexpr double kTie = 1e-9;
+  const double dc = glm::length(R.center - S.center);
+  if (!(R.radius + S.radius <= ClusterTree::kFarField * dc * (1.0 - kTie))) return false;
+  const double dmin = clusters_.boxDistance(r, s);
+  if (!(dmin > kTie / hierarchy_.inverseExtent())) return false;
+  const double threshold = options_.eps * (emittedLuminance_ > 0.0 ? emittedLuminance_ : 1.0);
+  return R.reflectance * R.area * power[s] / (kPi * dmin * dmin) <= threshold * (1.0 - kTie);
+}
+
+void Solver::linkClusters(std::vector<std::pair<uint32_t, uint32_t>> pairs, bool initial,
+                          std::vector<ClusterLink> &out, std::vector<Candidate> &candidates) {
+  const std::vector<double> power = clusterPower(clusterRadiosity(initial));
+  const auto &patches = scene_->patches;
+  std::vector<Candidate> roots;
+  // Pairs given by the caller are split; the ones they produce are tested first
+  std::vector<std::pair<uint32_t, uint32_t>> stack;
+  // Receivers are split down to single patches first: a cluster link always lands on one
+  // patch, with its own visibility and kernel (a group of receivers would share a visibility
+  // that can be wrong for a patch hidden from the source, such as a ceiling just above a lamp)
+  auto splitPair = [&](uint32_t r, uint32_t s) {
+    const ClusterNode &R = clusters_[r], &S = clusters_[s];
+    if (!R.isLeaf()) {
+      stack.push_back({R.child[1], s}), stack.push_back({R.child[0], s});
+    } else if (!S.isLeaf()) {
+      stack.push_back({r, S.child[1]}), stack.push_back({r, S.child[0]});
+    } else {
+      const uint32_t pr = clusters_.patches(r)[0], ps = clusters_.patches(s)[0];
+      if (pr != ps && mayExchange(patches[pr], patches[ps])) roots.push_back({pr, ps});
+    }
+  };
+  for (auto it = pairs.rbegin(); it != pairs.rend(); ++it) splitPair(it->first, it->second);
+  while (!stack.empty()) {
+    const auto [r, s] = stack.back();
+    stack.pop_back();
+    if (clusters_[r].isLeaf() && !clusters_[s].isLeaf() && clusterAcceptable(r, s, power)) {
+      // Far apart and negligible: one link, unless nothing of the source faces the receiver
+      const uint32_t pr = clusters_.patches(r)[0];
+      bool faces = false;
+      forEachSourcePatch(clusters_, *scene_, s, hierarchy_[pr].centroid, patches[pr].normal,
+                         [&](uint32_t, double) { faces = true; });
+      if (faces) out.push_back(ClusterLink{r, s});
+      continue;
+    }
+    splitPair(r, s);
+  }
+  // Root pairs in the order of the pairwise loop, so element ids do not depend on the tree
+  std::sort(roots.begin(), roots.end(), [](const Candidate &a, const Candidate &b) {
+    return a.receiver < b.receiver || (a.receiver == b.receiver && a.source < b.source);
+  });
+  candidates.insert(candidates.end(), roots.begin(), roots.end());
+}
+
+void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
+                                       const std::vector<double> &radiosity) {
+  // Kernel-weighted visible fractions of 16 pairs of points each: the source's patches drawn in
+  // proportion to the light they send to the receiver (f B_s, cluster.h) for the transfer, whose
+  // bright parts may be hidden or not unlike the rest (a lit spot of ceiling just above a lamp
+  // is hidden from the floor by the lamp), and in proportion to f for the form-factor sum
+  constexpr int kPairs = 16;
+  const auto &patches = scene_->patches;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
+    std::vector<double> byPower, byGeometry;  // cumulative weights over `order`
+    std::vector<uint32_t> order;              // the source's patches facing the receiver
+    std::vector<Vec3> pt, quad;
+    std::vector<Segment> segments;
+    std::vector<double> weights;
+    std::vector<uint8_t> visible;
+    std::vector<std::vector<Vec3>> polys;
+    // Visible fraction with the source's patches drawn by the cumulative weights `cdf`
+    auto visibleFraction = [&](uint32_t pr, const std::vector<double> &cdf, uint64_t seed) {
+      segments.clear(), weights.clear();
+      const Patch &R = patches[pr];
+      for (int k = 0; k < kPairs; ++k) {
+        const double v = (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs;
+        const size_t j =
+            size_t(std::upper_bound(cdf.begin(), cdf.end(), v * cdf.back()) - cdf.begin());
+        const uint32_t ps = order[std::min(j, order.size() - 1)];
+        hierarchy_.stratified(pr, k, 1, seed, pt);
+        const Vec3 x = pt[0];
+        hierarchy_.stratified(ps, k, 1, seed ^ 0x5eedu, pt);
+        appendWeightedSegments(x, R.normal, pt, patches[ps].normal, segments, weights);
+      }
+      if (segments.empty()) return 1.0f;
+      visible.resize(segments.size());
+      visibility_->visible(segments, visible);
+      double wv = 0.0, wsum = 0.0;
+      for (size_t k = 0; k < segments.size(); ++k) {
+        wsum += weights[k];
+        if (visible[k]) wv += weights[k];
+      }
+      return wsum > 0.0 ? float(wv / wsum) : 1.0f;
+    };
+    for (size_t i = range.begin(); i != range.end(); ++i) {
+      ClusterLink &l = links[i];
+      const uint32_t pr = clusters_.patches(l.receiver)[0];
+      const Patch &R = patches[pr];
+      order.clear(), byPower.clear(), byGeometry.clear();
+      double power = 0.0, geometry = 0.0;
+      forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[pr].centroid, R.normal,
+                         [&](uint32_t p, double f) {
+                           byPower.push_back(power += f * radiosity[p]);
+                           byGeometry.push_back(geometry += f);
+                           order.push_back(p);
+                         });
+      if (!(geometry > 0.0)) {
+        l.visibility = l.geometricVisibility = 1.0f, l.scale = 0.0f;
+        continue;
+      }
+      const uint64_t seed = hashIds(l.receiver, l.source, 0xc1u);
+      if (l.scale <= 0.0f) {
+        // A new link: its geometry does not change afterwards
+        // The closed-form kernel at the receiver's centroid over the far-field sum
+        hierarchy_.quadrature(pr, 1, quad);
+        double exact = 0.0;
+        for (uint32_t p : order) {
+          hierarchy_.polygons3D(p, polys);
+          for (const Vec3 &x : quad)
+            exact += pointToPolygons(x, R.normal, polys, patches[p].normal);
+        }
+        l.scale = float(exact / double(quad.size()) / geometry);
+        l.geometricVisibility = visibleFraction(pr, byGeometry, seed);
+      }
+      // The same samples when the source's radiosity is uniform (a furnace): the same fraction
+      l.visibility = power > 0.0 ? visibleFraction(pr, byPower, seed) : l.geometricVisibility;
+    }
+  });
+}
+
+void Solver::buildClusterIndex() {
+  sortByReceiver(clusterLinks_, clusters_.size(), clusterLinkOffset_);
+}
+
+void Solver::gatherClusters(std::vector<PushedLight> &gathered) {
+  if (clusterLinks_.empty()) return;
+  const auto &patches = scene_->patches;
+  // sum A_s B_s n_s over every node, one vector per channel: a whole piece sends u . that
+  // toward a receiver in direction u (cluster.h)
+  const uint32_t nodes = uint32_t(clusters_.size());
+  std::vector<glm::dmat3> moment(nodes, glm::dmat3(0.0));  // columns: R, G, B
+  for (uint32_t id = nodes; id-- > 0;) {
+    const ClusterNode &n = clusters_[id];
+    if (n.isLeaf()) {
+      const uint32_t p = clusters_.patches(id)[0];
+      const Vec3 an = patches[p].area * patches[p].normal;
+      moment[id] = glm::dmat3(an * B_[p].r, an * B_[p].g, an * B_[p].b);
+    } else {
+      moment[id] = moment[n.child[0]] + moment[n.child[1]];
+    }
+  }
+  // Each root patch gathers on the cluster links of its single-patch node
+  tbb::parallel_for(
+      tbb::blocked_range<uint32_t>(0, uint32_t(patches.size()), 16), [&](const auto &range) {
+        for (uint32_t p = range.begin(); p != range.end(); ++p) {
+          const uint32_t a = clusters_.leafOf(p);
+          if (clusterLinkOffset_[a] == clusterLinkOffset_[a + 1]) continue;
+          RGB H(0.0);
+          double F = 0.0;
+          for (uint32_t k = clusterLinkOffset_[a]; k < clusterLinkOffset_[a + 1]; ++k) {
+            const ClusterLink &l = clusterLinks_[k];
+            RGB h(0.0);
+            double f = 0.0;
+            forEachSourcePiece(clusters_, l.source, hierarchy_[p].centroid, patches[p].normal,
+                               [&](uint32_t q, const Vec3 &u, double w, bool whole) {
+                                 if (whole) {
+                                   h += w * RGB(glm::transpose(moment[q]) * u);
+                                   f += w * glm::dot(clusters_[q].areaNormal, u);
+                                   return;
+                                 }
+                                 for (uint32_t s : clusters_.patches(q)) {
+                                   const double c = glm::dot(patches[s].normal, u);
+                                   if (c > 0.0)
+                                     h += w * patches[s].area * c * B_[s],
+                                         f += w * patches[s].area * c;
+                                 }
+                               });
+            H += l.factor() * h, F += l.geometricFactor() * f;
+          }
+          gathered[p].H += H, gathered[p].F += F;
+          H_[p] += H;
+        }
+      });
+}
+
+std::vector<Link> Solver::expandClusterLinks() const {
+  std::vector<Link> out;
+  const auto &patches = scene_->patches;
+  for (const ClusterLink &l : clusterLinks_) {
+    const uint32_t r = clusters_.patches(l.receiver)[0];
+    forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[r].centroid, patches[r].normal,
+                       [&](uint32_t s, double f) {
+                         out.push_back(Link{r, s, float(l.factor() * f), 0.0f, 0.0f});
+                       });
+  }
+  return out;
 }
 
 void Solver::classifyEnclosedLeaves() {
@@ -308,15 +590,7 @@ void Solver::classifyEnclosedLeaves() {
 }
 
 void Solver::buildLinkIndex() {
-  // Counting sort by receiver (stable: each receiver's links keep their order)
-  const size_t n = hierarchy_.size();
-  linkOffset_.assign(n + 1, 0);
-  for (const Link &l : links_) ++linkOffset_[l.receiver + 1];
-  for (size_t i = 0; i < n; ++i) linkOffset_[i + 1] += linkOffset_[i];
-  std::vector<Link> sorted(links_.size());
-  std::vector<uint32_t> next(linkOffset_.begin(), linkOffset_.end() - 1);
-  for (const Link &l : links_) sorted[next[l.receiver]++] = l;
-  links_.swap(sorted);
+  sortByReceiver(links_, hierarchy_.size(), linkOffset_);
 }
 
 void Solver::gatherPushPull() {
@@ -336,6 +610,7 @@ void Solver::gatherPushPull() {
                         gathered[id] = g;
                       }
                     });
+  gatherClusters(gathered);
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.patchCount()), 16),
                     [&](const auto &range) {
                       for (uint32_t p = range.begin(); p != range.end(); ++p) {
@@ -475,6 +750,15 @@ void Solver::computeEnergy() {
     carried[l.source] += c;
     gradient[l.source] += c * Vec2(l.sourceSlopeX, l.sourceSlopeY);
   }
+  // A cluster link carries A_r V f / A_s of each source patch's light (cluster.h)
+  for (const ClusterLink &l : clusterLinks_) {
+    const uint32_t r = clusters_.patches(l.receiver)[0];
+    const Patch &R = scene_->patches[r];
+    const double scale = R.area * l.geometricFactor();
+    forEachSourcePatch(
+        clusters_, *scene_, l.source, hierarchy_[r].centroid, R.normal,
+        [&](uint32_t s, double f) { carried[s] += scale * f / scene_->patches[s].area; });
+  }
   for (uint32_t id = 0; id < n; ++id) {
     const uint32_t p = hierarchy_[id].parent;
     if (p == kInvalidId) continue;
@@ -543,12 +827,24 @@ double Solver::gatherScale(uint32_t id) const {
     for (uint32_t k = linkOffset_[a]; k < linkOffset_[a + 1]; ++k)
       f += double(links_[k].F) * links_[k].factorAt(d);
   }
+  // The cluster links of its patch, as gatherClusters() counts them
+  const uint32_t p = hierarchy_[id].patch, node = clusters_.leafOf(p);
+  const Patch &P = scene_->patches[p];
+  for (uint32_t k = clusterLinkOffset_[node]; k < clusterLinkOffset_[node + 1]; ++k) {
+    const ClusterLink &l = clusterLinks_[k];
+    double g = 0.0;
+    forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[p].centroid, P.normal,
+                       [&](uint32_t, double w) { g += w; });
+    f += l.geometricFactor() * g;
+  }
   return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
 }
 
 size_t Solver::memoryBytes() const {
   size_t perElement = 3 * sizeof(RGB) + 2 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t);
   return hierarchy_.memoryBytes() + links_.capacity() * sizeof(Link) +
+         clusterLinks_.capacity() * sizeof(ClusterLink) +
+         clusters_.size() * (sizeof(ClusterNode) + 2 * sizeof(uint32_t)) +
          hierarchy_.size() * perElement;
 }
 

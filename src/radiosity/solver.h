@@ -18,6 +18,7 @@
 #pragma once
 
 #include "hierarchy/hierarchy.h"
+#include "radiosity/cluster.h"
 #include "radiosity/oracle.h"
 #include "visibility/visibility.h"
 
@@ -55,6 +56,12 @@ struct SolverOptions {
   // near 1. A leaf is enclosed when all of 16 stratified cosine-weighted rays from each leaf
   // near it (below its ancestor two levels up) hit a front face.
   bool normalizeEnclosed = true;
+  // Link groups of root patches that exchange negligible light once, through a bounding-volume
+  // hierarchy over the patches (cluster.h), instead of every pair of root patches: links and
+  // memory then grow about linearly with the polygon count instead of quadratically. Scenes
+  // whose patches all exchange more than that (the Cornell box) form no cluster link and get
+  // the same mesh and links either way.
+  bool clusters = true;
   int maxRefinePasses = 6;
   int maxIterations = 100000;
   // Set to true from another thread (or a signal handler) to stop at the next iteration.
@@ -194,6 +201,18 @@ class Solver {
   const Visibility &visibility() const { return *visibility_; }
   const SolverOptions &options() const { return options_; }
   const std::vector<Link> &links() const { return links_; }
+  // The hierarchy over the root patches and the links between its nodes (cluster.h).
+  const ClusterTree &clusters() const { return clusters_; }
+  const std::vector<ClusterLink> &clusterLinks() const { return clusterLinks_; }
+  // Cluster links gathered by root patch `patch` (they land on its root element).
+  uint32_t clusterLinkCount(uint32_t patch) const {
+    const uint32_t n = clusters_.leafOf(patch);
+    return clusterLinkOffset_[n + 1] - clusterLinkOffset_[n];
+  }
+  // The cluster links as links between root patches (one per pair of patches, F the far-field
+  // factor, no slopes): the same transfer, for the solvers that work on element links
+  // (shooting, the exact solve).
+  std::vector<Link> expandClusterLinks() const;
   // Links gathered by element id: links()[linkBegin(id) .. linkEnd(id)).
   uint32_t linkBegin(uint32_t id) const { return linkOffset_[id]; }
   uint32_t linkEnd(uint32_t id) const { return linkOffset_[id + 1]; }
@@ -227,6 +246,23 @@ class Solver {
   size_t refinePass(bool initial);
   Action decide(const Link &l, RefineReason &why) const;
   void buildLinkIndex();
+  // Cluster links: from the node pairs in `pairs`, links pairs the rule accepts (new links are
+  // appended to `out`, without visibility yet) and splits the others, down to pairs of single
+  // patches, which become candidates. `initial`: radiosities are not known yet (a bound is
+  // used instead).
+  void linkClusters(std::vector<std::pair<uint32_t, uint32_t>> pairs, bool initial,
+                    std::vector<ClusterLink> &out, std::vector<Candidate> &candidates);
+  bool clusterAcceptable(uint32_t r, uint32_t s, const std::vector<double> &power) const;
+  // Luminance of each patch's radiosity (`initial`: a bound from the emitted power), and of
+  // the power leaving each cluster node
+  std::vector<double> clusterRadiosity(bool initial) const;
+  std::vector<double> clusterPower(const std::vector<double> &radiosity) const;
+  void estimateClusterVisibility(std::vector<ClusterLink> &links,
+                                 const std::vector<double> &radiosity);
+  void buildClusterIndex();
+  // Adds the cluster links' irradiance (and form-factor sums) to the root patches
+  void gatherClusters(std::vector<PushedLight> &gathered);
+
   // One Jacobi step: gather along every link, push down to the leaves (B = E + rho H there),
   // pull area averages up
   void gatherPushPull();
@@ -249,6 +285,9 @@ class Solver {
   std::unique_ptr<Visibility> visibility_;
   std::vector<Link> links_;
   std::vector<uint32_t> linkOffset_;
+  ClusterTree clusters_;
+  std::vector<ClusterLink> clusterLinks_;    // by receiver node
+  std::vector<uint32_t> clusterLinkOffset_;  // per node, into clusterLinks_
   std::vector<RGB> B_, H_, Hleaf_;
   std::vector<double> FleafSum_, spread_;
   std::vector<int8_t> enclosed_;  // per leaf: 1 enclosed by front faces (normalised), else 0

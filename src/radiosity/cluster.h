@@ -1,0 +1,164 @@
+// Clusters: a bounding-volume hierarchy over the root patches, so that groups of patches that
+// exchange little light are linked once instead of pair by pair (Smits, Arvo, Greenberg 1994;
+// Sillion 1995). Without them the first refinement pass estimates every pair of root patches,
+// and links and memory grow with the square of the polygon count.
+//
+// A cluster link r <- S goes from a node S (a group of patches) to one patch r, and carries
+// F(r <- s) = V * k * f_s from every patch s of S: f_s the far-field factor of
+// forEachSourcePatch, k the closed-form form factor from r's centroid to S's patches divided by
+// the sum of the f_s (a far-field kernel alone is off by about (radius / distance)^2, and that
+// error, spread by the enclosure normalisation, would bias every receiver), V the
+// kernel-weighted visible fraction of sampled pairs of points from r to S, the source's points
+// drawn by the light they send (its form-factor sum uses V drawn by f_s alone). A link costs
+// |S| per gather. Receivers are always single patches: a group of receivers would share one
+// visibility, wrong for a patch hidden from the source (a ceiling just above a lamp), and their
+// irradiance is what the mesh is refined for.
+//
+// A pair is linked when both hold for it:
+//   far field: radius(R) + radius(S) <= kFarField * |center(R) - center(S)|
+//   negligible: rho_max(R) A_R P_S / (pi d_min^2) <= threshold
+// with P_S the luminance of the power leaving S (an upper bound on the power S can send to any
+// point is P_S / (pi d_min^2), d_min the distance between the nodes' boxes), so the error of the
+// approximation, at most the transfer itself, is below the error threshold of one element link.
+// Otherwise the receiver node is split down to single patches, then the source; two single
+// patches become a candidate element link, refined by the oracle as before.
+#pragma once
+
+#include "core/math.h"
+#include "hierarchy/hierarchy.h"
+#include "scene/scene.h"
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace hrad {
+
+struct ClusterNode {
+  Bounds3 bounds;            // of its patches' vertices
+  Vec3 center{0.0};          // area-weighted centroid of its patches
+  double area = 0.0;         // sum of its patches' areas
+  double radius = 0.0;       // half the diagonal of `bounds`
+  double reflectance = 0.0;  // largest luminance of its patches' reflectances
+  Vec3 areaNormal{0.0};      // sum of A n over its patches
+  // Normal cone: every patch normal n has n . coneAxis >= coneCos (-1: no cone)
+  Vec3 coneAxis{0.0, 0.0, 1.0};
+  double coneCos = -1.0;
+  uint32_t first = 0, count = 0;  // its patches: ClusterTree::patches()
+  uint32_t child[2] = {kInvalidId, kInvalidId};
+  uint32_t parent = kInvalidId;
+  bool isLeaf() const { return child[0] == kInvalidId; }
+};
+
+class ClusterTree {
+ public:
+  // Links nodes this much further apart than their radii, at most (radius sum / distance)
+  static constexpr double kFarField = 0.3;
+
+  ClusterTree() = default;
+  // Median splits along the longest axis of the patches' centroids, down to single patches.
+  // Depends only on the scene, so a loaded solution rebuilds the same tree.
+  ClusterTree(const Scene &scene, const Hierarchy &h);
+
+  size_t size() const { return nodes_.size(); }
+  const ClusterNode &operator[](uint32_t id) const { return nodes_[id]; }
+  static constexpr uint32_t root() { return 0; }
+  // The single-patch node of a patch.
+  uint32_t leafOf(uint32_t patch) const { return leafOf_[patch]; }
+  std::span<const uint32_t> patches(uint32_t node) const {
+    return {order_.data() + nodes_[node].first, nodes_[node].count};
+  }
+  // Distance between the boxes of two nodes (0 if they overlap).
+  double boxDistance(uint32_t a, uint32_t b) const;
+
+ private:
+  uint32_t build(const Scene &scene, const Hierarchy &h, uint32_t first, uint32_t count,
+                 uint32_t parent);
+  std::vector<ClusterNode> nodes_;
+  std::vector<uint32_t> order_;   // patches, grouped by node
+  std::vector<uint32_t> leafOf_;  // patch -> node
+};
+
+struct ClusterLink {
+  uint32_t receiver, source;  // cluster nodes, the receiver a single patch
+  // Visible fractions in [0, 1]: of the light sent (samples drawn by f B_s), for the transfer,
+  // and of the form factor (drawn by f), for the receiver's form-factor sum
+  float visibility = 1.0f, geometricVisibility = 1.0f;
+  // The closed-form form factor from the receiver (2x2 points) to the source's patches over
+  // the sum of their far-field factors f: the far-field factors only share the light out among
+  // the source's patches, the amount is exact (0: not computed yet)
+  float scale = 0.0f;
+  // What multiplies forEachSourcePatch's f in the transfer, and in the form-factor sum
+  double factor() const { return double(visibility) * double(scale); }
+  double geometricFactor() const { return double(geometricVisibility) * double(scale); }
+};
+
+// The pieces of a source node seen from a receiving point c_r of normal n_r: calls
+// piece(q, u, k, whole) for nodes q that together hold every patch of the source that can face
+// c_r, with u the unit direction from q's center to c_r and k = max(0, -n_r . u) / (pi d^2);
+// `whole`: every patch s of q faces u (n_s . u > 0). A patch s of a piece gets the
+// far-field factor f_s = k A_s max(0, n_s . u). The pieces start as the source's descendants two
+// levels down (a kernel evaluated at one center underestimates the mean of 1/d^2 over the source
+// by about (radius / d)^2, and pieces of half the radius cut that by four), split further where
+// a node's normal cone straddles u, so that a whole piece's light toward c_r is u . sum A_s B_s
+// n_s: a link costs a few pieces per gather, not one term per patch.
+template <class Fn>
+void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr, const Vec3 &nr,
+                        Fn &&piece) {
+  uint32_t stack[256];
+  int top = 0;
+  const ClusterNode &S = tree[source];
+  if (S.isLeaf()) {
+    stack[top++] = source;
+  } else {
+    for (uint32_t c : S.child) {
+      const ClusterNode &C = tree[c];
+      if (C.isLeaf())
+        stack[top++] = c;
+      else
+        stack[top++] = C.child[1], stack[top++] = C.child[0];
+    }
+  }
+  while (top > 0) {
+    const uint32_t q = stack[--top];
+    const ClusterNode &Q = tree[q];
+    const Vec3 d = cr - Q.center;
+    const double d2 = glm::dot(d, d);
+    if (!(d2 > 0.0)) continue;
+    const Vec3 u = d / std::sqrt(d2);
+    const double cosr = -glm::dot(nr, u);
+    if (!(cosr > 0.0)) continue;
+    const double k = cosr / (kPi * d2);
+    if (Q.isLeaf()) {
+      if (glm::dot(Q.coneAxis, u) > 0.0) piece(q, u, k, true);
+      continue;
+    }
+    // The angle between u and the cone's axis against the cone's half-angle
+    const double ca = glm::dot(Q.coneAxis, u), sa = std::sqrt(std::max(0.0, 1.0 - ca * ca));
+    const double ct = Q.coneCos, st = std::sqrt(std::max(0.0, 1.0 - ct * ct));
+    if (ca * ct + sa * st < 0.0) continue;  // every patch faces away from u
+    if (Q.coneCos > -1.0 && ca * ct - sa * st > 0.0) {
+      piece(q, u, k, true);
+    } else if (top + 2 <= 256) {
+      stack[top++] = Q.child[1], stack[top++] = Q.child[0];
+    } else {
+      piece(q, u, k, false);  // deeper than a median-split tree gets: patch by patch
+    }
+  }
+}
+
+// The far-field factor f_s of every patch s of the source seen from (c_r, n_r), through
+// forEachSourcePiece: calls fn(s, f_s) for the patches with f_s > 0.
+template <class Fn>
+void forEachSourcePatch(const ClusterTree &tree, const Scene &scene, uint32_t sourceNode,
+                        const Vec3 &cr, const Vec3 &nr, Fn &&fn) {
+  forEachSourcePiece(tree, sourceNode, cr, nr, [&](uint32_t q, const Vec3 &u, double k, bool) {
+    for (uint32_t s : tree.patches(q)) {
+      const Patch &P = scene.patches[s];
+      const double coss = glm::dot(P.normal, u);
+      if (coss > 0.0) fn(s, k * P.area * coss);
+    }
+  });
+}
+
+}  // namespace hrad

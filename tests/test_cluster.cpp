@@ -1,0 +1,248 @@
+// Clusters (src/radiosity/cluster.h): the tree over the root patches, and links between groups
+// of patches against linking every pair of patches.
+#include "radiosity/exact.h"
+#include "radiosity/shooting.h"
+#include "radiosity/solution_file.h"
+#include "radiosity/solver.h"
+#include "test_util.h"
+
+#include <doctest/doctest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <map>
+
+using namespace hrad;
+using V = glm::dvec3;
+
+namespace {
+
+// A closed unit room, every face n x n quads (coloured walls), lit by a small square light
+// facing down just below the ceiling.
+std::string subdividedRoom(const std::string &name, int n, double scale = 1.0,
+                           double reflectance = 0.7) {
+  test::ObjBuilder b;
+  b.setScale(scale);
+  b.material("white", V(reflectance));
+  b.material("red", V(reflectance, 0.1, 0.1));
+  b.material("light", V(0.0), V(10.0));
+  b.rect("light", V(0.4, 0.95, 0.4), V(0.2, 0, 0), V(0, 0, 0.2));
+  struct Face {
+    V o, u, v;
+    const char *material;
+  };
+  const Face faces[6] = {
+      {V(0, 0, 0), V(0, 0, 1), V(1, 0, 0), "white"}, {V(0, 1, 0), V(1, 0, 0), V(0, 0, 1), "white"},
+      {V(0, 0, 0), V(1, 0, 0), V(0, 1, 0), "red"},   {V(0, 0, 1), V(0, 1, 0), V(1, 0, 0), "white"},
+      {V(0, 0, 0), V(0, 1, 0), V(0, 0, 1), "white"}, {V(1, 0, 0), V(0, 0, 1), V(0, 1, 0), "white"},
+  };
+  for (const Face &f : faces)
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        b.rect(f.material, f.o + f.u * (double(i) / n) + f.v * (double(j) / n), f.u / double(n),
+               f.v / double(n));
+  return b.write(name);
+}
+
+// Irradiance luminance times area, per root patch (the patch's absorbed-and-reflected share)
+std::vector<double> patchPower(const Solver &s) {
+  const Hierarchy &h = s.hierarchy();
+  std::vector<double> out(h.patchCount(), 0.0);
+  for (uint32_t id = 0; id < h.size(); ++id)
+    if (h[id].isLeaf()) out[h[id].patch] += h[id].area * luminance(s.irradiance(id));
+  return out;
+}
+
+// sum |a - b| / sum b over patches
+double patchDifference(const std::vector<double> &a, const std::vector<double> &b) {
+  double num = 0.0, den = 0.0;
+  for (size_t p = 0; p < a.size(); ++p) num += std::abs(a[p] - b[p]), den += b[p];
+  return num / den;
+}
+
+double balanceError(const Solver &s) {
+  const EnergyBalance &e = s.energy();
+  return luminance(e.emitted - e.absorbed - e.escaped) / luminance(e.emitted);
+}
+
+SolverOptions roomOptions(bool clusters) {
+  SolverOptions o;
+  o.eps = 1e-3;
+  o.minArea = 1e-4;
+  o.visibilitySamples = 4;
+  o.clusters = clusters;
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("cluster tree: every patch in one leaf, nodes bound their patches") {
+  Scene scene = loadScene(subdividedRoom("cluster_tree", 4));
+  Hierarchy h(scene);
+  ClusterTree t(scene, h);
+  const uint32_t n = uint32_t(scene.patches.size());
+  REQUIRE(t.size() == 2 * size_t(n) - 1);
+  std::vector<int> seen(n, 0);
+  for (uint32_t id = 0; id < t.size(); ++id) {
+    const ClusterNode &node = t[id];
+    double area = 0.0;
+    for (uint32_t p : t.patches(id)) {
+      area += scene.patches[p].area;
+      for (const Vec3 &v : scene.patches[p].vertices) {
+        CHECK(glm::all(glm::greaterThanEqual(v, node.bounds.lo)));
+        CHECK(glm::all(glm::lessThanEqual(v, node.bounds.hi)));
+      }
+      // The normal cone holds every normal
+      if (node.coneCos > -1.0)
+        CHECK(glm::dot(scene.patches[p].normal, node.coneAxis) >= node.coneCos);
+    }
+    CHECK(test::relDiff(area, node.area) < 1e-12);
+    if (node.isLeaf()) {
+      REQUIRE(node.count == 1);
+      const uint32_t p = t.patches(id)[0];
+      ++seen[p];
+      CHECK(t.leafOf(p) == id);
+    } else {
+      for (uint32_t c : node.child) {
+        CHECK(t[c].parent == id);
+        CHECK(t[c].count < node.count);
+      }
+      CHECK(t[node.child[0]].count + t[node.child[1]].count == node.count);
+    }
+  }
+  for (uint32_t p = 0; p < n; ++p) CHECK(seen[p] == 1);
+  CHECK(t.boxDistance(t.leafOf(0), t.leafOf(0)) == 0.0);
+}
+
+TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
+  Scene scene = loadScene(subdividedRoom("cluster_room", 8));
+  Solver pairwise(scene, roomOptions(false)), clustered(scene, roomOptions(true));
+  pairwise.solve();
+  clustered.solve();
+  MESSAGE("pairwise: " << pairwise.links().size()
+                       << " links; clustered: " << clustered.links().size() << " links and "
+                       << clustered.clusterLinks().size() << " cluster links");
+  REQUIRE(pairwise.clusterLinks().empty());
+  REQUIRE(!clustered.clusterLinks().empty());
+  CHECK(clustered.links().size() + clustered.clusterLinks().size() <
+        pairwise.links().size() * 3 / 5);
+  const double diff = patchDifference(patchPower(clustered), patchPower(pairwise));
+  MESSAGE("patch irradiance difference " << diff);
+  CHECK(diff < 5e-3);
+  CHECK(std::abs(balanceError(clustered)) < 5e-3);
+  // Every cluster link lands on one patch and comes from a group
+  for (const ClusterLink &l : clustered.clusterLinks()) {
+    CHECK(clustered.clusters()[l.receiver].isLeaf());
+    CHECK(!clustered.clusters()[l.source].isLeaf());
+    CHECK(l.visibility >= 0.0f);
+    CHECK(l.visibility <= 1.0f);
+    CHECK(l.scale > 0.0f);
+  }
+}
+
+TEST_CASE("clusters: the exact solve and shooting solve the same operator as the gather") {
+  Scene scene = loadScene(subdividedRoom("cluster_solvers", 5));
+  Solver gather(scene, roomOptions(true));
+  gather.solve();
+  REQUIRE(!gather.clusterLinks().empty());
+  const std::vector<double> reference = patchPower(gather);
+
+  Solver exact(scene, roomOptions(true));
+  exact.solve();
+  ExactSolver::solve(exact, ExactOptions{});
+  CHECK(patchDifference(patchPower(exact), reference) < 2e-4);
+
+  Solver shoot(scene, roomOptions(true));
+  ShootOptions so;
+  so.tolerance = 1e-6;
+  ShootingSolver::solve(shoot, so);
+  CHECK(shoot.clusterLinks().size() == gather.clusterLinks().size());
+  CHECK(patchDifference(patchPower(shoot), reference) < 2e-4);
+}
+
+TEST_CASE("clusters: a furnace stays exact") {
+  // A closed box of 8 x 8 quads per face, all emitting E with reflectance 0.5: B = 2E
+  test::ObjBuilder b;
+  b.material("glow", V(0.5), V(1.0));
+  test::addClosedBox(b, "glow", 1.0, 8);
+  Scene scene = loadScene(b.write("cluster_furnace"));
+  Solver s(scene, roomOptions(true));
+  s.solve();
+  REQUIRE(!s.clusterLinks().empty());
+  const double expected = 2.0 * kPi;  // E = pi * Ke
+  double worst = 0.0;
+  const Hierarchy &h = s.hierarchy();
+  for (uint32_t id = 0; id < h.size(); ++id)
+    if (h[id].isLeaf()) worst = std::max(worst, test::relDiff(s.radiosity(id).g, expected));
+  CHECK(worst < 1e-8);
+}
+
+TEST_CASE("clusters: identical across thread counts and at any scale") {
+  const std::string path = subdividedRoom("cluster_room_unit", 5);
+  Scene scene = loadScene(path);
+  auto solveWith = [&](const Scene &sc, int threads) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, size_t(threads));
+    auto s = std::make_unique<Solver>(sc, roomOptions(true));
+    s->solve();
+    return s;
+  };
+  auto one = solveWith(scene, 1), two = solveWith(scene, 2);
+  REQUIRE(!one->clusterLinks().empty());
+  REQUIRE(one->clusterLinks().size() == two->clusterLinks().size());
+  for (size_t k = 0; k < one->clusterLinks().size(); ++k) {
+    const ClusterLink &a = one->clusterLinks()[k], &b2 = two->clusterLinks()[k];
+    CHECK(a.receiver == b2.receiver);
+    CHECK(a.source == b2.source);
+    CHECK(a.visibility == b2.visibility);
+  }
+  CHECK(patchPower(*one) == patchPower(*two));
+
+  // Scaled by 1000: the same links, the same irradiance (power grows with the area)
+  Scene big = loadScene(subdividedRoom("cluster_room_big", 5, 1000.0));
+  auto scaled = solveWith(big, 2);
+  CHECK(scaled->clusterLinks().size() == one->clusterLinks().size());
+  CHECK(scaled->links().size() == one->links().size());
+  const std::vector<double> a = patchPower(*one), c = patchPower(*scaled);
+  double worst = 0.0;
+  for (size_t p = 0; p < a.size(); ++p) worst = std::max(worst, test::relDiff(c[p] * 1e-6, a[p]));
+  CHECK(worst < 1e-6);
+}
+
+TEST_CASE("clusters: saved and loaded with the solution") {
+  Scene scene = loadScene(subdividedRoom("cluster_saved", 5));
+  Solver s(scene, roomOptions(true));
+  s.solve();
+  REQUIRE(!s.clusterLinks().empty());
+  const std::string path = (test::tempDir() / "cluster_saved.hrad").string();
+  saveSolution(s, path);
+  std::unique_ptr<Solver> loaded = loadSolution(path, scene);
+  REQUIRE(loaded->clusterLinks().size() == s.clusterLinks().size());
+  for (size_t k = 0; k < s.clusterLinks().size(); ++k) {
+    CHECK(loaded->clusterLinks()[k].source == s.clusterLinks()[k].source);
+    CHECK(loaded->clusterLinks()[k].visibility == s.clusterLinks()[k].visibility);
+    CHECK(loaded->clusterLinks()[k].scale == s.clusterLinks()[k].scale);
+  }
+  // Relit the same way, the two give the same radiosities
+  uint32_t light = 0;
+  while (scene.materials[light].name != "light") ++light;
+  s.setMaterialEmission(light, RGB(20.0));
+  loaded->setMaterialEmission(light, RGB(20.0));
+  s.iterateOnly();
+  loaded->iterateOnly();
+  CHECK(patchPower(s) == patchPower(*loaded));
+}
+
+TEST_CASE("clusters: scenes whose patches all exchange light form none") {
+  // The Cornell box: every pair of patches matters at the default threshold, so clustering
+  // changes nothing, bit for bit
+  Scene scene = loadScene(test::sourceDir() + "/scenes/cornell-box/cornell_box.obj");
+  SolverOptions on, off;
+  off.clusters = false;
+  Solver a(scene, on), b(scene, off);
+  a.solve();
+  b.solve();
+  CHECK(a.clusterLinks().empty());
+  REQUIRE(a.hierarchy().size() == b.hierarchy().size());
+  REQUIRE(a.links().size() == b.links().size());
+  CHECK(patchPower(a) == patchPower(b));
+}
