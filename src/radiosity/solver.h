@@ -1,8 +1,9 @@
 // The hierarchical radiosity solver: oracle-driven linking and push-pull gathering.
 //
 // Solves B = E + rho H, H = sum over links of F B_source, on the element hierarchy:
-//   1. Link every pair of root patches that may exchange light; refine each candidate link with
-//      the oracle (oracle.h): keep it, or split the receiver or the source and recurse.
+//   1. Link every pair of root patches that may exchange light, except where a patch gathers
+//      from a far group of patches along one cluster link (cluster.h); refine each candidate
+//      link with the oracle (oracle.h): keep it, or split the receiver or the source and recurse.
 //   2. Gather along all links (parallel over receivers), push the gathered irradiance down to the
 //      leaves, set leaf radiosity B = E + rho H, pull area-weighted averages up. Repeat (Jacobi,
 //      with geometric extrapolation once the decay rate is stable) until the estimated remaining
