@@ -498,6 +498,72 @@ TEST_CASE("render: smooth radiosity is continuous across leaf edges inside a pat
   CHECK(flatJumps > 4);  // the flat field does jump there: the check above means something
 }
 
+TEST_CASE("render: smooth radiosity blends across the shared edges of a tessellated floor") {
+  // The 10 x 10 floor as 2 x 2 quads (patches 0-3: x < 5 first), the light over the left half
+  test::ObjBuilder b;
+  b.material("floor", glm::dvec3(0.5));
+  b.material("light", glm::dvec3(0.0), glm::dvec3(1.0));
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j)
+      b.rect("floor", glm::dvec3(5 * i, 0, 5 * j), glm::dvec3(0, 0, 5), glm::dvec3(5, 0, 0));
+  b.rect("light", glm::dvec3(3, 1, 4.5), glm::dvec3(2, 0, 0), glm::dvec3(0, 0, 1));
+  Scene scene = loadScene(b.write("render_tessellated_floor"));
+  SolverOptions o;
+  o.eps = 2e-4;
+  Solver solver(scene, o);
+  solver.solve();
+  SmoothRadiosity smooth(solver);
+  const Hierarchy &h = solver.hierarchy();
+  auto at = [&](uint32_t patch, const Vec3 &x) {
+    return smooth.lookup(patch, scene.patches[patch].to2D(x)).radiosity.r;
+  };
+  auto flat = [&](uint32_t patch, const Vec3 &x) {
+    return solver.radiosity(h.findLeaf(patch, scene.patches[patch].to2D(x))).r;
+  };
+  // Across x = 5 (patch 0 | patch 2 and 1 | 3) and z = 5 (0 | 1 and 2 | 3)
+  const double d = 1e-7;
+  double worstSmooth = 0.0, worstFlat = 0.0;
+  for (int k = 1; k < 40; ++k) {
+    const double t = 10.0 * k / 40.0;
+    if (std::abs(t - 5.0) < 1e-9) continue;
+    const uint32_t lo = t < 5.0 ? 0 : 1;
+    const Vec3 left(5.0 - d, 0.0, t), right(5.0 + d, 0.0, t);
+    worstSmooth = std::max(worstSmooth, test::relDiff(at(lo, left), at(lo + 2, right)));
+    worstFlat = std::max(worstFlat, test::relDiff(flat(lo, left), flat(lo + 2, right)));
+    const uint32_t a = t < 5.0 ? 0 : 2;
+    const Vec3 below(t, 0.0, 5.0 - d), above(t, 0.0, 5.0 + d);
+    worstSmooth = std::max(worstSmooth, test::relDiff(at(a, below), at(a + 1, above)));
+  }
+  MESSAGE("largest jump across patch edges: smooth " << worstSmooth << ", flat " << worstFlat);
+  CHECK(worstFlat > 0.02);    // the leaves differ across the edge...
+  CHECK(worstSmooth < 1e-5);  // ...the smooth field does not jump there
+}
+
+TEST_CASE("render: smooth radiosity stays sharp under a wall standing on a shared edge") {
+  // Two floor quads meeting at x = 5, a black wall standing on that edge, light on the left
+  test::ObjBuilder b;
+  b.material("floor", glm::dvec3(0.5));
+  b.material("wall", glm::dvec3(0.0));
+  b.material("light", glm::dvec3(0.0), glm::dvec3(1.0));
+  b.rect("floor", glm::dvec3(0, 0, 0), glm::dvec3(0, 0, 10), glm::dvec3(5, 0, 0));
+  b.rect("floor", glm::dvec3(5, 0, 0), glm::dvec3(0, 0, 10), glm::dvec3(5, 0, 0));
+  b.rect("wall", glm::dvec3(5, 0, 0), glm::dvec3(0, 3, 0), glm::dvec3(0, 0, 10));  // faces -x
+  b.rect("wall", glm::dvec3(5, 0, 0), glm::dvec3(0, 0, 10), glm::dvec3(0, 3, 0));  // faces +x
+  b.rect("light", glm::dvec3(2, 2, 4.5), glm::dvec3(1, 0, 0), glm::dvec3(0, 0, 1));
+  Scene scene = loadScene(b.write("render_wall_on_edge"));
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  SmoothRadiosity smooth(solver);
+  for (double z : {2.5, 5.0, 7.5}) {
+    CAPTURE(z);
+    const Vec3 left(5.0 - 1e-7, 0.0, z), right(5.0 + 1e-7, 0.0, z);
+    const double l = smooth.lookup(0, scene.patches[0].to2D(left)).radiosity.r;
+    const double r = smooth.lookup(1, scene.patches[1].to2D(right)).radiosity.r;
+    CHECK(l > 0.0);
+    CHECK(r < 0.3 * l);  // the dark side's light does not mix with the lit side's
+  }
+}
+
 TEST_CASE("render: EXR round trip of a render with layers is bit-exact") {
   Scene scene = loadScene(litRoom());
   Solver solver(scene, SolverOptions{});

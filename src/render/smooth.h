@@ -2,10 +2,15 @@
 //
 // Per root patch, the leaves' regions are triangulated conformingly (mesh::triangulateLeaves: no
 // T-junctions, neighbouring triangles share whole edges). Each vertex gets the area-weighted
-// average radiosity B and irradiance H of the leaves of the SAME patch that touch it; inside a
-// triangle the values are interpolated barycentrically. So the field is continuous across leaf
-// boundaries within a patch (no cracks, no T-seams), and never blends across patches, materials
-// or creases (a patch is planar and has one material).
+// average radiosity B and irradiance H of the leaves that touch it; inside a triangle the values
+// are interpolated barycentrically. So the field is continuous across leaf boundaries within a
+// patch (no cracks, no T-seams). Across patches it blends only where a tessellated surface
+// continues, at the border vertices of coplanar patches of the same material: a vertex both
+// patches have averages the leaves of both that touch it; a vertex where the neighbour has none
+// (a T-junction between patches) takes the neighbour's interpolated value there, so both sides
+// interpolate the same line. Not where another surface stands on the point (a wall on a floor's
+// edge: light must not leak under it): creases, material changes and the cut lines of contacts
+// (src/scene/contacts.cpp) stay sharp.
 //
 // Units: B and H in W/m^2, as Solver::radiosity and Solver::irradiance. B includes emission.
 // Invariants: the area-weighted mean of the vertex-interpolated field over a leaf is not kept
@@ -43,8 +48,13 @@ class SmoothRadiosity {
     std::vector<Vec2> vertices;
     std::vector<RGB> B, H;                           // per vertex
     std::vector<std::array<uint32_t, 3>> triangles;  // sorted by leaf
+    std::vector<double> weight;                      // per vertex: area of the leaves touching it
   };
+  // The vertex of patch's triangulation within tol of q, or kInvalidId
+  uint32_t vertexAt(uint32_t patch, const Vec2 &q, double tol) const;
   void buildPatch(uint32_t patch);
+  // Blends border vertices with coplanar neighbours of the same material (see above)
+  void blendAcrossPatches();
 
   const Solver *solver_;
   std::vector<PatchMesh> patches_;
