@@ -114,6 +114,78 @@ TEST_CASE("cluster tree: every patch in one leaf, nodes bound their patches") {
   CHECK(t.boxDistance(t.leafOf(0), t.leafOf(0)) == 0.0);
 }
 
+TEST_CASE("cluster pieces: every patch facing the receiver is counted, whole pieces agree") {
+  // Mixed orientations: a tessellated ball, a back-to-back pair of panels (opposite normals in
+  // one node: a cone that is the whole sphere) and a floor
+  test::ObjBuilder b;
+  b.material("grey", V(0.5));
+  b.material("light", V(0.0), V(1.0));
+  b.rect("light", V(-1, 2, -1), V(0.1, 0, 0), V(0, 0, 0.1));
+  const int U = 16, W = 8;
+  auto ball = [&](int i, int j) {
+    const double th = kPi * j / W, ph = 2.0 * kPi * i / U;
+    return V(0.5 + 0.3 * std::sin(th) * std::cos(ph), 0.5 + 0.3 * std::cos(th),
+             0.5 + 0.3 * std::sin(th) * std::sin(ph));
+  };
+  for (int i = 0; i < U; ++i)
+    for (int j = 0; j < W; ++j) {
+      const V a = ball(i, j), c = ball(i + 1, j), d = ball(i + 1, j + 1), e = ball(i, j + 1);
+      if (j == 0)
+        b.polygon("grey", {a, d, e});
+      else if (j == W - 1)
+        b.polygon("grey", {a, c, e});
+      else
+        b.polygon("grey", {a, c, d, e});
+    }
+  for (int k = 0; k < 4; ++k) {
+    const V o(1.2 + 0.2 * k, 0.0, 0.0);
+    b.rect("grey", o, V(0.2, 0, 0), V(0, 1, 0));  // faces +z
+    b.rect("grey", o, V(0, 1, 0), V(0.2, 0, 0));  // faces -z
+  }
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j)
+      b.rect("grey", V(-1 + 0.5 * i, -0.2, -1 + 0.5 * j), V(0, 0, 0.5), V(0.5, 0, 0));
+  Scene scene = loadScene(b.write("cluster_pieces"));
+  Hierarchy h(scene);
+  ClusterTree t(scene, h);
+  const Vec3 points[] = {Vec3(0.5, 3.0, 0.5), Vec3(4.0, 0.5, 0.5), Vec3(0.5, 0.5, -3.0),
+                         Vec3(1.6, 0.5, 4.0), Vec3(-3.0, 1.0, 2.0)};
+  int checked = 0;
+  for (const Vec3 &x : points)
+    for (uint32_t node = 0; node < t.size(); ++node) {
+      const ClusterNode &S = t[node];
+      const double dist = glm::length(S.center - x);
+      if (S.isLeaf() || S.radius > 0.2 * dist) continue;  // far field only
+      const Vec3 n = glm::normalize(S.center - x);        // the receiver faces the group
+      std::map<uint32_t, double> f;
+      forEachSourcePatch(t, scene, node, x, n, [&](uint32_t s, double w) { f[s] += w; });
+      // Every patch that clearly faces x is there, once
+      for (uint32_t s : t.patches(node)) {
+        const Patch &P = scene.patches[s];
+        const Vec3 c = h[s].centroid;
+        if (glm::dot(P.normal, glm::normalize(x - c)) > 0.3 &&
+            glm::dot(n, glm::normalize(c - x)) > 0.3) {
+          CHECK(f.count(s) == 1);
+        }
+      }
+      // Whole pieces through their moments give the patch-by-patch sum
+      double sumPatches = 0.0, sumPieces = 0.0;
+      for (auto [s, w] : f) sumPatches += w;
+      forEachSourcePiece(t, node, x, n, [&](uint32_t q, const Vec3 &u, double k, bool whole) {
+        if (whole) {
+          sumPieces += k * glm::dot(t[q].areaNormal, u);
+          return;
+        }
+        for (uint32_t s : t.patches(q))
+          sumPieces +=
+              k * scene.patches[s].area * std::max(0.0, glm::dot(scene.patches[s].normal, u));
+      });
+      CHECK(test::relDiff(sumPieces, sumPatches) < 1e-12);
+      ++checked;
+    }
+  CHECK(checked > 20);
+}
+
 TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
   Scene scene = loadScene(subdividedRoom("cluster_room", 8));
   Solver pairwise(scene, roomOptions(false)), clustered(scene, roomOptions(true));

@@ -133,11 +133,12 @@ void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr
       if (glm::dot(Q.coneAxis, u) > 0.0) piece(q, u, k, true);
       continue;
     }
-    // The angle between u and the cone's axis against the cone's half-angle
+    // The angle a between u and the cone's axis against the cone's half-angle t: every normal
+    // faces away from u when a - t > 90 degrees, every one faces u when t < 90 and a + t < 90
     const double ca = glm::dot(Q.coneAxis, u), sa = std::sqrt(std::max(0.0, 1.0 - ca * ca));
     const double ct = Q.coneCos, st = std::sqrt(std::max(0.0, 1.0 - ct * ct));
-    if (ca * ct + sa * st < 0.0) continue;  // every patch faces away from u
-    if (Q.coneCos > -1.0 && ca * ct - sa * st > 0.0) {
+    if (ca < ct && ca * ct + sa * st < 0.0) continue;  // every patch faces away from u
+    if (ct > 0.0 && ca * ct - sa * st > 0.0) {
       piece(q, u, k, true);
     } else if (top + 2 <= 256) {
       stack[top++] = Q.child[1], stack[top++] = Q.child[0];
