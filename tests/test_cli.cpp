@@ -93,6 +93,45 @@ TEST_CASE("--quality medium inherits visibility; high with the same eps and samp
   CHECK(medium < 0.95 * explicitHigh);
 }
 
+TEST_CASE("--no-clusters links every pair of patches; stats and the CSV count cluster links") {
+  // A closed room of 6 x 6 quads per face: distant groups of quads get cluster links
+  hrad::test::ObjBuilder b;
+  b.material("white", glm::dvec3(0.7));
+  b.material("light", glm::dvec3(0.0), glm::dvec3(10.0));
+  hrad::test::addClosedBox(b, "white", 1.0, 6);
+  b.rect("light", glm::dvec3(0.4, 0.95, 0.4), glm::dvec3(0.2, 0, 0), glm::dvec3(0, 0, 0.2));
+  const std::string scene = b.write("cli_room");
+  struct Result {
+    nlohmann::json stats;
+    size_t csvLinksTotal = 0;
+  };
+  auto solve = [&](const std::string &options) {
+    const std::string stats = (hrad::test::tempDir() / "cli_room_stats.json").string();
+    const std::string csv = (hrad::test::tempDir() / "cli_room.csv").string();
+    Run r = runHrad("solve " + scene + " --quiet --quality draft " + options + " --stats " + stats +
+                    " --export-elements " + csv);
+    REQUIRE(r.exitCode == 0);
+    Result out;
+    out.stats = nlohmann::json::parse(readAll(stats));
+    // links_total, the last column, summed over the leaves
+    std::istringstream in(readAll(csv));
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line))
+      out.csvLinksTotal += std::stoul(line.substr(line.rfind(',') + 1));
+    return out;
+  };
+  const Result on = solve(""), off = solve("--no-clusters");
+  CHECK(on.stats["options"]["clusters"] == true);
+  CHECK(off.stats["options"]["clusters"] == false);
+  const size_t clusterLinks = on.stats["counts"]["cluster_links"].get<size_t>();
+  CHECK(clusterLinks > 0);
+  CHECK(off.stats["counts"]["cluster_links"].get<size_t>() == 0);
+  CHECK(on.stats["counts"]["links"].get<size_t>() < off.stats["counts"]["links"].get<size_t>());
+  // Every leaf counts the cluster links of its patch: at least one per cluster link
+  CHECK(on.csvLinksTotal >= clusterLinks);
+}
+
 TEST_CASE("probe reads points and writes irradiance; bad point files name the line") {
   hrad::test::writeFile("cli/s.mtl", kMtl);
   std::string obj = hrad::test::writeFile("cli/s.obj", kScene);
