@@ -208,7 +208,8 @@ TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
     CHECK(!clustered.clusters()[l.source].isLeaf());
     CHECK(l.visibility >= 0.0f);
     CHECK(l.visibility <= 1.0f);
-    CHECK(l.scale > 0.0f);
+    CHECK(l.geometricVisibility >= 0.0f);
+    CHECK(l.geometricVisibility <= 1.0f);
   }
 }
 
@@ -292,7 +293,7 @@ TEST_CASE("clusters: saved and loaded with the solution") {
   for (size_t k = 0; k < s.clusterLinks().size(); ++k) {
     CHECK(loaded->clusterLinks()[k].source == s.clusterLinks()[k].source);
     CHECK(loaded->clusterLinks()[k].visibility == s.clusterLinks()[k].visibility);
-    CHECK(loaded->clusterLinks()[k].scale == s.clusterLinks()[k].scale);
+    CHECK(loaded->clusterLinks()[k].geometricVisibility == s.clusterLinks()[k].geometricVisibility);
   }
   // Relit the same way, the two give the same radiosities
   uint32_t light = 0;

@@ -4,15 +4,12 @@
 // and links and memory grow with the square of the polygon count.
 //
 // A cluster link r <- S goes from a node S (a group of patches) to one patch r, and carries
-// F(r <- s) = V * k * f_s from every patch s of S: f_s the far-field factor of
-// forEachSourcePatch, k the closed-form form factor from r's centroid to S's patches divided by
-// the sum of the f_s (a far-field kernel alone is off by about (radius / distance)^2, and that
-// error, spread by the enclosure normalisation, would bias every receiver), V the
-// kernel-weighted visible fraction of sampled pairs of points from r to S, the source's points
-// drawn by the light they send (its form-factor sum uses V drawn by f_s alone). A link costs
-// |S| per gather. Receivers are always single patches: a group of receivers would share one
-// visibility, wrong for a patch hidden from the source (a ceiling just above a lamp), and their
-// irradiance is what the mesh is refined for.
+// F(r <- s) = V * f_s from every patch s of S: f_s the far-field factor of forEachSourcePatch,
+// V the kernel-weighted visible fraction of sampled pairs of points from r to S, the source's
+// points drawn by the light they send (its form-factor sum uses a V drawn by f_s alone). A link
+// costs a few pieces per gather. Receivers are always single patches: a group of receivers would
+// share one visibility, wrong for a patch hidden from the source (a ceiling just above a lamp), and
+// their irradiance is what the mesh is refined for.
 //
 // A pair is linked when both hold for it:
 //   far field: radius(R) + radius(S) <= kFarField * |center(R) - center(S)|
@@ -82,15 +79,9 @@ class ClusterTree {
 struct ClusterLink {
   uint32_t receiver, source;  // cluster nodes, the receiver a single patch
   // Visible fractions in [0, 1]: of the light sent (samples drawn by f B_s), for the transfer,
-  // and of the form factor (drawn by f), for the receiver's form-factor sum
-  float visibility = 1.0f, geometricVisibility = 1.0f;
-  // The closed-form form factor from the receiver (2x2 points) to the source's patches over
-  // the sum of their far-field factors f: the far-field factors only share the light out among
-  // the source's patches, the amount is exact (0: not computed yet)
-  float scale = 0.0f;
-  // What multiplies forEachSourcePatch's f in the transfer, and in the form-factor sum
-  double factor() const { return double(visibility) * double(scale); }
-  double geometricFactor() const { return double(geometricVisibility) * double(scale); }
+  // and of the form factor (drawn by f), for the receiver's form-factor sum (-1: not estimated
+  // yet)
+  float visibility = 1.0f, geometricVisibility = -1.0f;
 };
 
 // The pieces of a source node seen from a receiving point c_r of normal n_r: calls

@@ -402,24 +402,23 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
   tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
     std::vector<double> byPower, byGeometry;  // cumulative weights over `order`
     std::vector<uint32_t> order;              // the source's patches facing the receiver
-    std::vector<Vec3> pt, quad;
+    std::vector<Vec3> pt, origins;
     std::vector<Segment> segments;
     std::vector<double> weights;
     std::vector<uint8_t> visible;
-    std::vector<std::vector<Vec3>> polys;
     // Visible fraction with the source's patches drawn by the cumulative weights `cdf`
     auto visibleFraction = [&](uint32_t pr, const std::vector<double> &cdf, uint64_t seed) {
       segments.clear(), weights.clear();
       const Patch &R = patches[pr];
+      hierarchy_.stratified(pr, 0, kPairs, seed, origins);  // the k-th is the k-th alone
       for (int k = 0; k < kPairs; ++k) {
         const double v = (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs;
         const size_t j =
             size_t(std::upper_bound(cdf.begin(), cdf.end(), v * cdf.back()) - cdf.begin());
         const uint32_t ps = order[std::min(j, order.size() - 1)];
-        hierarchy_.stratified(pr, k, 1, seed, pt);
-        const Vec3 x = pt[0];
         hierarchy_.stratified(ps, k, 1, seed ^ 0x5eedu, pt);
-        appendWeightedSegments(x, R.normal, pt, patches[ps].normal, segments, weights);
+        appendWeightedSegments(origins[size_t(k)], R.normal, pt, patches[ps].normal, segments,
+                               weights);
       }
       if (segments.empty()) return 1.0f;
       visible.resize(segments.size());
@@ -444,23 +443,13 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
                            order.push_back(p);
                          });
       if (!(geometry > 0.0)) {
-        l.visibility = l.geometricVisibility = 1.0f, l.scale = 0.0f;
+        l.visibility = l.geometricVisibility = 1.0f;
         continue;
       }
       const uint64_t seed = hashIds(l.receiver, l.source, 0xc1u);
-      if (l.scale <= 0.0f) {
-        // A new link: its geometry does not change afterwards
-        // The closed-form kernel at the receiver's centroid over the far-field sum
-        hierarchy_.quadrature(pr, 1, quad);
-        double exact = 0.0;
-        for (uint32_t p : order) {
-          hierarchy_.polygons3D(p, polys);
-          for (const Vec3 &x : quad)
-            exact += pointToPolygons(x, R.normal, polys, patches[p].normal);
-        }
-        l.scale = float(exact / double(quad.size()) / geometry);
+      // Geometry does not change: once, when the link is made
+      if (l.geometricVisibility < 0.0f)
         l.geometricVisibility = visibleFraction(pr, byGeometry, seed);
-      }
       // The same samples when the source's radiosity is uniform (a furnace): the same fraction
       l.visibility = power > 0.0 ? visibleFraction(pr, byPower, seed) : l.geometricVisibility;
     }
@@ -514,7 +503,7 @@ void Solver::gatherClusters(std::vector<PushedLight> &gathered) {
                                          f += w * patches[s].area * c;
                                  }
                                });
-            H += l.factor() * h, F += l.geometricFactor() * f;
+            H += double(l.visibility) * h, F += double(l.geometricVisibility) * f;
           }
           gathered[p].H += H, gathered[p].F += F;
           H_[p] += H;
@@ -529,7 +518,7 @@ std::vector<Link> Solver::expandClusterLinks() const {
     const uint32_t r = clusters_.patches(l.receiver)[0];
     forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[r].centroid, patches[r].normal,
                        [&](uint32_t s, double f) {
-                         out.push_back(Link{r, s, float(l.factor() * f), 0.0f, 0.0f});
+                         out.push_back(Link{r, s, float(double(l.visibility) * f), 0.0f, 0.0f});
                        });
   }
   return out;
@@ -754,7 +743,7 @@ void Solver::computeEnergy() {
   for (const ClusterLink &l : clusterLinks_) {
     const uint32_t r = clusters_.patches(l.receiver)[0];
     const Patch &R = scene_->patches[r];
-    const double scale = R.area * l.geometricFactor();
+    const double scale = R.area * double(l.geometricVisibility);
     forEachSourcePatch(
         clusters_, *scene_, l.source, hierarchy_[r].centroid, R.normal,
         [&](uint32_t s, double f) { carried[s] += scale * f / scene_->patches[s].area; });
@@ -835,7 +824,7 @@ double Solver::gatherScale(uint32_t id) const {
     double g = 0.0;
     forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[p].centroid, P.normal,
                        [&](uint32_t, double w) { g += w; });
-    f += l.geometricFactor() * g;
+    f += double(l.geometricVisibility) * g;
   }
   return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
 }
