@@ -27,7 +27,27 @@ import tempfile
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def write_scene(path, n, dim_walls):
+def write_obj(path, v, f, mtl_text):
+    """Writes vertices v and faces f ([(material, [1-based indices])]) with their MTL; returns
+    the face count."""
+    mtl = path[:-4] + ".mtl"
+    with open(mtl, "w") as m:
+        m.write(mtl_text)
+    with open(path, "w") as o:
+        o.write("mtllib %s\n" % os.path.basename(mtl))
+        for p in v:
+            o.write("v %.9g %.9g %.9g\n" % p)
+        cur = None
+        for mat, idx in f:
+            if mat != cur:
+                o.write("usemtl %s\n" % mat)
+                cur = mat
+            o.write("f %s\n" % " ".join(map(str, idx)))
+    return len(f)
+
+
+def quads():
+    """Vertex and face lists, and a function adding a quad to them."""
     v, f = [], []
 
     def quad(mat, pts):
@@ -35,6 +55,11 @@ def write_scene(path, n, dim_walls):
         v.extend(pts)
         f.append((mat, [base + 1, base + 2, base + 3, base + 4]))
 
+    return v, f, quad
+
+
+def write_scene(path, n, dim_walls):
+    v, f, quad = quads()
     quad("light", [(-0.5, 3, -0.5), (0.5, 3, -0.5), (0.5, 3, 0.5), (-0.5, 3, 0.5)])
     quad("black", [(-0.5, 1.5, -0.5), (-0.5, 1.5, 0.5), (0.5, 1.5, 0.5), (0.5, 1.5, -0.5)])
     quad("black", [(-0.5, 1.5, -0.5), (0.5, 1.5, -0.5), (0.5, 1.5, 0.5), (-0.5, 1.5, 0.5)])
@@ -49,31 +74,12 @@ def write_scene(path, n, dim_walls):
         quad("floor", [(-w, 0, d), (-w, h, d), (w, h, d), (w, 0, d)])  # faces -z
         quad("floor", [(-d, 0, -w), (-d, h, -w), (-d, h, w), (-d, 0, w)])  # faces +x
         quad("floor", [(d, 0, -w), (d, 0, w), (d, h, w), (d, h, -w)])  # faces -x
-    mtl = path[:-4] + ".mtl"
-    with open(mtl, "w") as m:
-        m.write("newmtl light\nKd 0 0 0\nKe 10 10 10\nnewmtl black\nKd 0 0 0\n"
-                "newmtl floor\nKd 0.5 0.5 0.5\n")
-    with open(path, "w") as o:
-        o.write("mtllib %s\n" % os.path.basename(mtl))
-        for p in v:
-            o.write("v %g %g %g\n" % p)
-        cur = None
-        for mat, idx in f:
-            if mat != cur:
-                o.write("usemtl %s\n" % mat)
-                cur = mat
-            o.write("f %s\n" % " ".join(map(str, idx)))
-    return len(f)
+    return write_obj(path, v, f, "newmtl light\nKd 0 0 0\nKe 10 10 10\nnewmtl black\nKd 0 0 0\n"
+                     "newmtl floor\nKd 0.5 0.5 0.5\n")
 
 
 def write_room(path, n):
-    v, f = [], []
-
-    def quad(mat, pts):
-        base = len(v)
-        v.extend(pts)
-        f.append((mat, [base + 1, base + 2, base + 3, base + 4]))
-
+    v, f, quad = quads()
     quad("light", [(0.4, 0.95, 0.4), (0.6, 0.95, 0.4), (0.6, 0.95, 0.6), (0.4, 0.95, 0.6)])
     faces = [((0, 0, 0), (0, 0, 1), (1, 0, 0), "white"), ((0, 1, 0), (1, 0, 0), (0, 0, 1), "white"),
              ((0, 0, 0), (1, 0, 0), (0, 1, 0), "red"), ((0, 0, 1), (0, 1, 0), (1, 0, 0), "white"),
@@ -84,21 +90,8 @@ def write_room(path, n):
                 pts = [tuple(o[k] + du[k] * a / n + dv[k] * b / n for k in range(3))
                        for a, b in ((i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1))]
                 quad(mat, pts)
-    mtl = path[:-4] + ".mtl"
-    with open(mtl, "w") as m:
-        m.write("newmtl light\nKd 0 0 0\nKe 10 10 10\nnewmtl white\nKd 0.7 0.7 0.7\n"
-                "newmtl red\nKd 0.7 0.1 0.1\n")
-    with open(path, "w") as o:
-        o.write("mtllib %s\n" % os.path.basename(mtl))
-        for p in v:
-            o.write("v %.9g %.9g %.9g\n" % p)
-        cur = None
-        for mat, idx in f:
-            if mat != cur:
-                o.write("usemtl %s\n" % mat)
-                cur = mat
-            o.write("f %s\n" % " ".join(map(str, idx)))
-    return len(f)
+    return write_obj(path, v, f, "newmtl light\nKd 0 0 0\nKe 10 10 10\nnewmtl white\nKd 0.7 0.7 0.7\n"
+                     "newmtl red\nKd 0.7 0.1 0.1\n")
 
 
 def patch_power(path):
