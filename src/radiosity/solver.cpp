@@ -353,7 +353,7 @@ void Solver::linkClusters(std::vector<std::pair<uint32_t, uint32_t>> pairs, bool
   const std::vector<double> power = clusterPower(clusterRadiosity(initial));
   const auto &patches = scene_->patches;
   std::vector<Candidate> roots;
-  // Pairs given by the caller are split; the ones they produce are tested first
+  // The pairs given are split (the caller decided so); the pairs that produces are tested
   std::vector<std::pair<uint32_t, uint32_t>> stack;
   // Receivers are split down to single patches first: a cluster link always lands on one
   // patch, with its own visibility and kernel (a group of receivers would share a visibility
