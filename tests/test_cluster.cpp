@@ -1,6 +1,7 @@
 // Clusters (src/radiosity/cluster.h): the tree over the root patches, and links between groups
 // of patches against linking every pair of patches.
 #include "radiosity/exact.h"
+#include "radiosity/formfactor.h"
 #include "radiosity/shooting.h"
 #include "radiosity/solution_file.h"
 #include "radiosity/solver.h"
@@ -211,6 +212,39 @@ TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
     CHECK(l.geometricVisibility >= 0.0f);
     CHECK(l.geometricVisibility <= 1.0f);
   }
+}
+
+TEST_CASE("clusters: a black receiver far from a fan of triangles gets the closed form") {
+  // Two coaxial 64-gon disks of radius 0.5 given as triangle fans, 4 apart; the lower one black
+  // (it reflects nothing, yet its irradiance is an output) receives along cluster links only.
+  // Howell C-41 for disks of the polygons' area.
+  test::ObjBuilder b;
+  b.material("black", V(0.0));
+  b.material("light", V(0.0), V(1.0));
+  const int n = 64;
+  const double r = 0.5, d = 4.0;
+  auto rim = [&](int i, double y) {
+    const double a = 2.0 * kPi * i / n;
+    return V(r * std::cos(a), y, r * std::sin(a));
+  };
+  for (int i = 0; i < n; ++i) {
+    b.polygon("black", {V(0, 0, 0), rim(i + 1, 0), rim(i, 0)});  // faces +y
+    b.polygon("light", {V(0, d, 0), rim(i, d), rim(i + 1, d)});  // faces -y
+  }
+  Scene scene = loadScene(b.write("cluster_disks"));
+  Solver s(scene, SolverOptions{});
+  s.solve();
+  CHECK(!s.clusterLinks().empty());
+  double area = 0.0, power = 0.0;
+  const Hierarchy &h = s.hierarchy();
+  for (uint32_t id = 0; id < h.size(); ++id)
+    if (h[id].isLeaf() && scene.materials[scene.patches[h[id].patch].material].name == "black") {
+      area += h[id].area;
+      power += h[id].area * s.irradiance(id).g;
+    }
+  const double re = r * std::sqrt(n / (2.0 * kPi) * std::sin(2.0 * kPi / n));
+  const double expected = kPi * closedform::coaxialDisks(re, re, d);
+  CHECK(test::relDiff(power / area, expected) < 5e-4);
 }
 
 TEST_CASE("clusters: the exact solve and shooting solve the same operator as the gather") {

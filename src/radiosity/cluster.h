@@ -4,12 +4,15 @@
 // and links and memory grow with the square of the polygon count.
 //
 // A cluster link r <- S goes from a node S (a group of patches) to one patch r, and carries
-// F(r <- s) = V * f_s from every patch s of S: f_s the far-field factor of forEachSourcePatch,
-// V the kernel-weighted visible fraction of sampled pairs of points from r to S, the source's
-// points drawn by the light they send (its form-factor sum uses a V drawn by f_s alone). A link
-// costs a few pieces per gather. Receivers are always single patches: a group of receivers would
-// share one visibility, wrong for a patch hidden from the source (a ceiling just above a lamp), and
-// their irradiance is what the mesh is refined for.
+// F(r <- s) = V * k * f_s from every patch s of S: f_s the far-field factor of
+// forEachSourcePatch, k the closed-form form factor from r to S's patches over the sum of the
+// f_s (the far-field kernel alone is biased by about (radius / distance)^2, and a receiver that
+// gathers on many such links adds those biases up), V the kernel-weighted visible fraction of
+// sampled pairs of points from r to S, the source's points drawn by the light they send (its
+// form-factor sum uses a V drawn by f_s alone). A link costs a few pieces per gather. Receivers are
+// always single patches: a group of receivers would share one visibility, wrong for a patch hidden
+// from the source (a ceiling just above a lamp), and their irradiance is what the mesh is refined
+// for.
 //
 // A pair is linked when both hold for it:
 //   far field: radius(R) + radius(S) <= kFarField * |center(R) - center(S)|
@@ -82,6 +85,14 @@ struct ClusterLink {
   // and of the form factor (drawn by f), for the receiver's form-factor sum (-1: not estimated
   // yet)
   float visibility = 1.0f, geometricVisibility = -1.0f;
+  // The closed-form form factor from the receiver (its 2x2 quadrature points, as element links)
+  // to the source's patches over the sum of their far-field factors f_s: the far-field factors
+  // share the light out among the source's patches, the closed form sets the amount (1 until
+  // estimated)
+  float scale = 1.0f;
+  // What multiplies f_s in the transfer, and in the form-factor sum
+  double factor() const { return double(visibility) * double(scale); }
+  double geometricFactor() const { return double(geometricVisibility) * double(scale); }
 };
 
 // The pieces of a source node seen from a receiving point c_r of normal n_r: calls

@@ -213,7 +213,7 @@ std::string SolutionFile::encode(const Solver &s) {
   link.u64(s.clusterLinks_.size());
   for (const ClusterLink &l : s.clusterLinks_)
     link.u32(l.receiver), link.u32(l.source), link.f32(l.visibility),
-        link.f32(l.geometricVisibility);
+        link.f32(l.geometricVisibility), link.f32(l.scale);
 
   // RADI
   Writer &radi = sec[4];
@@ -367,13 +367,15 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
     if (version >= 3) {
       c->options.clusters = r.u8() != 0;
       c->clusterNodes = r.u32();
-      c->clusterLinks.resize(r.count(16));
+      c->clusterLinks.resize(r.count(20));
       for (ClusterLink &l : c->clusterLinks) {
         l.receiver = r.u32(), l.source = r.u32(), l.visibility = r.f32();
-        l.geometricVisibility = r.f32();
+        l.geometricVisibility = r.f32(), l.scale = r.f32();
         if (!(l.visibility >= 0.0f && l.visibility <= 1.0f && l.geometricVisibility >= 0.0f &&
               l.geometricVisibility <= 1.0f))
           r.fail("a cluster link's visibility is not in [0, 1]");
+        if (!(l.scale >= 0.0f && std::isfinite(l.scale)))
+          r.fail("a cluster link's kernel scale is not a finite non-negative number");
       }
     }
     r.end();

@@ -345,7 +345,9 @@ bool Solver::clusterAcceptable(uint32_t r, uint32_t s, const std::vector<double>
   const double dmin = clusters_.boxDistance(r, s);
   if (!(dmin > kTie / hierarchy_.inverseExtent())) return false;
   const double threshold = options_.eps * (emittedLuminance_ > 0.0 ? emittedLuminance_ : 1.0);
-  return R.reflectance * R.area * power[s] / (kPi * dmin * dmin) <= threshold * (1.0 - kTie);
+  // The power that can arrive, not only what is reflected: a black receiver's irradiance (a
+  // sensor plane) is an output too
+  return R.area * power[s] / (kPi * dmin * dmin) <= threshold * (1.0 - kTie);
 }
 
 void Solver::linkClusters(std::vector<std::pair<uint32_t, uint32_t>> pairs, bool initial,
@@ -402,7 +404,8 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
   tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
     std::vector<double> byPower, byGeometry;  // cumulative weights over `order`
     std::vector<uint32_t> order;              // the source's patches facing the receiver
-    std::vector<Vec3> pt, origins;
+    std::vector<Vec3> pt, origins, quad;
+    std::vector<std::vector<Vec3>> polys;
     std::vector<Segment> segments;
     std::vector<double> weights;
     std::vector<uint8_t> visible;
@@ -448,8 +451,21 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       }
       const uint64_t seed = hashIds(l.receiver, l.source, 0xc1u);
       // Geometry does not change: once, when the link is made
-      if (l.geometricVisibility < 0.0f)
+      if (l.geometricVisibility < 0.0f) {
         l.geometricVisibility = visibleFraction(pr, byGeometry, seed);
+        // 2x2 points over the receiver, as element links, unless it is small against the
+        // distance (the centroid is then within (radius / distance)^2 < 1e-3 of their mean)
+        const ClusterNode &Rn = clusters_[l.receiver];
+        const double dc = glm::length(clusters_[l.source].center - hierarchy_[pr].centroid);
+        hierarchy_.quadrature(pr, Rn.radius > 0.03 * dc ? 4 : 1, quad);
+        double exact = 0.0;
+        for (uint32_t p : order) {
+          hierarchy_.polygons3D(p, polys);
+          for (const Vec3 &x : quad)
+            exact += pointToPolygons(x, R.normal, polys, patches[p].normal);
+        }
+        l.scale = float(exact / double(quad.size()) / geometry);
+      }
       // The same samples when the source's radiosity is uniform (a furnace): the same fraction
       l.visibility = power > 0.0 ? visibleFraction(pr, byPower, seed) : l.geometricVisibility;
     }
@@ -503,7 +519,7 @@ void Solver::gatherClusters(std::vector<PushedLight> &gathered) {
                                          f += w * patches[s].area * c;
                                  }
                                });
-            H += double(l.visibility) * h, F += double(l.geometricVisibility) * f;
+            H += l.factor() * h, F += l.geometricFactor() * f;
           }
           gathered[p].H += H, gathered[p].F += F;
           H_[p] += H;
@@ -518,7 +534,7 @@ std::vector<Link> Solver::expandClusterLinks() const {
     const uint32_t r = clusters_.patches(l.receiver)[0];
     forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[r].centroid, patches[r].normal,
                        [&](uint32_t s, double f) {
-                         out.push_back(Link{r, s, float(double(l.visibility) * f), 0.0f, 0.0f});
+                         out.push_back(Link{r, s, float(l.factor() * f), 0.0f, 0.0f});
                        });
   }
   return out;
@@ -743,7 +759,7 @@ void Solver::computeEnergy() {
   for (const ClusterLink &l : clusterLinks_) {
     const uint32_t r = clusters_.patches(l.receiver)[0];
     const Patch &R = scene_->patches[r];
-    const double scale = R.area * double(l.geometricVisibility);
+    const double scale = R.area * l.geometricFactor();
     forEachSourcePatch(
         clusters_, *scene_, l.source, hierarchy_[r].centroid, R.normal,
         [&](uint32_t s, double f) { carried[s] += scale * f / scene_->patches[s].area; });
@@ -824,7 +840,7 @@ double Solver::gatherScale(uint32_t id) const {
     double g = 0.0;
     forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[p].centroid, P.normal,
                        [&](uint32_t, double w) { g += w; });
-    f += double(l.geometricVisibility) * g;
+    f += l.geometricFactor() * g;
   }
   return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
 }
