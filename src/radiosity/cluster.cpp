@@ -31,7 +31,6 @@ uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, uint32_t fir
       for (const Vec3 &v : patch.vertices) node.bounds.extend(v);
       node.area += patch.area;
       node.center += patch.area * h[p].centroid;
-      node.reflectance = std::max(node.reflectance, luminance(scene.materialOf(patch).reflectance));
     }
     node.center = node.area > 0.0 ? node.center / node.area : node.bounds.center();
     node.radius = 0.5 * node.bounds.extent();

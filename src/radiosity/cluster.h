@@ -16,7 +16,8 @@
 //
 // A pair is linked when both hold for it:
 //   far field: radius(R) + radius(S) <= kFarField * |center(R) - center(S)|
-//   negligible: rho_max(R) A_R P_S / (pi d_min^2) <= threshold
+//   negligible: A_R P_S / (pi d_min^2) <= threshold (the power that can arrive, reflected or not:
+//     a black receiver's irradiance is an output too)
 // with P_S the luminance of the power leaving S (an upper bound on the power S can send to any
 // point is P_S / (pi d_min^2), d_min the distance between the nodes' boxes), so the error of the
 // approximation, at most the transfer itself, is below the error threshold of one element link.
@@ -35,12 +36,11 @@
 namespace hrad {
 
 struct ClusterNode {
-  Bounds3 bounds;            // of its patches' vertices
-  Vec3 center{0.0};          // area-weighted centroid of its patches
-  double area = 0.0;         // sum of its patches' areas
-  double radius = 0.0;       // half the diagonal of `bounds`
-  double reflectance = 0.0;  // largest luminance of its patches' reflectances
-  Vec3 areaNormal{0.0};      // sum of A n over its patches
+  Bounds3 bounds;        // of its patches' vertices
+  Vec3 center{0.0};      // area-weighted centroid of its patches
+  double area = 0.0;     // sum of its patches' areas
+  double radius = 0.0;   // half the diagonal of `bounds`
+  Vec3 areaNormal{0.0};  // sum of A n over its patches
   // Normal cone: every patch normal n has n . coneAxis >= coneCos (-1: no cone)
   Vec3 coneAxis{0.0, 0.0, 1.0};
   double coneCos = -1.0;
