@@ -115,7 +115,7 @@ TEST_CASE("cluster tree: every patch in one leaf, nodes bound their patches") {
   CHECK(t.boxDistance(t.leafOf(0), t.leafOf(0)) == 0.0);
 }
 
-TEST_CASE("cluster pieces: every patch facing the receiver is counted, whole pieces agree") {
+TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces sum as patches") {
   // Mixed orientations: a tessellated ball, a back-to-back pair of panels (opposite normals in
   // one node: a cone that is the whole sphere) and a floor
   test::ObjBuilder b;
@@ -169,17 +169,11 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, whole pie
           CHECK(f.count(s) == 1);
         }
       }
-      // Whole pieces through their moments give the patch-by-patch sum
+      // Pieces through their moments give the patch-by-patch sum (their patches all face u)
       double sumPatches = 0.0, sumPieces = 0.0;
       for (auto [s, w] : f) sumPatches += w;
-      forEachSourcePiece(t, node, x, n, [&](uint32_t q, const Vec3 &u, double k, bool whole) {
-        if (whole) {
-          sumPieces += k * glm::dot(t[q].areaNormal, u);
-          return;
-        }
-        for (uint32_t s : t.patches(q))
-          sumPieces +=
-              k * scene.patches[s].area * std::max(0.0, glm::dot(scene.patches[s].normal, u));
+      forEachSourcePiece(t, node, x, n, [&](uint32_t q, const Vec3 &u, double k) {
+        sumPieces += k * glm::dot(t[q].areaNormal, u);
       });
       CHECK(test::relDiff(sumPieces, sumPatches) < 1e-12);
       ++checked;

@@ -96,9 +96,9 @@ struct ClusterLink {
 };
 
 // The pieces of a source node seen from a receiving point c_r of normal n_r: calls
-// piece(q, u, k, whole) for nodes q that together hold every patch of the source that can face
-// c_r, with u the unit direction from q's center to c_r and k = max(0, -n_r . u) / (pi d^2);
-// `whole`: every patch s of q faces u (n_s . u > 0). A patch s of a piece gets the
+// piece(q, u, k) for nodes q that together hold every patch of the source that can face c_r,
+// with u the unit direction from q's center to c_r and k = max(0, -n_r . u) / (pi d^2); every
+// patch s of q faces u (n_s . u > 0). A patch s of a piece gets the
 // far-field factor f_s = k A_s max(0, n_s . u). The pieces start as the source's descendants two
 // levels down (a kernel evaluated at one center underestimates the mean of 1/d^2 over the source
 // by about (radius / d)^2, and pieces of half the radius cut that by four), split further where
@@ -107,7 +107,9 @@ struct ClusterLink {
 template <class Fn>
 void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr, const Vec3 &nr,
                         Fn &&piece) {
-  uint32_t stack[256];
+  // Depth first: at most the tree's depth plus four entries (a median-split tree over 2^32
+  // patches is 33 levels deep)
+  uint32_t stack[128];
   int top = 0;
   const ClusterNode &S = tree[source];
   if (S.isLeaf()) {
@@ -132,7 +134,7 @@ void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr
     if (!(cosr > 0.0)) continue;
     const double k = cosr / (kPi * d2);
     if (Q.isLeaf()) {
-      if (glm::dot(Q.coneAxis, u) > 0.0) piece(q, u, k, true);
+      if (glm::dot(Q.coneAxis, u) > 0.0) piece(q, u, k);
       continue;
     }
     // The angle a between u and the cone's axis against the cone's half-angle t: every normal
@@ -140,13 +142,10 @@ void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr
     const double ca = glm::dot(Q.coneAxis, u), sa = std::sqrt(std::max(0.0, 1.0 - ca * ca));
     const double ct = Q.coneCos, st = std::sqrt(std::max(0.0, 1.0 - ct * ct));
     if (ca < ct && ca * ct + sa * st < 0.0) continue;  // every patch faces away from u
-    if (ct > 0.0 && ca * ct - sa * st > 0.0) {
-      piece(q, u, k, true);
-    } else if (top + 2 <= 256) {
+    if (ct > 0.0 && ca * ct - sa * st > 0.0)
+      piece(q, u, k);
+    else
       stack[top++] = Q.child[1], stack[top++] = Q.child[0];
-    } else {
-      piece(q, u, k, false);  // deeper than a median-split tree gets: patch by patch
-    }
   }
 }
 
@@ -155,7 +154,7 @@ void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr
 template <class Fn>
 void forEachSourcePatch(const ClusterTree &tree, const Scene &scene, uint32_t sourceNode,
                         const Vec3 &cr, const Vec3 &nr, Fn &&fn) {
-  forEachSourcePiece(tree, sourceNode, cr, nr, [&](uint32_t q, const Vec3 &u, double k, bool) {
+  forEachSourcePiece(tree, sourceNode, cr, nr, [&](uint32_t q, const Vec3 &u, double k) {
     for (uint32_t s : tree.patches(q)) {
       const Patch &P = scene.patches[s];
       const double coss = glm::dot(P.normal, u);

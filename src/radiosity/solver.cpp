@@ -506,18 +506,9 @@ void Solver::gatherClusters(std::vector<PushedLight> &gathered) {
             RGB h(0.0);
             double f = 0.0;
             forEachSourcePiece(clusters_, l.source, hierarchy_[p].centroid, patches[p].normal,
-                               [&](uint32_t q, const Vec3 &u, double w, bool whole) {
-                                 if (whole) {
-                                   h += w * RGB(glm::transpose(moment[q]) * u);
-                                   f += w * glm::dot(clusters_[q].areaNormal, u);
-                                   return;
-                                 }
-                                 for (uint32_t s : clusters_.patches(q)) {
-                                   const double c = glm::dot(patches[s].normal, u);
-                                   if (c > 0.0)
-                                     h += w * patches[s].area * c * B_[s],
-                                         f += w * patches[s].area * c;
-                                 }
+                               [&](uint32_t q, const Vec3 &u, double w) {
+                                 h += w * RGB(glm::transpose(moment[q]) * u);
+                                 f += w * glm::dot(clusters_[q].areaNormal, u);
                                });
             H += l.factor() * h, F += l.geometricFactor() * f;
           }
@@ -755,11 +746,12 @@ void Solver::computeEnergy() {
     carried[l.source] += c;
     gradient[l.source] += c * Vec2(l.sourceSlopeX, l.sourceSlopeY);
   }
-  // A cluster link carries A_r V f / A_s of each source patch's light (cluster.h)
+  // A cluster link carries A_r F(r <- s) / A_s of each source patch's light (cluster.h): with
+  // the transfer's factor, so that what the sources send adds up to what the receivers gather
   for (const ClusterLink &l : clusterLinks_) {
     const uint32_t r = clusters_.patches(l.receiver)[0];
     const Patch &R = scene_->patches[r];
-    const double scale = R.area * l.geometricFactor();
+    const double scale = R.area * l.factor();
     forEachSourcePatch(
         clusters_, *scene_, l.source, hierarchy_[r].centroid, R.normal,
         [&](uint32_t s, double f) { carried[s] += scale * f / scene_->patches[s].area; });
