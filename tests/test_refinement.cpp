@@ -265,3 +265,50 @@ TEST_CASE("near an emitter, the leaves closest to it are the smallest of their w
     CHECK(std::abs(s.irradiance(leaf).g - mean) < 0.02 * peak);
   }
 }
+
+TEST_CASE("a black floor under a small lamp is refined like a dark one: its irradiance is right") {
+  // A 4 x 4 floor, 0.5 x 0.5 lamp 0.5 above its centre, nothing else: no light comes back, so the
+  // floor's irradiance must not depend on its reflectance, and it peaks sharply under the lamp
+  // (one link on the whole floor would report a sixth of its mean irradiance).
+  auto floorIrradiance = [](double kd, size_t &leafCount) {
+    test::ObjBuilder b;
+    b.material("lamp", V(0.0), V(1.0));
+    b.material("floor", V(kd));
+    b.rect("floor", V(0, 0, 0), V(4, 0, 0), V(0, 4, 0));
+    b.rect("lamp", V(1.75, 1.75, 0.5), V(0, 0.5, 0), V(0.5, 0, 0));
+    Scene scene = loadScene(b.write(kd > 0.0 ? "grey_floor" : "black_floor"));
+    Solver s(scene, SolverOptions{});
+    s.solve();
+    std::vector<uint32_t> leaves = leavesOf(s, 0);
+    leafCount = leaves.size();
+    double power = 0.0, area = 0.0;
+    for (uint32_t id : leaves) {
+      power += s.hierarchy()[id].area * s.irradiance(id).g;
+      area += s.hierarchy()[id].area;
+    }
+    return power / area;
+  };
+  // Closed form (Howell B-3 by corner rectangles) averaged over a fine grid of the floor
+  auto pointIrradiance = [](double x, double y) {
+    auto corner = [](double a, double b) {
+      return std::copysign(1.0, a) * std::copysign(1.0, b) *
+             closedform::pointToRectangleCorner(std::abs(a), std::abs(b), 0.5);
+    };
+    double x0 = 1.75 - x, x1 = 2.25 - x, y0 = 1.75 - y, y1 = 2.25 - y;
+    return kPi * (corner(x1, y1) - corner(x0, y1) - corner(x1, y0) + corner(x0, y0));
+  };
+  const int n = 400;
+  double exact = 0.0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      exact += pointIrradiance(4.0 * (i + 0.5) / n, 4.0 * (j + 0.5) / n) / double(n * n);
+  size_t blackLeaves = 0, greyLeaves = 0;
+  const double black = floorIrradiance(0.0, blackLeaves);
+  const double grey = floorIrradiance(0.5, greyLeaves);
+  MESSAGE("mean floor irradiance: exact " << exact << ", black floor " << black << " ("
+                                          << blackLeaves << " leaves), grey floor " << grey << " ("
+                                          << greyLeaves << " leaves)");
+  CHECK(blackLeaves > 100);
+  CHECK(std::abs(black / exact - 1.0) < 2e-3);
+  CHECK(std::abs(grey / exact - 1.0) < 2e-3);
+}

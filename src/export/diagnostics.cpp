@@ -13,7 +13,7 @@ double linkError(const Solver &s, const Link &l) {
   const Element &r = h[l.receiver];
   const double Bs = luminance(s.radiosity(l.source));
   if (s.options().oracle == OracleKind::BFA) return Bs * double(l.F) * r.area;
-  const double rho = luminance(s.reflectance(l.receiver));
+  const double rho = s.errorReflectance(l.receiver);
   return rho * r.area *
          (Bs * (double(l.kernelSpread) + double(l.visibilitySpread)) +
           double(l.F) * s.radiositySpread(l.source));

@@ -17,7 +17,8 @@
 // receiver polygon): the parts of the source nearer the receiver send it more of their light.
 // The error oracle weighs them by the power they move:
 //   err = rho_r A_r (B_s (kernelSpread + visibilitySpread) + F (Bmax_s - Bmin_s))
-// in watts, against eps * (emitted power). A link with partial visibility is estimated again on a
+// in watts, against eps * (emitted power), with rho_r no less than
+// Solver::kMinErrorReflectance. A link with partial visibility is estimated again on a
 // 3x3 grid of receiver points, since four points cannot integrate a visibility step. The BF-A
 // oracle (Hanrahan, Salzman, Aupperle 1991) uses err = B_s F A_r instead.
 //

@@ -50,6 +50,10 @@ RGB Solver::reflectance(uint32_t id) const {
   return reflectance_[hierarchy_[id].patch];
 }
 
+double Solver::errorReflectance(uint32_t id) const {
+  return std::max(luminance(reflectance_[hierarchy_[id].patch]), kMinErrorReflectance);
+}
+
 void Solver::growArrays() {
   size_t old = B_.size(), n = hierarchy_.size();
   B_.resize(n), H_.resize(n, RGB(0.0)), Hleaf_.resize(n, RGB(0.0));
@@ -91,7 +95,7 @@ Solver::Action Solver::decide(const Link &l, RefineReason &why) const {
               : (sourceEmits ? RefineReason::NearLight : RefineReason::Gradient);
     action = larger(false);
   } else {
-    const double rho = luminance(reflectance_[r.patch]);
+    const double rho = errorReflectance(l.receiver);
     const double eK = rho * r.area * Bs * double(l.kernelSpread);
     const double eV = rho * r.area * Bs * double(l.visibilitySpread);
     const double eB = rho * r.area * double(l.F) * spread_[l.source];

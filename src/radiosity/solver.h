@@ -229,6 +229,12 @@ class Solver {
   bool enclosed(uint32_t id) const { return enclosed_[id] == 1; }
   RGB emission(uint32_t id) const;
   RGB reflectance(uint32_t id) const;
+  // The reflectance the error oracle weighs the element's errors by: its luminance, but no less
+  // than kMinErrorReflectance, so that the irradiance of black and dark surfaces (the exported
+  // irradiance, the absorbed power) is as accurate as that of a dark grey one instead of
+  // resting on one coarse link (a black floor under a small lamp: mean irradiance 83% low).
+  static constexpr double kMinErrorReflectance = 0.1;
+  double errorReflectance(uint32_t id) const;
   // Radiosity spread (max - min luminance) over the element's leaves.
   double radiositySpread(uint32_t id) const { return spread_[id]; }
 
