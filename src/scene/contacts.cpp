@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 namespace hrad::detail {
 
@@ -74,6 +75,37 @@ std::vector<Vec2> leftOf(const std::vector<Vec2> &ring, const Line2 &l) {
   return out;
 }
 
+// For each patch, the other patches whose boxes, grown by `tol`, overlap its own, in
+// increasing order: a sweep along the longest axis of the scene, so that the contact search
+// costs about the number of neighbouring pairs instead of the square of the patch count.
+std::vector<std::vector<uint32_t>> overlappingBoxes(const std::vector<Patch> &patches, double tol,
+                                                    int axis) {
+  const size_t n = patches.size();
+  std::vector<Bounds3> box(n);
+  for (size_t i = 0; i < n; ++i) {
+    for (const Vec3 &v : patches[i].vertices) box[i].extend(v);
+    box[i].lo -= Vec3(tol), box[i].hi += Vec3(tol);
+  }
+  std::vector<uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    return box[a].lo[axis] < box[b].lo[axis] || (box[a].lo[axis] == box[b].lo[axis] && a < b);
+  });
+  std::vector<std::vector<uint32_t>> near(n);
+  for (size_t k = 0; k < n; ++k) {
+    const uint32_t i = order[k];
+    for (size_t m = k + 1; m < n && box[order[m]].lo[axis] <= box[i].hi[axis]; ++m) {
+      const uint32_t j = order[m];
+      bool overlap = true;
+      for (int c = 0; c < 3; ++c)
+        overlap = overlap && box[j].lo[c] <= box[i].hi[c] && box[i].lo[c] <= box[j].hi[c];
+      if (overlap) near[i].push_back(j), near[j].push_back(i);
+    }
+  }
+  for (auto &list : near) std::sort(list.begin(), list.end());
+  return near;
+}
+
 }  // namespace
 
 void splitAtContacts(Loader &loader) {
@@ -82,6 +114,11 @@ void splitAtContacts(Loader &loader) {
   if (!(extent > 0.0)) return;
   const double planeTol = 1e-6 * extent;
   const size_t n = scene.patches.size();
+
+  const Vec3 diag = scene.bounds.diagonal();
+  const int axis = diag.x >= diag.y && diag.x >= diag.z ? 0 : (diag.y >= diag.z ? 1 : 2);
+  const std::vector<std::vector<uint32_t>> near =
+      overlappingBoxes(scene.patches, 2.0 * planeTol, axis);
 
   std::vector<Patch> out;
   out.reserve(n);
@@ -95,9 +132,9 @@ void splitAtContacts(Loader &loader) {
     }
     // Contact edges: edges of non-parallel patches lying in P's plane and inside P
     std::vector<Line2> cuts;
-    for (size_t j = 0; j < n; ++j) {
+    for (uint32_t j : near[i]) {
       const Patch &Q = scene.patches[j];
-      if (j == i || std::abs(glm::dot(Q.normal, P.normal)) > 1.0 - 1e-9) continue;
+      if (std::abs(glm::dot(Q.normal, P.normal)) > 1.0 - 1e-9) continue;
       for (size_t k = 0; k < Q.vertices.size(); ++k) {
         const Vec3 &a = Q.vertices[k], &b = Q.vertices[(k + 1) % Q.vertices.size()];
         if (std::abs(glm::dot(a - P.origin, P.normal)) > planeTol ||
