@@ -176,6 +176,31 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces su
         sumPieces += k * glm::dot(t[q].areaNormal, u);
       });
       CHECK(test::relDiff(sumPieces, sumPatches) < 1e-12);
+      CHECK(test::relDiff(farFieldSum(t, node, x, n), sumPatches) < 1e-12);
+      // The closed-form sum, exact near x and far-field far from it, against every patch's
+      // closed form
+      double exact = 0.0;
+      for (uint32_t s : t.patches(node)) {
+        const Patch &P = scene.patches[s];
+        if (glm::dot(P.normal, x - P.vertices[0]) > 0.0)
+          exact += pointToPolygon(x, n, P.vertices, P.normal);
+      }
+      CHECK(test::relDiff(closedFormSum(t, scene, node, x, n), exact) < 2e-3);
+      // Drawing a patch down a piece by its weights gives each patch its share of f
+      forEachSourcePiece(t, node, x, n, [&](uint32_t q, const Vec3 &u, double) {
+        if (t[q].isLeaf()) return;
+        std::map<uint32_t, int> drawn;
+        constexpr int kDraws = 4096;
+        for (int i = 0; i < kDraws; ++i)
+          ++drawn[drawPatch(t, q, (i + 0.5) / kDraws,
+                            [&](uint32_t c) { return glm::dot(t[c].areaNormal, u); })];
+        const double total = glm::dot(t[q].areaNormal, u);
+        for (uint32_t s : t.patches(q)) {
+          const Patch &P = scene.patches[s];
+          const double share = P.area * glm::dot(P.normal, u) / total;
+          CHECK(std::abs(drawn[s] / double(kDraws) - share) < 2.0 / kDraws);
+        }
+      });
       ++checked;
     }
   CHECK(checked > 20);

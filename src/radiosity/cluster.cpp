@@ -1,6 +1,7 @@
 #include "radiosity/cluster.h"
 
 #include "core/error.h"
+#include "radiosity/formfactor.h"
 
 #include <algorithm>
 #include <climits>
@@ -86,6 +87,47 @@ double ClusterTree::boxDistance(uint32_t a, uint32_t b) const {
   const Bounds3 &A = nodes_[a].bounds, &B = nodes_[b].bounds;
   const Vec3 gap = glm::max(Vec3(0.0), glm::max(A.lo - B.hi, B.lo - A.hi));
   return glm::length(gap);
+}
+
+double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t source, const Vec3 &x,
+                     const Vec3 &nr) {
+  uint32_t stack[128];
+  int top = 0;
+  stack[top++] = source;
+  double sum = 0.0;
+  while (top > 0) {
+    const uint32_t q = stack[--top];
+    const ClusterNode &Q = tree[q];
+    const Vec3 d = x - Q.center;
+    const double d2 = glm::dot(d, d);
+    const bool far = Q.radius * Q.radius <= kFarFieldExact * kFarFieldExact * d2;
+    if (Q.isLeaf()) {
+      const Patch &P = scene.patches[tree.patches(q)[0]];
+      if (!(glm::dot(P.normal, x - P.vertices[0]) > 0.0)) continue;  // x behind the patch
+      if (far) {
+        const Vec3 u = d / std::sqrt(d2);
+        sum += std::max(0.0, -glm::dot(nr, u)) * P.area * std::max(0.0, glm::dot(P.normal, u)) /
+               (kPi * d2);
+      } else {
+        sum += pointToPolygon(x, nr, P.vertices, P.normal);
+      }
+      continue;
+    }
+    if (far) {
+      // Small against the distance: the node's far field when every patch faces x or none
+      // does (normal cone against the direction, as forEachSourcePiece)
+      const Vec3 u = d / std::sqrt(d2);
+      const ConeSide side = coneSide(Q, u);
+      if (side == ConeSide::Away) continue;
+      if (side == ConeSide::Facing) {
+        sum += std::max(0.0, -glm::dot(nr, u)) * glm::dot(Q.areaNormal, u) / (kPi * d2);
+        continue;
+      }
+    }
+    HRAD_CHECK(top + 2 <= 128);
+    stack[top++] = Q.child[1], stack[top++] = Q.child[0];
+  }
+  return sum;
 }
 
 }  // namespace hrad

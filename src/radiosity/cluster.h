@@ -29,6 +29,7 @@
 #include "hierarchy/hierarchy.h"
 #include "scene/scene.h"
 
+#include <algorithm>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -95,6 +96,18 @@ struct ClusterLink {
   double geometricFactor() const { return double(geometricVisibility) * double(scale); }
 };
 
+// Where the patch normals of a node point relative to a unit direction u, from its normal cone:
+// the angle a between u and the cone's axis against the cone's half-angle t, every normal faces
+// away from u when a - t > 90 degrees, every one faces u when t < 90 and a + t < 90.
+enum class ConeSide { Away, Facing, Mixed };
+inline ConeSide coneSide(const ClusterNode &node, const Vec3 &u) {
+  const double ca = glm::dot(node.coneAxis, u), sa = std::sqrt(std::max(0.0, 1.0 - ca * ca));
+  const double ct = node.coneCos, st = std::sqrt(std::max(0.0, 1.0 - ct * ct));
+  if (ca < ct && ca * ct + sa * st < 0.0) return ConeSide::Away;
+  if (ct > 0.0 && ca * ct - sa * st > 0.0) return ConeSide::Facing;
+  return ConeSide::Mixed;
+}
+
 // The pieces of a source node seen from a receiving point c_r of normal n_r: calls
 // piece(q, u, k) for nodes q that together hold every patch of the source that can face c_r,
 // with u the unit direction from q's center to c_r and k = max(0, -n_r . u) / (pi d^2); every
@@ -137,12 +150,9 @@ void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr
       if (glm::dot(Q.coneAxis, u) > 0.0) piece(q, u, k);
       continue;
     }
-    // The angle a between u and the cone's axis against the cone's half-angle t: every normal
-    // faces away from u when a - t > 90 degrees, every one faces u when t < 90 and a + t < 90
-    const double ca = glm::dot(Q.coneAxis, u), sa = std::sqrt(std::max(0.0, 1.0 - ca * ca));
-    const double ct = Q.coneCos, st = std::sqrt(std::max(0.0, 1.0 - ct * ct));
-    if (ca < ct && ca * ct + sa * st < 0.0) continue;  // every patch faces away from u
-    if (ct > 0.0 && ca * ct - sa * st > 0.0)
+    const ConeSide side = coneSide(Q, u);
+    if (side == ConeSide::Away) continue;
+    if (side == ConeSide::Facing)
       piece(q, u, k);
     else
       stack[top++] = Q.child[1], stack[top++] = Q.child[0];
@@ -162,5 +172,45 @@ void forEachSourcePatch(const ClusterTree &tree, const Scene &scene, uint32_t so
     }
   });
 }
+
+// Sum of the far-field factors f_s of forEachSourcePatch over the whole source, from its
+// pieces alone (a piece's patches all face u, so their sum is k u . sum A_s n_s).
+inline double farFieldSum(const ClusterTree &tree, uint32_t source, const Vec3 &cr,
+                          const Vec3 &nr) {
+  double f = 0.0;
+  forEachSourcePiece(tree, source, cr, nr, [&](uint32_t q, const Vec3 &u, double k) {
+    f += k * glm::dot(tree[q].areaNormal, u);
+  });
+  return f;
+}
+
+// A patch of node q drawn by descending the tree from q: at each node the child c is taken with
+// probability weight(c) / (weight(c0) + weight(c1)), with v in [0, 1) the uniform variable,
+// rescaled at each level (a node whose children both weigh nothing takes the first).
+template <class Weight>
+uint32_t drawPatch(const ClusterTree &tree, uint32_t q, double v, Weight &&weight) {
+  while (!tree[q].isLeaf()) {
+    const uint32_t c0 = tree[q].child[0], c1 = tree[q].child[1];
+    const double w0 = std::max(0.0, weight(c0)), w1 = std::max(0.0, weight(c1));
+    const double p0 = w0 + w1 > 0.0 ? w0 / (w0 + w1) : 1.0;
+    if (v < p0 || !(w1 > 0.0)) {
+      q = c0, v = p0 > 0.0 ? std::min(v / p0, 1.0 - 0x1.0p-53) : 0.0;
+    } else {
+      q = c1, v = std::min((v - p0) / (1.0 - p0), 1.0 - 0x1.0p-53);
+    }
+  }
+  return tree.patches(q)[0];
+}
+
+// Sum over the source's patches of the closed-form form factor from the point x (normal nr) to
+// each patch in front of which x lies (pointToPolygon), with the far-field kernel standing in
+// for nodes and patches whose radius is at most kFarFieldExact of their distance to x and whose
+// patches all face x: the cost follows how close the source is, not how many patches it holds.
+// The far field of a node is exact to first order only when its patches share one normal (the
+// weights A_s n_s . u then centre on the area centroid), so the error grows about linearly with
+// the ratio: within 2e-3 of the patch-by-patch closed forms at 0.01 (tested), 1.3% at 0.04.
+double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t source, const Vec3 &x,
+                     const Vec3 &nr);
+inline constexpr double kFarFieldExact = 0.01;
 
 }  // namespace hrad

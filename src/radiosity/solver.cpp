@@ -382,10 +382,8 @@ void Solver::linkClusters(std::vector<std::pair<uint32_t, uint32_t>> pairs, bool
     if (clusters_[r].isLeaf() && !clusters_[s].isLeaf() && clusterAcceptable(r, s, power)) {
       // Far apart and negligible: one link, unless nothing of the source faces the receiver
       const uint32_t pr = clusters_.patches(r)[0];
-      bool faces = false;
-      forEachSourcePatch(clusters_, *scene_, s, hierarchy_[pr].centroid, patches[pr].normal,
-                         [&](uint32_t, double) { faces = true; });
-      if (faces) out.push_back(ClusterLink{r, s});
+      if (farFieldSum(clusters_, s, hierarchy_[pr].centroid, patches[pr].normal) > 0.0)
+        out.push_back(ClusterLink{r, s});
       continue;
     }
     splitPair(r, s);
@@ -402,27 +400,51 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
   // Kernel-weighted visible fractions of 16 pairs of points each: the source's patches drawn in
   // proportion to the light they send to the receiver (f B_s, cluster.h) for the transfer, whose
   // bright parts may be hidden or not unlike the rest (a lit spot of ceiling just above a lamp
-  // is hidden from the floor by the lamp), and in proportion to f for the form-factor sum
+  // is hidden from the floor by the lamp), and in proportion to f for the form-factor sum. The
+  // draws go through the source's pieces and then down the tree (drawPatch), so a link costs
+  // its pieces and the tree's depth, not one term per patch.
   constexpr int kPairs = 16;
   const auto &patches = scene_->patches;
+  // sum A_s B_s n_s (luminance) of every node: a piece's light toward u is u . that
+  std::vector<Vec3> moment(clusters_.size(), Vec3(0.0));
+  for (uint32_t id = uint32_t(clusters_.size()); id-- > 0;) {
+    const ClusterNode &n = clusters_[id];
+    if (n.isLeaf()) {
+      const uint32_t p = clusters_.patches(id)[0];
+      moment[id] = patches[p].area * radiosity[p] * patches[p].normal;
+    } else {
+      moment[id] = moment[n.child[0]] + moment[n.child[1]];
+    }
+  }
+  struct Piece {
+    uint32_t node;
+    Vec3 u;
+    double power, geometry;  // cumulative over the pieces so far
+  };
   tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
-    std::vector<double> byPower, byGeometry;  // cumulative weights over `order`
-    std::vector<uint32_t> order;              // the source's patches facing the receiver
+    std::vector<Piece> pieces;
     std::vector<Vec3> pt, origins, quad;
-    std::vector<std::vector<Vec3>> polys;
     std::vector<Segment> segments;
     std::vector<double> weights;
     std::vector<uint8_t> visible;
-    // Visible fraction with the source's patches drawn by the cumulative weights `cdf`
-    auto visibleFraction = [&](uint32_t pr, const std::vector<double> &cdf, uint64_t seed) {
+    // Visible fraction with the source's patches drawn by light sent (byPower) or by f
+    auto visibleFraction = [&](uint32_t pr, bool byPower, uint64_t seed) {
       segments.clear(), weights.clear();
       const Patch &R = patches[pr];
+      const double total = byPower ? pieces.back().power : pieces.back().geometry;
       hierarchy_.stratified(pr, 0, kPairs, seed, origins);  // the k-th is the k-th alone
       for (int k = 0; k < kPairs; ++k) {
-        const double v = (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs;
-        const size_t j =
-            size_t(std::upper_bound(cdf.begin(), cdf.end(), v * cdf.back()) - cdf.begin());
-        const uint32_t ps = order[std::min(j, order.size() - 1)];
+        const double v = (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs * total;
+        size_t j = 0;
+        double below = 0.0;
+        while (j + 1 < pieces.size() && (byPower ? pieces[j].power : pieces[j].geometry) <= v) ++j;
+        if (j > 0) below = byPower ? pieces[j - 1].power : pieces[j - 1].geometry;
+        const double w = (byPower ? pieces[j].power : pieces[j].geometry) - below;
+        const double vj = w > 0.0 ? std::clamp((v - below) / w, 0.0, 1.0 - 0x1.0p-53) : 0.0;
+        const Vec3 &u = pieces[j].u;
+        const uint32_t ps = drawPatch(clusters_, pieces[j].node, vj, [&](uint32_t c) {
+          return glm::dot(byPower ? moment[c] : clusters_[c].areaNormal, u);
+        });
         hierarchy_.stratified(ps, k, 1, seed ^ 0x5eedu, pt);
         appendWeightedSegments(origins[size_t(k)], R.normal, pt, patches[ps].normal, segments,
                                weights);
@@ -441,13 +463,13 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       ClusterLink &l = links[i];
       const uint32_t pr = clusters_.patches(l.receiver)[0];
       const Patch &R = patches[pr];
-      order.clear(), byPower.clear(), byGeometry.clear();
+      pieces.clear();
       double power = 0.0, geometry = 0.0;
-      forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[pr].centroid, R.normal,
-                         [&](uint32_t p, double f) {
-                           byPower.push_back(power += f * radiosity[p]);
-                           byGeometry.push_back(geometry += f);
-                           order.push_back(p);
+      forEachSourcePiece(clusters_, l.source, hierarchy_[pr].centroid, R.normal,
+                         [&](uint32_t q, const Vec3 &u, double k) {
+                           power += k * std::max(0.0, glm::dot(moment[q], u));
+                           geometry += k * glm::dot(clusters_[q].areaNormal, u);
+                           pieces.push_back({q, u, power, geometry});
                          });
       if (!(geometry > 0.0)) {
         l.visibility = l.geometricVisibility = 1.0f;
@@ -456,22 +478,19 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       const uint64_t seed = hashIds(l.receiver, l.source, 0xc1u);
       // Geometry does not change: once, when the link is made
       if (l.geometricVisibility < 0.0f) {
-        l.geometricVisibility = visibleFraction(pr, byGeometry, seed);
+        l.geometricVisibility = visibleFraction(pr, false, seed);
         // 2x2 points over the receiver, as element links, unless it is small against the
         // distance (the centroid is then within (radius / distance)^2 < 1e-3 of their mean)
         const ClusterNode &Rn = clusters_[l.receiver];
         const double dc = glm::length(clusters_[l.source].center - hierarchy_[pr].centroid);
         hierarchy_.quadrature(pr, Rn.radius > 0.03 * dc ? 4 : 1, quad);
         double exact = 0.0;
-        for (uint32_t p : order) {
-          hierarchy_.polygons3D(p, polys);
-          for (const Vec3 &x : quad)
-            exact += pointToPolygons(x, R.normal, polys, patches[p].normal);
-        }
+        for (const Vec3 &x : quad)
+          exact += closedFormSum(clusters_, *scene_, l.source, x, R.normal);
         l.scale = float(exact / double(quad.size()) / geometry);
       }
       // The same samples when the source's radiosity is uniform (a furnace): the same fraction
-      l.visibility = power > 0.0 ? visibleFraction(pr, byPower, seed) : l.geometricVisibility;
+      l.visibility = power > 0.0 ? visibleFraction(pr, true, seed) : l.geometricVisibility;
     }
   });
 }
@@ -751,14 +770,27 @@ void Solver::computeEnergy() {
     gradient[l.source] += c * Vec2(l.sourceSlopeX, l.sourceSlopeY);
   }
   // A cluster link carries A_r F(r <- s) / A_s of each source patch's light (cluster.h): with
-  // the transfer's factor, so that what the sources send adds up to what the receivers gather
-  for (const ClusterLink &l : clusterLinks_) {
-    const uint32_t r = clusters_.patches(l.receiver)[0];
-    const Patch &R = scene_->patches[r];
-    const double scale = R.area * l.factor();
-    forEachSourcePatch(
-        clusters_, *scene_, l.source, hierarchy_[r].centroid, R.normal,
-        [&](uint32_t s, double f) { carried[s] += scale * f / scene_->patches[s].area; });
+  // the transfer's factor, so that what the sources send adds up to what the receivers gather.
+  // Patch s of a piece q gets A_r V k k_q (n_s . u_q), so the pieces collect A_r V k k_q u_q and
+  // each patch takes its normal's share of what its node and the node's ancestors collected.
+  if (!clusterLinks_.empty()) {
+    std::vector<Vec3> collected(clusters_.size(), Vec3(0.0));
+    for (const ClusterLink &l : clusterLinks_) {
+      const uint32_t r = clusters_.patches(l.receiver)[0];
+      const Patch &R = scene_->patches[r];
+      const double scale = R.area * l.factor();
+      forEachSourcePiece(
+          clusters_, l.source, hierarchy_[r].centroid, R.normal,
+          [&](uint32_t q, const Vec3 &u, double k) { collected[q] += scale * k * u; });
+    }
+    for (uint32_t q = 0; q < clusters_.size(); ++q) {  // parents before their children
+      const ClusterNode &node = clusters_[q];
+      if (node.parent != kInvalidId) collected[q] += collected[node.parent];
+      if (node.isLeaf()) {
+        const uint32_t s = clusters_.patches(q)[0];
+        carried[s] += std::max(0.0, glm::dot(scene_->patches[s].normal, collected[q]));
+      }
+    }
   }
   for (uint32_t id = 0; id < n; ++id) {
     const uint32_t p = hierarchy_[id].parent;
@@ -833,10 +865,7 @@ double Solver::gatherScale(uint32_t id) const {
   const Patch &P = scene_->patches[p];
   for (uint32_t k = clusterLinkOffset_[node]; k < clusterLinkOffset_[node + 1]; ++k) {
     const ClusterLink &l = clusterLinks_[k];
-    double g = 0.0;
-    forEachSourcePatch(clusters_, *scene_, l.source, hierarchy_[p].centroid, P.normal,
-                       [&](uint32_t, double w) { g += w; });
-    f += l.geometricFactor() * g;
+    f += l.geometricFactor() * farFieldSum(clusters_, l.source, hierarchy_[p].centroid, P.normal);
   }
   return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
 }
