@@ -100,7 +100,9 @@ double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t sourc
     const ClusterNode &Q = tree[q];
     const Vec3 d = x - Q.center;
     const double d2 = glm::dot(d, d);
-    const bool far = Q.radius * Q.radius <= kFarFieldExact * kFarFieldExact * d2;
+    // One normal (a patch, or coplanar patches): the far field is exact to first order
+    const double ratio = Q.coneCos >= 1.0 - 1e-9 ? kFarFieldExactFlat : kFarFieldExact;
+    const bool far = Q.radius * Q.radius <= ratio * ratio * d2;
     if (Q.isLeaf()) {
       const Patch &P = scene.patches[tree.patches(q)[0]];
       if (!(glm::dot(P.normal, x - P.vertices[0]) > 0.0)) continue;  // x behind the patch

@@ -204,13 +204,15 @@ uint32_t drawPatch(const ClusterTree &tree, uint32_t q, double v, Weight &&weigh
 
 // Sum over the source's patches of the closed-form form factor from the point x (normal nr) to
 // each patch in front of which x lies (pointToPolygon), with the far-field kernel standing in
-// for nodes and patches whose radius is at most kFarFieldExact of their distance to x and whose
+// for nodes and patches whose radius is at most a small ratio of their distance to x and whose
 // patches all face x: the cost follows how close the source is, not how many patches it holds.
 // The far field of a node is exact to first order only when its patches share one normal (the
-// weights A_s n_s . u then centre on the area centroid), so the error grows about linearly with
-// the ratio: within 2e-3 of the patch-by-patch closed forms at 0.01 (tested), 1.3% at 0.04.
+// weights A_s n_s . u then centre on the area centroid): the ratio is kFarFieldExactFlat for a
+// patch or a group of coplanar ones (error about the ratio squared), kFarFieldExact otherwise
+// (error about linear in it: 1.3% at 0.04). Within 2e-3 of the patch-by-patch closed forms
+// (tested).
 double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t source, const Vec3 &x,
                      const Vec3 &nr);
-inline constexpr double kFarFieldExact = 0.01;
+inline constexpr double kFarFieldExact = 0.01, kFarFieldExactFlat = 0.03;
 
 }  // namespace hrad
