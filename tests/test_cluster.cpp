@@ -10,6 +10,7 @@
 #include <doctest/doctest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -177,6 +178,18 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces su
       });
       CHECK(test::relDiff(sumPieces, sumPatches) < 1e-12);
       CHECK(test::relDiff(farFieldSum(t, node, x, n), sumPatches) < 1e-12);
+      // One patch's factor alone, as shooting finds it: the same float
+      for (uint32_t s : t.patches(node)) {
+        auto it = f.find(s);
+        CHECK(sourcePatchFactor(t, scene, node, s, x, n) == (it == f.end() ? 0.0 : it->second));
+      }
+      // ... and nothing for a patch outside the source
+      const std::span<const uint32_t> inside = t.patches(node);
+      for (uint32_t s = 0; s < scene.patches.size(); ++s)
+        if (std::find(inside.begin(), inside.end(), s) == inside.end()) {
+          CHECK(sourcePatchFactor(t, scene, node, s, x, n) == 0.0);
+          break;
+        }
       // The closed-form sum, exact near x and far-field far from it, against every patch's
       // closed form
       double exact = 0.0;

@@ -173,6 +173,46 @@ void forEachSourcePatch(const ClusterTree &tree, const Scene &scene, uint32_t so
   });
 }
 
+// The far-field factor f_s that forEachSourcePatch gives one patch s of the source node (0 if
+// it gives it none), found by following the pieces' descent along the path to s alone: what a
+// shooting patch sends along a cluster link, without listing the link's other patches.
+inline double sourcePatchFactor(const ClusterTree &tree, const Scene &scene, uint32_t source,
+                                uint32_t s, const Vec3 &cr, const Vec3 &nr) {
+  // The path from the source down to s's node
+  uint32_t path[128];
+  int depth = 0;
+  for (uint32_t q = tree.leafOf(s); q != source; q = tree[q].parent) {
+    if (q == kInvalidId || depth == 127) return 0.0;  // s is not in the source
+    path[depth++] = q;
+  }
+  path[depth++] = source;
+  std::reverse(path, path + depth);
+  // Where forEachSourcePiece starts: the source if a leaf, else its children, non-leaf children
+  // replaced by theirs
+  int at = 0;
+  if (!tree[source].isLeaf()) at = tree[path[1]].isLeaf() ? 1 : 2;
+  for (; at < depth; ++at) {
+    const ClusterNode &Q = tree[path[at]];
+    const Vec3 d = cr - Q.center;
+    const double d2 = glm::dot(d, d);
+    if (!(d2 > 0.0)) return 0.0;
+    const Vec3 u = d / std::sqrt(d2);
+    const double cosr = -glm::dot(nr, u);
+    if (!(cosr > 0.0)) return 0.0;
+    const double k = cosr / (kPi * d2);
+    const ConeSide side = Q.isLeaf()
+                              ? (glm::dot(Q.coneAxis, u) > 0.0 ? ConeSide::Facing : ConeSide::Away)
+                              : coneSide(Q, u);
+    if (side == ConeSide::Away) return 0.0;
+    if (side == ConeSide::Facing) {
+      const Patch &P = scene.patches[s];
+      const double coss = glm::dot(P.normal, u);
+      return coss > 0.0 ? k * P.area * coss : 0.0;
+    }
+  }
+  return 0.0;
+}
+
 // Sum of the far-field factors f_s of forEachSourcePatch over the whole source, from its
 // pieces alone (a piece's patches all face u, so their sum is k u . sum A_s n_s).
 inline double farFieldSum(const ClusterTree &tree, uint32_t source, const Vec3 &cr,

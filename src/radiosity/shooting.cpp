@@ -21,11 +21,10 @@ struct ShootingSolver::State {
   std::vector<PushedLight> dH;       // irradiance shot to each element, not yet pushed down
   std::vector<double> g, patchUnshot;
   std::vector<uint32_t> bySourceOffset, bySource;
-  // Links: the solver's, then its cluster links between root patches
-  std::vector<Link> expanded;
-  const Link &link(const Solver &s, uint32_t k) const {
-    return k < s.links_.size() ? s.links_[k] : expanded[k - s.links_.size()];
-  }
+  // Cluster links by source node: a shooting patch sends along those of its node's ancestors,
+  // each patch's share found on the way (sourcePatchFactor), so they are never expanded into
+  // one link per pair of patches (memory that grows with the square of the patch count)
+  std::vector<uint32_t> clusterBySourceOffset, clusterBySource, clusterShot;
   std::vector<uint32_t> touched;
   std::vector<uint8_t> isTouched;
   double emitted = 0.0;  // luminance of the emitted power, W
@@ -41,15 +40,24 @@ void ShootingSolver::prepare(Solver &s, State &st) {
   st.g.assign(n, 1.0);
   for (uint32_t id = 0; id < n; ++id)
     if (h[id].isLeaf()) st.g[id] = s.gatherScale(id);
-  // Counting sort of the links by source patch, in link order
-  st.expanded = s.expandClusterLinks();
-  const uint32_t links = uint32_t(s.links_.size() + st.expanded.size());
-  st.bySourceOffset.assign(nPatches + 1, 0);
-  for (uint32_t k = 0; k < links; ++k) ++st.bySourceOffset[h[st.link(s, k).source].patch + 1];
-  for (size_t p = 0; p < nPatches; ++p) st.bySourceOffset[p + 1] += st.bySourceOffset[p];
-  st.bySource.assign(links, 0);
-  std::vector<uint32_t> fill(st.bySourceOffset.begin(), st.bySourceOffset.end() - 1);
-  for (uint32_t k = 0; k < links; ++k) st.bySource[fill[h[st.link(s, k).source].patch]++] = k;
+  // Counting sorts of the links by source patch and of the cluster links by source node, in
+  // link order
+  auto countingSort = [](size_t keys, size_t count, auto &&keyOf, std::vector<uint32_t> &offset,
+                         std::vector<uint32_t> &order) {
+    offset.assign(keys + 1, 0);
+    for (uint32_t k = 0; k < count; ++k) ++offset[keyOf(k) + 1];
+    for (size_t i = 0; i < keys; ++i) offset[i + 1] += offset[i];
+    order.assign(count, 0);
+    std::vector<uint32_t> fill(offset.begin(), offset.end() - 1);
+    for (uint32_t k = 0; k < count; ++k) order[fill[keyOf(k)]++] = k;
+  };
+  countingSort(
+      nPatches, s.links_.size(), [&](uint32_t k) { return h[s.links_[k].source].patch; },
+      st.bySourceOffset, st.bySource);
+  countingSort(
+      s.clusters_.size(), s.clusterLinks_.size(),
+      [&](uint32_t k) { return s.clusterLinks_[k].source; }, st.clusterBySourceOffset,
+      st.clusterBySource);
   st.isTouched.assign(nPatches, 0);
   st.touched.clear();
   st.patchUnshot.assign(nPatches, 0.0);
@@ -153,10 +161,27 @@ double ShootingSolver::shootRound(Solver &s, State &st, const ShootOptions &o, S
     zeroUnshot(s, st, shooter);
     st.patchUnshot[shooter] = 0.0;
     for (uint32_t k = st.bySourceOffset[shooter]; k < st.bySourceOffset[shooter + 1]; ++k) {
-      const Link &l = st.link(s, st.bySource[k]);
+      const Link &l = s.links_[st.bySource[k]];
       st.dH[l.receiver].add(l, l.sourceValue(st.Ubar[l.source], st.Umoment[l.source]));
       uint32_t q = h[l.receiver].patch;
       if (!st.isTouched[q]) st.isTouched[q] = 1, st.touched.push_back(q);
+    }
+    // The cluster links whose source holds the shooter, in link order: each as the patch link
+    // r <- shooter with F = V k f_shooter (cluster.h), constant over the receiver
+    st.clusterShot.clear();
+    for (uint32_t a = s.clusters_.leafOf(shooter); a != kInvalidId; a = s.clusters_[a].parent)
+      for (uint32_t k = st.clusterBySourceOffset[a]; k < st.clusterBySourceOffset[a + 1]; ++k)
+        st.clusterShot.push_back(st.clusterBySource[k]);
+    std::sort(st.clusterShot.begin(), st.clusterShot.end());
+    for (uint32_t k : st.clusterShot) {
+      const ClusterLink &cl = s.clusterLinks_[k];
+      const uint32_t r = s.clusters_.patches(cl.receiver)[0];
+      const double f = sourcePatchFactor(s.clusters_, *s.scene_, cl.source, shooter, h[r].centroid,
+                                         s.scene_->patches[r].normal);
+      if (!(f > 0.0)) continue;
+      const Link l{r, shooter, float(cl.factor() * f), 0.0f, 0.0f};
+      st.dH[r].add(l, st.Ubar[shooter]);
+      if (!st.isTouched[r]) st.isTouched[r] = 1, st.touched.push_back(r);
     }
     std::sort(st.touched.begin(), st.touched.end());
     for (uint32_t q : st.touched) {

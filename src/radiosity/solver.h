@@ -211,8 +211,8 @@ class Solver {
     return clusterLinkOffset_[n + 1] - clusterLinkOffset_[n];
   }
   // The cluster links as links between root patches (one per pair of patches, F the far-field
-  // factor, no slopes): the same transfer, for the solvers that work on element links
-  // (shooting, the exact solve).
+  // factor, no slopes): the same transfer, for the exact solve (shooting finds each shooting
+  // patch's share as it shoots, sourcePatchFactor in cluster.h).
   std::vector<Link> expandClusterLinks() const;
   // Links gathered by element id: links()[linkBegin(id) .. linkEnd(id)).
   uint32_t linkBegin(uint32_t id) const { return linkOffset_[id]; }
