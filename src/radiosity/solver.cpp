@@ -431,15 +431,14 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
     auto visibleFraction = [&](uint32_t pr, bool byPower, uint64_t seed) {
       segments.clear(), weights.clear();
       const Patch &R = patches[pr];
-      const double total = byPower ? pieces.back().power : pieces.back().geometry;
+      auto upTo = [&](size_t j) { return byPower ? pieces[j].power : pieces[j].geometry; };
       hierarchy_.stratified(pr, 0, kPairs, seed, origins);  // the k-th is the k-th alone
       for (int k = 0; k < kPairs; ++k) {
-        const double v = (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs * total;
+        const double v =
+            (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs * upTo(pieces.size() - 1);
         size_t j = 0;
-        double below = 0.0;
-        while (j + 1 < pieces.size() && (byPower ? pieces[j].power : pieces[j].geometry) <= v) ++j;
-        if (j > 0) below = byPower ? pieces[j - 1].power : pieces[j - 1].geometry;
-        const double w = (byPower ? pieces[j].power : pieces[j].geometry) - below;
+        while (j + 1 < pieces.size() && upTo(j) <= v) ++j;
+        const double below = j > 0 ? upTo(j - 1) : 0.0, w = upTo(j) - below;
         const double vj = w > 0.0 ? std::clamp((v - below) / w, 0.0, 1.0 - 0x1.0p-53) : 0.0;
         const Vec3 &u = pieces[j].u;
         const uint32_t ps = drawPatch(clusters_, pieces[j].node, vj, [&](uint32_t c) {
