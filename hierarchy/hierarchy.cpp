@@ -180,7 +180,33 @@ void Hierarchy::quadrature(uint32_t id, int n, std::vector<Vec3> &points) const 
         points.push_back(P.to3D(e.cell.lo + Vec2(g[i] * s.x, g[j] * s.y)));
     return;
   }
-  // Clipped region: equal-weight stratified points spread over its triangles by area
+  const mesh::Region &r = regions_[e.region];
+  if (r.triangles.size() == 1) {
+    // One triangle (a triangular patch, or a cell cut at a corner): symmetric rules with equal
+    // weights, 4 points exact for quadratics (the centroid and three points at barycentric
+    // (a, a, 1 - 2a), a = (2 - sqrt(4/3)) / 6), or the centroids of its 9 congruent
+    // sub-triangles (3 x 3 split) for n >= 9
+    const mesh::Triangle2 &T = r.triangles[0];
+    auto at = [&](double u, double v) {  // barycentric (1 - u - v, u, v)
+      return P.to3D((1.0 - u - v) * T[0] + u * T[1] + v * T[2]);
+    };
+    if (n >= 9) {
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; i + j < 3; ++j) {
+          points.push_back(at((i + 1.0 / 3.0) / 3.0, (j + 1.0 / 3.0) / 3.0));  // upright
+          if (i + j < 2) points.push_back(at((i + 2.0 / 3.0) / 3.0, (j + 2.0 / 3.0) / 3.0));
+        }
+      return;
+    }
+    const double a = (2.0 - std::sqrt(4.0 / 3.0)) / 6.0;
+    points.push_back(at(1.0 / 3.0, 1.0 / 3.0));
+    points.push_back(at(a, a));
+    points.push_back(at(1.0 - 2.0 * a, a));
+    points.push_back(at(a, 1.0 - 2.0 * a));
+    return;
+  }
+  // Clipped region of several triangles: equal-weight stratified points spread over its
+  // triangles by area
   stratified(id, n, 0x51ed27u, points);
 }
 

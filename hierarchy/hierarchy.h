@@ -78,8 +78,10 @@ class Hierarchy {
   void polygons3D(uint32_t id, std::vector<std::vector<Vec3>> &out) const;
 
   // Deterministic sample points on the element. quadrature(): `n` points (1, 4 or 9) with equal
-  // weights area/n (Gauss-Legendre on the cell, or area-proportional points on the triangles of
-  // a clipped region). stratified(): the k-th of n stratified random points, seeded by the id.
+  // weights area/n (Gauss-Legendre on the cell; on a region of one triangle a symmetric rule
+  // exact for quadratics, or 9 sub-triangle centroids; else area-proportional points on the
+  // triangles of a clipped region). stratified(): the k-th of n stratified random points, seeded by
+  // the id.
   void quadrature(uint32_t id, int n, std::vector<Vec3> &points) const;
   void stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> &points) const {
     stratified(id, 0, n, seed, points);
