@@ -276,6 +276,7 @@ TEST_CASE("clusters: a black receiver far from a fan of triangles gets the close
     }
   const double re = r * std::sqrt(n / (2.0 * kPi) * std::sin(2.0 * kPi / n));
   const double expected = kPi * closedform::coaxialDisks(re, re, d);
+  MESSAGE("fan disks: mean irradiance " << power / area << ", closed form " << expected);
   CHECK(test::relDiff(power / area, expected) < 5e-4);
 }
 
