@@ -312,3 +312,46 @@ TEST_CASE("a black floor under a small lamp is refined like a dark one: its irra
   CHECK(std::abs(black / exact - 1.0) < 2e-3);
   CHECK(std::abs(grey / exact - 1.0) < 2e-3);
 }
+
+TEST_CASE("coaxial disks given as single n-gons: mean irradiance matches Howell C-41") {
+  // A black receiver (no light comes back) under an emitting disk, each one polygon: the
+  // receiver's elements near the rim are cut into many thin triangles, where equal-weight
+  // points are only stratified
+  struct Case {
+    double r1, r2, d;
+    int n;
+    double tolerance;
+  };
+  for (const Case &c : {Case{0.5, 0.5, 1.0, 32, 1e-4}, Case{1.0, 1.0, 4.0, 64, 2e-4},
+                        Case{0.3, 1.0, 0.5, 48, 2e-4}}) {
+    CAPTURE(c.r1);
+    CAPTURE(c.r2);
+    CAPTURE(c.d);
+    test::ObjBuilder b;
+    b.material("black", V(0.0));
+    b.material("light", V(0.0), V(1.0));
+    std::vector<V> lower, upper;
+    for (int i = 0; i < c.n; ++i) {
+      const double a = 2.0 * kPi * i / c.n;
+      lower.push_back(V(c.r1 * std::cos(a), 0.0, -c.r1 * std::sin(a)));  // faces +y
+      upper.push_back(V(c.r2 * std::cos(a), c.d, c.r2 * std::sin(a)));   // faces -y
+    }
+    b.polygon("black", lower);
+    b.polygon("light", upper);
+    Scene scene = loadScene(b.write("ngon_disks"));
+    Solver s(scene, SolverOptions{});
+    s.solve();
+    double area = 0.0, power = 0.0;
+    for (uint32_t id : leavesOf(s, 0)) {
+      area += s.hierarchy()[id].area;
+      power += s.hierarchy()[id].area * s.irradiance(id).g;
+    }
+    // Disks of the polygons' areas
+    auto equivalent = [&](double r) {
+      return r * std::sqrt(c.n / (2.0 * kPi) * std::sin(2.0 * kPi / c.n));
+    };
+    const double expected = kPi * closedform::coaxialDisks(equivalent(c.r1), equivalent(c.r2), c.d);
+    MESSAGE("mean irradiance " << power / area << ", closed form " << expected);
+    CHECK(std::abs(power / area / expected - 1.0) < c.tolerance);
+  }
+}

@@ -70,7 +70,8 @@ struct OracleParams {
 
 // Scratch buffers reused across estimates by one thread.
 struct OracleScratch {
-  std::vector<Vec3> receiverPoints, sourcePoints;
+  std::vector<Vec3> receiverPoints, sourcePoints, rulePoints;
+  std::vector<double> ruleWeights;
   std::vector<std::vector<Vec3>> sourcePolys, receiverPolys;
   std::vector<Segment> segments;
   std::vector<uint8_t> visible;
