@@ -3,20 +3,9 @@
 #include "core/error.h"
 #include "core/random.h"
 
-#include <array>
 #include <cmath>
 
 namespace hrad {
-
-namespace {
-// The symmetric 4-point rule with equal weights on a triangle, exact for quadratics: the
-// centroid and three points at barycentric (a, a, 1 - 2a), a = (2 - sqrt(4/3)) / 6.
-std::array<Vec2, 4> triangleRule4(const mesh::Triangle2 &T) {
-  const double a = (2.0 - std::sqrt(4.0 / 3.0)) / 6.0, b = 1.0 - 2.0 * a;
-  return {(T[0] + T[1] + T[2]) / 3.0, b * T[0] + a * T[1] + a * T[2],
-          a * T[0] + b * T[1] + a * T[2], a * T[0] + a * T[1] + b * T[2]};
-}
-}  // namespace
 
 const char *refineReasonName(RefineReason r) {
   switch (r) {
@@ -194,8 +183,9 @@ void Hierarchy::quadrature(uint32_t id, int n, std::vector<Vec3> &points) const 
   const mesh::Region &r = regions_[e.region];
   if (r.triangles.size() == 1) {
     // One triangle (a triangular patch, or a cell cut at a corner): symmetric rules with equal
-    // weights, 4 points exact for quadratics (triangleRule4), or the centroids of its 9
-    // congruent sub-triangles (3 x 3 split) for n >= 9
+    // weights, 4 points exact for quadratics (the centroid and three points at barycentric
+    // (a, a, 1 - 2a), a = (2 - sqrt(4/3)) / 6), or the centroids of its 9 congruent
+    // sub-triangles (3 x 3 split) for n >= 9
     const mesh::Triangle2 &T = r.triangles[0];
     auto at = [&](double u, double v) {  // barycentric (1 - u - v, u, v)
       return P.to3D((1.0 - u - v) * T[0] + u * T[1] + v * T[2]);
@@ -208,27 +198,16 @@ void Hierarchy::quadrature(uint32_t id, int n, std::vector<Vec3> &points) const 
         }
       return;
     }
-    for (const Vec2 &q : triangleRule4(T)) points.push_back(P.to3D(q));
+    const double a = (2.0 - std::sqrt(4.0 / 3.0)) / 6.0;
+    points.push_back(at(1.0 / 3.0, 1.0 / 3.0));
+    points.push_back(at(a, a));
+    points.push_back(at(1.0 - 2.0 * a, a));
+    points.push_back(at(a, 1.0 - 2.0 * a));
     return;
   }
   // Clipped region of several triangles: equal-weight stratified points spread over its
   // triangles by area
   stratified(id, n, 0x51ed27u, points);
-}
-
-bool Hierarchy::regionRule(uint32_t id, std::vector<Vec3> &points,
-                           std::vector<double> &weights) const {
-  const Element &e = elements_[id];
-  if (e.region == kInvalidId) return false;
-  const mesh::Region &r = regions_[e.region];
-  if (r.triangles.size() <= 1 || !(r.area > 0.0)) return false;
-  const Patch &P = patchOf(id);
-  points.clear(), weights.clear();
-  for (const mesh::Triangle2 &T : r.triangles) {
-    const double w = 0.5 * std::abs(cross2(T[1] - T[0], T[2] - T[0])) / r.area;
-    for (const Vec2 &q : triangleRule4(T)) points.push_back(P.to3D(q)), weights.push_back(w / 4.0);
-  }
-  return true;
 }
 
 void Hierarchy::stratified(uint32_t id, int first, int n, uint64_t seed,

@@ -83,12 +83,6 @@ class Hierarchy {
   // triangles of a clipped region). stratified(): the k-th of n stratified random points, seeded by
   // the id.
   void quadrature(uint32_t id, int n, std::vector<Vec3> &points) const;
-  // A weighted rule for the mean of a smooth function over an element cut into several
-  // triangles (a clipped region), where quadrature()'s equal-weight points are only
-  // stratified: on each triangle the 4-point rule exact for quadratics (each triangle's centroid
-  // alone was too coarse on the thin triangles of an n-gon), weights summing to 1. False, with
-  // nothing written, on a full cell or a single triangle (quadrature() is already such a rule).
-  bool regionRule(uint32_t id, std::vector<Vec3> &points, std::vector<double> &weights) const;
   void stratified(uint32_t id, int n, uint64_t seed, std::vector<Vec3> &points) const {
     stratified(id, 0, n, seed, points);
   }

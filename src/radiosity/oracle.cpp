@@ -63,9 +63,6 @@ Vec2 kernelSlope(const Hierarchy &h, uint32_t receiver, const std::vector<Vec3> 
 struct ReceiverKernels {
   double f[16];
   size_t n = 0;
-  // The unoccluded mean from a finer rule over the receiver (Hierarchy::regionRule) over the
-  // points' mean: F takes the points' visibility and this rule's kernel (1 without one)
-  double scale = 1.0;
 };
 
 bool receiverKernels(const Hierarchy &h, uint32_t receiver, uint32_t source, int points,
@@ -89,17 +86,6 @@ bool receiverKernels(const Hierarchy &h, uint32_t receiver, uint32_t source, int
   est.unoccluded = fsum / double(k.n);
   est.kernelSpread = std::max(fmax - fmin, std::abs(fc - est.unoccluded));
   est.slope = kernelSlope(h, receiver, s.receiverPoints, k.f);
-  // A receiver cut into several triangles has only stratified points: its unoccluded mean comes
-  // from a rule exact for quadratics on each triangle (closed forms only, no rays)
-  k.scale = 1.0;
-  if (h.regionRule(receiver, s.rulePoints, s.ruleWeights)) {
-    double mean = 0.0;
-    for (size_t i = 0; i < s.rulePoints.size(); ++i)
-      mean +=
-          s.ruleWeights[i] * pointToPolygons(s.rulePoints[i], R.normal, s.sourcePolys, S.normal);
-    k.scale = mean / est.unoccluded;
-    est.unoccluded = mean;
-  }
   return true;
 }
 
@@ -154,7 +140,7 @@ void settle(const ReceiverKernels &k, const VisibilityTally &t, LinkEstimate &es
     // No sample with positive weight: only a sliver of the source is in front of this point
     fv += t.wsum[i] > 0.0 ? k.f[i] * t.wv[i] / t.wsum[i] : k.f[i];
   }
-  est.F = k.scale * fv / double(k.n);
+  est.F = fv / double(k.n);
   est.visibilitySpread = t.partial() ? est.unoccluded : 0.0;
 }
 

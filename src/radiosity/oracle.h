@@ -70,8 +70,7 @@ struct OracleParams {
 
 // Scratch buffers reused across estimates by one thread.
 struct OracleScratch {
-  std::vector<Vec3> receiverPoints, sourcePoints, rulePoints;
-  std::vector<double> ruleWeights;
+  std::vector<Vec3> receiverPoints, sourcePoints;
   std::vector<std::vector<Vec3>> sourcePolys, receiverPolys;
   std::vector<Segment> segments;
   std::vector<uint8_t> visible;

@@ -424,7 +424,6 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
   tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
     std::vector<Piece> pieces;
     std::vector<Vec3> pt, origins, quad;
-    std::vector<double> quadWeights;
     std::vector<Segment> segments;
     std::vector<double> weights;
     std::vector<uint8_t> visible;
@@ -483,16 +482,11 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
         // distance (the centroid is then within (radius / distance)^2 < 1e-3 of their mean)
         const ClusterNode &Rn = clusters_[l.receiver];
         const double dc = glm::length(clusters_[l.source].center - hierarchy_[pr].centroid);
-        // (a receiver cut into several triangles: Hierarchy::regionRule's weighted points)
-        const bool near = Rn.radius > 0.03 * dc;
-        quadWeights.clear();
-        if (!near || !hierarchy_.regionRule(pr, quad, quadWeights))
-          hierarchy_.quadrature(pr, near ? 4 : 1, quad);
+        hierarchy_.quadrature(pr, Rn.radius > 0.03 * dc ? 4 : 1, quad);
         double exact = 0.0;
-        for (size_t q = 0; q < quad.size(); ++q)
-          exact += (quadWeights.empty() ? 1.0 / double(quad.size()) : quadWeights[q]) *
-                   closedFormSum(clusters_, *scene_, l.source, quad[q], R.normal);
-        l.scale = float(exact / geometry);
+        for (const Vec3 &x : quad)
+          exact += closedFormSum(clusters_, *scene_, l.source, x, R.normal);
+        l.scale = float(exact / double(quad.size()) / geometry);
       }
       // The same samples when the source's radiosity is uniform (a furnace): the same fraction
       l.visibility = power > 0.0 ? visibleFraction(pr, true, seed) : l.geometricVisibility;
