@@ -98,8 +98,12 @@ ExactStats ExactSolver::estimate(const Solver &s, const ExactOptions &o) {
   } else {
     LeafOrder order = leafOrder(h);
     size_t entries = st.leaves;
-    for (const Link &l : allLinks(s))
+    // The cluster links as patch links, without copying the element links beside them
+    auto count = [&](const Link &l) {
       entries += size_t(order.count[l.receiver]) * size_t(order.count[l.source]);
+    };
+    for (const Link &l : s.links()) count(l);
+    for (const Link &l : s.expandClusterLinks()) count(l);
     st.entries = entries;
     // Triplets while assembling, then M and one channel's matrix in compressed form
     st.bytes = entries * (16 + 12 + 12) + st.leaves * 128;
