@@ -5,6 +5,7 @@
 #include "radiosity/shooting.h"
 #include "radiosity/solution_file.h"
 #include "radiosity/solver.h"
+#include "scene/readers.h"
 #include "test_util.h"
 
 #include <doctest/doctest.h>
@@ -116,6 +117,63 @@ TEST_CASE("cluster tree: every patch in one leaf, nodes bound their patches") {
   CHECK(t.boxDistance(t.leafOf(0), t.leafOf(0)) == 0.0);
 }
 
+TEST_CASE("second moments of polygons, and the far field to second order") {
+  // A 2 x 1 rectangle and an L of two such rectangles: moments against the closed forms
+  Patch rect, ell;
+  REQUIRE(detail::makePatch({V(0, 0, 0), V(2, 0, 0), V(2, 1, 0), V(0, 1, 0)}, 0.0, rect));
+  REQUIRE(detail::makePatch(
+      {V(0, 0, 0), V(2, 0, 0), V(2, 1, 0), V(1, 1, 0), V(1, 3, 0), V(0, 3, 0)}, 0.0, ell));
+  Vec3 c;
+  double A;
+  glm::dmat3 M = polygonSecondMoment(rect, c, A);
+  CHECK(A == doctest::Approx(2.0));
+  CHECK(glm::length(c - Vec3(1.0, 0.5, 0.0)) < 1e-12);
+  CHECK(M[0][0] == doctest::Approx(1.0 * 8.0 / 12.0));  // b h^3 / 12 about the centroid
+  CHECK(M[1][1] == doctest::Approx(2.0 * 1.0 / 12.0));
+  CHECK(std::abs(M[0][1]) < 1e-12);
+  CHECK(std::abs(M[2][2]) < 1e-12);
+  // The L: its two rectangles [0,2]x[0,1] and [0,1]x[1,3] moved to the L's centroid
+  M = polygonSecondMoment(ell, c, A);
+  CHECK(A == doctest::Approx(4.0));
+  const Vec3 c1(1.0, 0.5, 0.0), c2(0.5, 2.0, 0.0), cl = 0.5 * (c1 + c2);
+  CHECK(glm::length(c - cl) < 1e-12);
+  const Vec3 d1 = c1 - cl, d2 = c2 - cl;
+  CHECK(M[0][0] == doctest::Approx(8.0 / 12.0 + 2.0 / 12.0 + 2.0 * (d1.x * d1.x + d2.x * d2.x)));
+  CHECK(M[1][1] == doctest::Approx(2.0 / 12.0 + 8.0 / 12.0 + 2.0 * (d1.y * d1.y + d2.y * d2.y)));
+  CHECK(M[0][1] == doctest::Approx(2.0 * (d1.x * d1.y + d2.x * d2.y)));
+
+  // The second-order far field of a tilted square against the closed form, from receivers at
+  // several distances and orientations: the error falls as the fourth power of radius over
+  // distance (the square is symmetric about its centre), and is below 1e-4 at
+  // kFarFieldQuadrupole
+  Patch sq;
+  const V u = glm::normalize(V(1, 0.2, 0)), w = glm::normalize(glm::cross(V(0.3, 0.1, 1), u));
+  const V v = glm::cross(w, u), o(0.3, -0.2, 0.1);
+  REQUIRE(detail::makePatch({o, o + u, o + u + v, o + v}, 0.0, sq));
+  M = polygonSecondMoment(sq, c, A);
+  const double radius = std::sqrt(0.5);
+  const V dirs[] = {glm::normalize(V(0.2, 0.3, 1.0)), glm::normalize(V(-0.5, 0.1, 0.8)),
+                    glm::normalize(V(0.6, -0.6, 0.5))};
+  for (const V &dir0 : dirs) {
+    const V dir = glm::dot(dir0, sq.normal) > 0.0 ? dir0 : -dir0;
+    double previous = 0.0;
+    for (double ratio : {0.2, 0.1, 0.05}) {
+      const Vec3 x = c + dir * (radius / ratio);
+      const Vec3 nr = glm::normalize(-dir + Vec3(0.1, -0.2, 0.05));
+      const double exact = pointToPolygon(x, nr, sq.vertices, sq.normal);
+      const double err = test::relDiff(quadrupoleFactor(x, nr, c, A, sq.normal, M), exact);
+      // ... against the first-order far field's
+      const Vec3 d = c - x;
+      const double dd = glm::dot(d, d);
+      const double mono = glm::dot(nr, d) * -glm::dot(sq.normal, d) * A / (kPi * dd * dd);
+      CHECK(err < 0.2 * test::relDiff(mono, exact));
+      if (ratio <= kFarFieldQuadrupole) CHECK(err < 1e-4);
+      if (previous > 0.0) CHECK(err < previous / 10.0);  // halving the ratio: 16x
+      previous = err;
+    }
+  }
+}
+
 TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces sum as patches") {
   // Mixed orientations: a tessellated ball, a back-to-back pair of panels (opposite normals in
   // one node: a cone that is the whole sphere) and a floor
@@ -198,7 +256,7 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces su
         if (glm::dot(P.normal, x - P.vertices[0]) > 0.0)
           exact += pointToPolygon(x, n, P.vertices, P.normal);
       }
-      CHECK(test::relDiff(closedFormSum(t, scene, node, x, n), exact) < 2e-3);
+      CHECK(test::relDiff(closedFormSum(t, scene, node, x, n), exact) < 5e-4);
       // Drawing a patch down a piece by its weights gives each patch its share of f
       forEachSourcePiece(t, node, x, n, [&](uint32_t q, const Vec3 &u, double) {
         if (t[q].isLeaf()) return;

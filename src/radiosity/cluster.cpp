@@ -10,13 +10,72 @@
 
 namespace hrad {
 
+glm::dmat3 polygonSecondMoment(const Patch &P, Vec3 &centroid, double &area) {
+  // Fan of triangles from the first vertex, signed areas (a non-convex polygon's fan covers
+  // it with signed triangles); moments about the first vertex, then moved to the centroid
+  const std::vector<Vec2> &v = P.polygon;
+  area = 0.0;
+  Vec2 first(0.0);
+  double sxx = 0.0, sxy = 0.0, syy = 0.0;
+  for (size_t i = 1; i + 1 < v.size(); ++i) {
+    const Vec2 a = v[i] - v[0], b = v[i + 1] - v[0];
+    const double At = 0.5 * cross2(a, b);
+    area += At;
+    first += At * (a + b) / 3.0;
+    // Integral of y y^T over a triangle with a vertex at the origin: A/12 (sum of p p^T over
+    // its vertices + (sum p)(sum p)^T)
+    const Vec2 s = a + b;
+    sxx += At / 12.0 * (a.x * a.x + b.x * b.x + s.x * s.x);
+    sxy += At / 12.0 * (a.x * a.y + b.x * b.y + s.x * s.y);
+    syy += At / 12.0 * (a.y * a.y + b.y * b.y + s.y * s.y);
+  }
+  if (!(std::abs(area) > 0.0)) {
+    centroid = P.vertices.empty() ? Vec3(0.0) : P.vertices[0];
+    area = 0.0;
+    return glm::dmat3(0.0);
+  }
+  const Vec2 c = first / area;
+  sxx -= area * c.x * c.x, sxy -= area * c.x * c.y, syy -= area * c.y * c.y;
+  centroid = P.to3D(v[0] + c);
+  const Vec3 &t = P.tangent, &b = P.bitangent;
+  const glm::dmat3 M = sxx * glm::outerProduct(t, t) + syy * glm::outerProduct(b, b) +
+                       sxy * (glm::outerProduct(t, b) + glm::outerProduct(b, t));
+  if (area < 0.0) return -M;  // a polygon given clockwise in its frame
+  return M;
+}
+
+double quadrupoleFactor(const Vec3 &x, const Vec3 &nr, const Vec3 &c, double A, const Vec3 &ns,
+                        const glm::dmat3 &M) {
+  // g(w) = -p(w) q(w) / pi with w = y - x, p = (a . w)(b . w), q = |w|^-4 (a = nr, b = ns);
+  // the integral is A g(w0) + tr(H_g M) / 2 with
+  //   tr(H_pq M) = 2 q a^T M b + 2 grad(q)^T M grad(p) + p tr(H_q M),
+  //   grad p = a (b . w) + b (a . w), grad q = -4 w |w|^-6, H_q = -4 |w|^-6 I + 24 |w|^-8 w w^T
+  const Vec3 w = c - x;
+  const double w2 = glm::dot(w, w), aw = glm::dot(nr, w), bw = glm::dot(ns, w);
+  const double p = aw * bw, q = 1.0 / (w2 * w2), q6 = q / w2;
+  const Vec3 gp = nr * bw + ns * aw;
+  const Vec3 Mw = M * w;
+  const double trM = M[0][0] + M[1][1] + M[2][2];
+  const double trH = 2.0 * q * glm::dot(nr, M * ns) - 8.0 * q6 * glm::dot(Mw, gp) +
+                     p * (-4.0 * q6 * trM + 24.0 * q6 / w2 * glm::dot(w, Mw));
+  return -(A * p * q + 0.5 * trH) / kPi;
+}
+
 ClusterTree::ClusterTree(const Scene &scene, const Hierarchy &h) {
   const uint32_t n = uint32_t(scene.patches.size());
   order_.resize(n);
   std::iota(order_.begin(), order_.end(), 0u);
   leafOf_.assign(n, kInvalidId);
   nodes_.reserve(n > 0 ? 2 * size_t(n) - 1 : 0);
+  patchSecond_.resize(n);
+  patchCentroid_.resize(n);
+  for (uint32_t p = 0; p < n; ++p) {
+    double area;
+    patchSecond_[p] = polygonSecondMoment(scene.patches[p], patchCentroid_[p], area);
+  }
   if (n > 0) build(scene, h, 0, n, kInvalidId);
+  patchSecond_.clear(), patchSecond_.shrink_to_fit();
+  patchCentroid_.clear(), patchCentroid_.shrink_to_fit();
 }
 
 uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, uint32_t first, uint32_t count,
@@ -35,6 +94,12 @@ uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, uint32_t fir
     }
     node.center = node.area > 0.0 ? node.center / node.area : node.bounds.center();
     node.radius = 0.5 * node.bounds.extent();
+    // Parallel axes: each patch's moment about its centroid, moved to the node's center
+    for (uint32_t k = first; k < first + count; ++k) {
+      const uint32_t p = order_[k];
+      const Vec3 d = patchCentroid_[p] - node.center;
+      node.second += patchSecond_[p] + scene.patches[p].area * glm::outerProduct(d, d);
+    }
     // Normal cone about the mean normal (none when the normals cancel out)
     for (uint32_t k = first; k < first + count; ++k)
       node.areaNormal += scene.patches[order_[k]].area * scene.patches[order_[k]].normal;
@@ -100,8 +165,20 @@ double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t sourc
     const ClusterNode &Q = tree[q];
     const Vec3 d = x - Q.center;
     const double d2 = glm::dot(d, d);
-    // One normal (a patch, or coplanar patches): the far field is exact to first order
-    const double ratio = Q.coneCos >= 1.0 - 1e-9 ? kFarFieldExactFlat : kFarFieldExact;
+    // One normal (a patch, or patches facing the same way): the far field is exact to first
+    // order, and to second through the node's second moment where the kernel is smooth on it
+    const bool oneNormal = Q.coneCos >= 1.0 - 1e-9;
+    if (oneNormal) {
+      const Vec3 ns = Q.isLeaf() ? scene.patches[tree.patches(q)[0]].normal : Q.coneAxis;
+      // The node's points are within `reach` of its center
+      const double reach = Q.radius + glm::length(Q.center - Q.bounds.center());
+      if (reach * reach <= kFarFieldQuadrupole * kFarFieldQuadrupole * d2 &&
+          -glm::dot(nr, d) >= reach && glm::dot(ns, d) >= reach) {
+        sum += quadrupoleFactor(x, nr, Q.center, Q.area, ns, Q.second);
+        continue;
+      }
+    }
+    const double ratio = oneNormal ? kFarFieldExactFlat : kFarFieldExact;
     const bool far = Q.radius * Q.radius <= ratio * ratio * d2;
     if (Q.isLeaf()) {
       const Patch &P = scene.patches[tree.patches(q)[0]];

@@ -42,6 +42,8 @@ struct ClusterNode {
   double area = 0.0;     // sum of its patches' areas
   double radius = 0.0;   // half the diagonal of `bounds`
   Vec3 areaNormal{0.0};  // sum of A n over its patches
+  // Second moment of its patches' area about `center`: the integral of (y - c)(y - c)^T
+  glm::dmat3 second{0.0};
   // Normal cone: every patch normal n has n . coneAxis >= coneCos (-1: no cone)
   Vec3 coneAxis{0.0, 0.0, 1.0};
   double coneCos = -1.0;
@@ -78,6 +80,9 @@ class ClusterTree {
   std::vector<ClusterNode> nodes_;
   std::vector<uint32_t> order_;   // patches, grouped by node
   std::vector<uint32_t> leafOf_;  // patch -> node
+  // While building: each patch's second moment about its centroid, and that centroid
+  std::vector<glm::dmat3> patchSecond_;
+  std::vector<Vec3> patchCentroid_;
 };
 
 struct ClusterLink {
@@ -246,13 +251,33 @@ uint32_t drawPatch(const ClusterTree &tree, uint32_t q, double v, Weight &&weigh
 // each patch in front of which x lies (pointToPolygon), with the far-field kernel standing in
 // for nodes and patches whose radius is at most a small ratio of their distance to x and whose
 // patches all face x: the cost follows how close the source is, not how many patches it holds.
-// The far field of a node is exact to first order only when its patches share one normal (the
+// A node whose patches share one normal, wholly in front of x with x in front of it, takes the
+// kernel's expansion to second order (quadrupoleFactor) up to kFarFieldQuadrupole. Otherwise the
+// far field of a node is exact to first order only when its patches share one normal (the
 // weights A_s n_s . u then centre on the area centroid): the ratio is kFarFieldExactFlat for a
 // patch or a group of coplanar ones (error about the ratio squared), kFarFieldExact otherwise
-// (error about linear in it: 1.3% at 0.04). Within 2e-3 of the patch-by-patch closed forms
+// (error about linear in it: 1.3% at 0.04). Within 5e-4 of the patch-by-patch closed forms
 // (tested).
 double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t source, const Vec3 &x,
                      const Vec3 &nr);
 inline constexpr double kFarFieldExact = 0.01, kFarFieldExactFlat = 0.03;
+// Where a node of one normal lies wholly in front of x and x in front of its patches, the
+// kernel is smooth over it and its expansion to second order about the node's center, through
+// the node's second moment of area, stands in for its patches up to this ratio of radius to
+// distance (error about the ratio cubed, or to the fourth for shapes symmetric about their
+// centre: 1e-4 and below at 0.1).
+inline constexpr double kFarFieldQuadrupole = 0.1;
+
+// The integral over a planar source of normal ns, area A, area centroid c and second moment M
+// about c of the point-to-area kernel from x (normal nr),
+//   (nr . (y - x)) (ns . (x - y)) / (pi |y - x|^4),
+// from its Taylor expansion to second order about c (the first-order term vanishes about the
+// centroid). Valid where the source lies in front of x and x in front of the source.
+double quadrupoleFactor(const Vec3 &x, const Vec3 &nr, const Vec3 &c, double A, const Vec3 &ns,
+                        const glm::dmat3 &M);
+
+// Second moment of area of a planar polygon (in the patch's frame, CCW) about its area centroid,
+// in 3D; also returns the centroid (3D) and the area.
+glm::dmat3 polygonSecondMoment(const Patch &P, Vec3 &centroid, double &area);
 
 }  // namespace hrad
