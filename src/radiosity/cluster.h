@@ -96,6 +96,11 @@ struct ClusterLink {
   // share the light out among the source's patches, the closed form sets the amount (1 until
   // estimated)
   float scale = 1.0f;
+  // The source radiosities `visibility` was drawn by: a generation of the solver's history of
+  // them, kWeightsGeometric (drawn by f alone: the source's radiosity was uniform), or
+  // kWeightsUnknown (to be estimated)
+  static constexpr uint8_t kWeightsGeometric = 254, kWeightsUnknown = 255;
+  uint8_t weights = kWeightsUnknown;
   // What multiplies f_s in the transfer, and in the form-factor sum
   double factor() const { return double(visibility) * double(scale); }
   double geometricFactor() const { return double(geometricVisibility) * double(scale); }

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace hrad {
 
@@ -222,6 +223,7 @@ size_t Solver::refinePass(bool initial) {
     const auto &patches = scene_->patches;
     if (options_.clusters && clusters_.size() > 1) {
       clusterLinks_.clear();
+      clusterWeights_.clear();
       linkClusters({{ClusterTree::root(), ClusterTree::root()}}, true, clusterLinks_, work);
       estimateClusterVisibility(clusterLinks_, clusterRadiosity(true));
     } else {
@@ -244,12 +246,12 @@ size_t Solver::refinePass(bool initial) {
           refined.push_back({l.receiver, l.source});
       }
       splits += refined.size();
-      const bool changed = !refined.empty();
       std::vector<Candidate> roots;
       linkClusters(std::move(refined), false, next, roots);
-      // When links change, every link's visibility again, weighted by the sources' new
-      // radiosities (when none changes, the operator stays the one the last iteration solved)
-      if (changed) estimateClusterVisibility(next, radiosity);
+      // The new links' visibility, and again that of links whose sources' radiosities moved
+      // out of proportion with those their visibility was drawn by (the first pass draws by a
+      // guess)
+      estimateClusterVisibility(next, radiosity);
       work.insert(work.end(), roots.begin(), roots.end());
       clusterLinks_.swap(next);
     }
@@ -416,6 +418,23 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       moment[id] = moment[n.child[0]] + moment[n.child[1]];
     }
   }
+  // Links drawn by earlier radiosities keep their visibility where the source's radiosities
+  // have stayed in proportion to those (a visible fraction drawn by weights within a factor
+  // 1 + kClusterReweigh of each other moves by at most kClusterReweigh / 2, far below the noise
+  // of 16 pairs); a source of uniform radiosity takes the geometric fraction
+  uint8_t generation = ClusterLink::kWeightsUnknown;
+  if (!clusterWeights_.empty() && clusterWeights_.back() == radiosity) {
+    generation = uint8_t(clusterWeights_.size() - 1);
+  } else if (clusterWeights_.size() < ClusterLink::kWeightsGeometric) {
+    generation = uint8_t(clusterWeights_.size());
+    clusterWeights_.push_back(radiosity);
+  }
+  std::vector<std::vector<uint8_t>> proportional(clusterWeights_.size());
+  for (const ClusterLink &l : links)
+    if (l.weights < clusterWeights_.size() && l.weights != generation &&
+        proportional[l.weights].empty())
+      proportional[l.weights] = proportionalNodes(radiosity, &clusterWeights_[l.weights]);
+  const std::vector<uint8_t> uniform = proportionalNodes(radiosity, nullptr);
   struct Piece {
     uint32_t node;
     Vec3 u;
@@ -488,10 +507,43 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
           exact += closedFormSum(clusters_, *scene_, l.source, x, R.normal);
         l.scale = float(exact / double(quad.size()) / geometry);
       }
-      // The same samples when the source's radiosity is uniform (a furnace): the same fraction
-      l.visibility = power > 0.0 ? visibleFraction(pr, true, seed) : l.geometricVisibility;
+      if (!(power > 0.0)) {
+        l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsUnknown;
+      } else if (l.weights < proportional.size() && !proportional[l.weights].empty() &&
+                 proportional[l.weights][l.source]) {
+        // drawn by radiosities in proportion to these: kept
+      } else if (uniform[l.source]) {
+        l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsGeometric;
+      } else {
+        l.visibility = visibleFraction(pr, true, seed), l.weights = generation;
+      }
     }
   });
+}
+
+std::vector<uint8_t> Solver::proportionalNodes(const std::vector<double> &radiosity,
+                                               const std::vector<double> *reference) const {
+  // Per node the range of radiosity / reference over its patches; a patch dark in one and not
+  // in the other makes the node not proportional, one dark in both counts for nothing
+  const uint32_t nodes = uint32_t(clusters_.size());
+  std::vector<double> lo(nodes, std::numeric_limits<double>::infinity()), hi(nodes, 0.0);
+  std::vector<uint8_t> out(nodes, 1);
+  for (uint32_t id = nodes; id-- > 0;) {  // children after their parents
+    const ClusterNode &n = clusters_[id];
+    if (n.isLeaf()) {
+      const uint32_t p = clusters_.patches(id)[0];
+      const double b = radiosity[p], ref = reference ? (*reference)[p] : 1.0;
+      if (b > 0.0 && ref > 0.0)
+        lo[id] = hi[id] = b / ref;
+      else if (b > 0.0 || ref > 0.0)
+        out[id] = 0;
+      continue;
+    }
+    const uint32_t a = n.child[0], b = n.child[1];
+    lo[id] = std::min(lo[a], lo[b]), hi[id] = std::max(hi[a], hi[b]);
+    out[id] = out[a] && out[b] && hi[id] <= lo[id] * (1.0 + kClusterReweigh);
+  }
+  return out;
 }
 
 void Solver::buildClusterIndex() {

@@ -264,8 +264,16 @@ class Solver {
   // the power leaving each cluster node
   std::vector<double> clusterRadiosity(bool initial) const;
   std::vector<double> clusterPower(const std::vector<double> &radiosity) const;
+  // Estimates the visibility of links not estimated yet, and again for those whose source's
+  // radiosities changed in proportion by more than kClusterReweigh since their last estimate
   void estimateClusterVisibility(std::vector<ClusterLink> &links,
                                  const std::vector<double> &radiosity);
+  // Per cluster node: 1 if the ratio of `radiosity` to `reference` (1 everywhere if null) over
+  // its patches varies by at most a factor 1 + kClusterReweigh, so that light drawn by either
+  // is distributed alike (within kClusterReweigh / 2 in total variation)
+  std::vector<uint8_t> proportionalNodes(const std::vector<double> &radiosity,
+                                         const std::vector<double> *reference) const;
+  static constexpr double kClusterReweigh = 0.1;
   void buildClusterIndex();
   // Adds the cluster links' irradiance (and form-factor sums) to the root patches
   void gatherClusters(std::vector<PushedLight> &gathered);
@@ -295,6 +303,9 @@ class Solver {
   ClusterTree clusters_;
   std::vector<ClusterLink> clusterLinks_;    // by receiver node
   std::vector<uint32_t> clusterLinkOffset_;  // per node, into clusterLinks_
+  // Patch radiosities (luminance) cluster visibilities were drawn by, by generation
+  // (ClusterLink::weights)
+  std::vector<std::vector<double>> clusterWeights_;
   std::vector<RGB> B_, H_, Hleaf_;
   std::vector<double> FleafSum_, spread_;
   std::vector<int8_t> enclosed_;  // per leaf: 1 enclosed by front faces (normalised), else 0
