@@ -22,14 +22,18 @@ namespace {
 
 // A closed unit room, every face n x n quads (coloured walls), lit by a small square light
 // facing down just below the ceiling.
+// With `lampUp` the light faces up, 1 mm below the ceiling.
 std::string subdividedRoom(const std::string &name, int n, double scale = 1.0,
-                           double reflectance = 0.7) {
+                           double reflectance = 0.7, bool lampUp = false) {
   test::ObjBuilder b;
   b.setScale(scale);
   b.material("white", V(reflectance));
   b.material("red", V(reflectance, 0.1, 0.1));
   b.material("light", V(0.0), V(10.0));
-  b.rect("light", V(0.4, 0.95, 0.4), V(0.2, 0, 0), V(0, 0, 0.2));
+  if (lampUp)
+    b.rect("light", V(0.4, 0.999, 0.4), V(0, 0, 0.2), V(0.2, 0, 0));
+  else
+    b.rect("light", V(0.4, 0.95, 0.4), V(0.2, 0, 0), V(0, 0, 0.2));
   struct Face {
     V o, u, v;
     const char *material;
@@ -302,6 +306,42 @@ TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
     CHECK(l.geometricVisibility >= 0.0f);
     CHECK(l.geometricVisibility <= 1.0f);
   }
+}
+
+TEST_CASE("clusters: a lamp facing the ceiling 1 mm below it lights the room as without them") {
+  // The lamp lights a spot of ceiling that it hides from the rest of the room. The patches of
+  // that spot gather on cluster links whose form factor reaches all their leaves alike, also
+  // those the lamp covers, whose whole (direct) irradiance is normalised by their form-factor
+  // sum: partly occluded cluster links that would move it by more than the threshold are split
+  // (12-14% too little light everywhere, and 12% of the emitted power lost, before)
+  Scene scene = loadScene(subdividedRoom("cluster_lamp_up", 8, 1.0, 0.7, true));
+  SolverOptions o = roomOptions(true);
+  o.eps = 2e-4;
+  Solver clustered(scene, o);
+  o.clusters = false;
+  Solver pairwise(scene, o);
+  clustered.solve();
+  pairwise.solve();
+  REQUIRE(!clustered.clusterLinks().empty());
+  // Mean irradiance of the floor and of the ceiling
+  auto mean = [&](const Solver &s, double y, double ny) {
+    const Hierarchy &h = s.hierarchy();
+    double a = 0.0, ah = 0.0;
+    for (uint32_t id = 0; id < h.size(); ++id) {
+      const Patch &P = h.patchOf(id);
+      if (!h[id].isLeaf() || std::abs(h[id].centroid.y - y) > 1e-9 || P.normal.y != ny) continue;
+      a += h[id].area, ah += h[id].area * luminance(s.irradiance(id));
+    }
+    return ah / a;
+  };
+  const double floorC = mean(clustered, 0.0, 1.0), floorP = mean(pairwise, 0.0, 1.0);
+  const double ceilC = mean(clustered, 1.0, -1.0), ceilP = mean(pairwise, 1.0, -1.0);
+  MESSAGE("floor " << floorC << " vs " << floorP << ", ceiling " << ceilC << " vs " << ceilP);
+  CHECK(test::relDiff(floorC, floorP) < 0.01);
+  CHECK(test::relDiff(ceilC, ceilP) < 0.01);
+  const EnergyBalance &e = clustered.energy(), &ep = pairwise.energy();
+  CHECK(test::relDiff(luminance(e.absorbed + e.escaped), luminance(ep.absorbed + ep.escaped)) <
+        0.01);
 }
 
 TEST_CASE("clusters: a black receiver far from a fan of triangles gets the closed form") {

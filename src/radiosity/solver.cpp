@@ -237,20 +237,34 @@ size_t Solver::refinePass(bool initial) {
       // Cluster links re-weighed with the new radiosities: kept, or split into their children
       const std::vector<double> radiosity = clusterRadiosity(false);
       const std::vector<double> power = clusterPower(radiosity);
+      const std::vector<double> bound = normalizationBound();
       std::vector<ClusterLink> next;
       std::vector<std::pair<uint32_t, uint32_t>> refined;
       for (const ClusterLink &l : clusterLinks_) {
-        if (clusterAcceptable(l.receiver, l.source, power))
+        if (clusterAcceptable(l.receiver, l.source, power) && !normalizationMatters(l, bound))
           next.push_back(l);
         else
           refined.push_back({l.receiver, l.source});
       }
       splits += refined.size();
       std::vector<Candidate> roots;
-      linkClusters(std::move(refined), false, next, roots);
-      // The new links' visibility, and again that of links whose sources' radiosities moved
-      // out of proportion with those their visibility was drawn by (the first pass draws by a
-      // guess)
+      // The new links' visibility at once: one with partial visibility whose form factor would
+      // move a bright receiver's normalisation is split again, down to element links if need be
+      std::vector<ClusterLink> fresh;
+      while (!refined.empty()) {
+        fresh.clear();
+        linkClusters(std::move(refined), false, fresh, roots);
+        refined.clear();
+        estimateClusterVisibility(fresh, radiosity);
+        for (const ClusterLink &l : fresh) {
+          if (normalizationMatters(l, bound))
+            refined.push_back({l.receiver, l.source});
+          else
+            next.push_back(l);
+        }
+      }
+      // Again the visibility of links whose sources' radiosities moved out of proportion with
+      // those their visibility was drawn by (the first pass draws by a guess)
       estimateClusterVisibility(next, radiosity);
       work.insert(work.end(), roots.begin(), roots.end());
       clusterLinks_.swap(next);
@@ -519,6 +533,37 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       }
     }
   });
+}
+
+std::vector<double> Solver::normalizationBound() const {
+  // A_r H_r (luminance) of each root patch with a leaf whose gathered light is normalised by its
+  // form-factor sum (classifyEnclosedLeaves), else 0
+  const uint32_t P = hierarchy_.patchCount();
+  std::vector<double> out(P, 0.0);
+  std::vector<uint8_t> normalised(P, 0);
+  for (uint32_t id = 0; id < hierarchy_.size(); ++id) {
+    const Element &e = hierarchy_[id];
+    if (!e.isLeaf()) continue;
+    out[e.patch] += e.area * std::max(0.0, luminance(Hleaf_[id]));
+    if (enclosed_[id] == 1) normalised[e.patch] = 1;
+  }
+  for (uint32_t p = 0; p < P; ++p)
+    if (!normalised[p]) out[p] = 0.0;
+  return out;
+}
+
+bool Solver::normalizationMatters(const ClusterLink &l, const std::vector<double> &bound) const {
+  // A cluster link's form factor reaches every leaf of its receiver alike, but with partial
+  // visibility some leaves see the source and others do not, and a normalised leaf's whole
+  // irradiance moves with the error of its form-factor sum: up to A_r H_r F_unoccluded watts
+  if (!(l.geometricVisibility > 0.0f && l.geometricVisibility < 1.0f)) return false;
+  const uint32_t r = clusters_.patches(l.receiver)[0];
+  if (!(bound[r] > 0.0)) return false;
+  const Patch &R = scene_->patches[r];
+  const double unoccluded =
+      double(l.scale) * farFieldSum(clusters_, l.source, hierarchy_[r].centroid, R.normal);
+  const double threshold = options_.eps * (emittedLuminance_ > 0.0 ? emittedLuminance_ : 1.0);
+  return bound[r] * unoccluded > threshold;
 }
 
 std::vector<uint8_t> Solver::proportionalNodes(const std::vector<double> &radiosity,

@@ -274,6 +274,11 @@ class Solver {
   std::vector<uint8_t> proportionalNodes(const std::vector<double> &radiosity,
                                          const std::vector<double> *reference) const;
   static constexpr double kClusterReweigh = 0.1;
+  // Per root patch, A H (luminance) if some leaf of it is normalised by its form-factor sum,
+  // else 0; and whether a cluster link's form factor, partly occluded, could move such a
+  // patch's normalised light by more than the error threshold (it is then split)
+  std::vector<double> normalizationBound() const;
+  bool normalizationMatters(const ClusterLink &l, const std::vector<double> &bound) const;
   void buildClusterIndex();
   // Adds the cluster links' irradiance (and form-factor sums) to the root patches
   void gatherClusters(std::vector<PushedLight> &gathered);
