@@ -232,12 +232,15 @@ size_t Solver::refinePass(bool initial) {
           if (r != s && mayExchange(patches[r], patches[s])) work.push_back({r, s});
     }
   } else {
+    // Before the element links split leaves (whose children are not classified as enclosed
+    // until the end of the pass)
+    const std::vector<double> bound =
+        clusterLinks_.empty() ? std::vector<double>() : normalizationBound();
     resolve(links_, false, work);
     if (!clusterLinks_.empty()) {
       // Cluster links re-weighed with the new radiosities: kept, or split into their children
       const std::vector<double> radiosity = clusterRadiosity(false);
       const std::vector<double> power = clusterPower(radiosity);
-      const std::vector<double> bound = normalizationBound();
       std::vector<ClusterLink> next;
       std::vector<std::pair<uint32_t, uint32_t>> refined;
       for (const ClusterLink &l : clusterLinks_) {
