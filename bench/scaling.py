@@ -9,8 +9,9 @@ Scenes:
     (40 x 10 each, 20 m out, facing the centre: much area, little light). The lit geometry is the
     same in every variant, so an ideal solver's element and link counts do not depend on how the
     floor is split.
-  room: a closed unit room whose six faces are n x n quads each (n = 4, 8, 16, 24: 97 to 3457
-    polygons, one wall red), lit by a 0.2 x 0.2 light facing down 5 cm below the ceiling.
+  room: a closed unit room whose six faces are n x n quads each (n = 4, 8, 16, 24, 40: 97 to
+    9601 polygons, one wall red), lit by a 0.2 x 0.2 light facing down 5 cm below the ceiling.
+    The largest is solved with clusters only (linking every pair would take about 15 GB).
 Every configuration is solved with clusters (the default) and with --no-clusters, the baseline
 of the same run; `repeat` times each (once for the largest room without clusters), time is the
 minimum of the solver's solve_total, and the peak RSS is that of the fastest run. For the rooms,
@@ -153,10 +154,14 @@ def main():
                     j = solve(args.hrad, path, eps, clusters, args.repeat, tmp)
                     emit(row_of("floor+walls" if dim else "floor", n * n, polys, eps, clusters, j,
                                 dict(cluster_vs_pairwise="")))
-    for n in (4, 8, 16, 24):
+    for n in (4, 8, 16, 24, 40):
         path = os.path.join(tmp, "room_%d.obj" % n)
         polys = write_room(path, n)
         for eps in (1e-3, 5e-5):
+            if n >= 40:
+                jon = solve(args.hrad, path, eps, True, args.repeat, tmp)
+                emit(row_of("room", n, polys, eps, True, jon, dict(cluster_vs_pairwise="")))
+                continue
             on, off = os.path.join(tmp, "on.csv"), os.path.join(tmp, "off.csv")
             jon = solve(args.hrad, path, eps, True, args.repeat, tmp, on)
             joff = solve(args.hrad, path, eps, False, 1 if n >= 24 else args.repeat, tmp, off)
