@@ -278,11 +278,12 @@ size_t Solver::refinePass(bool initial) {
   OracleParams params;
   params.visibilitySamples = options_.visibilitySamples;
   tbb::enumerable_thread_specific<OracleScratch> scratch;
-  std::vector<LinkEstimate> estimates;
   Progress progress(initial ? "linking" : "refining", 0);
   while (!work.empty()) {
-    // Estimate every candidate in parallel (results depend only on the ids)
-    estimates.assign(work.size(), LinkEstimate{});
+    // Estimate every candidate in parallel (results depend only on the ids), straight into
+    // the links they become (the estimates themselves are twice the size)
+    std::vector<Link> estimated(work.size());
+    std::vector<uint8_t> arrives(work.size(), 0);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, work.size(), 64), [&](const auto &range) {
       OracleScratch &s = scratch.local();
       for (size_t i = range.begin(); i != range.end(); ++i) {
@@ -291,9 +292,11 @@ size_t Solver::refinePass(bool initial) {
           RefineReason why = RefineReason::None;
           return int(decide(makeLink(work[i], e), why));
         };
-        estimates[i] =
+        const LinkEstimate e =
             estimateLink(hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s,
                          options_.inheritVisibility && work[i].parentUnoccluded, test);
+        estimated[i] = makeLink(work[i], e);
+        arrives[i] = e.F > 0.0;
       }
     });
     stats_.linkEstimates += work.size();
@@ -304,10 +307,11 @@ size_t Solver::refinePass(bool initial) {
     const bool cancelled = options_.cancel && options_.cancel->load();
     if (cancelled) stats_.cancelled = true;
     std::vector<Candidate> next;
-    std::vector<Link> estimated;
-    estimated.reserve(work.size());
+    size_t m = 0;
     for (size_t i = 0; i < work.size(); ++i)
-      if (estimates[i].F > 0.0) estimated.push_back(makeLink(work[i], estimates[i]));
+      if (arrives[i]) estimated[m++] = estimated[i];
+    estimated.resize(m);
+    std::vector<uint8_t>().swap(arrives);
     resolve(estimated, cancelled, next);  // F = 0: nothing arrives, no link
     work.swap(next);
   }
