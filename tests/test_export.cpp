@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstring>
+#include <fstream>
 #include <map>
 #include <memory>
 #include <set>
@@ -315,14 +316,17 @@ TEST_CASE("--links-of lists exactly the links the solver gathers for the element
   for (uint32_t id = 0; id < solver.hierarchy().size(); ++id)
     if (s.diag->ownLinks[id] > s.diag->ownLinks[best]) best = id;
   REQUIRE(s.diag->ownLinks[best] > 0);
-  std::vector<uint32_t> sel = selectLinks(solver, std::to_string(best));
+  const LinkSelection selection = selectLinks(solver, std::to_string(best));
+  const std::vector<uint32_t> &sel = selection.links;
   REQUIRE(sel.size() == solver.linkEnd(best) - solver.linkBegin(best));
+  CHECK(selection.clusterLinks.empty());  // this scene forms none
   std::string path = tmp("links.ply");
-  writeLinks(*s.diag, sel, path, true);
+  writeLinks(*s.diag, selection, path, true);
   Ply ply = readAsciiPly(path);
   REQUIRE(ply.rows["edge"].size() == sel.size());
   std::multiset<std::pair<uint32_t, float>> fromFile, fromSolver;
   for (size_t i = 0; i < sel.size(); ++i) {
+    CHECK(ply.get("edge", i, "cluster") == 0);
     CHECK(ply.get("edge", i, "receiver") == best);
     fromFile.insert(
         {uint32_t(ply.get("edge", i, "source")), float(ply.get("edge", i, "form_factor"))});
@@ -337,15 +341,85 @@ TEST_CASE("--links-of lists exactly the links the solver gathers for the element
 
   // patch:P: every link of every element of the patch's quadtree, and nothing else
   uint32_t patch = solver.hierarchy()[best].patch;
-  std::vector<uint32_t> all = selectLinks(solver, "patch:" + std::to_string(patch));
+  const LinkSelection all = selectLinks(solver, "patch:" + std::to_string(patch));
   size_t expected = 0;
   for (uint32_t id = 0; id < solver.hierarchy().size(); ++id)
     if (solver.hierarchy()[id].patch == patch) expected += s.diag->ownLinks[id];
   CHECK(all.size() == expected);
-  for (uint32_t k : all) CHECK(solver.hierarchy()[solver.links()[k].receiver].patch == patch);
+  for (uint32_t k : all.links) CHECK(solver.hierarchy()[solver.links()[k].receiver].patch == patch);
   writeLinks(*s.diag, all, tmp("links.obj"));
   CHECK_THROWS_AS(selectLinks(solver, "patch:99999"), Error);
   CHECK_THROWS_AS(selectLinks(solver, "12x"), Error);
+}
+
+TEST_CASE("--links-of exports a patch's cluster links too, with the form factors it gathers") {
+  // A closed room of 8 x 8 quads per face: its patches gather from groups of distant patches
+  test::ObjBuilder b;
+  b.material("white", V(0.7));
+  b.material("light", V(0.0), V(10.0));
+  b.rect("light", V(0.4, 0.95, 0.4), V(0.2, 0, 0), V(0, 0, 0.2));
+  const V o[6] = {V(0, 0, 0), V(0, 1, 0), V(0, 0, 0), V(0, 0, 1), V(0, 0, 0), V(1, 0, 0)};
+  const V du[6] = {V(0, 0, 1), V(1, 0, 0), V(1, 0, 0), V(0, 1, 0), V(0, 1, 0), V(0, 0, 1)};
+  const V dv[6] = {V(1, 0, 0), V(0, 0, 1), V(0, 1, 0), V(1, 0, 0), V(0, 0, 1), V(0, 1, 0)};
+  const int n = 8;
+  for (int f = 0; f < 6; ++f)
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        b.rect("white", o[f] + du[f] * (double(i) / n) + dv[f] * (double(j) / n), du[f] / double(n),
+               dv[f] / double(n));
+  Scene scene = loadScene(b.write("export-cluster-room"));
+  SolverOptions opt;
+  opt.eps = 1e-3;
+  opt.minArea = 1e-4;
+  Solver solver(scene, opt);
+  solver.solve();
+  Diagnostics diag = analyze(solver, checkScene(scene));
+  REQUIRE(!solver.clusterLinks().empty());
+  // A patch that stayed one leaf: the links it gathers are all of its links, and in a closed
+  // room their form factors sum to 1
+  const Hierarchy &h = solver.hierarchy();
+  uint32_t patch = kInvalidId;
+  for (uint32_t p = 1; p < h.patchCount() && patch == kInvalidId; ++p)
+    if (h[p].isLeaf() && solver.clusterLinkCount(p) > 0) patch = p;
+  REQUIRE(patch != kInvalidId);
+  const LinkSelection sel = selectLinks(solver, "patch:" + std::to_string(patch));
+  CHECK(sel.clusterLinks.size() == solver.clusterLinkCount(patch));
+  CHECK(sel.links.size() == solver.linkEnd(patch) - solver.linkBegin(patch));
+  const std::string path = tmp("cluster-links.ply");
+  writeLinks(diag, sel, path, true);
+  Ply ply = readAsciiPly(path);
+  REQUIRE(ply.rows["edge"].size() == sel.size());
+  double F = 0.0, Fclusters = 0.0;
+  std::multiset<uint32_t> nodesInFile, nodes;
+  for (size_t i = 0; i < sel.size(); ++i) {
+    CHECK(ply.get("edge", i, "receiver") == patch);
+    F += ply.get("edge", i, "form_factor");
+    if (ply.get("edge", i, "cluster") == 1) {
+      Fclusters += ply.get("edge", i, "form_factor");
+      const uint32_t node = uint32_t(ply.get("edge", i, "source"));
+      nodesInFile.insert(node);
+      CHECK(ply.get("edge", i, "source_patches") == solver.clusters()[node].count);
+      V c(ply.get("vertex", 2 * i + 1, "x"), ply.get("vertex", 2 * i + 1, "y"),
+          ply.get("vertex", 2 * i + 1, "z"));
+      CHECK(glm::length(c - solver.clusters()[node].center) < 1e-5);
+    }
+  }
+  for (uint32_t k : sel.clusterLinks) nodes.insert(solver.clusterLinks()[k].source);
+  CHECK(nodesInFile == nodes);
+  MESSAGE("patch " << patch << ": " << sel.links.size() << " links, " << sel.clusterLinks.size()
+                   << " cluster links, F sum " << F << " of which cluster links " << Fclusters);
+  CHECK(F == doctest::Approx(1.0).epsilon(5e-3));
+  CHECK(Fclusters > 0.01);
+  // The OBJ form: one l line per link
+  writeLinks(diag, sel, tmp("cluster-links.obj"));
+  std::ifstream obj(tmp("cluster-links.obj"));
+  size_t lines = 0, clusterComments = 0;
+  for (std::string line; std::getline(obj, line);) {
+    lines += line.rfind("l ", 0) == 0;
+    clusterComments += line.rfind("# cluster_link ", 0) == 0;
+  }
+  CHECK(lines == sel.size());
+  CHECK(clusterComments == sel.clusterLinks.size());
 }
 
 TEST_CASE("wireframe edges line up with the exported mesh") {

@@ -71,10 +71,13 @@ void runMesh(const MeshCommand &c, int &exitCode) {
   Diagnostics diag = analyze(solver, std::move(report));
   for (const std::string &path : c.exports) writeExport(diag, path, c.ascii);
   if (!c.linksOf.empty()) {
-    std::vector<uint32_t> links = selectLinks(solver, c.linksOf);
+    const LinkSelection links = selectLinks(solver, c.linksOf);
     writeLinks(diag, links, c.linksExport, c.ascii);
-    logInfo("links of " + c.linksOf + ": " + std::to_string(links.size()) + " written to " +
-            c.linksExport);
+    logInfo("links of " + c.linksOf + ": " + std::to_string(links.links.size()) +
+            (links.clusterLinks.empty()
+                 ? std::string()
+                 : " and " + std::to_string(links.clusterLinks.size()) + " cluster links") +
+            " written to " + c.linksExport);
   }
   if (!c.image.empty()) {
     PinholeCamera camera = resolveCamera(c.camera, scene);

@@ -32,15 +32,25 @@ void writeMeshPLY(const Diagnostics &d, const std::string &path, bool ascii = fa
 void writeGLTF(const Diagnostics &d, const std::string &path);
 
 // The links selected by spec: "ID" (an element id: the links it gathers itself) or "patch:P"
-// (every link gathered by an element of patch P's quadtree). Indices into solver.links(), in
-// order. Throws hrad::Error for a malformed spec or an id out of range.
-std::vector<uint32_t> selectLinks(const Solver &solver, const std::string &spec);
+// (every link gathered by an element of patch P's quadtree). `links` indexes solver.links(),
+// `clusterLinks` solver.clusterLinks() (the cluster links land on a patch's root element, so
+// they are selected with it), both in order. Throws hrad::Error for a malformed spec or an id
+// out of range.
+struct LinkSelection {
+  std::vector<uint32_t> links, clusterLinks;
+  size_t size() const { return links.size() + clusterLinks.size(); }
+};
+LinkSelection selectLinks(const Solver &solver, const std::string &spec);
 
-// The selected links as segments from receiver centroid to source centroid: ".ply" (2 vertices
-// per link; edge: vertex1 vertex2 (int), form_factor (float), receiver_level and source_level
-// (uchar: element depths), receiver and source (int: element ids)) or ".obj" (v and l lines, a
-// comment per link with the same values).
-void writeLinks(const Diagnostics &d, const std::vector<uint32_t> &links, const std::string &path,
+// The selected links as segments from receiver centroid to source centroid (a cluster link's:
+// to the area centroid of its group of patches): ".ply" (2 vertices per link; edge: vertex1
+// vertex2 (int), form_factor (float), receiver_level and source_level (uchar: element depths, 0
+// for a cluster link), receiver and source (int: element ids; for a cluster link the receiving
+// patch's root and the cluster node), cluster (uchar: 1 for a cluster link) and source_patches
+// (int: how many patches the source holds)) or ".obj" (v and l lines, a comment per link with
+// the same values: `# link receiver source F level level`, `# cluster_link receiver node F
+// patches`).
+void writeLinks(const Diagnostics &d, const LinkSelection &links, const std::string &path,
                 bool ascii = false);
 
 // The JSON summary: totals (patches, elements, leaves, links), elements and leaves per depth,

@@ -40,7 +40,7 @@ void collectSubtree(const Solver &s, uint32_t id, std::vector<uint32_t> &element
 
 }  // namespace
 
-std::vector<uint32_t> selectLinks(const Solver &s, const std::string &spec) {
+LinkSelection selectLinks(const Solver &s, const std::string &spec) {
   const Hierarchy &h = s.hierarchy();
   std::vector<uint32_t> elements;
   uint64_t v = 0;
@@ -56,13 +56,17 @@ std::vector<uint32_t> selectLinks(const Solver &s, const std::string &spec) {
                   std::to_string(h.size() - 1) + " or patch:P");
     elements.push_back(uint32_t(v));
   }
-  std::vector<uint32_t> links;
-  for (uint32_t id : elements)
-    for (uint32_t k = s.linkBegin(id); k < s.linkEnd(id); ++k) links.push_back(k);
-  return links;
+  LinkSelection sel;
+  for (uint32_t id : elements) {
+    for (uint32_t k = s.linkBegin(id); k < s.linkEnd(id); ++k) sel.links.push_back(k);
+    if (h[id].parent == kInvalidId)
+      for (uint32_t k = s.clusterLinkBegin(id); k < s.clusterLinkEnd(id); ++k)
+        sel.clusterLinks.push_back(k);
+  }
+  return sel;
 }
 
-void writeLinks(const Diagnostics &d, const std::vector<uint32_t> &links, const std::string &path,
+void writeLinks(const Diagnostics &d, const LinkSelection &links, const std::string &path,
                 bool ascii) {
   std::string ext = extensionOf(path);
   if (ext == ".ply") return writeLinksPLY(d, links, path, ascii);
@@ -73,15 +77,27 @@ void writeLinks(const Diagnostics &d, const std::vector<uint32_t> &links, const 
   writeFileAtomically(path, [&](std::ostream &out) {
     out << "# hrad links of " << s.scene().path << ": receiver centroid to source centroid\n";
     out << "# per link: receiver source form_factor receiver_level source_level\n";
+    out << "# per cluster link: receiver (patch root) cluster_node form_factor source_patches\n";
     char buf[256];
     size_t n = 0;
-    for (uint32_t k : links) {
+    for (uint32_t k : links.links) {
       const Link &l = s.links()[k];
       const Vec3 &a = h[l.receiver].centroid, &b = h[l.source].centroid;
       std::snprintf(buf, sizeof buf,
                     "# link %u %u %.9g %d %d\nv %.9g %.9g %.9g\nv %.9g %.9g %.9g\n", l.receiver,
                     l.source, double(l.F), int(h[l.receiver].depth), int(h[l.source].depth), a.x,
                     a.y, a.z, b.x, b.y, b.z);
+      out << buf << "l " << 2 * n + 1 << ' ' << 2 * n + 2 << '\n';
+      ++n;
+    }
+    const ClusterTree &tree = s.clusters();
+    for (uint32_t k : links.clusterLinks) {
+      const ClusterLink &l = s.clusterLinks()[k];
+      const uint32_t r = tree.patches(l.receiver)[0];
+      const Vec3 &a = h[r].centroid, &b = tree[l.source].center;
+      std::snprintf(
+          buf, sizeof buf, "# cluster_link %u %u %.9g %u\nv %.9g %.9g %.9g\nv %.9g %.9g %.9g\n", r,
+          l.source, s.clusterFormFactor(l), tree[l.source].count, a.x, a.y, a.z, b.x, b.y, b.z);
       out << buf << "l " << 2 * n + 1 << ' ' << 2 * n + 2 << '\n';
       ++n;
     }

@@ -98,40 +98,64 @@ void writeMeshPLY(const Diagnostics &d, const std::string &path, bool ascii) {
       path, [&](std::ostream &out) { out << header << rec.data(); }, true);
 }
 
-void writeLinksPLY(const Diagnostics &d, const std::vector<uint32_t> &links,
-                   const std::string &path, bool ascii) {
+void writeLinksPLY(const Diagnostics &d, const LinkSelection &links, const std::string &path,
+                   bool ascii) {
   const Solver &s = *d.solver;
   const Hierarchy &h = s.hierarchy();
+  const ClusterTree &tree = s.clusters();
+  const size_t n = links.size();
   std::string header = "ply\n";
   header += detail::PlyRecords::format(ascii);
   header += "comment hrad links of " + oneLine(s.scene().path) +
             ": receiver centroid (vertex1) to source centroid (vertex2)\n";
   header += "comment form_factor: F of the link; receiver_level, source_level: element depths\n";
-  header += "element vertex " + std::to_string(2 * links.size()) + "\n";
+  header +=
+      "comment cluster 1: a cluster link, from group `source` (a cluster node) of "
+      "source_patches patches to the root of a patch\n";
+  header += "element vertex " + std::to_string(2 * n) + "\n";
   header += "property float x\nproperty float y\nproperty float z\n";
-  header += "element edge " + std::to_string(links.size()) + "\n";
+  header += "element edge " + std::to_string(n) + "\n";
   header += "property int vertex1\nproperty int vertex2\nproperty float form_factor\n";
   header += "property uchar receiver_level\nproperty uchar source_level\n";
   header += "property int receiver\nproperty int source\n";
+  header += "property uchar cluster\nproperty int source_patches\n";
   header += "end_header\n";
   detail::PlyRecords rec(ascii);
-  for (uint32_t k : links) {
+  auto point = [&](const Vec3 &p) {
+    for (int c = 0; c < 3; ++c) rec.f32(p[c]);
+    rec.endRecord();
+  };
+  for (uint32_t k : links.links) {
     const Link &l = s.links()[k];
-    for (uint32_t id : {l.receiver, l.source}) {
-      for (int c = 0; c < 3; ++c) rec.f32(h[id].centroid[c]);
-      rec.endRecord();
-    }
+    point(h[l.receiver].centroid), point(h[l.source].centroid);
   }
-  for (size_t i = 0; i < links.size(); ++i) {
-    const Link &l = s.links()[links[i]];
+  for (uint32_t k : links.clusterLinks) {
+    const ClusterLink &l = s.clusterLinks()[k];
+    point(h[tree.patches(l.receiver)[0]].centroid), point(tree[l.source].center);
+  }
+  size_t i = 0;
+  auto edge = [&](double F, int rl, int sl, uint32_t r, uint32_t src, bool cluster,
+                  uint32_t patches) {
     rec.i32(int32_t(2 * i));
     rec.i32(int32_t(2 * i + 1));
-    rec.f32(l.F);
-    rec.u8(h[l.receiver].depth);
-    rec.u8(h[l.source].depth);
-    rec.i32(int32_t(l.receiver));
-    rec.i32(int32_t(l.source));
+    rec.f32(float(F));
+    rec.u8(uint8_t(rl));
+    rec.u8(uint8_t(sl));
+    rec.i32(int32_t(r));
+    rec.i32(int32_t(src));
+    rec.u8(cluster ? 1 : 0);
+    rec.i32(int32_t(patches));
     rec.endRecord();
+    ++i;
+  };
+  for (uint32_t k : links.links) {
+    const Link &l = s.links()[k];
+    edge(l.F, h[l.receiver].depth, h[l.source].depth, l.receiver, l.source, false, 1);
+  }
+  for (uint32_t k : links.clusterLinks) {
+    const ClusterLink &l = s.clusterLinks()[k];
+    edge(s.clusterFormFactor(l), 0, 0, tree.patches(l.receiver)[0], l.source, true,
+         tree[l.source].count);
   }
   writeFileAtomically(
       path, [&](std::ostream &out) { out << header << rec.data(); }, true);

@@ -67,7 +67,8 @@ class PlyRecords {
 }  // namespace hrad::detail
 
 namespace hrad {
+struct LinkSelection;
 // The PLY half of writeLinks (export.h).
-void writeLinksPLY(const Diagnostics &d, const std::vector<uint32_t> &links,
-                   const std::string &path, bool ascii);
+void writeLinksPLY(const Diagnostics &d, const LinkSelection &links, const std::string &path,
+                   bool ascii);
 }  // namespace hrad

@@ -644,6 +644,13 @@ void Solver::gatherClusters(std::vector<PushedLight> &gathered) {
       });
 }
 
+double Solver::clusterFormFactor(const ClusterLink &l) const {
+  const uint32_t r = clusters_.patches(l.receiver)[0];
+  const double f =
+      farFieldSum(clusters_, l.source, hierarchy_[r].centroid, scene_->patches[r].normal);
+  return std::max(0.0, l.geometricFactor()) * f;
+}
+
 std::vector<Link> Solver::expandClusterLinks() const {
   std::vector<Link> out;
   const auto &patches = scene_->patches;

@@ -205,11 +205,20 @@ class Solver {
   // The hierarchy over the root patches and the links between its nodes (cluster.h).
   const ClusterTree &clusters() const { return clusters_; }
   const std::vector<ClusterLink> &clusterLinks() const { return clusterLinks_; }
-  // Cluster links gathered by root patch `patch` (they land on its root element).
-  uint32_t clusterLinkCount(uint32_t patch) const {
-    const uint32_t n = clusters_.leafOf(patch);
-    return clusterLinkOffset_[n + 1] - clusterLinkOffset_[n];
+  // Cluster links gathered by root patch `patch` (they land on its root element):
+  // clusterLinks()[clusterLinkBegin(patch) .. clusterLinkEnd(patch)).
+  uint32_t clusterLinkBegin(uint32_t patch) const {
+    return clusterLinks_.empty() ? 0 : clusterLinkOffset_[clusters_.leafOf(patch)];
   }
+  uint32_t clusterLinkEnd(uint32_t patch) const {
+    return clusterLinks_.empty() ? 0 : clusterLinkOffset_[clusters_.leafOf(patch) + 1];
+  }
+  uint32_t clusterLinkCount(uint32_t patch) const {
+    return clusterLinkEnd(patch) - clusterLinkBegin(patch);
+  }
+  // The form factor a cluster link gives its receiving patch: the sum over the source's patches
+  // of its factor for each (the geometric visibility times the kernel scale times f_s).
+  double clusterFormFactor(const ClusterLink &l) const;
   // The cluster links as links between root patches (one per pair of patches, F the far-field
   // factor, no slopes): the same transfer, for the exact solve (shooting finds each shooting
   // patch's share as it shoots, sourcePatchFactor in cluster.h).
