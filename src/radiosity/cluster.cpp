@@ -67,6 +67,7 @@ ClusterTree::ClusterTree(const Scene &scene, const Hierarchy &h) {
   std::iota(order_.begin(), order_.end(), 0u);
   leafOf_.assign(n, kInvalidId);
   nodes_.reserve(n > 0 ? 2 * size_t(n) - 1 : 0);
+  second_.reserve(nodes_.capacity());
   patchSecond_.resize(n);
   patchCentroid_.resize(n);
   for (uint32_t p = 0; p < n; ++p) {
@@ -95,10 +96,11 @@ uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, uint32_t fir
     node.center = node.area > 0.0 ? node.center / node.area : node.bounds.center();
     node.radius = 0.5 * node.bounds.extent();
     // Parallel axes: each patch's moment about its centroid, moved to the node's center
+    second_.emplace_back(0.0);
     for (uint32_t k = first; k < first + count; ++k) {
       const uint32_t p = order_[k];
       const Vec3 d = patchCentroid_[p] - node.center;
-      node.second += patchSecond_[p] + scene.patches[p].area * glm::outerProduct(d, d);
+      second_[id] += patchSecond_[p] + scene.patches[p].area * glm::outerProduct(d, d);
     }
     // Normal cone about the mean normal (none when the normals cancel out)
     for (uint32_t k = first; k < first + count; ++k)
@@ -174,7 +176,7 @@ double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t sourc
       const double reach = Q.radius + glm::length(Q.center - Q.bounds.center());
       if (reach * reach <= kFarFieldQuadrupole * kFarFieldQuadrupole * d2 &&
           -glm::dot(nr, d) >= reach && glm::dot(ns, d) >= reach) {
-        sum += quadrupoleFactor(x, nr, Q.center, Q.area, ns, Q.second);
+        sum += quadrupoleFactor(x, nr, Q.center, Q.area, ns, tree.secondMoment(q));
         continue;
       }
     }

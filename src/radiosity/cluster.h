@@ -37,18 +37,17 @@
 namespace hrad {
 
 struct ClusterNode {
-  Bounds3 bounds;        // of its patches' vertices
-  Vec3 center{0.0};      // area-weighted centroid of its patches
-  double area = 0.0;     // sum of its patches' areas
-  double radius = 0.0;   // half the diagonal of `bounds`
-  Vec3 areaNormal{0.0};  // sum of A n over its patches
-  // Second moment of its patches' area about `center`: the integral of (y - c)(y - c)^T
-  glm::dmat3 second{0.0};
+  // What the descents through the tree read first, in one cache line
+  Vec3 center{0.0};  // area-weighted centroid of its patches
   // Normal cone: every patch normal n has n . coneAxis >= coneCos (-1: no cone)
   Vec3 coneAxis{0.0, 0.0, 1.0};
   double coneCos = -1.0;
-  uint32_t first = 0, count = 0;  // its patches: ClusterTree::patches()
   uint32_t child[2] = {kInvalidId, kInvalidId};
+  Vec3 areaNormal{0.0};           // sum of A n over its patches
+  double area = 0.0;              // sum of its patches' areas
+  double radius = 0.0;            // half the diagonal of `bounds`
+  Bounds3 bounds;                 // of its patches' vertices
+  uint32_t first = 0, count = 0;  // its patches: ClusterTree::patches()
   uint32_t parent = kInvalidId;
   bool isLeaf() const { return child[0] == kInvalidId; }
 };
@@ -73,13 +72,17 @@ class ClusterTree {
   }
   // Distance between the boxes of two nodes (0 if they overlap).
   double boxDistance(uint32_t a, uint32_t b) const;
+  // Second moment of a node's patches' area about its center: the integral of
+  // (y - c)(y - c)^T
+  const glm::dmat3 &secondMoment(uint32_t node) const { return second_[node]; }
 
  private:
   uint32_t build(const Scene &scene, const Hierarchy &h, uint32_t first, uint32_t count,
                  uint32_t parent);
   std::vector<ClusterNode> nodes_;
-  std::vector<uint32_t> order_;   // patches, grouped by node
-  std::vector<uint32_t> leafOf_;  // patch -> node
+  std::vector<uint32_t> order_;     // patches, grouped by node
+  std::vector<uint32_t> leafOf_;    // patch -> node
+  std::vector<glm::dmat3> second_;  // per node, secondMoment()
   // While building: each patch's second moment about its centroid, and that centroid
   std::vector<glm::dmat3> patchSecond_;
   std::vector<Vec3> patchCentroid_;
