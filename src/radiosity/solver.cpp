@@ -984,7 +984,7 @@ size_t Solver::memoryBytes() const {
   size_t perElement = 3 * sizeof(RGB) + 2 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t);
   return hierarchy_.memoryBytes() + links_.capacity() * sizeof(Link) +
          clusterLinks_.capacity() * sizeof(ClusterLink) +
-         clusters_.size() * (sizeof(ClusterNode) + 2 * sizeof(uint32_t)) +
+         clusters_.size() * (sizeof(ClusterNode) + sizeof(glm::dmat3) + 2 * sizeof(uint32_t)) +
          hierarchy_.size() * perElement;
 }
 
