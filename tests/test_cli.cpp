@@ -127,6 +127,9 @@ TEST_CASE("--no-clusters links every pair of patches; stats and the CSV count cl
   const size_t clusterLinks = on.stats["counts"]["cluster_links"].get<size_t>();
   CHECK(clusterLinks > 0);
   CHECK(off.stats["counts"]["cluster_links"].get<size_t>() == 0);
+  // Every cluster link's geometric visibility is drawn once at least
+  CHECK(on.stats["cluster_visibility_draws"].get<size_t>() >= clusterLinks);
+  CHECK(off.stats["cluster_visibility_draws"].get<size_t>() == 0);
   CHECK(on.stats["counts"]["links"].get<size_t>() < off.stats["counts"]["links"].get<size_t>());
   // Every leaf counts the cluster links of its patch: at least one per cluster link
   CHECK(on.csvLinksTotal >= clusterLinks);

@@ -413,6 +413,25 @@ TEST_CASE("clusters: a furnace stays exact") {
   for (uint32_t id = 0; id < h.size(); ++id)
     if (h[id].isLeaf()) worst = std::max(worst, test::relDiff(s.radiosity(id).g, expected));
   CHECK(worst < 1e-8);
+  // Uniform radiosities in every pass: each link's visibility is drawn once, the geometric
+  // one, and the transfer takes it
+  CHECK(s.stats().clusterVisibilityDraws == s.clusterLinks().size());
+  for (const ClusterLink &l : s.clusterLinks()) CHECK(l.visibility == l.geometricVisibility);
+}
+
+TEST_CASE("clusters: a link's visibility is drawn again only where its source's light changed") {
+  // The lit room: the first pass draws by a guess of the radiosities, the second again where the
+  // lamp's light changed them, the later ones hardly at all. Against drawing every link's two
+  // visibilities in every pass
+  Scene scene = loadScene(subdividedRoom("cluster_redraw", 8));
+  Solver s(scene, roomOptions(true));
+  s.solve();
+  REQUIRE(s.stats().refinePasses >= 2);
+  const uint64_t links = s.clusterLinks().size(), draws = s.stats().clusterVisibilityDraws;
+  MESSAGE(draws << " draws for " << links << " cluster links in " << s.stats().refinePasses
+                << " passes");
+  CHECK(double(draws) < 2.5 * double(links));  // 3 links' worth, drawing them all again
+  CHECK(draws > links);  // the lamp's light is not uniform: some are drawn by the light sent
 }
 
 TEST_CASE("clusters: identical across thread counts and at any scale") {

@@ -10,6 +10,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -461,6 +462,7 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
     Vec3 u;
     double power, geometry;  // cumulative over the pieces so far
   };
+  std::atomic<uint64_t> visibilityDraws{0};
   tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
     std::vector<Piece> pieces;
     std::vector<Vec3> pt, origins, quad;
@@ -498,6 +500,7 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       }
       return wsum > 0.0 ? float(wv / wsum) : 1.0f;
     };
+    uint64_t draws = 0;
     for (size_t i = range.begin(); i != range.end(); ++i) {
       ClusterLink &l = links[i];
       const uint32_t pr = clusters_.patches(l.receiver)[0];
@@ -518,6 +521,7 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       // Geometry does not change: once, when the link is made
       if (l.geometricVisibility < 0.0f) {
         l.geometricVisibility = visibleFraction(pr, false, seed);
+        ++draws;
         // 2x2 points over the receiver, as element links, unless it is small against the
         // distance (the centroid is then within (radius / distance)^2 < 1e-3 of their mean)
         const ClusterNode &Rn = clusters_[l.receiver];
@@ -537,9 +541,12 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
         l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsGeometric;
       } else {
         l.visibility = visibleFraction(pr, true, seed), l.weights = generation;
+        ++draws;
       }
     }
+    visibilityDraws += draws;
   });
+  stats_.clusterVisibilityDraws += visibilityDraws.load();
 }
 
 std::vector<double> Solver::normalizationBound() const {

@@ -172,6 +172,10 @@ struct SolveStats {
   double secondsEnclosure = 0.0;
   uint64_t rays = 0;
   uint64_t linkEstimates = 0;
+  // Visible fractions of cluster links drawn (16 pairs of points each): the geometric one when a
+  // link is made, and the transfer's whenever its source's radiosities moved out of proportion
+  // (not kept in solution files)
+  uint64_t clusterVisibilityDraws = 0;
   int refinePasses = 0;
   int iterations = 0;
   bool converged = false;
