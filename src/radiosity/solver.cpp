@@ -534,9 +534,10 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       }
       if (!(power > 0.0)) {
         l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsUnknown;
-      } else if (l.weights < proportional.size() && !proportional[l.weights].empty() &&
-                 proportional[l.weights][l.source]) {
-        // drawn by radiosities in proportion to these: kept
+      } else if (l.weights < proportional.size() &&
+                 (l.weights == generation ||
+                  (!proportional[l.weights].empty() && proportional[l.weights][l.source]))) {
+        // drawn by these radiosities, or by radiosities in proportion to these: kept
       } else if (uniform[l.source]) {
         l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsGeometric;
       } else {
