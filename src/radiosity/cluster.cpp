@@ -68,19 +68,18 @@ ClusterTree::ClusterTree(const Scene &scene, const Hierarchy &h) {
   leafOf_.assign(n, kInvalidId);
   nodes_.reserve(n > 0 ? 2 * size_t(n) - 1 : 0);
   second_.reserve(nodes_.capacity());
-  patchSecond_.resize(n);
-  patchCentroid_.resize(n);
+  PatchMoments moments;
+  moments.second.resize(n);
+  moments.centroid.resize(n);
   for (uint32_t p = 0; p < n; ++p) {
     double area;
-    patchSecond_[p] = polygonSecondMoment(scene.patches[p], patchCentroid_[p], area);
+    moments.second[p] = polygonSecondMoment(scene.patches[p], moments.centroid[p], area);
   }
-  if (n > 0) build(scene, h, 0, n, kInvalidId);
-  patchSecond_.clear(), patchSecond_.shrink_to_fit();
-  patchCentroid_.clear(), patchCentroid_.shrink_to_fit();
+  if (n > 0) build(scene, h, moments, 0, n, kInvalidId);
 }
 
-uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, uint32_t first, uint32_t count,
-                            uint32_t parent) {
+uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, const PatchMoments &moments,
+                            uint32_t first, uint32_t count, uint32_t parent) {
   const uint32_t id = uint32_t(nodes_.size());
   nodes_.emplace_back();
   {
@@ -99,8 +98,8 @@ uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, uint32_t fir
     second_.emplace_back(0.0);
     for (uint32_t k = first; k < first + count; ++k) {
       const uint32_t p = order_[k];
-      const Vec3 d = patchCentroid_[p] - node.center;
-      second_[id] += patchSecond_[p] + scene.patches[p].area * glm::outerProduct(d, d);
+      const Vec3 d = moments.centroid[p] - node.center;
+      second_[id] += moments.second[p] + scene.patches[p].area * glm::outerProduct(d, d);
     }
     // Normal cone about the mean normal (none when the normals cancel out)
     for (uint32_t k = first; k < first + count; ++k)
@@ -144,8 +143,8 @@ uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, uint32_t fir
     const long long ca = grid(a, axis), cb = grid(b, axis);
     return ca < cb || (ca == cb && a < b);
   });
-  const uint32_t left = build(scene, h, first, half, id);
-  const uint32_t right = build(scene, h, first + half, count - half, id);
+  const uint32_t left = build(scene, h, moments, first, half, id);
+  const uint32_t right = build(scene, h, moments, first + half, count - half, id);
   nodes_[id].child[0] = left, nodes_[id].child[1] = right;
   return id;
 }

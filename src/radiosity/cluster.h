@@ -77,15 +77,17 @@ class ClusterTree {
   const glm::dmat3 &secondMoment(uint32_t node) const { return second_[node]; }
 
  private:
-  uint32_t build(const Scene &scene, const Hierarchy &h, uint32_t first, uint32_t count,
-                 uint32_t parent);
+  // Each patch's second moment of area about its centroid, and that centroid
+  struct PatchMoments {
+    std::vector<glm::dmat3> second;
+    std::vector<Vec3> centroid;
+  };
+  uint32_t build(const Scene &scene, const Hierarchy &h, const PatchMoments &moments,
+                 uint32_t first, uint32_t count, uint32_t parent);
   std::vector<ClusterNode> nodes_;
   std::vector<uint32_t> order_;     // patches, grouped by node
   std::vector<uint32_t> leafOf_;    // patch -> node
   std::vector<glm::dmat3> second_;  // per node, secondMoment()
-  // While building: each patch's second moment about its centroid, and that centroid
-  std::vector<glm::dmat3> patchSecond_;
-  std::vector<Vec3> patchCentroid_;
 };
 
 struct ClusterLink {

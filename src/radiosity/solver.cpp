@@ -656,7 +656,7 @@ double Solver::clusterFormFactor(const ClusterLink &l) const {
   const uint32_t r = clusters_.patches(l.receiver)[0];
   const double f =
       farFieldSum(clusters_, l.source, hierarchy_[r].centroid, scene_->patches[r].normal);
-  return std::max(0.0, l.geometricFactor()) * f;
+  return l.geometricFactor() * f;
 }
 
 std::vector<Link> Solver::expandClusterLinks() const {
@@ -979,12 +979,9 @@ double Solver::gatherScale(uint32_t id) const {
       f += double(links_[k].F) * links_[k].factorAt(d);
   }
   // The cluster links of its patch, as gatherClusters() counts them
-  const uint32_t p = hierarchy_[id].patch, node = clusters_.leafOf(p);
-  const Patch &P = scene_->patches[p];
-  for (uint32_t k = clusterLinkOffset_[node]; k < clusterLinkOffset_[node + 1]; ++k) {
-    const ClusterLink &l = clusterLinks_[k];
-    f += l.geometricFactor() * farFieldSum(clusters_, l.source, hierarchy_[p].centroid, P.normal);
-  }
+  const uint32_t p = hierarchy_[id].patch;
+  for (uint32_t k = clusterLinkBegin(p); k < clusterLinkEnd(p); ++k)
+    f += clusterFormFactor(clusterLinks_[k]);
   return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
 }
 
