@@ -214,7 +214,7 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces su
   ClusterTree t(scene, h);
   const Vec3 points[] = {Vec3(0.5, 3.0, 0.5), Vec3(4.0, 0.5, 0.5), Vec3(0.5, 0.5, -3.0),
                          Vec3(1.6, 0.5, 4.0), Vec3(-3.0, 1.0, 2.0)};
-  int checked = 0;
+  int checked = 0, linearClamped = 0;
   for (const Vec3 &x : points)
     for (uint32_t node = 0; node < t.size(); ++node) {
       const ClusterNode &S = t[node];
@@ -232,14 +232,27 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces su
           CHECK(f.count(s) == 1);
         }
       }
-      // Pieces through their moments give the patch-by-patch sum (their patches all face u)
-      double sumPatches = 0.0, sumPieces = 0.0;
+      // Pieces through their moments give the patch-by-patch sum of the first-order factors
+      // (their patches all face u); the patches' factors are those, where positive
+      double sumPatches = 0.0, sumPieces = 0.0, sumLinear = 0.0;
       for (auto [s, w] : f) sumPatches += w;
-      forEachSourcePiece(t, node, x, n, [&](uint32_t q, const Vec3 &u, double k) {
-        sumPieces += k * glm::dot(t[q].areaNormal, u);
+      bool clamped = false;
+      forEachSourcePiece(t, node, x, n, [&](uint32_t q, const PieceKernel &K) {
+        sumPieces += K.sum(t[q].areaNormal, t.firstMoment(q));
+        for (uint32_t s : t.patches(q)) {
+          const Patch &P = scene.patches[s];
+          const double fs = K.patch(P.area, P.normal, t[t.leafOf(s)].center - t[q].center);
+          sumLinear += fs;
+          clamped = clamped || !(fs > 0.0);
+          if (fs > 0.0) CHECK(f[s] == fs);
+        }
       });
-      CHECK(test::relDiff(sumPieces, sumPatches) < 1e-12);
-      CHECK(test::relDiff(farFieldSum(t, node, x, n), sumPatches) < 1e-12);
+      CHECK(test::relDiff(sumPieces, sumLinear) < 1e-12);
+      CHECK(test::relDiff(farFieldSum(t, node, x, n), sumLinear) < 1e-12);
+      // A patch nearly edge-on to x, at the side of a piece, may get a first-order factor
+      // below 0 (it is left out): at most a small part of the whole
+      CHECK(test::relDiff(sumPatches, sumLinear) < (clamped ? 2e-3 : 1e-12));
+      linearClamped += clamped;
       // One patch's factor alone, as shooting finds it: the same float
       for (uint32_t s : t.patches(node)) {
         auto it = f.find(s);
@@ -262,8 +275,9 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces su
       }
       CHECK(test::relDiff(closedFormSum(t, scene, node, x, n), exact) < 5e-4);
       // Drawing a patch down a piece by its weights gives each patch its share of f
-      forEachSourcePiece(t, node, x, n, [&](uint32_t q, const Vec3 &u, double) {
+      forEachSourcePiece(t, node, x, n, [&](uint32_t q, const PieceKernel &K) {
         if (t[q].isLeaf()) return;
+        const Vec3 &u = K.u;
         std::map<uint32_t, int> drawn;
         constexpr int kDraws = 4096;
         for (int i = 0; i < kDraws; ++i)
@@ -279,6 +293,67 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces su
       ++checked;
     }
   CHECK(checked > 20);
+  MESSAGE(linearClamped << " of " << checked << " sources with a patch left out");
+  CHECK(linearClamped * 10 < checked);
+}
+
+TEST_CASE("cluster pieces: the far field to first order follows light across a grazing piece") {
+  // The far wall of a corridor (8 x 8 quads, normal +x) seen from a point on the floor 4.3 m
+  // away, the wall's radiosity growing with height as under a ceiling lamp: the receiver's
+  // cosine varies across a piece as much as its value. Against each patch's point kernel at
+  // its own centroid, the light sent through the pieces' first moments, and through their
+  // centers alone
+  test::ObjBuilder b;
+  b.material("grey", V(0.5));
+  b.material("light", V(0.0), V(1.0));
+  for (int i = 0; i < 8; ++i)
+    for (int j = 0; j < 8; ++j)
+      b.rect("grey", V(0.0, i / 8.0, j / 8.0), V(0, 1 / 8.0, 0), V(0, 0, 1 / 8.0));
+  b.rect("light", V(-1.0, 0.0, 0.0), V(0, 0, 0.1), V(0, 0.1, 0));  // behind, apart
+  Scene scene = loadScene(b.write("cluster_grazing"));
+  Hierarchy h(scene);
+  ClusterTree t(scene, h);
+  REQUIRE(scene.patches[0].normal.x > 0.99);
+  auto radiosity = [&](uint32_t s) { return 0.05 + h[s].centroid.y * h[s].centroid.y; };
+  // Light sums of every node: m = sum A B n, N = sum A B n (y - c)^T
+  std::vector<Vec3> m(t.size(), Vec3(0.0));
+  std::vector<glm::dmat3> N(t.size(), glm::dmat3(0.0));
+  for (uint32_t q = 0; q < t.size(); ++q)
+    for (uint32_t s : t.patches(q)) {
+      const Patch &P = scene.patches[s];
+      const Vec3 an = P.area * radiosity(s) * P.normal;
+      m[q] += an;
+      N[q] += glm::outerProduct(an, t[t.leafOf(s)].center - t[q].center);
+    }
+  // The link scales the far field to the closed form (ClusterLink::scale), so what the pieces
+  // must get right is the light's share: the mean radiosity the kernel weighs
+  for (double z : {0.5, 0.1}) {
+    const Vec3 x(4.3, 0.0, z), nr(0.0, 1.0, 0.0);
+    double light = 0.0, geometry = 0.0;
+    for (uint32_t s = 0; s < scene.patches.size(); ++s) {
+      const Patch &P = scene.patches[s];
+      const Vec3 r = x - h[s].centroid;
+      const double d2 = glm::dot(r, r);
+      if (!(glm::dot(P.normal, r) > 0.0)) continue;  // the light, facing away
+      const double f = P.area * glm::dot(P.normal, r) * glm::dot(nr, -r) / (kPi * d2 * d2);
+      light += radiosity(s) * f, geometry += f;
+    }
+    const double truth = light / geometry;
+    double first = 0.0, firstF = 0.0, center = 0.0, centerF = 0.0;
+    int pieces = 0;
+    forEachSourcePiece(t, ClusterTree::root(), x, nr, [&](uint32_t q, const PieceKernel &K) {
+      first += K.sum(m[q], N[q]), firstF += pieceFormFactor(t, q, K);
+      center += K.k * glm::dot(K.u, m[q]), centerF += K.k * glm::dot(K.u, t[q].areaNormal);
+      ++pieces;
+    });
+    const double e1 = test::relDiff(first / firstF, truth),
+                 e0 = test::relDiff(center / centerF, truth);
+    MESSAGE("z " << z << ": " << pieces << " pieces, mean radiosity off by " << e1
+                 << " to first order, " << e0 << " from the centers");
+    CHECK(pieces >= 4);
+    CHECK(e1 < 1e-3);
+    CHECK(e1 < 0.05 * e0);
+  }
 }
 
 TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
@@ -396,6 +471,38 @@ TEST_CASE("clusters: the exact solve and shooting solve the same operator as the
   ShootingSolver::solve(shoot, so);
   CHECK(shoot.clusterLinks().size() == gather.clusterLinks().size());
   CHECK(patchDifference(patchPower(shoot), reference) < 2e-4);
+}
+
+TEST_CASE("clusters: a link whose far field cannot stand for its closed form is split") {
+  // Floor tiles under a row of wall panels whose plane passes within 1e-7 of the tiles'
+  // centroids: from a centroid the panels are edge-on (their far field nearly 0), from the
+  // tiles' quadrature points on one side they are not (the closed form is not), so the
+  // closed form over the far field is unbounded. Such pairs are linked finer instead
+  test::ObjBuilder b;
+  b.material("white", V(0.6));
+  b.material("light", V(0.0), V(20.0));
+  for (int i = 0; i < 4; ++i)  // tiles facing up, centroids at x = 0
+    b.rect("white", V(-0.25, 0.0, 0.5 * i), V(0, 0, 0.5), V(0.5, 0, 0));
+  for (int j = 0; j < 8; ++j)  // panels facing +x, 6 m up, in the plane x = -1e-7
+    b.rect("white", V(-1e-7, 6.0, 0.25 * j), V(0, 0.5, 0), V(0, 0, 0.25));
+  b.rect("light", V(3.0, 7.0, 0.5), V(0.5, 0, 0), V(0, 0, 0.5));       // facing down
+  b.rect("white", V(-4.0, -1.0, -4.0), V(10.0, 0, 0), V(0, 0, 10.0));  // a floor below, lit
+  Scene scene = loadScene(b.write("cluster_edge_on"));
+  SolverOptions o = roomOptions(true);
+  o.eps = 2e-3;
+  SolverOptions op = o;
+  op.clusters = false;
+  Solver clustered(scene, o), pairwise(scene, op);
+  clustered.solve();
+  pairwise.solve();
+  float lo = 1.0f, hi = 1.0f;
+  for (const ClusterLink &l : clustered.clusterLinks())
+    lo = std::min(lo, l.scale), hi = std::max(hi, l.scale);
+  MESSAGE(clustered.clusterLinks().size() << " cluster links, scales " << lo << " .. " << hi);
+  CHECK(lo >= 0.5f);
+  CHECK(hi <= 2.0f);
+  const std::vector<double> a = patchPower(clustered), c = patchPower(pairwise);
+  for (uint32_t p = 0; p < 4; ++p) CHECK(test::relDiff(a[p], c[p]) < 1e-2);
 }
 
 TEST_CASE("clusters: a furnace stays exact") {

@@ -68,6 +68,8 @@ ClusterTree::ClusterTree(const Scene &scene, const Hierarchy &h) {
   leafOf_.assign(n, kInvalidId);
   nodes_.reserve(n > 0 ? 2 * size_t(n) - 1 : 0);
   second_.reserve(nodes_.capacity());
+  first_.reserve(nodes_.capacity());
+  reach_.reserve(nodes_.capacity());
   PatchMoments moments;
   moments.second.resize(n);
   moments.centroid.resize(n);
@@ -94,12 +96,17 @@ uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, const PatchM
     }
     node.center = node.area > 0.0 ? node.center / node.area : node.bounds.center();
     node.radius = 0.5 * node.bounds.extent();
+    reach_.push_back(node.radius + glm::length(node.center - node.bounds.center()));
     // Parallel axes: each patch's moment about its centroid, moved to the node's center
     second_.emplace_back(0.0);
+    first_.emplace_back(0.0);
     for (uint32_t k = first; k < first + count; ++k) {
       const uint32_t p = order_[k];
       const Vec3 d = moments.centroid[p] - node.center;
       second_[id] += moments.second[p] + scene.patches[p].area * glm::outerProduct(d, d);
+      // As the pieces see it: each patch at its centroid (h[p].centroid, the node's center)
+      first_[id] += scene.patches[p].area *
+                    glm::outerProduct(scene.patches[p].normal, h[p].centroid - node.center);
     }
     // Normal cone about the mean normal (none when the normals cancel out)
     for (uint32_t k = first; k < first + count; ++k)
@@ -168,11 +175,11 @@ double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t sourc
     const double d2 = glm::dot(d, d);
     // One normal (a patch, or patches facing the same way): the far field is exact to first
     // order, and to second through the node's second moment where the kernel is smooth on it
-    const bool oneNormal = Q.coneCos >= 1.0 - 1e-9;
+    const bool oneNormal = Q.oneNormal();
     if (oneNormal) {
       const Vec3 ns = Q.isLeaf() ? scene.patches[tree.patches(q)[0]].normal : Q.coneAxis;
       // The node's points are within `reach` of its center
-      const double reach = Q.radius + glm::length(Q.center - Q.bounds.center());
+      const double reach = tree.reach(q);
       if (reach * reach <= kFarFieldQuadrupole * kFarFieldQuadrupole * d2 &&
           -glm::dot(nr, d) >= reach && glm::dot(ns, d) >= reach) {
         sum += quadrupoleFactor(x, nr, Q.center, Q.area, ns, tree.secondMoment(q));

@@ -22,7 +22,10 @@
 // point is P_S / (pi d_min^2), d_min the distance between the nodes' boxes), so the error of the
 // approximation, at most the transfer itself, is below the error threshold of one element link.
 // Otherwise the receiver node is split down to single patches, then the source; two single
-// patches become a candidate element link, refined by the oracle as before.
+// patches become a candidate element link, refined by the oracle as before. A link is split
+// too where k is far from 1 (Solver::clusterFarFieldHolds): the far field then cannot share
+// out the light (a receiver whose centroid lies in the plane of source patches its quadrature
+// points see from the front).
 #pragma once
 
 #include "core/math.h"
@@ -50,6 +53,8 @@ struct ClusterNode {
   uint32_t first = 0, count = 0;  // its patches: ClusterTree::patches()
   uint32_t parent = kInvalidId;
   bool isLeaf() const { return child[0] == kInvalidId; }
+  // Its patches share one normal (to rounding): the cone's axis
+  bool oneNormal() const { return coneCos >= 1.0 - 1e-9; }
 };
 
 class ClusterTree {
@@ -75,6 +80,12 @@ class ClusterTree {
   // Second moment of a node's patches' area about its center: the integral of
   // (y - c)(y - c)^T
   const glm::dmat3 &secondMoment(uint32_t node) const { return second_[node]; }
+  // First moment of a node's patches' area normals about its center, sum A_s n_s (y_s - c)^T
+  // with y_s the patch centroids (zero for patches of one normal)
+  const glm::dmat3 &firstMoment(uint32_t node) const { return first_[node]; }
+  // How far from its center a node's points may lie: its radius plus the distance from its
+  // center to its box's center
+  double reach(uint32_t node) const { return reach_[node]; }
 
  private:
   // Each patch's second moment of area about its centroid, and that centroid
@@ -88,6 +99,8 @@ class ClusterTree {
   std::vector<uint32_t> order_;     // patches, grouped by node
   std::vector<uint32_t> leafOf_;    // patch -> node
   std::vector<glm::dmat3> second_;  // per node, secondMoment()
+  std::vector<glm::dmat3> first_;   // per node, firstMoment()
+  std::vector<double> reach_;       // per node, reach(); apart, as the descents read it alone
 };
 
 struct ClusterLink {
@@ -123,15 +136,91 @@ inline ConeSide coneSide(const ClusterNode &node, const Vec3 &u) {
   return ConeSide::Mixed;
 }
 
+// The far field of a piece q seen from a receiving point x of normal n_r, to first order about
+// the piece's center c: a patch s at y_s = c + delta sends toward x the fraction
+//   f_s = A_s n_s . g(y_s),  g(y) = (x - y) (-n_r . (x - y)) / (pi |x - y|^4),
+// taken as A_s n_s . (g(c) + J delta) with J the derivative of g at c. Relative to the value
+// at the center, the first-order term of a patch is
+//   -(n_s . delta) / (d n_s . u) - (-n_r . delta) / (d cos_r) + 4 (u . delta) / d,
+// and its second part is as large as the value where a piece is seen at a grazing angle (a
+// wall at the far end of a corridor seen from its floor, whose bright upper half the center
+// alone weighs like its dim lower half: 6% off in the light's mean, 3e-4 to first order,
+// tests/test_cluster.cpp).
+struct PieceKernel {
+  Vec3 u;       // unit direction from c to x, d = |x - c|
+  double k;     // -n_r . u / (pi d^2): g(c) = k u
+  double cosr;  // -n_r . u
+  Vec3 b;       // -n_r - 4 cosr u
+  double g;     // 1 / (pi d^3)
+  // J delta = -g (cosr delta + u (-n_r . delta) - 4 cosr u (u . delta)), so n . J delta is
+  // -g (cosr n . delta + (n . u)(b . delta)).
+  // f_s of a patch of area A, normal n, at delta from the piece's center
+  double patch(double A, const Vec3 &n, const Vec3 &delta) const {
+    const double nu = glm::dot(n, u);
+    return A * (k * nu - g * (cosr * glm::dot(n, delta) + nu * glm::dot(b, delta)));
+  }
+  // The sum of w_s f_s over the piece's patches from its moments m = sum w_s A_s n_s and
+  // N = sum w_s A_s n_s delta_s^T
+  double sum(const Vec3 &m, const glm::dmat3 &N) const {
+    const double tr = N[0][0] + N[1][1] + N[2][2];
+    return k * glm::dot(u, m) - g * (cosr * tr + glm::dot(glm::transpose(N) * u, b));
+  }
+  // For patches of one normal n, N = n D^T with D = sum w_s A_s delta_s, and the sum is
+  // k u . m - flatWeight(n) . D
+  Vec3 flatWeight(const Vec3 &n) const { return g * (cosr * n + glm::dot(n, u) * b); }
+  // sum(m, N) = k u . m + tr(L^T N) with L = gradient(): a patch at delta gets
+  // A n . (k u + L delta)
+  glm::dmat3 gradient() const { return -g * (cosr * glm::dmat3(1.0) + glm::outerProduct(u, b)); }
+};
+
+// What forEachSourcePiece does with node q seen from (c_r, n_r): nothing of it faces c_r
+// (Skip), a piece (K set), or its children instead (Split). A node is split where its normal
+// cone straddles the direction to c_r, or where its box reaches behind the receiver's plane
+// (the receiver's cosine is linear in the position only in front of it: the first-order term
+// is then exact in it).
+enum class PieceStep { Skip, Piece, Split };
+inline PieceStep pieceStep(const ClusterTree &tree, uint32_t q, const Vec3 &cr, const Vec3 &nr,
+                           PieceKernel &K) {
+  const ClusterNode &Q = tree[q];
+  const Vec3 d = cr - Q.center;
+  const double d2 = glm::dot(d, d);
+  if (!(d2 > 0.0)) return PieceStep::Skip;
+  const double dist = std::sqrt(d2), rdist = 1.0 / dist;
+  const Vec3 u = d * rdist;
+  const double cosr = -glm::dot(nr, u);
+  if (!(cosr > 0.0)) return PieceStep::Skip;
+  if (Q.isLeaf()) {
+    if (!(glm::dot(Q.coneAxis, u) > 0.0)) return PieceStep::Skip;
+  } else {
+    const ConeSide side = coneSide(Q, u);
+    if (side == ConeSide::Away) return PieceStep::Skip;
+    if (side == ConeSide::Mixed) return PieceStep::Split;
+    // A node whose points may reach the receiver's plane (|delta| >= d cos_r), as a wall
+    // standing on a floor does, is split if its box reaches behind that plane
+    const double reach = tree.reach(q);
+    if (!(reach < dist * cosr)) {
+      const Vec3 c = Q.bounds.center(), h = 0.5 * (Q.bounds.hi - Q.bounds.lo);
+      const double front = glm::dot(nr, c - cr) -
+                           (std::abs(nr.x) * h.x + std::abs(nr.y) * h.y + std::abs(nr.z) * h.z);
+      if (front < -1e-9 * reach) return PieceStep::Split;
+    }
+  }
+  const double rd2 = rdist * rdist;
+  K = PieceKernel{u, cosr * rd2 * (1.0 / kPi), cosr, -nr - 4.0 * cosr * u,
+                  rd2 * rdist * (1.0 / kPi)};
+  return PieceStep::Piece;
+}
+
 // The pieces of a source node seen from a receiving point c_r of normal n_r: calls
-// piece(q, u, k) for nodes q that together hold every patch of the source that can face c_r,
-// with u the unit direction from q's center to c_r and k = max(0, -n_r . u) / (pi d^2); every
-// patch s of q faces u (n_s . u > 0). A patch s of a piece gets the
-// far-field factor f_s = k A_s max(0, n_s . u). The pieces start as the source's descendants two
-// levels down (a kernel evaluated at one center underestimates the mean of 1/d^2 over the source
-// by about (radius / d)^2, and pieces of half the radius cut that by four), split further where
-// a node's normal cone straddles u, so that a whole piece's light toward c_r is u . sum A_s B_s
-// n_s: a link costs a few pieces per gather, not one term per patch.
+// piece(q, K) for nodes q that together hold every patch of the source that can face c_r,
+// with K the piece's kernel (PieceKernel: u the unit direction from q's center to c_r); every
+// patch s of q faces u (n_s . u > 0). A patch s of a piece gets the far-field factor
+// max(0, K.patch(A_s, n_s, y_s - c_q)). The pieces start as the source's descendants two
+// levels down (a kernel evaluated at one center underestimates the mean of 1/d^2 over the
+// source by about (radius / d)^2, and pieces of half the radius cut that by four), split
+// further by pieceStep, so that a whole piece's light toward c_r is
+// K.sum(sum A_s B_s n_s, sum A_s B_s n_s delta_s^T): a link costs a few pieces per gather, not
+// one term per patch.
 template <class Fn>
 void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr, const Vec3 &nr,
                         Fn &&piece) {
@@ -151,26 +240,18 @@ void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr
         stack[top++] = C.child[1], stack[top++] = C.child[0];
     }
   }
+  PieceKernel K;
   while (top > 0) {
     const uint32_t q = stack[--top];
-    const ClusterNode &Q = tree[q];
-    const Vec3 d = cr - Q.center;
-    const double d2 = glm::dot(d, d);
-    if (!(d2 > 0.0)) continue;
-    const Vec3 u = d / std::sqrt(d2);
-    const double cosr = -glm::dot(nr, u);
-    if (!(cosr > 0.0)) continue;
-    const double k = cosr / (kPi * d2);
-    if (Q.isLeaf()) {
-      if (glm::dot(Q.coneAxis, u) > 0.0) piece(q, u, k);
-      continue;
+    switch (pieceStep(tree, q, cr, nr, K)) {
+      case PieceStep::Skip:
+        break;
+      case PieceStep::Piece:
+        piece(q, K);
+        break;
+      case PieceStep::Split:
+        stack[top++] = tree[q].child[1], stack[top++] = tree[q].child[0];
     }
-    const ConeSide side = coneSide(Q, u);
-    if (side == ConeSide::Away) continue;
-    if (side == ConeSide::Facing)
-      piece(q, u, k);
-    else
-      stack[top++] = Q.child[1], stack[top++] = Q.child[0];
   }
 }
 
@@ -179,11 +260,12 @@ void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr
 template <class Fn>
 void forEachSourcePatch(const ClusterTree &tree, const Scene &scene, uint32_t sourceNode,
                         const Vec3 &cr, const Vec3 &nr, Fn &&fn) {
-  forEachSourcePiece(tree, sourceNode, cr, nr, [&](uint32_t q, const Vec3 &u, double k) {
+  forEachSourcePiece(tree, sourceNode, cr, nr, [&](uint32_t q, const PieceKernel &K) {
+    const Vec3 &c = tree[q].center;
     for (uint32_t s : tree.patches(q)) {
       const Patch &P = scene.patches[s];
-      const double coss = glm::dot(P.normal, u);
-      if (coss > 0.0) fn(s, k * P.area * coss);
+      const double f = K.patch(P.area, P.normal, tree[tree.leafOf(s)].center - c);
+      if (f > 0.0) fn(s, f);
     }
   });
 }
@@ -206,36 +288,36 @@ inline double sourcePatchFactor(const ClusterTree &tree, const Scene &scene, uin
   // replaced by theirs
   int at = 0;
   if (!tree[source].isLeaf()) at = tree[path[1]].isLeaf() ? 1 : 2;
+  PieceKernel K;
   for (; at < depth; ++at) {
-    const ClusterNode &Q = tree[path[at]];
-    const Vec3 d = cr - Q.center;
-    const double d2 = glm::dot(d, d);
-    if (!(d2 > 0.0)) return 0.0;
-    const Vec3 u = d / std::sqrt(d2);
-    const double cosr = -glm::dot(nr, u);
-    if (!(cosr > 0.0)) return 0.0;
-    const double k = cosr / (kPi * d2);
-    const ConeSide side = Q.isLeaf()
-                              ? (glm::dot(Q.coneAxis, u) > 0.0 ? ConeSide::Facing : ConeSide::Away)
-                              : coneSide(Q, u);
-    if (side == ConeSide::Away) return 0.0;
-    if (side == ConeSide::Facing) {
+    const uint32_t q = path[at];
+    const PieceStep step = pieceStep(tree, q, cr, nr, K);
+    if (step == PieceStep::Skip) return 0.0;
+    if (step == PieceStep::Piece) {
       const Patch &P = scene.patches[s];
-      const double coss = glm::dot(P.normal, u);
-      return coss > 0.0 ? k * P.area * coss : 0.0;
+      const double f = K.patch(P.area, P.normal, tree[tree.leafOf(s)].center - tree[q].center);
+      return f > 0.0 ? f : 0.0;
     }
   }
   return 0.0;
 }
 
+// The sum of the far-field factors f_s of a piece's patches (K.sum of its area moments; the
+// first moment vanishes for patches of one normal)
+inline double pieceFormFactor(const ClusterTree &tree, uint32_t q, const PieceKernel &K) {
+  const ClusterNode &Q = tree[q];
+  const double f =
+      Q.oneNormal() ? K.k * glm::dot(Q.areaNormal, K.u) : K.sum(Q.areaNormal, tree.firstMoment(q));
+  return std::max(0.0, f);
+}
+
 // Sum of the far-field factors f_s of forEachSourcePatch over the whole source, from its
-// pieces alone (a piece's patches all face u, so their sum is k u . sum A_s n_s).
+// pieces alone
 inline double farFieldSum(const ClusterTree &tree, uint32_t source, const Vec3 &cr,
                           const Vec3 &nr) {
   double f = 0.0;
-  forEachSourcePiece(tree, source, cr, nr, [&](uint32_t q, const Vec3 &u, double k) {
-    f += k * glm::dot(tree[q].areaNormal, u);
-  });
+  forEachSourcePiece(tree, source, cr, nr,
+                     [&](uint32_t q, const PieceKernel &K) { f += pieceFormFactor(tree, q, K); });
   return f;
 }
 

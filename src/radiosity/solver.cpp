@@ -10,6 +10,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -220,13 +221,34 @@ size_t Solver::refinePass(bool initial) {
     growArrays();
   };
 
+  // New cluster links, estimated at once: those whose far field cannot stand for the closed
+  // form (clusterFarFieldHolds) and, in later passes, those whose form factor would move a
+  // bright receiver's normalisation are split again, down to element links if need be
+  auto linkAndEstimate = [&](std::vector<std::pair<uint32_t, uint32_t>> refined,
+                             const std::vector<double> &radiosity, const std::vector<double> *bound,
+                             std::vector<ClusterLink> &out) {
+    std::vector<ClusterLink> fresh;
+    while (!refined.empty()) {
+      fresh.clear();
+      linkClusters(std::move(refined), initial, fresh, work);
+      refined.clear();
+      estimateClusterVisibility(fresh, radiosity);
+      for (const ClusterLink &l : fresh) {
+        if (!clusterFarFieldHolds(l) || (bound && normalizationMatters(l, *bound)))
+          refined.push_back({l.receiver, l.source});
+        else
+          out.push_back(l);
+      }
+    }
+  };
+
   if (initial) {
     const auto &patches = scene_->patches;
     if (options_.clusters && clusters_.size() > 1) {
       clusterLinks_.clear();
       clusterWeights_.clear();
-      linkClusters({{ClusterTree::root(), ClusterTree::root()}}, true, clusterLinks_, work);
-      estimateClusterVisibility(clusterLinks_, clusterRadiosity(true));
+      linkAndEstimate({{ClusterTree::root(), ClusterTree::root()}}, clusterRadiosity(true), nullptr,
+                      clusterLinks_);
     } else {
       for (uint32_t r = 0; r < patches.size(); ++r)
         for (uint32_t s = 0; s < patches.size(); ++s)
@@ -251,26 +273,11 @@ size_t Solver::refinePass(bool initial) {
           refined.push_back({l.receiver, l.source});
       }
       splits += refined.size();
-      std::vector<Candidate> roots;
-      // The new links' visibility at once: one with partial visibility whose form factor would
-      // move a bright receiver's normalisation is split again, down to element links if need be
-      std::vector<ClusterLink> fresh;
-      while (!refined.empty()) {
-        fresh.clear();
-        linkClusters(std::move(refined), false, fresh, roots);
-        refined.clear();
-        estimateClusterVisibility(fresh, radiosity);
-        for (const ClusterLink &l : fresh) {
-          if (normalizationMatters(l, bound))
-            refined.push_back({l.receiver, l.source});
-          else
-            next.push_back(l);
-        }
-      }
+      // Cluster links go to `next`, element-link candidates after the resolved ones in `work`
+      linkAndEstimate(std::move(refined), radiosity, &bound, next);
       // Again the visibility of links whose sources' radiosities moved out of proportion with
       // those their visibility was drawn by (the first pass draws by a guess)
       estimateClusterVisibility(next, radiosity);
-      work.insert(work.end(), roots.begin(), roots.end());
       clusterLinks_.swap(next);
     }
   }
@@ -429,8 +436,10 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
   // its pieces and the tree's depth, not one term per patch.
   constexpr int kPairs = 16;
   const auto &patches = scene_->patches;
-  // sum A_s B_s n_s (luminance) of every node: a piece's light toward u is u . that
+  // sum A_s B_s n_s (luminance) of every node and its first moment about the node's center: a
+  // piece's light toward a point is K.sum of those (PieceKernel)
   std::vector<Vec3> moment(clusters_.size(), Vec3(0.0));
+  std::vector<glm::dmat3> first(clusters_.size(), glm::dmat3(0.0));
   for (uint32_t id = uint32_t(clusters_.size()); id-- > 0;) {
     const ClusterNode &n = clusters_[id];
     if (n.isLeaf()) {
@@ -438,6 +447,8 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       moment[id] = patches[p].area * radiosity[p] * patches[p].normal;
     } else {
       moment[id] = moment[n.child[0]] + moment[n.child[1]];
+      for (uint32_t c : n.child)
+        first[id] += first[c] + glm::outerProduct(moment[c], clusters_[c].center - n.center);
     }
   }
   // Links drawn by earlier radiosities keep their visibility where the source's radiosities
@@ -508,10 +519,10 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       pieces.clear();
       double power = 0.0, geometry = 0.0;
       forEachSourcePiece(clusters_, l.source, hierarchy_[pr].centroid, R.normal,
-                         [&](uint32_t q, const Vec3 &u, double k) {
-                           power += k * std::max(0.0, glm::dot(moment[q], u));
-                           geometry += k * glm::dot(clusters_[q].areaNormal, u);
-                           pieces.push_back({q, u, power, geometry});
+                         [&](uint32_t q, const PieceKernel &K) {
+                           power += std::max(0.0, K.sum(moment[q], first[q]));
+                           geometry += pieceFormFactor(clusters_, q, K);
+                           pieces.push_back({q, K.u, power, geometry});
                          });
       if (!(geometry > 0.0)) {
         l.visibility = l.geometricVisibility = 1.0f;
@@ -548,6 +559,13 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
     visibilityDraws += draws;
   });
   stats_.clusterVisibilityDraws += visibilityDraws.load();
+}
+
+bool Solver::clusterFarFieldHolds(const ClusterLink &l) const {
+  // The closed form over the far field's sum: about 1 within the far field's error, but a
+  // receiver whose centroid lies near a source patch's plane, or whose quadrature points
+  // straddle it, can see a source its centroid does not, and the ratio is then unbounded
+  return l.scale >= 1.0f / kClusterScaleRange && l.scale <= kClusterScaleRange;
 }
 
 std::vector<double> Solver::normalizationBound() const {
@@ -608,26 +626,66 @@ std::vector<uint8_t> Solver::proportionalNodes(const std::vector<double> &radios
 
 void Solver::buildClusterIndex() {
   sortByReceiver(clusterLinks_, clusters_.size(), clusterLinkOffset_);
+  // The patches' form-factor sums over their cluster links, to be found by the next gather
+  clusterF_.clear();
 }
 
 void Solver::gatherClusters(std::vector<PushedLight> &gathered) {
   if (clusterLinks_.empty()) return;
   const auto &patches = scene_->patches;
-  // sum A_s B_s n_s over every node, one vector per channel: a whole piece sends u . that
-  // toward a receiver in direction u (cluster.h)
+  // Per node the sums m = A_s B_s n_s (columns R, G, B) and, per channel, the first moment
+  // N = sum A_s B_s n_s delta_s^T about the node's center: a whole piece sends K.sum(m, N)
+  // toward a receiver (PieceKernel). For a node of one normal n, m = n S^T and N = n D^T with
+  // S = sum A_s B_s and D = sum A_s B_s delta_s, which is all such a node keeps
   const uint32_t nodes = uint32_t(clusters_.size());
-  std::vector<glm::dmat3> moment(nodes, glm::dmat3(0.0));  // columns: R, G, B
-  for (uint32_t id = nodes; id-- > 0;) {
+  struct FlatLight {
+    RGB S{0.0};
+    std::array<Vec3, 3> D{Vec3(0.0), Vec3(0.0), Vec3(0.0)};
+  };
+  struct MixedLight {
+    glm::dmat3 m{0.0};
+    std::array<glm::dmat3, 3> N{glm::dmat3(0.0), glm::dmat3(0.0), glm::dmat3(0.0)};
+  };
+  std::vector<FlatLight> flat(nodes);
+  std::vector<MixedLight> mixed(nodes);
+  auto oneNormal = [&](uint32_t id) { return clusters_[id].oneNormal(); };
+  auto momentOf = [&](uint32_t id) {
+    if (!oneNormal(id)) return mixed[id].m;
+    const Vec3 &n = clusters_[id].coneAxis;
+    return glm::dmat3(n * flat[id].S.r, n * flat[id].S.g, n * flat[id].S.b);
+  };
+  for (uint32_t id = nodes; id-- > 0;) {  // children before their parents
     const ClusterNode &n = clusters_[id];
     if (n.isLeaf()) {
       const uint32_t p = clusters_.patches(id)[0];
-      const Vec3 an = patches[p].area * patches[p].normal;
-      moment[id] = glm::dmat3(an * B_[p].r, an * B_[p].g, an * B_[p].b);
+      flat[id].S = patches[p].area * B_[p];
+      continue;
+    }
+    if (oneNormal(id)) {
+      FlatLight &L = flat[id];
+      for (uint32_t c : n.child) {
+        const FlatLight &C = flat[c];
+        const Vec3 dc = clusters_[c].center - n.center;
+        L.S += C.S;
+        for (int ch = 0; ch < 3; ++ch) L.D[ch] += C.D[ch] + C.S[ch] * dc;
+      }
     } else {
-      moment[id] = moment[n.child[0]] + moment[n.child[1]];
+      MixedLight &L = mixed[id];
+      for (uint32_t c : n.child) {
+        const glm::dmat3 mc = momentOf(c);
+        const Vec3 dc = clusters_[c].center - n.center;
+        L.m += mc;
+        for (int ch = 0; ch < 3; ++ch)
+          L.N[ch] += (oneNormal(c) ? glm::outerProduct(clusters_[c].coneAxis, flat[c].D[ch])
+                                   : mixed[c].N[ch]) +
+                     glm::outerProduct(mc[ch], dc);
+      }
     }
   }
-  // Each root patch gathers on the cluster links of its single-patch node
+  // Each root patch gathers on the cluster links of its single-patch node, and sums their
+  // form factors once after they change (clusterFormFactor, through the same pieces)
+  const bool formFactors = clusterF_.empty();
+  if (formFactors) clusterF_.assign(patches.size(), 0.0);
   tbb::parallel_for(
       tbb::blocked_range<uint32_t>(0, uint32_t(patches.size()), 16), [&](const auto &range) {
         for (uint32_t p = range.begin(); p != range.end(); ++p) {
@@ -640,13 +698,29 @@ void Solver::gatherClusters(std::vector<PushedLight> &gathered) {
             RGB h(0.0);
             double f = 0.0;
             forEachSourcePiece(clusters_, l.source, hierarchy_[p].centroid, patches[p].normal,
-                               [&](uint32_t q, const Vec3 &u, double w) {
-                                 h += w * RGB(glm::transpose(moment[q]) * u);
-                                 f += w * glm::dot(clusters_[q].areaNormal, u);
+                               [&](uint32_t q, const PieceKernel &K) {
+                                 if (formFactors) f += pieceFormFactor(clusters_, q, K);
+                                 if (oneNormal(q)) {
+                                   // k u . m - w . D with m = n S^T, N = n D^T
+                                   // (PieceKernel::flatWeight)
+                                   const Vec3 &n = clusters_[q].coneAxis;
+                                   const FlatLight &L = flat[q];
+                                   const double nu = glm::dot(n, K.u), ku = K.k * nu;
+                                   const Vec3 w = K.g * (K.cosr * n + nu * K.b);
+                                   h += RGB(std::max(0.0, ku * L.S.r - glm::dot(w, L.D[0])),
+                                            std::max(0.0, ku * L.S.g - glm::dot(w, L.D[1])),
+                                            std::max(0.0, ku * L.S.b - glm::dot(w, L.D[2])));
+                                 } else {
+                                   const MixedLight &L = mixed[q];
+                                   h += RGB(std::max(0.0, K.sum(L.m[0], L.N[0])),
+                                            std::max(0.0, K.sum(L.m[1], L.N[1])),
+                                            std::max(0.0, K.sum(L.m[2], L.N[2])));
+                                 }
                                });
             H += l.factor() * h, F += l.geometricFactor() * f;
           }
-          gathered[p].H += H, gathered[p].F += F;
+          if (formFactors) clusterF_[p] = F;
+          gathered[p].H += H, gathered[p].F += clusterF_[p];
           H_[p] += H;
         }
       });
@@ -889,21 +963,29 @@ void Solver::computeEnergy() {
   }
   // A cluster link carries A_r F(r <- s) / A_s of each source patch's light (cluster.h): with
   // the transfer's factor, so that what the sources send adds up to what the receivers gather.
-  // Patch s of a piece q gets A_r V k k_q (n_s . u_q), so the pieces collect A_r V k k_q u_q and
-  // each patch takes its normal's share of what its node and the node's ancestors collected.
+  // Patch s at delta from the center of a piece q gets A_r V k n_s . (k_q u_q + L_q delta)
+  // (PieceKernel), so the pieces collect A_r V k k_q u_q and A_r V k L_q, and each patch takes
+  // its normal's share of what its node and the node's ancestors collected, moved to its center.
   if (!clusterLinks_.empty()) {
     std::vector<Vec3> collected(clusters_.size(), Vec3(0.0));
+    std::vector<glm::dmat3> slope(clusters_.size(), glm::dmat3(0.0));
     for (const ClusterLink &l : clusterLinks_) {
       const uint32_t r = clusters_.patches(l.receiver)[0];
       const Patch &R = scene_->patches[r];
       const double scale = R.area * l.factor();
-      forEachSourcePiece(
-          clusters_, l.source, hierarchy_[r].centroid, R.normal,
-          [&](uint32_t q, const Vec3 &u, double k) { collected[q] += scale * k * u; });
+      forEachSourcePiece(clusters_, l.source, hierarchy_[r].centroid, R.normal,
+                         [&](uint32_t q, const PieceKernel &K) {
+                           collected[q] += scale * K.k * K.u;
+                           slope[q] += scale * K.gradient();
+                         });
     }
     for (uint32_t q = 0; q < clusters_.size(); ++q) {  // parents before their children
       const ClusterNode &node = clusters_[q];
-      if (node.parent != kInvalidId) collected[q] += collected[node.parent];
+      if (node.parent != kInvalidId) {
+        const uint32_t p = node.parent;
+        collected[q] += collected[p] + slope[p] * (node.center - clusters_[p].center);
+        slope[q] += slope[p];
+      }
       if (node.isLeaf()) {
         const uint32_t s = clusters_.patches(q)[0];
         carried[s] += std::max(0.0, glm::dot(scene_->patches[s].normal, collected[q]));
@@ -979,9 +1061,14 @@ double Solver::gatherScale(uint32_t id) const {
       f += double(links_[k].F) * links_[k].factorAt(d);
   }
   // The cluster links of its patch, as gatherClusters() counts them
+  // The cluster links of its patch, as gatherClusters() counts them
   const uint32_t p = hierarchy_[id].patch;
-  for (uint32_t k = clusterLinkBegin(p); k < clusterLinkEnd(p); ++k)
-    f += clusterFormFactor(clusterLinks_[k]);
+  if (!clusterF_.empty()) {
+    f += clusterF_[p];
+  } else {
+    for (uint32_t k = clusterLinkBegin(p); k < clusterLinkEnd(p); ++k)
+      f += clusterFormFactor(clusterLinks_[k]);
+  }
   return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
 }
 
@@ -989,8 +1076,9 @@ size_t Solver::memoryBytes() const {
   size_t perElement = 3 * sizeof(RGB) + 2 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t);
   return hierarchy_.memoryBytes() + links_.capacity() * sizeof(Link) +
          clusterLinks_.capacity() * sizeof(ClusterLink) +
-         clusters_.size() * (sizeof(ClusterNode) + sizeof(glm::dmat3) + 2 * sizeof(uint32_t)) +
-         hierarchy_.size() * perElement;
+         clusters_.size() * (sizeof(ClusterNode) + 2 * sizeof(glm::dmat3) + sizeof(double) +
+                             2 * sizeof(uint32_t)) +
+         clusterF_.capacity() * sizeof(double) + hierarchy_.size() * perElement;
 }
 
 }  // namespace hrad

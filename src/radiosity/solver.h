@@ -291,6 +291,10 @@ class Solver {
   // else 0; and whether a cluster link's form factor, partly occluded, could move such a
   // patch's normalised light by more than the error threshold (it is then split)
   std::vector<double> normalizationBound() const;
+  // Whether a cluster link's scale (closed form over far-field sum, ClusterLink::scale) is
+  // within a factor kClusterScaleRange of 1; it is split otherwise
+  bool clusterFarFieldHolds(const ClusterLink &l) const;
+  static constexpr float kClusterScaleRange = 2.0f;
   bool normalizationMatters(const ClusterLink &l, const std::vector<double> &bound) const;
   void buildClusterIndex();
   // Adds the cluster links' irradiance (and form-factor sums) to the root patches
@@ -321,6 +325,7 @@ class Solver {
   ClusterTree clusters_;
   std::vector<ClusterLink> clusterLinks_;    // by receiver node
   std::vector<uint32_t> clusterLinkOffset_;  // per node, into clusterLinks_
+  std::vector<double> clusterF_;             // per patch, its cluster links' form factors
   // Patch radiosities (luminance) cluster visibilities were drawn by, by generation
   // (ClusterLink::weights)
   std::vector<std::vector<double>> clusterWeights_;
