@@ -702,11 +702,10 @@ void Solver::gatherClusters(std::vector<PushedLight> &gathered) {
                                  if (formFactors) f += pieceFormFactor(clusters_, q, K);
                                  if (oneNormal(q)) {
                                    // k u . m - w . D with m = n S^T, N = n D^T
-                                   // (PieceKernel::flatWeight)
                                    const Vec3 &n = clusters_[q].coneAxis;
                                    const FlatLight &L = flat[q];
-                                   const double nu = glm::dot(n, K.u), ku = K.k * nu;
-                                   const Vec3 w = K.g * (K.cosr * n + nu * K.b);
+                                   const double ku = K.k * glm::dot(n, K.u);
+                                   const Vec3 w = K.flatWeight(n);
                                    h += RGB(std::max(0.0, ku * L.S.r - glm::dot(w, L.D[0])),
                                             std::max(0.0, ku * L.S.g - glm::dot(w, L.D[1])),
                                             std::max(0.0, ku * L.S.b - glm::dot(w, L.D[2])));
