@@ -13,6 +13,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <map>
 
 using namespace hrad;
@@ -594,6 +596,28 @@ TEST_CASE("clusters: saved and loaded with the solution") {
   s.iterateOnly();
   loaded->iterateOnly();
   CHECK(patchPower(s) == patchPower(*loaded));
+
+  // A file of version 3 (cluster links over the far field at the pieces' centers) is refused
+  // if it holds cluster links
+  std::string bytes;
+  {
+    std::ifstream in(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  REQUIRE(bytes.size() > 8);
+  REQUIRE(bytes[8] == char(SolutionFile::kVersion));
+  bytes[8] = char(3);
+  const std::string older = (test::tempDir() / "cluster_saved_v3.hrad").string();
+  {
+    std::ofstream out(older, std::ios::binary);
+    out << bytes;
+  }
+  try {
+    loadSolution(older, scene);
+    FAIL("a version-3 file with cluster links was read");
+  } catch (const Error &e) {
+    CHECK(std::string(e.what()).find("solve the scene again") != std::string::npos);
+  }
 }
 
 TEST_CASE("clusters: scenes whose patches all exchange light form none") {

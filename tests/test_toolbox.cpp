@@ -276,6 +276,11 @@ TEST_CASE("solution file: corrupt, truncated, foreign and newer files are refuse
   std::string older = good;
   older[8] = char(1);  // links without slopes (version 2, without cluster links, is read)
   CHECK(refused(older, "older hrad"));
+  // Version 3 is read when it holds no cluster link (tests/test_cluster.cpp: refused with)
+  REQUIRE(s.clusterLinks().empty());
+  std::string three = good;
+  three[8] = char(3);
+  CHECK(!refused(three, nullptr));
   CHECK(refused(good + "x", "unexpected bytes"));
 
   // A scene whose patches changed

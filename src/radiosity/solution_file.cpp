@@ -377,6 +377,12 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
         if (!(l.scale >= 0.0f && std::isfinite(l.scale)))
           r.fail("a cluster link's kernel scale is not a finite non-negative number");
       }
+      // Version 3 cluster links scaled the far field taken at their pieces' centers: with
+      // this hrad's first-order pieces their form factors would not sum to the closed form
+      if (version == 3 && !c->clusterLinks.empty())
+        fail(
+            "solution file format version 3 was written by an older hrad whose cluster links "
+            "take another far field: solve the scene again");
     }
     r.end();
   }

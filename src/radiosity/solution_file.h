@@ -56,7 +56,8 @@ void makeConsistent(Solver &solver);
 
 class SolutionFile {
  public:
-  static constexpr uint32_t kVersion = 3;
+  // 4: cluster links' kernel scales over the far field to first order over each piece
+  static constexpr uint32_t kVersion = 4;
   static std::string encode(const Solver &solver);
   // Checks the whole file; throws hrad::Error naming `path` on any problem.
   struct Contents;
