@@ -1059,8 +1059,8 @@ double Solver::gatherScale(uint32_t id) const {
     for (uint32_t k = linkOffset_[a]; k < linkOffset_[a + 1]; ++k)
       f += double(links_[k].F) * links_[k].factorAt(d);
   }
-  // The cluster links of its patch, as gatherClusters() counts them
-  // The cluster links of its patch, as gatherClusters() counts them
+  // The cluster links of its patch, as gatherClusters() counts them (found there once per change
+  // of the links; before that gather, link by link)
   const uint32_t p = hierarchy_[id].patch;
   if (!clusterF_.empty()) {
     f += clusterF_[p];
