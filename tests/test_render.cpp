@@ -615,6 +615,60 @@ TEST_CASE("render: identical across runs and across 1 and 2 threads") {
   CHECK(a == c);
 }
 
+TEST_CASE("render: penumbrae take more shadow rays, and only penumbrae") {
+  // A black plate halfway between the light and the floor casts a shadow with wide penumbrae
+  test::ObjBuilder b;
+  b.material("floor", glm::dvec3(0.5));
+  b.material("light", glm::dvec3(0.0), glm::dvec3(1.0));
+  b.material("plate", glm::dvec3(0.0));
+  b.rect("floor", glm::dvec3(0, 0, 0), glm::dvec3(0, 0, 10), glm::dvec3(10, 0, 0));
+  b.rect("light", glm::dvec3(4, 1, 4.5), glm::dvec3(2, 0, 0), glm::dvec3(0, 0, 1));
+  b.rect("plate", glm::dvec3(4.7, 0.5, 4.7), glm::dvec3(0, 0, 0.6), glm::dvec3(0.6, 0, 0));
+  Scene scene = loadScene(b.write("render_penumbra"));
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  Camera cam;
+  cam.eye = Vec3(5.0, 3.0, 3.0);
+  cam.target = Vec3(5.0, 0.0, 5.0);
+  cam.vfovDeg = 60.0;
+  auto render = [&](int shadowRays, int penumbraRays, uint64_t &rays) {
+    RenderOptions o;
+    o.progress = false;
+    o.shadowRays = shadowRays;
+    o.penumbraRays = penumbraRays;
+    RenderStats stats;
+    Image img = Renderer(solver, o).render(PinholeCamera(cam, 48, 48), &stats);
+    rays = stats.rays;
+    return img;
+  };
+  uint64_t raysRef = 0, raysPlain = 0, raysAdaptive = 0, raysUniform = 0;
+  // The gather rays are drawn alike in all four: the images differ by their direct light only
+  const Image ref = render(1024, 0, raysRef);
+  const Image plain = render(16, 0, raysPlain);
+  const Image adaptive = render(16, 64, raysAdaptive);
+  const Image uniform = render(64, 0, raysUniform);
+  auto rms = [&](const Image &img) {
+    double sum = 0.0;
+    for (size_t i = 0; i < img.rgb.size(); ++i)
+      sum += (img.rgb[i] - ref.rgb[i]) * (img.rgb[i] - ref.rgb[i]);
+    return std::sqrt(sum / double(img.rgb.size()));
+  };
+  size_t same = 0, changed = 0;
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 48; ++x) (adaptive.pixel(x, y) == plain.pixel(x, y) ? same : changed)++;
+  CAPTURE(same);
+  CAPTURE(changed);
+  CHECK(changed > 48u);   // the penumbrae
+  CHECK(same > changed);  // lit and shadowed pixels keep their 16 rays, bit for bit
+  CAPTURE(rms(plain));
+  CAPTURE(rms(adaptive));
+  CAPTURE(rms(uniform));
+  CHECK(rms(adaptive) < 0.6 * rms(plain));
+  CHECK(rms(adaptive) < 1.3 * rms(uniform));
+  CHECK(raysAdaptive > raysPlain);
+  CHECK(raysAdaptive - raysPlain < (raysUniform - raysPlain) / 2);
+}
+
 TEST_CASE("render: back faces and misses are black; bad options throw") {
   Scene scene = loadScene(floorUnderLight(0.5, 2.0, 1.0, 1.0));
   Solver solver(scene, SolverOptions{});
@@ -629,6 +683,9 @@ TEST_CASE("render: back faces and misses are black; bad options throw") {
   // The light seen from below shows Ke (it does not reflect)
   CHECK(r.trace(Ray{Vec3(5, 0.5, 5), Vec3(0, 1, 0)}).radiance.r == doctest::Approx(1.0));
   o.spp = -1;
+  CHECK_THROWS_AS(Renderer(solver, o), Error);
+  o.spp = 0;
+  o.penumbraRays = -1;
   CHECK_THROWS_AS(Renderer(solver, o), Error);
   CHECK_THROWS_AS(parseRenderMode("phong"), Error);
 }

@@ -33,7 +33,7 @@ struct RenderCommand {
   std::optional<double> exposure;
   CameraArgs camera;
   bool autoExposure = false, half = false;
-  int gatherRays = 16, shadowRays = 16, filterRadius = 2;
+  int gatherRays = 16, shadowRays = 16, penumbraRays = 64, filterRadius = 2;
   SolveArgs solve;
 };
 
@@ -64,6 +64,7 @@ void writeRenderStats(const std::string &path, const RenderCommand &c, const Sol
                 {"spp", rs.spp},
                 {"gather_rays", ro.gatherRays},
                 {"shadow_rays", ro.shadowRays},
+                {"penumbra_rays", ro.penumbraRays},
                 {"filter_radius", ro.filterRadius},
                 {"mean_radiance", {mean.r, mean.g, mean.b}}};
   j["outputs"] = c.outputs;
@@ -120,6 +121,7 @@ void runRender(const RenderCommand &c, int &exitCode) {
   ro.spp = c.spp ? *c.spp : scene.render.spp.value_or(0);
   ro.gatherRays = c.gatherRays;
   ro.shadowRays = c.shadowRays;
+  ro.penumbraRays = c.penumbraRays;
   ro.filterRadius = c.filterRadius;
   bool falseColour = !c.falseColor.empty();
   ro.irradianceLayer = wantIrr || falseColour;
@@ -260,6 +262,11 @@ void addRenderCommand(CLI::App &app, int &exitCode) {
                    "gather mode: shadow rays per pixel per emitter (default 16; more: smoother "
                    "penumbrae, slower)")
       ->check(CLI::Range(1, 65536));
+  render
+      ->add_option("--penumbra-rays", rc->penumbraRays,
+                   "gather mode: shadow rays in all per pixel per emitter where the first ones "
+                   "find a penumbra (default 64; 0: no more than --shadow-rays)")
+      ->check(CLI::Range(0, 65536));
   render
       ->add_option("--filter-radius", rc->filterRadius,
                    "gather mode: average the indirect light over (2r+1)^2 pixels of the same "

@@ -107,9 +107,10 @@ Renderer::Renderer(const Solver &solver, const RenderOptions &options)
     throw Error(FileLoc{solver.scene().path},
                 "samples per pixel must be in [1, 65536], got " + std::to_string(options_.spp));
   if (options_.gatherRays < 1 || options_.gatherRays > 1 << 16 || options_.shadowRays < 1 ||
-      options_.shadowRays > 1 << 16)
+      options_.shadowRays > 1 << 16 || options_.penumbraRays < 0 || options_.penumbraRays > 1 << 16)
     throw Error(FileLoc{solver.scene().path},
-                "gather and shadow rays per pixel must be in [1, 65536]");
+                "gather and shadow rays per pixel must be in [1, 65536], penumbra rays in [0, "
+                "65536]");
   if (options_.filterRadius < 0 || options_.filterRadius > 16)
     throw Error(FileLoc{solver.scene().path},
                 "the indirect filter radius must be in [0, 16] pixels");
@@ -234,7 +235,7 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, R
     while (g < k && !(hits[g].front && hits[g].patch == hits[k].patch)) ++g;
     group[size_t(k)] = g < k ? group[size_t(g)] : uint32_t(groups++);
   }
-  const int S = options_.shadowRays;
+  const int S = options_.shadowRays, Sp = options_.penumbraRays;
   const double eps = vis.epsilon();
   kernel.resize(size_t(count));
   for (size_t e = 0; e < emitters_.size(); ++e) {
@@ -253,8 +254,16 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, R
     uint64_t h = hashIds(seed, e, 1);
     uint32_t s0 = uint32_t(h), s1 = uint32_t(h >> 32);
     shuffle(perm, S, hashIds(seed, e, 2));
-    for (int j = 0; j < S; ++j) {
-      int k = int(perm[size_t(j)] % uint32_t(count));
+    // A penumbra (the first S rays of the pixel both clear and blocked) takes more rays: the
+    // sequence goes on to Sp points, which with the first S are stratified over the emitter
+    int open = 0, blocked = 0, total = S;
+    for (int j = 0;; ++j) {
+      if (j == total) {
+        if (total != S || !(open > 0 && blocked > 0) || Sp <= S) break;
+        total = Sp;
+        shuffle(perm, Sp - S, hashIds(seed, e, 5));
+      }
+      int k = int(perm[size_t(j < S ? j : j - S)] % uint32_t(count));
       if (!(kernel[size_t(k)] > 0.0)) continue;
       Vec3 y = em.samplePoint(radicalInverse2(uint32_t(j), s0), sobol2(uint32_t(j), s1));
       Vec3 d = y - hits[k].p;
@@ -266,7 +275,12 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, R
       // Both ends lifted off their planes by the ray epsilon, so that a grazing segment (a
       // point near a corner to an emitter on the adjacent wall) does not hit either plane
       Vec3 from = hits[k].p + eps * hits[k].n, to = y + eps * P.normal;
-      if (vis.visible(from, to)) sumWV[group[size_t(k)]] += w;
+      if (vis.visible(from, to)) {
+        sumWV[group[size_t(k)]] += w;
+        ++open;
+      } else {
+        ++blocked;
+      }
     }
     // A patch without an informative ray (all its targets behind it) takes the pixel's fraction
     double allW = 0.0, allWV = 0.0;

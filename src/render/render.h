@@ -12,7 +12,8 @@
 //           direct   = sum over emitting patches of E * F(x -> patch) * (visible fraction), F the
 //                      closed-form point-to-polygon kernel and the fraction from shadow rays to
 //                      stratified points on the emitter (crisp soft shadows, independent of the
-//                      mesh; exact where the emitter is fully visible),
+//                      mesh; exact where the emitter is fully visible), with more rays where the
+//                      first ones find a penumbra (penumbraRays),
 //           indirect = pi * mean radiance of cosine-weighted gather rays, each seeing the smooth
 //                      radiosity minus emission (B - E) / pi at its hit (black on back faces).
 //           An emitter seen directly thus shows its full B = E + rho H.
@@ -52,6 +53,11 @@ struct RenderOptions {
   // Gather mode: shadow rays per pixel to each emitter, >= 1; typical 16..64. Higher: smoother
   // penumbrae, slower; fully lit and fully shadowed pixels are exact with any count.
   int shadowRays = 16;
+  // Gather mode: where the first shadowRays rays of a pixel to an emitter are both clear and
+  // blocked (a penumbra), the pixel casts rays up to this many in all, continuing the same
+  // stratified sequence; 0 (or no more than shadowRays) casts none extra. Penumbrae are where
+  // the visible fraction is noisy; lit and shadowed pixels keep their shadowRays.
+  int penumbraRays = 64;
   // Gather mode: the indirect irradiance of a pixel is averaged over the (2r+1)^2 window of
   // pixels that see the same patch (pixels on an edge keep their own). Range 0..16; default 2;
   // 0 disables. Higher: less noise, indirect detail below r pixels is blurred (direct light and
