@@ -486,10 +486,12 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
       const Patch &R = patches[pr];
       auto upTo = [&](size_t j) { return byPower ? pieces[j].power : pieces[j].geometry; };
       hierarchy_.stratified(pr, 0, kPairs, seed, origins);  // the k-th is the k-th alone
+      // The draws rise with k (one per stratum), so the piece holding each is found by one
+      // scan of the cumulative weights for all of them
+      size_t j = 0;
       for (int k = 0; k < kPairs; ++k) {
         const double v =
             (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs * upTo(pieces.size() - 1);
-        size_t j = 0;
         while (j + 1 < pieces.size() && upTo(j) <= v) ++j;
         const double below = j > 0 ? upTo(j - 1) : 0.0, w = upTo(j) - below;
         const double vj = w > 0.0 ? std::clamp((v - below) / w, 0.0, 1.0 - 0x1.0p-53) : 0.0;
