@@ -288,6 +288,57 @@ TEST_CASE("energy report: emitted = absorbed + escaped with a black emitter that
   CHECK(absorbed > 0.3 * emitted);
 }
 
+TEST_CASE("a black ceiling over lit walls: the enclosure normalisation keeps the walls' tops") {
+  // A closed 5 x 4 x 5 room: bright floor, grey walls, black ceiling, a light under the ceiling.
+  // The walls' links to the black ceiling carry no light, but their form factors are part of
+  // the sums an enclosed leaf's irradiance is divided by: left as coarse as their light allows,
+  // they made the walls' top half metre 4.8% too bright.
+  test::ObjBuilder b;
+  b.material("floor", glm::dvec3(0.9));
+  b.material("wall", glm::dvec3(0.5));
+  b.material("ceiling", glm::dvec3(0.0));
+  b.material("light", glm::dvec3(0.0), glm::dvec3(5.0));
+  b.rect("floor", glm::dvec3(0, 0, 0), glm::dvec3(0, 0, 5), glm::dvec3(5, 0, 0));
+  b.rect("ceiling", glm::dvec3(0, 4, 0), glm::dvec3(5, 0, 0), glm::dvec3(0, 0, 5));
+  b.rect("wall", glm::dvec3(0, 0, 0), glm::dvec3(5, 0, 0), glm::dvec3(0, 4, 0));
+  b.rect("wall", glm::dvec3(5, 0, 0), glm::dvec3(0, 0, 5), glm::dvec3(0, 4, 0));
+  b.rect("wall", glm::dvec3(5, 0, 5), glm::dvec3(-5, 0, 0), glm::dvec3(0, 4, 0));
+  b.rect("wall", glm::dvec3(0, 0, 5), glm::dvec3(0, 0, -5), glm::dvec3(0, 4, 0));
+  b.rect("light", glm::dvec3(2, 3.9, 2), glm::dvec3(1, 0, 0), glm::dvec3(0, 0, 1));
+  Scene scene = loadScene(b.write("black_ceiling"));
+  Solver s(scene, SolverOptions{});
+  s.solve();
+  // The reference: finer, and without the normalisation (its form-factor sums are then only
+  // what they weigh, and shrinking eps makes them exact)
+  SolverOptions fine;
+  fine.eps = 1e-5;
+  fine.normalizeEnclosed = false;
+  Solver ref(scene, fine);
+  ref.solve();
+  // Mean irradiance over a band of the walls, from 64 x 8 points per wall
+  auto band = [&](const Solver &solver, double y0, double y1) {
+    double sum = 0.0;
+    int count = 0;
+    for (uint32_t p = 2; p < 6; ++p) {
+      const Patch &P = scene.patches[p];
+      for (int i = 0; i < 64; ++i)
+        for (int j = 0; j < 8; ++j) {
+          const Vec3 x = P.vertices[0] + (i + 0.5) / 64.0 * (P.vertices[1] - P.vertices[0]) +
+                         Vec3(0.0, y0 + (j + 0.5) / 8.0 * (y1 - y0), 0.0);
+          const uint32_t leaf = solver.hierarchy().findLeaf(p, P.to2D(x));
+          sum += luminance(solver.irradiance(leaf)), ++count;
+        }
+    }
+    return sum / count;
+  };
+  for (auto [y0, y1] : {std::pair{3.5, 4.0}, std::pair{3.0, 3.5}, std::pair{0.0, 1.0}}) {
+    CAPTURE(y0);
+    const double h = band(s, y0, y1), hr = band(ref, y0, y1);
+    MESSAGE("walls from " << y0 << " to " << y1 << ": " << h << ", reference " << hr);
+    CHECK(test::relDiff(h, hr) < 0.01);
+  }
+}
+
 TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped one is split") {
   Scene scene = loadScene(test::sourceDir() + "/scenes/cornell-box/cornell_box.obj");
   Hierarchy h(scene);

@@ -16,10 +16,12 @@
 // `sourceSlope` is the same over the source, from the reciprocal kernel (source points to the
 // receiver polygon): the parts of the source nearer the receiver send it more of their light.
 // The error oracle weighs them by the power they move:
-//   err = rho_r A_r (B_s (kernelSpread + visibilitySpread) + F (Bmax_s - Bmin_s))
+//   err = rho_r A_r (B_f (kernelSpread + visibilitySpread) + F (Bmax_s - Bmin_s))
 // in watts, against eps * (emitted power), with rho_r no less than
-// Solver::kMinErrorReflectance. A link with partial visibility is estimated again on a
-// 3x3 grid of receiver points, since four points cannot integrate a visibility step. The BF-A
+// Solver::kMinErrorReflectance and B_f the source's radiosity, raised where the receiver's
+// enclosed leaves are brighter than twice it (Solver::decide: their light is normalised by the
+// form-factor sums these errors are part of). A link with partial visibility is estimated again on
+// a 3x3 grid of receiver points, since four points cannot integrate a visibility step. The BF-A
 // oracle (Hanrahan, Salzman, Aupperle 1991) uses err = B_s F A_r instead.
 //
 // The estimate is staged so that work the decision does not need is skipped:

@@ -63,12 +63,14 @@ void Solver::growArrays() {
   FleafSum_.resize(n, 0.0), spread_.resize(n, 0.0);
   enclosed_.resize(n, 0);
   raysClosed_.resize(n, -1);
+  enclosedShare_.resize(n, 0.0f), enclosedH_.resize(n, 0.0f);
   // New elements start with their parent's values (what a push would give them)
   for (size_t id = old; id < n; ++id) {
     uint32_t parent = hierarchy_[uint32_t(id)].parent;
     if (parent == kInvalidId) continue;
     B_[id] = B_[parent];
     Hleaf_[id] = Hleaf_[parent];
+    enclosedShare_[id] = enclosedShare_[parent], enclosedH_[id] = enclosedH_[parent];
   }
 }
 
@@ -81,6 +83,12 @@ Solver::Action Solver::decide(const Link &l, RefineReason &why) const {
   const bool canR = r.area > minArea_ * (1.0 + kTie) && r.depth < Hierarchy::kMaxDepth;
   const bool canS = s.area > minArea_ * (1.0 + kTie) && s.depth < Hierarchy::kMaxDepth;
   const double Bs = luminance(B_[l.source]);
+  // The source radiosity a form-factor error is weighed by. An enclosed leaf's gathered light
+  // is divided by its form-factor sum, so an error dF of this link moves its irradiance H by
+  // dF (B_s - H): a dark source (a black ceiling over a lit wall) matters there as much as a
+  // source of radiosity H, however little light it sends. Never less than B_s.
+  const double share = enclosedShare_[l.receiver];
+  const double Bf = Bs + share * std::max(0.0, double(enclosedH_[l.receiver]) - 2.0 * Bs);
   const bool sourceEmits = maxComponent(emission_[s.patch]) > 0.0;
   auto larger = [&](bool preferReceiver) {
     if (canR && (!canS || r.area >= s.area * (1.0 - kTie) ||
@@ -99,8 +107,8 @@ Solver::Action Solver::decide(const Link &l, RefineReason &why) const {
     action = larger(false);
   } else {
     const double rho = errorReflectance(l.receiver);
-    const double eK = rho * r.area * Bs * double(l.kernelSpread);
-    const double eV = rho * r.area * Bs * double(l.visibilitySpread);
+    const double eK = rho * r.area * Bf * double(l.kernelSpread);
+    const double eV = rho * r.area * Bf * double(l.visibilitySpread);
     const double eB = rho * r.area * double(l.F) * spread_[l.source];
     if (eK + eV + eB <= threshold) return Action::Keep;
     if (eV >= eK && eV >= eB) {
@@ -149,8 +157,24 @@ Link makeLink(const C &c, const LinkEstimate &e) {
 }
 }  // namespace
 
+void Solver::normalizationWeights() {
+  const uint32_t n = uint32_t(hierarchy_.size());
+  std::vector<double> area(n, 0.0), H(n, 0.0);  // enclosed leaves' area and A H below each
+  for (uint32_t id = n; id-- > 0;) {            // children have larger ids than their parents
+    const Element &e = hierarchy_[id];
+    if (e.isLeaf() && enclosed_[id] == 1) {
+      area[id] = e.area;
+      H[id] = e.area * std::max(0.0, luminance(Hleaf_[id]));
+    }
+    enclosedShare_[id] = float(std::min(1.0, area[id] / e.area));
+    enclosedH_[id] = area[id] > 0.0 ? float(H[id] / area[id]) : 0.0f;
+    if (e.parent != kInvalidId) area[e.parent] += area[id], H[e.parent] += H[id];
+  }
+}
+
 size_t Solver::refinePass(bool initial) {
   Timer timer;
+  if (!initial) normalizationWeights();
   std::vector<Link> kept;
   std::vector<Candidate> work;
   size_t splits = 0;

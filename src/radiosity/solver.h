@@ -265,6 +265,8 @@ class Solver {
   // Returns the number of links split.
   size_t refinePass(bool initial);
   Action decide(const Link &l, RefineReason &why) const;
+  // Fills enclosedShare_ and enclosedH_ from the leaves' current irradiance and enclosure.
+  void normalizationWeights();
   void buildLinkIndex();
   // Cluster links: from the node pairs in `pairs`, links pairs the rule accepts (new links are
   // appended to `out`, without visibility yet) and splits the others, down to pairs of single
@@ -332,6 +334,9 @@ class Solver {
   std::vector<RGB> B_, H_, Hleaf_;
   std::vector<double> FleafSum_, spread_;
   std::vector<int8_t> enclosed_;  // per leaf: 1 enclosed by front faces (normalised), else 0
+  // Per element, for the error oracle (decide): the area share of its leaves that are enclosed
+  // and their mean irradiance (luminance), as of the last gather (normalizationWeights)
+  std::vector<float> enclosedShare_, enclosedH_;
   // per leaf: 1 if its own rays all hit front faces, 0 if not, -1 untested
   std::vector<int8_t> raysClosed_;
   std::vector<RGB> emission_, reflectance_;  // per patch
