@@ -159,6 +159,7 @@ Link makeLink(const C &c, const LinkEstimate &e) {
 
 void Solver::normalizationWeights() {
   const uint32_t n = uint32_t(hierarchy_.size());
+  enclosedShare_.assign(n, 0.0f), enclosedH_.assign(n, 0.0f);  // (a loaded solution has none)
   std::vector<double> area(n, 0.0), H(n, 0.0);  // enclosed leaves' area and A H below each
   for (uint32_t id = n; id-- > 0;) {            // children have larger ids than their parents
     const Element &e = hierarchy_[id];
