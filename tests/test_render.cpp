@@ -435,6 +435,45 @@ Image renderWith(const Solver &solver, RenderMode mode, const Camera &cam, int w
 
 }  // namespace
 
+TEST_CASE("camera: frameScene looks into a closed room from inside, at an open box from outside") {
+  // Closed: every face looks inwards, so from outside only back faces (black) would show
+  test::ObjBuilder b;
+  b.material("white", glm::dvec3(0.6), glm::dvec3(1.0));
+  test::addClosedBox(b, "white", 2.0, 2);
+  Scene closed = loadScene(b.write("camera_closed_room"));
+  Visibility closedVis(closed);
+  const Camera inside = frameScene(closedVis, closed.bounds, 4.0 / 3.0);
+  CHECK(inside.name == "auto");
+  for (int k = 0; k < 3; ++k) {
+    CHECK(inside.eye[k] > closed.bounds.lo[k]);
+    CHECK(inside.eye[k] < closed.bounds.hi[k]);
+  }
+  PinholeCamera cam(inside, 40, 30);
+  int front = 0;
+  for (int j = 0; j < 30; ++j)
+    for (int i = 0; i < 40; ++i) {
+      const Ray ray = cam.generateRay(i + 0.5, j + 0.5);
+      const RayHit hit = closedVis.intersect(ray.origin, ray.dir);
+      front += hit.hit && hit.frontFace;
+    }
+  CHECK(front == 40 * 30);
+  // Open on one side: seen from outside through the opening. The bundled Cornell box opens
+  // towards -z, away from frameBounds' view; McGuire's towards +z, which that view keeps.
+  Scene open = loadScene(test::sourceDir() + "/scenes/cornell-box/cornell_box.obj");
+  Visibility openVis(open);
+  const Camera opening = frameScene(openVis, open.bounds, 1.0);
+  CHECK(opening.eye.z < open.bounds.lo.z);
+  CHECK(opening.target == open.bounds.center());
+  const std::string mcguire =
+      test::sourceDir() + "/../shared/scenes-wild/cornell-box-mcguire/CornellBox-Original.obj";
+  if (std::filesystem::exists(mcguire)) {
+    Scene other = loadScene(mcguire);
+    Visibility otherVis(other);
+    const Camera kept = frameScene(otherVis, other.bounds, 1.0);
+    CHECK(kept.eye == frameBounds(other.bounds, 1.0).eye);
+  }
+}
+
 TEST_CASE("render: closed furnace box shows Ke / (1 - rho) everywhere, in all modes") {
   const double rho = 0.5, Ke = 1.0;
   Scene scene = loadScene(furnaceBox(rho, Ke));

@@ -35,7 +35,11 @@ Vec3 parseVec3(const std::string &text, const char *option) {
   return v;
 }
 
-PinholeCamera resolveCamera(const CameraArgs &a, const Scene &scene) {
+bool usesAutoCamera(const CameraArgs &a, const Scene &scene) {
+  return a.camera.empty() && !scene.render.camera && scene.cameras.empty();
+}
+
+PinholeCamera resolveCamera(const CameraArgs &a, const Scene &scene, const Visibility *vis) {
   auto find = [&](const std::string &name) {
     if (const Camera *cam = scene.findCamera(name)) return *cam;
     std::string names;
@@ -64,7 +68,10 @@ PinholeCamera resolveCamera(const CameraArgs &a, const Scene &scene) {
   else if (a.height)
     h = *a.height, w = std::max(1, int(std::lround(double(*a.height) * fw / fh)));
 
-  Camera cam = picked ? *picked : frameBounds(scene.bounds, double(w) / double(h));
+  const double aspect = double(w) / double(h);
+  Camera cam =
+      picked ? *picked
+             : (vis ? frameScene(*vis, scene.bounds, aspect) : frameBounds(scene.bounds, aspect));
   if (a.eye) cam.eye = parseVec3(*a.eye, "--eye");
   if (a.target) cam.target = parseVec3(*a.target, "--target");
   if (a.up) cam.up = parseVec3(*a.up, "--up");

@@ -21,10 +21,15 @@ struct CameraArgs {
 void addCameraOptions(CLI::App *cmd, CameraArgs &args);
 
 // The camera by precedence: --camera NAME, the scene's render.camera, its first camera, else a
-// view framing the scene's bounds; then --eye/--target/--up/--fov override its fields. The size:
-// the command line, else the camera's, else the scene's render settings, else 512 x 512 (when
-// only one of width and height is given, the other keeps the fallback's aspect ratio).
-PinholeCamera resolveCamera(const CameraArgs &args, const Scene &scene);
+// view of the scene (frameScene with `vis`, which looks into a closed room from inside; without
+// it frameBounds' view from outside); then --eye/--target/--up/--fov override its fields. The
+// size: the command line, else the camera's, else the scene's render settings, else 512 x 512
+// (when only one of width and height is given, the other keeps the fallback's aspect ratio).
+PinholeCamera resolveCamera(const CameraArgs &args, const Scene &scene,
+                            const Visibility *vis = nullptr);
+// True when neither the command line nor the scene names a camera (resolveCamera then frames
+// the scene itself, and does better once it is given the scene's visibility).
+bool usesAutoCamera(const CameraArgs &args, const Scene &scene);
 
 // "X,Y,Z" as three finite numbers; `option` names the option in the error message.
 Vec3 parseVec3(const std::string &text, const char *option);

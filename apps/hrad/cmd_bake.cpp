@@ -65,6 +65,8 @@ void runBake(const BakeCommand &c, int &exitCode) {
     return;
   }
   const Solver &solver = *solved;
+  if (camera && usesAutoCamera(c.camera, scene))
+    camera = resolveCamera(c.camera, scene, &solver.visibility());
 
   Timer bakeTimer;
   LightMap map = bakeLightMap(solver, bo);

@@ -80,7 +80,7 @@ void runMesh(const MeshCommand &c, int &exitCode) {
             " written to " + c.linksExport);
   }
   if (!c.image.empty()) {
-    PinholeCamera camera = resolveCamera(c.camera, scene);
+    PinholeCamera camera = resolveCamera(c.camera, scene, &solver.visibility());
     DiagImage img = renderDiagnosticView(diag, camera, view, 0.5 * c.lineWidth);
     writePNG(c.image, img.image, ToneMap{});
   }

@@ -144,6 +144,9 @@ void runRender(const RenderCommand &c, int &exitCode) {
   }
   const Solver &solver = *loaded.solver;
   double secondsSolve = solveTimer.seconds();
+  // Checked before the solve; a camera of the scene's own choosing once its surfaces are known
+  if (usesAutoCamera(c.camera, scene))
+    camera = resolveCamera(c.camera, scene, &solver.visibility());
 
   Renderer renderer(solver, ro);
   RenderStats rs;

@@ -11,6 +11,7 @@
 
 #include "core/math.h"
 #include "scene/scene.h"
+#include "visibility/visibility.h"
 
 #include <optional>
 
@@ -52,5 +53,14 @@ class PinholeCamera {
 // fits both fields of view. vfov 40 degrees; aspect = width / height > 0. Width and height are
 // left 0 (the caller's resolution applies). Empty or degenerate bounds use a unit sphere.
 Camera frameBounds(const Bounds3 &bounds, double aspect);
+
+// A camera for a scene that gives none, chosen by what a 32 x 24 grid of its rays meets:
+// frameBounds' view if at least half of the rays that meet a surface meet its front; else the
+// best such of that view turned by 90, 180 and 270 degrees about +y (a box open on one side is
+// seen through the opening); else, when every view from outside sees mostly back faces (a
+// closed room), the view from inside whose rays meet most front faces, of four from a point a
+// tenth of the height above the centre and 0.4 of the width or depth off it, looking across at
+// 60 degrees along +x, -x, +z or -z. Name "auto".
+Camera frameScene(const Visibility &vis, const Bounds3 &bounds, double aspect);
 
 }  // namespace hrad
