@@ -135,6 +135,30 @@ TEST_CASE("--no-clusters links every pair of patches; stats and the CSV count cl
   CHECK(on.csvLinksTotal >= clusterLinks);
 }
 
+TEST_CASE("solve warns, even when quiet, when the energy balance is far off") {
+  // A closed room of reflectance 0.99 with a lamp a hair under the ceiling: the gap between
+  // the lamp's black back and the ceiling loses light the draft mesh cannot account for
+  const std::string dir = (hrad::test::tempDir() / "cli").string();
+  std::filesystem::create_directories(dir);
+  hrad::test::writeFile("cli/bright.mtl",
+                        "newmtl white\nKd 0.99 0.99 0.99\nnewmtl light\nKd 0 0 0\nKe 5 5 5\n");
+  const std::string room =
+      "mtllib bright.mtl\nusemtl white\n"
+      "v 0 0 0\nv 5 0 0\nv 5 0 5\nv 0 0 5\nv 0 4 0\nv 5 4 0\nv 5 4 5\nv 0 4 5\n"
+      "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\nusemtl light\n"
+      "v 2 3.999 2\nv 3 3.999 2\nv 3 3.999 3\nv 2 3.999 3\nf 9 10 11 12\n";
+  const std::string obj = hrad::test::writeFile("cli/bright.obj", room);
+  Run r = runHrad("solve " + obj + " --quiet --quality draft");
+  CHECK(r.exitCode == 0);
+  CHECK(r.output.find("warning: the energy balance is off by") != std::string::npos);
+  CHECK(r.output.find("up to 0.990") != std::string::npos);
+  // The bundled Cornell box balances: no warning
+  Run cb = runHrad("solve " + std::string(HRAD_SOURCE_DIR) +
+                   "/scenes/cornell-box/cornell_box.obj --quiet --quality draft");
+  CHECK(cb.exitCode == 0);
+  CHECK(cb.output.find("energy balance") == std::string::npos);
+}
+
 TEST_CASE("probe reads points and writes irradiance; bad point files name the line") {
   hrad::test::writeFile("cli/s.mtl", kMtl);
   std::string obj = hrad::test::writeFile("cli/s.obj", kScene);

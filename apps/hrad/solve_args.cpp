@@ -5,9 +5,11 @@
 
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <string>
 #include <thread>
 
 namespace hrad::cli {
@@ -110,11 +112,35 @@ std::atomic<bool> *SolveEnvironment::cancel() {
 }
 
 void printSolveSummary(const Solver &s) {
-  if (quiet()) return;
-  const Hierarchy &h = s.hierarchy();
   const SolveStats &st = s.stats();
   const EnergyBalance &e = s.energy();
   double emitted = luminance(e.emitted);
+  // Emitted = absorbed + escaped holds up to the discretisation; far off, the answer is too
+  // (a warning even when quiet: the result files do not show it)
+  const double off = emitted > 0.0 ? luminance(e.emitted - e.absorbed - e.escaped) / emitted : 0.0;
+  if (st.converged && std::abs(off) > kBalanceWarning) {
+    double rho = 0.0;
+    for (uint32_t p = 0; p < s.hierarchy().patchCount(); ++p)
+      rho = std::max(rho, maxComponent(s.reflectance(p)));
+    auto fixed = [](const char *format, double v) {
+      char text[32];
+      std::snprintf(text, sizeof text, format, v);
+      return std::string(text);
+    };
+    std::string message = "the energy balance is off by " + fixed("%.1f", 100.0 * off) +
+                          "% of the emitted power (emitted - absorbed - escaped): the "
+                          "radiosities are that far off too. ";
+    if (rho > 0.95)
+      message += "Reflectances near 1 (here up to " + fixed("%.3f", rho) +
+                 ") multiply the form factors' errors by up to 1/(1 - rho) = " +
+                 fixed("%.0f", 1.0 / (1.0 - rho)) +
+                 ", which a smaller --eps reduces only slowly: check that they are meant";
+    else
+      message += "Check the model (hrad check) or solve with a smaller --eps";
+    logWarning(message);
+  }
+  if (quiet()) return;
+  const Hierarchy &h = s.hierarchy();
   auto pct = [&](const RGB &v) { return emitted > 0.0 ? 100.0 * luminance(v) / emitted : 0.0; };
   std::fprintf(
       stderr,

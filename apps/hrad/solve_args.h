@@ -37,7 +37,10 @@ class SolveEnvironment {
 };
 
 // Prints the one-paragraph solve summary (counts, times, energy balance) on stderr unless quiet.
+// Also warns (even when quiet) when a converged solve's energy balance is off by more than
+// kBalanceWarning of the emitted power.
 void printSolveSummary(const Solver &solver);
+constexpr double kBalanceWarning = 0.01;
 
 // Resolves the options, solves `scene` (Ctrl-C routed through env) and prints the summary.
 // Returns null after an "interrupted" warning when the solve was interrupted: the caller then
