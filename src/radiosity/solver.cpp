@@ -1099,7 +1099,8 @@ double Solver::gatherScale(uint32_t id) const {
 }
 
 size_t Solver::memoryBytes() const {
-  size_t perElement = 3 * sizeof(RGB) + 2 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t);
+  size_t perElement = 3 * sizeof(RGB) + 2 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t) +
+                      2 * sizeof(float);  // enclosedShare_, enclosedH_
   return hierarchy_.memoryBytes() + links_.capacity() * sizeof(Link) +
          clusterLinks_.capacity() * sizeof(ClusterLink) +
          clusters_.size() * (sizeof(ClusterNode) + 2 * sizeof(glm::dmat3) + sizeof(double) +
