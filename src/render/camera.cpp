@@ -69,14 +69,6 @@ Camera frameFrom(const Bounds3 &bounds, double aspect, const Vec3 &dir) {
   return cam;
 }
 
-}  // namespace
-
-Camera frameBounds(const Bounds3 &bounds, double aspect) {
-  return frameFrom(bounds, aspect, Vec3(0.3, 0.4, 1.0));
-}
-
-namespace {
-
 // What a grid of the camera's rays meets: the share of all rays that meet the front of a
 // surface, and the share of those that meet any surface.
 struct Seen {
@@ -101,6 +93,10 @@ Seen look(const Visibility &vis, const Camera &params, double aspect) {
 }
 
 }  // namespace
+
+Camera frameBounds(const Bounds3 &bounds, double aspect) {
+  return frameFrom(bounds, aspect, Vec3(0.3, 0.4, 1.0));
+}
 
 Camera frameScene(const Visibility &vis, const Bounds3 &bounds, double aspect) {
   const Camera framed = frameBounds(bounds, aspect);

@@ -54,13 +54,13 @@ class PinholeCamera {
 // left 0 (the caller's resolution applies). Empty or degenerate bounds use a unit sphere.
 Camera frameBounds(const Bounds3 &bounds, double aspect);
 
-// A camera for a scene that gives none, chosen by what a 32 x 24 grid of its rays meets:
-// frameBounds' view if at least half of the rays that meet a surface meet its front; else the
-// best such of that view turned by 90, 180 and 270 degrees about +y (a box open on one side is
-// seen through the opening); else, when every view from outside sees mostly back faces (a
-// closed room), the view from inside whose rays meet most front faces, of four from a point a
-// tenth of the height above the centre and 0.4 of the width or depth off it, looking across at
-// 60 degrees along +x, -x, +z or -z. Name "auto".
+// A camera for a scene that gives none, chosen by what a grid of its rays meets (24 rows, 32
+// columns at 4:3): frameBounds' view if at least half of the rays that meet a surface meet its
+// front; else the best such of that view turned by 90, 180 and 270 degrees about +y (a box
+// open on one side is seen through the opening); else, when every view from outside sees
+// mostly back faces (a closed room), the view from inside whose rays meet most front faces, of
+// four from a point a tenth of the height above the centre and 0.4 of the width or depth off
+// it, looking across at 60 degrees along +x, -x, +z or -z. Name "auto".
 Camera frameScene(const Visibility &vis, const Bounds3 &bounds, double aspect);
 
 }  // namespace hrad
