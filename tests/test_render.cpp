@@ -708,6 +708,50 @@ TEST_CASE("render: penumbrae take more shadow rays, and only penumbrae") {
   CHECK(raysAdaptive - raysPlain < (raysUniform - raysPlain) / 2);
 }
 
+TEST_CASE("render: the indirect filter smooths pixels on creases as it does inside patches") {
+  Scene scene = loadScene(litRoom());
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  // Looking into a corner: the creases between floor, walls and ceiling cross the image
+  Camera cam;
+  cam.eye = Vec3(0.8, 0.55, 0.8);
+  cam.target = Vec3(0.1, 0.4, 0.1);
+  cam.vfovDeg = 70.0;
+  const PinholeCamera pin(cam, 64, 48);
+  RenderOptions o;
+  o.progress = false;
+  o.elementLayer = true;
+  const Image img = Renderer(solver, o).render(pin);
+  o.gatherRays = 1024;
+  o.filterRadius = 0;
+  const Image ref = Renderer(solver, o).render(pin);
+  // Pixels whose centre's patch differs from a neighbour's are on a crease
+  const Layer &id = *img.findLayer("element");
+  auto patchAt = [&](int x, int y) {
+    const float leaf = id.at(x, y, pin.width(), 0);
+    return leaf < 0.0f ? kInvalidId : solver.hierarchy()[uint32_t(leaf)].patch;
+  };
+  double creaseErr = 0.0, insideErr = 0.0;
+  int crease = 0, inside = 0;
+  for (int y = 1; y + 1 < pin.height(); ++y)
+    for (int x = 1; x + 1 < pin.width(); ++x) {
+      const uint32_t p = patchAt(x, y);
+      const bool edge = patchAt(x - 1, y) != p || patchAt(x + 1, y) != p ||
+                        patchAt(x, y - 1) != p || patchAt(x, y + 1) != p;
+      const double d = img.pixel(x, y).g - ref.pixel(x, y).g;
+      (edge ? creaseErr : insideErr) += d * d;
+      ++(edge ? crease : inside);
+    }
+  REQUIRE(crease > 50);
+  REQUIRE(inside > 1000);
+  creaseErr = std::sqrt(creaseErr / crease), insideErr = std::sqrt(insideErr / inside);
+  MESSAGE("RMS against 1024 gather rays: creases " << creaseErr << ", inside patches "
+                                                   << insideErr);
+  // Half of a crease pixel's window lies on the other patch, and the light changes fastest
+  // there: 2.5 times the error inside patches (3.6 times when crease pixels kept their own)
+  CHECK(creaseErr < 3.0 * insideErr);
+}
+
 TEST_CASE("render: back faces and misses are black; bad options throw") {
   Scene scene = loadScene(floorUnderLight(0.5, 2.0, 1.0, 1.0));
   Solver solver(scene, SolverOptions{});

@@ -190,11 +190,11 @@ struct Renderer::Hit {
 };
 
 void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, RGB &irradiance,
-                     RGB *indirect) const {
+                     IndirectParts *parts) const {
   const Scene &scene = solver_->scene();
   const Visibility &vis = solver_->visibility();
   radiance = irradiance = RGB(0.0);
-  if (indirect) *indirect = RGB(0.0);
+  if (parts) *parts = IndirectParts{};
   int front = 0;
   for (int k = 0; k < count; ++k) front += hits[k].front;
   if (front == 0) return;
@@ -302,6 +302,21 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, R
   uint64_t h = hashIds(seed, 3);
   uint32_t g0 = uint32_t(h), g1 = uint32_t(h >> 32);
   shuffle(perm, G, hashIds(seed, 4));
+  // With parts: the patches of the hits, if there are no more than two
+  uint32_t partPatch[2] = {kInvalidId, kInvalidId};
+  bool apart = parts != nullptr;
+  for (int k = 0; k < count && apart; ++k) {
+    const uint32_t p = hits[k].patch;
+    if (!hits[k].front || p == partPatch[0] || p == partPatch[1]) continue;
+    if (partPatch[0] == kInvalidId)
+      partPatch[0] = p;
+    else if (partPatch[1] == kInvalidId)
+      partPatch[1] = p;
+    else
+      apart = false;
+  }
+  RGB partSum[2] = {RGB(0.0), RGB(0.0)};
+  int partRays[2] = {0, 0};
   for (int j = 0; j < G; ++j) {
     int k = int(perm[size_t(j)] % uint32_t(count));
     if (!hits[k].front) continue;
@@ -311,10 +326,20 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, R
         cosineDirection(radicalInverse2(uint32_t(j), g0), sobol2(uint32_t(j), g1), hits[k].n, t, b);
     RGB L = reflectedRadiance(hits[k].p, d);
     irradiance += L * (kPi / G);
-    if (indirect)
-      *indirect += L * (kPi / G);
-    else
+    if (apart) {
+      const int s = hits[k].patch == partPatch[0] ? 0 : 1;
+      partSum[s] += L * kPi, ++partRays[s];
+    } else {
       radiance += rho[size_t(k)] * L / double(G);
+    }
+  }
+  if (!apart) return;
+  for (int s = 0; s < 2; ++s) {
+    if (partRays[s] == 0) continue;
+    IndirectPart &part = (*parts)[size_t(s)];
+    part.patch = partPatch[s];
+    part.share = float(double(partRays[s]) / G);
+    for (int c = 0; c < 3; ++c) part.H[size_t(c)] = float(partSum[s][c] / partRays[s]);
   }
 }
 
@@ -334,28 +359,31 @@ Renderer::Sample Renderer::trace(const Ray &ray, uint64_t seed) const {
   return out;
 }
 
-void Renderer::filterIndirect(Image &img, const std::vector<RGB> &indirect,
-                              const std::vector<uint32_t> &pixelPatch) const {
+void Renderer::filterIndirect(Image &img, const std::vector<IndirectParts> &parts) const {
   const int W = img.width, Hgt = img.height, r = options_.filterRadius;
   Layer *irrLayer = img.findLayer("irradiance");
   tbb::parallel_for(0, Hgt, [&](int y) {
     for (int x = 0; x < W; ++x) {
       size_t i = img.index(x, y);
-      uint32_t patch = pixelPatch[i];
-      if (patch == kInvalidId) continue;
-      RGB sum(0.0);
-      int n = 0;
-      for (int v = std::max(0, y - r); v <= std::min(Hgt - 1, y + r); ++v)
-        for (int u = std::max(0, x - r); u <= std::min(W - 1, x + r); ++u) {
-          size_t j = img.index(u, v);
-          if (pixelPatch[j] != patch) continue;
-          sum += indirect[j];
-          ++n;
-        }
-      RGB Hind = sum / double(n);
-      img.setPixel(x, y, img.pixel(x, y) + solver_->reflectance(patch) * Hind * kInvPi);
-      if (irrLayer)
-        for (int c = 0; c < 3; ++c) irrLayer->at(x, y, W, c) += float(Hind[c] - indirect[i][c]);
+      for (const IndirectPart &part : parts[i]) {
+        if (part.patch == kInvalidId) continue;
+        RGB sum(0.0);
+        double weight = 0.0;
+        for (int v = std::max(0, y - r); v <= std::min(Hgt - 1, y + r); ++v)
+          for (int u = std::max(0, x - r); u <= std::min(W - 1, x + r); ++u)
+            for (const IndirectPart &other : parts[img.index(u, v)]) {
+              if (other.patch != part.patch) continue;
+              sum += double(other.share) * RGB(other.H[0], other.H[1], other.H[2]);
+              weight += other.share;
+            }
+        const RGB Hind = sum / weight;
+        img.setPixel(x, y,
+                     img.pixel(x, y) +
+                         double(part.share) * solver_->reflectance(part.patch) * Hind * kInvPi);
+        if (irrLayer)
+          for (int c = 0; c < 3; ++c)
+            irrLayer->at(x, y, W, c) += float(part.share * (Hind[c] - part.H[size_t(c)]));
+      }
     }
   });
 }
@@ -375,11 +403,11 @@ Image Renderer::render(const PinholeCamera &camera, RenderStats *stats) const {
         *depthLayer = img.findLayer("depth"), *normalLayer = img.findLayer("normal");
   bool centreRay = idLayer || depthLayer || normalLayer;
 
-  // Gather with a filter: the indirect irradiance of pixels whose samples all hit one patch is
-  // kept apart, then averaged over the window of pixels on the same patch
+  // Gather with a filter: the indirect irradiance of each pixel is kept apart by the patch its
+  // rays left (pixels on more than two patches keep theirs), then averaged over the window's
+  // pixels on the same patch
   bool filter = options_.mode == RenderMode::Gather && options_.filterRadius > 0;
-  std::vector<RGB> indirect(filter ? img.pixelCount() : 0, RGB(0.0));
-  std::vector<uint32_t> pixelPatch(filter ? img.pixelCount() : 0, kInvalidId);
+  std::vector<IndirectParts> parts(filter ? img.pixelCount() : 0);
 
   const int tilesX = (W + kTileSize - 1) / kTileSize, tilesY = (Hgt + kTileSize - 1) / kTileSize;
   Progress progress(std::string("render (") + renderModeName(options_.mode) + ")",
@@ -409,11 +437,7 @@ Image Renderer::render(const PinholeCamera &camera, RenderStats *stats) const {
               }
               RGB L, H;
               size_t i = img.index(x, y);
-              bool pure = filter;
-              for (int k = 0; k < spp && pure; ++k)
-                pure = hits[size_t(k)].front && hits[size_t(k)].patch == hits[0].patch;
-              shade(hits.data(), spp, seed, L, H, pure ? &indirect[i] : nullptr);
-              if (pure) pixelPatch[i] = hits[0].patch;
+              shade(hits.data(), spp, seed, L, H, filter ? &parts[i] : nullptr);
               img.setPixel(x, y, L);
               if (irrLayer)
                 for (int c = 0; c < 3; ++c) irrLayer->at(x, y, W, c) = float(H[c]);
@@ -434,7 +458,7 @@ Image Renderer::render(const PinholeCamera &camera, RenderStats *stats) const {
         }
       });
   progress.done();
-  if (filter) filterIndirect(img, indirect, pixelPatch);
+  if (filter) filterIndirect(img, parts);
   if (stats) {
     stats->secondsSetup = secondsSetup_;
     stats->secondsRender = timer.seconds();

@@ -18,7 +18,9 @@
 //                      radiosity minus emission (B - E) / pi at its hit (black on back faces).
 //           An emitter seen directly thus shows its full B = E + rho H.
 // The indirect term is the noisy one: by default it is averaged over a small window of pixels on
-// the same patch (filterRadius), which removes most of the grain without touching shadows.
+// the same patch (filterRadius), which removes most of the grain without touching shadows. A
+// pixel on a crease or a silhouette keeps the light of each of its two patches apart, and each
+// part is averaged with that patch's neighbours.
 // Gather and shadow rays are counted per pixel and spread over the pixel's samples, with their
 // own stratified sequences, so a pixel's 16 gather rays cover the hemisphere evenly.
 //
@@ -31,6 +33,7 @@
 #include "render/camera.h"
 #include "render/smooth.h"
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -59,7 +62,8 @@ struct RenderOptions {
   // the visible fraction is noisy; lit and shadowed pixels keep their shadowRays.
   int penumbraRays = 64;
   // Gather mode: the indirect irradiance of a pixel is averaged over the (2r+1)^2 window of
-  // pixels that see the same patch (pixels on an edge keep their own). Range 0..16; default 2;
+  // pixels that see the same patch (a pixel on two patches, each part with its own patch's;
+  // pixels on three or more keep their own). Range 0..16; default 2;
   // 0 disables. Higher: less noise, indirect detail below r pixels is blurred (direct light and
   // shadows stay crisp: they are not filtered).
   int filterRadius = 2;
@@ -103,14 +107,22 @@ class Renderer {
  private:
   struct Emitter;
   struct Hit;
+  // The indirect light of the gather rays that left one patch of a pixel, for the filter.
+  struct IndirectPart {
+    uint32_t patch = kInvalidId;
+    float share = 0.0f;        // the part of the pixel's gather rays that left that patch
+    std::array<float, 3> H{};  // their mean indirect irradiance, W/m^2
+  };
+  using IndirectParts = std::array<IndirectPart, 2>;  // a crease or a silhouette has two
   // Mean radiance and irradiance over the primary hits of one pixel (or one traced ray), with the
-  // pixel's gather and shadow rays spread over the hits.
-  // With `indirect`, the indirect irradiance is returned there and left out of `radiance`.
+  // pixel's gather and shadow rays spread over the hits. With `parts`, when the hits lie on at
+  // most two patches, the indirect light is returned there by patch and left out of `radiance`
+  // (`irradiance` has it all the same); else the parts are empty.
   void shade(const Hit *hits, int count, uint64_t seed, RGB &radiance, RGB &irradiance,
-             RGB *indirect = nullptr) const;
-  // Adds rho * (window average of indirect) / pi to the pixels whose patch is known.
-  void filterIndirect(Image &img, const std::vector<RGB> &indirect,
-                      const std::vector<uint32_t> &pixelPatch) const;
+             IndirectParts *parts = nullptr) const;
+  // Adds share * rho * (window average of the part's patch's indirect irradiance) / pi for each
+  // part of each pixel (the average over the window's parts on that patch, by share).
+  void filterIndirect(Image &img, const std::vector<IndirectParts> &parts) const;
   // Radiosity (and irradiance) of the surface at point p of a patch, by the mode's field.
   RGB surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance, uint32_t *leaf) const;
   // Radiance (B - E) / pi seen by a gather ray leaving a surface; 0 on a miss or a back face.
