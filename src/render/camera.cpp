@@ -105,7 +105,8 @@ Camera frameScene(const Visibility &vis, const Bounds3 &bounds, double aspect) {
   if (!usable) return framed;
   // From outside: frameBounds' direction, else the best of it turned by 90, 180 and 270
   // degrees about +y, if most of what it sees are front faces
-  if (look(vis, framed, aspect).frontOfHits >= 0.5) return framed;
+  const Seen seen = look(vis, framed, aspect);
+  if (seen.frontOfHits >= 0.5) return framed;
   std::optional<Camera> turned;
   double turnedShare = 0.5;
   for (const Vec3 &dir : {Vec3(1.0, 0.4, -0.3), Vec3(-0.3, 0.4, -1.0), Vec3(-1.0, 0.4, 0.3)}) {
@@ -116,7 +117,7 @@ Camera frameScene(const Visibility &vis, const Bounds3 &bounds, double aspect) {
   if (turned) return *turned;
   // From inside, across the bounds along +x, -x, +z or -z
   Camera best = framed;
-  double bestShare = look(vis, framed, aspect).front;
+  double bestShare = seen.front;
   const Vec3 c = bounds.center(), size = bounds.hi - bounds.lo;
   const Vec3 eyeLevel = c + Vec3(0.0, 0.1 * size.y, 0.0);
   for (const Vec3 &axis : {Vec3(1, 0, 0), Vec3(-1, 0, 0), Vec3(0, 0, 1), Vec3(0, 0, -1)}) {
