@@ -174,6 +174,20 @@ int main(int argc, char **argv) {
     if (sec < tSolve) tSolve = sec, best = s->stats();
     coarse = std::move(s);
   }
+  // The same solve without shaft culling, the baseline of what it saves (same run)
+  SolverOptions noShaftOpts = opts;
+  noShaftOpts.shaftCulling = false;
+  SolveStats noShaft;
+  size_t noShaftLeaves = 0;
+  double tNoShaft = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < repeat; ++i) {
+    Solver s(scene, noShaftOpts);
+    Timer t;
+    s.solve();
+    double sec = t.seconds();
+    if (sec < tNoShaft) tNoShaft = sec, noShaft = s.stats();
+    noShaftLeaves = s.hierarchy().leafCount();
+  }
   SolverOptions fineOpts = opts;
   fineOpts.eps /= fineFactor;
   fineOpts.minArea /= fineFactor;
@@ -233,6 +247,18 @@ int main(int argc, char **argv) {
       linkRate);
   std::printf("link estimates per second of all linking: %.3g\n",
               double(best.linkEstimates) / best.secondsLinking);
+  const double noShaftRate =
+      double(noShaft.linkEstimates) / (noShaft.secondsLinking - noShaft.secondsEnclosure);
+  std::printf(
+      "  %llu of the estimates (%.0f%%) found nothing between their elements (shaft culling) and "
+      "cast no ray\n",
+      (unsigned long long)best.clearEstimates,
+      100.0 * double(best.clearEstimates) / double(best.linkEstimates));
+  std::printf(
+      "  without shaft culling: %.3g estimates/s, %llu rays, %zu leaves, solve %.3f s; with it "
+      "%.2f x the estimates/s, %.2f x the rays, %.2f x the solve time\n",
+      noShaftRate, (unsigned long long)noShaft.rays, noShaftLeaves, tNoShaft,
+      linkRate / noShaftRate, double(best.rays) / double(noShaft.rays), tSolve / tNoShaft);
   std::printf("solver rays per second of linking (all linking work included): %.3g\n",
               double(best.rays) / best.secondsLinking);
 

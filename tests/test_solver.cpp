@@ -345,6 +345,7 @@ TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped 
   Visibility vis(scene);
   OracleParams params;
   params.visibilitySamples = 8;
+  params.shaftCulling = false;  // the stages of the rays (test_shaft.cpp: what culling changes)
   OracleScratch scratch;
   // Two levels below every root: pairs of varied sizes, with and without shadows
   std::vector<uint32_t> elements;
@@ -371,7 +372,7 @@ TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped 
       if (h[r].patch == h[s].patch || !mayExchange(h.patchOf(r), h.patchOf(s))) continue;
       const SplitTest test = rule(r);
       const LinkEstimate full = estimateLink(h, vis, r, s, params, scratch);
-      const LinkEstimate staged = estimateLink(h, vis, r, s, params, scratch, false, test);
+      const LinkEstimate staged = estimateLink(h, vis, r, s, params, scratch, false, nullptr, test);
       CAPTURE(r);
       CAPTURE(s);
       if (!staged.stoppedEarly) {

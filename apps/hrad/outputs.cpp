@@ -72,6 +72,7 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
                        {"solve_total", st.secondsTotal}};
   j["rays"] = st.rays;
   j["link_estimates"] = st.linkEstimates;
+  j["link_estimates_clear"] = st.clearEstimates;
   j["cluster_visibility_draws"] = st.clusterVisibilityDraws;
   j["refine_passes"] = st.refinePasses;
   j["iterations"] = st.iterations;

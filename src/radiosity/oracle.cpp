@@ -161,12 +161,22 @@ bool keepsForAnyF(const SplitTest &test, const LinkEstimate &est) {
   return test(lo) == 0 && test(hi) == 0;
 }
 
+// True when the link is split even if nothing blocks it.
+bool splitsUnoccluded(const SplitTest &test, const LinkEstimate &est) {
+  LinkEstimate open = est;
+  open.F = est.unoccluded;
+  open.visibilitySpread = 0.0;
+  return test(open) != 0;
+}
+
 }  // namespace
 
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
                           uint32_t source, const OracleParams &params, OracleScratch &s,
-                          bool parentUnoccluded, const SplitTest &splitTest) {
+                          bool parentUnoccluded, const std::vector<uint32_t> *parentOccluders,
+                          const SplitTest &splitTest) {
   LinkEstimate est;
+  const Patch &R = h.patchOf(receiver), &S = h.patchOf(source);
   h.polygons3D(source, s.sourcePolys);
   ReceiverKernels k;
   if (!receiverKernels(h, receiver, source, params.quadraturePoints, s, k, est)) return est;
@@ -175,11 +185,47 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
     est.stoppedEarly = true;
     return est;
   };
+  // The last stage, for a link that is kept: the source slope, from the reciprocal kernel at the
+  // source's quadrature points (s.receiverPolys holds the receiver's outline)
+  auto finish = [&](LinkEstimate &e) {
+    if (!(e.F > 0.0)) return e;
+    if (splitTest && splitTest(e) != 0) {
+      e.stoppedEarly = true;
+      return e;
+    }
+    h.quadrature(source, params.quadraturePoints, s.sourcePoints);
+    double g[16];
+    HRAD_CHECK(s.sourcePoints.size() <= 16);
+    for (size_t i = 0; i < s.sourcePoints.size(); ++i)
+      g[i] = pointToPolygons(s.sourcePoints[i], S.normal, s.receiverPolys, R.normal);
+    e.sourceSlope = kernelSlope(h, source, s.sourcePoints, g);
+    return e;
+  };
+
+  // Nothing between the two elements (shaft culling): visibility 1, no rays
+  h.polygons3D(receiver, s.receiverPolys);
+  VisibilityTally t;
+  t.reset(k.n);
+  s.occluders.clear();
+  if (parentOccluders && parentOccluders->empty())
+    est.occludersKnown = true;  // the pair it was split from was clear
+  else if (params.shaftCulling &&
+           (parentOccluders || !splitTest || splitsUnoccluded(splitTest, est)))
+    // A search of the whole scene pays when its answer is handed down to the pairs the link is
+    // split into; for a link that is kept it would save no more than its own rays
+    est.occludersKnown = vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal,
+                                       parentOccluders, s.occluders);
+  est.shaftClear = est.occludersKnown && s.occluders.empty();
+  if (est.shaftClear) {
+    std::fill(t.wv, t.wv + k.n, 1.0);
+    std::fill(t.wsum, t.wsum + k.n, 1.0);
+    t.open = 1;
+    settle(k, t, est);
+    return finish(est);
+  }
 
   // Half of every receiver point's samples, at least two (4 of 8)
   const int first = std::min(nv, std::max(2, nv / 2));
-  VisibilityTally t;
-  t.reset(k.n);
   castRound(h, vis, receiver, source, k, 0, first, s, t, est);
   settle(k, t, est);
   if (splitTest && t.partial() && splitsForAnyF(splitTest, est)) return stop();
@@ -206,19 +252,7 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
     }
     est = fine;
   }
-  if (!(est.F > 0.0)) return est;
-  if (splitTest && splitTest(est) != 0) return stop();
-
-  // Reciprocal kernel at the source's quadrature points
-  h.polygons3D(receiver, s.receiverPolys);
-  h.quadrature(source, params.quadraturePoints, s.sourcePoints);
-  const Patch &R = h.patchOf(receiver), &S = h.patchOf(source);
-  double g[16];
-  HRAD_CHECK(s.sourcePoints.size() <= 16);
-  for (size_t i = 0; i < s.sourcePoints.size(); ++i)
-    g[i] = pointToPolygons(s.sourcePoints[i], S.normal, s.receiverPolys, R.normal);
-  est.sourceSlope = kernelSlope(h, source, s.sourcePoints, g);
-  return est;
+  return finish(est);
 }
 
 }  // namespace hrad

@@ -25,8 +25,13 @@
 // oracle (Hanrahan, Salzman, Aupperle 1991) uses err = B_s F A_r instead.
 //
 // The estimate is staged so that work the decision does not need is skipped:
-//   1. the receiver kernels, then the first half of every receiver point's visibility samples
-//      (at least two);
+//   1. the receiver kernels; then shaft culling (visibility/shaft.h): the patches that may lie
+//      between the two elements, found among those of the pair they were split from
+//      (`parentOccluders`), or in the whole scene when that pays: when the link is split even if
+//      unoccluded, so that the answer is handed down to the pairs it is split into (for a kept
+//      link the search may cost more than its rays). With none, the visibility is 1, no ray is
+//      cast and stages 2-4 are skipped. Otherwise the first half of every receiver point's
+//      visibility samples (at least two);
 //   2. if those rays are both clear and blocked, visibility is partial whatever the rest show:
 //      when the link must be split for any F in [0, unoccluded], stop;
 //   3. if asked (`parentUnoccluded`: the solver's inheritVisibility option and a parent link none
@@ -60,6 +65,11 @@ struct LinkEstimate {
   Vec2 sourceSlope{0.0};  // the same over the source, of the kernel from source points to the
                           // receiver
   uint32_t rays = 0;
+  // The patches that may block a segment between the two elements were found (shaft culling,
+  // OracleScratch::occluders): those of any pair of their sub-elements are among them.
+  // shaftClear: there are none; the visibility is 1, without rays.
+  bool occludersKnown = false;
+  bool shaftClear = false;
   // The estimate stopped once the link was certain to be split: F may rest on fewer rays and
   // sourceSlope was not computed (a split link is replaced by its children).
   bool stoppedEarly = false;
@@ -68,6 +78,7 @@ struct LinkEstimate {
 struct OracleParams {
   int quadraturePoints = 4;   // receiver points (1, 4 or 9)
   int visibilitySamples = 4;  // rays from each receiver point to the source
+  bool shaftCulling = true;   // decide pairs with nothing between them without rays
 };
 
 // Scratch buffers reused across estimates by one thread.
@@ -77,6 +88,7 @@ struct OracleScratch {
   std::vector<Segment> segments;
   std::vector<uint8_t> visible;
   std::vector<double> weights;
+  std::vector<uint32_t> occluders;  // of the last estimate, if LinkEstimate::occludersKnown
 };
 
 // What the caller's decision rule does with a link of this estimate: 0 keeps it, any other
@@ -85,7 +97,9 @@ using SplitTest = std::function<int(const LinkEstimate &)>;
 
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
                           uint32_t source, const OracleParams &params, OracleScratch &scratch,
-                          bool parentUnoccluded = false, const SplitTest &splitTest = {});
+                          bool parentUnoccluded = false,
+                          const std::vector<uint32_t> *parentOccluders = nullptr,
+                          const SplitTest &splitTest = {});
 
 // Visibility samples from a receiving point (x, nx) to points on a surface of normal ny: appends
 // the segments of positive point-to-point kernel weight (formfactor.h) and their weights, and

@@ -182,7 +182,8 @@ size_t Solver::refinePass(bool initial) {
   // Plans of the subdivisions the current decisions need (planned in parallel), by element
   std::vector<Hierarchy::Subdivision> plans;
   std::vector<int32_t> planOf;
-  auto split = [&](const Link &l, Action a, RefineReason why, std::vector<Candidate> &out) {
+  auto split = [&](const Link &l, const std::vector<uint32_t> *occluders, Action a,
+                   RefineReason why, std::vector<Candidate> &out) {
     uint32_t e = a == Action::SplitReceiver ? l.receiver : l.source;
     if (hierarchy_[e].isLeaf() && hierarchy_[e].reason == RefineReason::None)
       hierarchy_.setReason(e, why);
@@ -194,8 +195,8 @@ size_t Solver::refinePass(bool initial) {
     for (int i = 0; i < n; ++i) {
       uint32_t c = first + uint32_t(i);
       const bool clear = l.visibilitySpread == 0.0f;
-      out.push_back(a == Action::SplitReceiver ? Candidate{c, l.source, clear}
-                                               : Candidate{l.receiver, c, clear});
+      out.push_back(a == Action::SplitReceiver ? Candidate{c, l.source, clear, occluders}
+                                               : Candidate{l.receiver, c, clear, occluders});
     }
     ++splits;
     return true;
@@ -207,8 +208,11 @@ size_t Solver::refinePass(bool initial) {
   // Decides `links` in order, as if one by one: kept links go to `kept`, split ones put their
   // children's candidates into `out`. The decisions (read-only) and the children's geometry are
   // computed in parallel first; subdivisions are then applied in order, so ids do not depend on
-  // the thread count.
-  auto resolve = [&](const std::vector<Link> &links, bool keepAll, std::vector<Candidate> &out) {
+  // the thread count. `occluders` (if given): per link, the patches that may block light
+  // between its elements if they were found (else null), the only ones its children test.
+  auto resolve = [&](const std::vector<Link> &links,
+                     const std::vector<const std::vector<uint32_t> *> *occluders, bool keepAll,
+                     std::vector<Candidate> &out) {
     const size_t n = links.size();
     std::vector<Action> actions(n, Action::Keep);
     std::vector<RefineReason> reasons(n, RefineReason::None);
@@ -237,7 +241,7 @@ size_t Solver::refinePass(bool initial) {
       if (actions[i] == Action::Keep) {
         if (reasons[i] == RefineReason::MinArea) markMinArea(l.receiver);
         kept.push_back(l);
-      } else if (!split(l, actions[i], reasons[i], out)) {
+      } else if (!split(l, occluders ? (*occluders)[i] : nullptr, actions[i], reasons[i], out)) {
         kept.push_back(l);
       }
     }
@@ -284,7 +288,7 @@ size_t Solver::refinePass(bool initial) {
     // until the end of the pass)
     const std::vector<double> bound =
         clusterLinks_.empty() ? std::vector<double>() : normalizationBound();
-    resolve(links_, false, work);
+    resolve(links_, nullptr, false, work);
     if (!clusterLinks_.empty()) {
       // Cluster links re-weighed with the new radiosities: kept, or split into their children
       const std::vector<double> radiosity = clusterRadiosity(false);
@@ -310,13 +314,22 @@ size_t Solver::refinePass(bool initial) {
 
   OracleParams params;
   params.visibilitySamples = options_.visibilitySamples;
+  params.shaftCulling = options_.shaftCulling;
   tbb::enumerable_thread_specific<OracleScratch> scratch;
   Progress progress(initial ? "linking" : "refining", 0);
+  std::vector<std::vector<uint32_t>> occluders[2];
+  std::vector<const std::vector<uint32_t> *> parentOcc;
+  unsigned round = 0;
   while (!work.empty()) {
+    parentOcc.assign(work.size(), nullptr);
     // Estimate every candidate in parallel (results depend only on the ids), straight into
     // the links they become (the estimates themselves are twice the size)
     std::vector<Link> estimated(work.size());
     std::vector<uint8_t> arrives(work.size(), 0);
+    // Each estimate's occluders, kept while its children are estimated (the next round)
+    std::vector<std::vector<uint32_t>> &occ = occluders[round & 1];
+    occ.assign(work.size(), {});
+    std::vector<uint8_t> known(work.size(), 0);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, work.size(), 64), [&](const auto &range) {
       OracleScratch &s = scratch.local();
       for (size_t i = range.begin(); i != range.end(); ++i) {
@@ -325,14 +338,17 @@ size_t Solver::refinePass(bool initial) {
           RefineReason why = RefineReason::None;
           return int(decide(makeLink(work[i], e), why));
         };
-        const LinkEstimate e =
-            estimateLink(hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s,
-                         options_.inheritVisibility && work[i].parentUnoccluded, test);
+        const LinkEstimate e = estimateLink(
+            hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s,
+            options_.inheritVisibility && work[i].parentUnoccluded, work[i].parentOccluders, test);
         estimated[i] = makeLink(work[i], e);
         arrives[i] = e.F > 0.0;
+        known[i] = e.occludersKnown;
+        if (e.occludersKnown && !e.shaftClear) occ[i] = s.occluders;
       }
     });
     stats_.linkEstimates += work.size();
+    for (size_t i = 0; i < work.size(); ++i) stats_.clearEstimates += known[i] && occ[i].empty();
 
     // Decide in order, so element ids are assigned the same way on every run; the decisions
     // are those the oracle's split test made. Once cancelled, every estimated candidate is kept
@@ -342,10 +358,15 @@ size_t Solver::refinePass(bool initial) {
     std::vector<Candidate> next;
     size_t m = 0;
     for (size_t i = 0; i < work.size(); ++i)
-      if (arrives[i]) estimated[m++] = estimated[i];
+      if (arrives[i]) {
+        estimated[m] = estimated[i];
+        parentOcc[m++] = known[i] ? &occ[i] : nullptr;
+      }
     estimated.resize(m);
+    parentOcc.resize(m);
     std::vector<uint8_t>().swap(arrives);
-    resolve(estimated, cancelled, next);  // F = 0: nothing arrives, no link
+    resolve(estimated, &parentOcc, cancelled, next);  // F = 0: nothing arrives, no link
+    ++round;
     work.swap(next);
   }
   links_.swap(kept);

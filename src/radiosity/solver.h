@@ -49,6 +49,11 @@ struct SolverOptions {
   // missed more often (up to 1.5x the leaf error under a thin pole); off by default.
   // See docs/algorithms.md.
   bool inheritVisibility = false;
+  // Shaft culling (visibility/shaft.h, oracle.h): a pair of elements with no patch between them
+  // is unoccluded without rays, and so are the pairs split from it; the pairs split from one
+  // with occluders test only those. Exact where the rays are (they would all be clear); off only
+  // to measure what it saves.
+  bool shaftCulling = true;
   // Stop iterating when the estimated remaining relative change of total power is below this.
   double tolerance = 1e-4;
   // Energy-conserving normalisation in enclosures: a leaf whose whole hemisphere is covered by
@@ -172,6 +177,9 @@ struct SolveStats {
   double secondsEnclosure = 0.0;
   uint64_t rays = 0;
   uint64_t linkEstimates = 0;
+  // Of those, estimates of pairs with nothing between them (shaft culling): no rays (not kept
+  // in solution files)
+  uint64_t clearEstimates = 0;
   // Visible fractions of cluster links drawn (16 pairs of points each): the geometric one when a
   // link is made, and the transfer's whenever its source's radiosities moved out of proportion
   // (not kept in solution files)
@@ -259,6 +267,8 @@ class Solver {
   struct Candidate {
     uint32_t receiver, source;
     bool parentUnoccluded = false;  // split from a link none of whose rays was blocked
+    // Split from a pair whose occluders were found: the only patches that may block this one
+    const std::vector<uint32_t> *parentOccluders = nullptr;
   };
   enum class Action { Keep, SplitReceiver, SplitSource };
   // One refinement pass: the initial one links root pairs; later ones re-weigh existing links.

@@ -38,7 +38,7 @@ struct Visibility::Impl {
   }
 };
 
-Visibility::Visibility(const Scene &scene) : impl_(std::make_unique<Impl>()) {
+Visibility::Visibility(const Scene &scene) : impl_(std::make_unique<Impl>()), shafts_(scene) {
   // Normalise coordinates
   center_ = scene.bounds.center();
   double extent = scene.bounds.extent();

@@ -11,6 +11,7 @@
 
 #include "core/math.h"
 #include "scene/scene.h"
+#include "visibility/shaft.h"
 
 #include <atomic>
 #include <cstdint>
@@ -49,6 +50,15 @@ class Visibility {
   RayHit intersect(const Vec3 &origin, const Vec3 &dir, double tmin = 0.0,
                    double tmax = std::numeric_limits<double>::infinity()) const;
 
+  // The patches that may block a segment between interior points of two polygons (outlines of
+  // an element each, with their unit normals), found without rays: ShaftCuller::occluders.
+  bool occluders(std::span<const std::vector<Vec3>> a, const Vec3 &na,
+                 std::span<const std::vector<Vec3>> b, const Vec3 &nb,
+                 const std::vector<uint32_t> *among, std::vector<uint32_t> &out) const {
+    return shafts_.occluders(a, na, b, nb, among, out);
+  }
+  const ShaftCuller &shafts() const { return shafts_; }
+
   // The segment-end shrink distance in scene units.
   double epsilon() const { return epsilon_; }
   uint64_t raysCast() const { return rays_.load(std::memory_order_relaxed); }
@@ -56,6 +66,7 @@ class Visibility {
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
+  ShaftCuller shafts_;
   Vec3 center_{0.0};
   double scale_ = 1.0;  // normalised = (p - center) * scale
   double epsilon_ = 0.0;

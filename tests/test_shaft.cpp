@@ -1,0 +1,207 @@
+// Shaft culling: the patches that may block light between two polygons, found without rays.
+#include <doctest/doctest.h>
+
+#include "hierarchy/hierarchy.h"
+#include "radiosity/oracle.h"
+#include "radiosity/solver.h"
+#include "test_util.h"
+
+#include <algorithm>
+#include <set>
+
+using namespace hrad;
+
+namespace {
+
+using V = Vec3;
+using Rings = std::vector<std::vector<Vec3>>;
+
+// Patches of the occluders found between rings a and b (all patches tested)
+std::set<uint32_t> blockers(const Visibility &vis, const Rings &a, const Vec3 &na, const Rings &b,
+                            const Vec3 &nb) {
+  std::vector<uint32_t> ids;
+  REQUIRE(vis.occluders(a, na, b, nb, nullptr, ids));
+  std::set<uint32_t> patches;
+  for (uint32_t id : ids) patches.insert(vis.shafts().patchOf(id));
+  return patches;
+}
+
+// Square [x0, x1] x [z0, z1] at height y, facing +y (up) or -y
+Rings square(double x0, double x1, double z0, double z1, double y, bool up) {
+  if (up) return {{V(x0, y, z0), V(x0, y, z1), V(x1, y, z1), V(x1, y, z0)}};
+  return {{V(x0, y, z0), V(x1, y, z0), V(x1, y, z1), V(x0, y, z1)}};
+}
+
+}  // namespace
+
+TEST_CASE("a shaft between two squares holds what lies between them and nothing beside it") {
+  test::ObjBuilder b;
+  b.material("white", V(0.5), V(1.0));
+  b.rect("white", V(0, 0, 0), V(0, 0, 1), V(1, 0, 0));  // 0: floor [0,1]^2, faces +y
+  b.rect("white", V(2, 1, 0), V(1, 0, 0), V(0, 0, 1));  // 1: ceiling x in [2,3], faces -y
+  // 2: in the pair's bounding box at y = 0.5 but beside the hull (whose section there is
+  // x in [1, 2]): above the floor, not on the way to the ceiling
+  b.rect("white", V(0, 0.5, 0), V(0.9, 0, 0), V(0, 0, 1));
+  // 3: across the hull at mid-height
+  b.rect("white", V(1.2, 0.5, 0.2), V(0.6, 0, 0), V(0, 0, 0.6));
+  Scene scene = loadScene(b.write("shaft_slanted"));
+  Visibility vis(scene);
+  const V up(0, 1, 0), down(0, -1, 0);
+  const Rings floor = square(0, 1, 0, 1, 0, true), ceiling = square(2, 3, 0, 1, 1, false);
+  CHECK(blockers(vis, floor, up, ceiling, down) == std::set<uint32_t>{3});
+  CHECK(blockers(vis, ceiling, down, floor, up) == std::set<uint32_t>{3});
+  // Parts of the pair that see past the occluder: nothing between them
+  const Rings corner = square(0, 0.1, 0, 0.1, 0, true), far = square(2.9, 3, 0.9, 1, 1, false);
+  CHECK(blockers(vis, corner, up, square(2, 2.1, 0.9, 1, 1, false), down).empty());
+  CHECK(blockers(vis, square(0, 0.1, 0.9, 1, 0, true), up, far, down).empty());
+  // Occluders among a given list only
+  std::vector<uint32_t> all, among;
+  REQUIRE(vis.occluders(floor, up, ceiling, down, nullptr, all));
+  REQUIRE(vis.occluders(corner, up, square(2, 2.1, 0.9, 1, 1, false), down, &all, among));
+  CHECK(among.empty());
+}
+
+TEST_CASE("walls that only touch a shaft do not block it") {
+  // A closed unit room, faces inward
+  test::ObjBuilder b;
+  b.material("white", V(0.5), V(1.0));
+  b.rect("white", V(0, 0, 0), V(0, 0, 1), V(1, 0, 0));  // floor, +y
+  b.rect("white", V(0, 1, 0), V(1, 0, 0), V(0, 0, 1));  // ceiling, -y
+  b.rect("white", V(0, 0, 0), V(0, 1, 0), V(0, 0, 1));  // x = 0, +x
+  b.rect("white", V(1, 0, 0), V(0, 0, 1), V(0, 1, 0));  // x = 1, -x
+  b.rect("white", V(0, 0, 0), V(1, 0, 0), V(0, 1, 0));  // z = 0, +z
+  b.rect("white", V(0, 0, 1), V(0, 1, 0), V(1, 0, 0));  // z = 1, -z
+  Scene scene = loadScene(b.write("shaft_room"));
+  Visibility vis(scene);
+  const V up(0, 1, 0), down(0, -1, 0), east(1, 0, 0), west(-1, 0, 0);
+  // Floor and ceiling cells in the same corner: two walls run along the shaft's sides
+  CHECK(
+      blockers(vis, square(0, 0.25, 0, 0.25, 0, true), up, square(0, 0.25, 0, 0.25, 1, false), down)
+          .empty());
+  // A floor cell and the wall cell standing on its edge
+  const Rings wall = {{V(0, 0, 0), V(0, 0.25, 0), V(0, 0.25, 0.25), V(0, 0, 0.25)}};
+  CHECK(blockers(vis, square(0, 0.25, 0, 0.25, 0, true), up, wall, east).empty());
+  // Opposite walls and the whole floor and ceiling: nothing inside the room
+  const Rings other = {{V(1, 0, 0), V(1, 0, 1), V(1, 1, 1), V(1, 1, 0)}};
+  CHECK(blockers(vis, wall, east, other, west).empty());
+}
+
+TEST_CASE("every ray blocked between two elements hits one of their occluders") {
+  // A room with two boxes floating in it and one standing on the floor, elements one and
+  // two levels down
+  test::ObjBuilder b;
+  b.material("white", V(0.5), V(1.0));
+  b.rect("white", V(0, 0, 0), V(0, 0, 2), V(2, 0, 0));
+  b.rect("white", V(0, 2, 0), V(2, 0, 0), V(0, 0, 2));
+  b.rect("white", V(0, 0, 0), V(0, 2, 0), V(0, 0, 2));
+  b.rect("white", V(2, 0, 0), V(0, 0, 2), V(0, 2, 0));
+  b.rect("white", V(0, 0, 0), V(2, 0, 0), V(0, 2, 0));
+  b.rect("white", V(0, 0, 2), V(0, 2, 0), V(2, 0, 0));
+  auto box = [&](V lo, V size) {  // faces outward
+    const V x(size.x, 0, 0), y(0, size.y, 0), z(0, 0, size.z);
+    b.rect("white", lo, x, z);      // bottom, -y
+    b.rect("white", lo + y, z, x);  // top, +y
+    b.rect("white", lo, z, y);      // -x
+    b.rect("white", lo + x, y, z);  // +x
+    b.rect("white", lo, y, x);      // -z
+    b.rect("white", lo + z, x, y);  // +z
+  };
+  box(V(0.3, 0.6, 0.4), V(0.5, 0.3, 0.6));
+  box(V(1.1, 1.2, 0.9), V(0.4, 0.5, 0.4));
+  box(V(1.2, 0.0, 0.2), V(0.5, 0.7, 0.3));  // on the floor: its base touches it
+  Scene scene = loadScene(b.write("shaft_boxes"));
+  Visibility vis(scene);
+  Hierarchy h(scene);
+  std::vector<uint32_t> elements;
+  for (uint32_t p = 0; p < h.patchCount(); ++p) {
+    REQUIRE(h.subdivide(p) >= 2);
+    for (int c = 0; c < h[p].childCount; ++c) elements.push_back(h[p].firstChild + uint32_t(c));
+  }
+  Rings ra, rb;
+  std::vector<Vec3> xs, ys;
+  std::vector<uint32_t> list, childList;
+  int pairs = 0, clear = 0, blockedRays = 0, childPairs = 0;
+  // True when every ray from stratified points of r to those of s that something other than r's
+  // and s's own patches blocks hits a patch of `ids`
+  auto raysAgree = [&](uint32_t r, uint32_t s, const std::vector<uint32_t> &ids) {
+    std::set<uint32_t> patches;
+    for (uint32_t id : ids) patches.insert(vis.shafts().patchOf(id));
+    const Patch &R = h.patchOf(r), &S = h.patchOf(s);
+    h.stratified(r, 8, r * 7919u + s, xs);
+    h.stratified(s, 8, s * 104729u + r, ys);
+    bool agree = true;
+    for (size_t k = 0; k < xs.size(); ++k) {
+      const Vec3 &x = xs[k], &y = ys[(3 * k + 1) % ys.size()];
+      if (kernelWeight(x, R.normal, y, S.normal) <= 0.0) continue;
+      const Vec3 d = y - x;
+      const double len = glm::length(d);
+      const RayHit hit = vis.intersect(x, d, vis.epsilon(), len - vis.epsilon());
+      if (!hit.hit || hit.patch == h[r].patch || hit.patch == h[s].patch) continue;
+      ++blockedRays;
+      agree = agree && patches.count(hit.patch) == 1;
+    }
+    return agree;
+  };
+  for (uint32_t r : elements)
+    for (uint32_t s : elements) {
+      if (h[r].patch == h[s].patch || !mayExchange(h.patchOf(r), h.patchOf(s))) continue;
+      h.polygons3D(r, ra), h.polygons3D(s, rb);
+      const Vec3 &nr = h.patchOf(r).normal, &ns = h.patchOf(s).normal;
+      if (!vis.occluders(ra, nr, rb, ns, nullptr, list)) continue;
+      ++pairs;
+      clear += list.empty();
+      CAPTURE(r);
+      CAPTURE(s);
+      CHECK(raysAgree(r, s, list));
+      // The children of the receiver, tested among the pair's occluders only
+      if ((r + s) % 5 != 0) continue;
+      if (h[r].isLeaf()) h.subdivide(r);
+      for (int c = 0; c < h[r].childCount; ++c) {
+        const uint32_t rc = h[r].firstChild + uint32_t(c);
+        h.polygons3D(rc, ra);
+        if (!vis.occluders(ra, nr, rb, ns, &list, childList)) continue;
+        ++childPairs;
+        for (uint32_t id : childList) CHECK(std::count(list.begin(), list.end(), id) == 1);
+        CHECK(raysAgree(rc, s, childList));
+      }
+    }
+  // The case is not vacuous: pairs of both kinds, and rays that something blocked
+  CHECK(pairs > 1000);
+  CHECK(clear > pairs / 10);
+  CHECK(clear < pairs * 9 / 10);
+  CHECK(blockedRays > 1000);
+  CHECK(childPairs > 100);
+}
+
+TEST_CASE("shaft culling changes no estimate where the rays see the same, with fewer rays") {
+  // An emitting ceiling over a floor with a small two-sided occluder between: every ray is
+  // steep, so the rays' answers are those of exact geometry
+  test::ObjBuilder b;
+  b.material("white", V(0.6));
+  b.material("light", V(0.0), V(1.0));
+  b.material("grey", V(0.3));
+  b.rect("white", V(0, 0, 0), V(0, 0, 1), V(1, 0, 0));
+  b.rect("light", V(0, 1, 0), V(1, 0, 0), V(0, 0, 1));
+  b.rect("grey", V(0.35, 0.5, 0.4), V(0.3, 0, 0), V(0, 0, 0.2));  // faces down
+  b.rect("grey", V(0.35, 0.5, 0.4), V(0, 0, 0.2), V(0.3, 0, 0));  // faces up
+  Scene scene = loadScene(b.write("shaft_solver"));
+  SolverOptions on, off;
+  on.eps = off.eps = 2e-4;
+  off.shaftCulling = false;
+  Solver a(scene, on), c(scene, off);
+  a.solve();
+  c.solve();
+  REQUIRE(a.links().size() == c.links().size());
+  REQUIRE(a.hierarchy().size() == c.hierarchy().size());
+  for (size_t i = 0; i < a.links().size(); ++i) {
+    CHECK(a.links()[i].receiver == c.links()[i].receiver);
+    CHECK(a.links()[i].source == c.links()[i].source);
+    CHECK(a.links()[i].F == c.links()[i].F);
+  }
+  for (uint32_t id : a.hierarchy().leaves()) CHECK(a.irradiance(id).r == c.irradiance(id).r);
+  // Every receiver point sees all of its source here: a clear estimate saves all its 4 x 8 rays
+  CHECK(a.stats().clearEstimates > 100);
+  CHECK(c.stats().clearEstimates == 0);
+  CHECK(c.stats().rays - a.stats().rays ==
+        uint64_t(4 * off.visibilitySamples) * a.stats().clearEstimates);
+}
