@@ -86,43 +86,23 @@ TEST_CASE("walls that only touch a shaft do not block it") {
   CHECK(blockers(vis, wall, east, other, west).empty());
 }
 
-TEST_CASE("every ray blocked between two elements hits one of their occluders") {
-  // A room with two boxes floating in it and one standing on the floor, elements one and
-  // two levels down
-  test::ObjBuilder b;
-  b.material("white", V(0.5), V(1.0));
-  b.rect("white", V(0, 0, 0), V(0, 0, 2), V(2, 0, 0));
-  b.rect("white", V(0, 2, 0), V(2, 0, 0), V(0, 0, 2));
-  b.rect("white", V(0, 0, 0), V(0, 2, 0), V(0, 0, 2));
-  b.rect("white", V(2, 0, 0), V(0, 0, 2), V(0, 2, 0));
-  b.rect("white", V(0, 0, 0), V(2, 0, 0), V(0, 2, 0));
-  b.rect("white", V(0, 0, 2), V(0, 2, 0), V(2, 0, 0));
-  auto box = [&](V lo, V size) {  // faces outward
-    const V x(size.x, 0, 0), y(0, size.y, 0), z(0, 0, size.z);
-    b.rect("white", lo, x, z);      // bottom, -y
-    b.rect("white", lo + y, z, x);  // top, +y
-    b.rect("white", lo, z, y);      // -x
-    b.rect("white", lo + x, y, z);  // +x
-    b.rect("white", lo, y, x);      // -z
-    b.rect("white", lo + z, x, y);  // +z
-  };
-  box(V(0.3, 0.6, 0.4), V(0.5, 0.3, 0.6));
-  box(V(1.1, 1.2, 0.9), V(0.4, 0.5, 0.4));
-  box(V(1.2, 0.0, 0.2), V(0.5, 0.7, 0.3));  // on the floor: its base touches it
-  Scene scene = loadScene(b.write("shaft_boxes"));
-  Visibility vis(scene);
-  Hierarchy h(scene);
-  std::vector<uint32_t> elements;
-  for (uint32_t p = 0; p < h.patchCount(); ++p) {
-    REQUIRE(h.subdivide(p) >= 2);
-    for (int c = 0; c < h[p].childCount; ++c) elements.push_back(h[p].firstChild + uint32_t(c));
-  }
+namespace {
+
+struct RayCheck {
+  int pairs = 0, clear = 0, blockedRays = 0, childPairs = 0;
+};
+
+// For every pair of `receivers` and `sources` (elements of h), the occluders found, and for every
+// fifth pair those of the receiver's children among them: every ray between stratified points of
+// the two elements (lifted off their planes, as the oracle's are) that something blocks must hit
+// a listed patch
+RayCheck checkRaysHitOccluders(Hierarchy &h, const Visibility &vis,
+                               const std::vector<uint32_t> &receivers,
+                               const std::vector<uint32_t> &sources) {
+  RayCheck out;
   Rings ra, rb;
   std::vector<Vec3> xs, ys;
   std::vector<uint32_t> list, childList;
-  int pairs = 0, clear = 0, blockedRays = 0, childPairs = 0;
-  // True when every ray from stratified points of r to those of s that something other than r's
-  // and s's own patches blocks hits a patch of `ids`
   auto raysAgree = [&](uint32_t r, uint32_t s, const std::vector<uint32_t> &ids) {
     std::set<uint32_t> patches;
     for (uint32_t id : ids) patches.insert(vis.shafts().patchOf(id));
@@ -131,46 +111,107 @@ TEST_CASE("every ray blocked between two elements hits one of their occluders") 
     h.stratified(s, 8, s * 104729u + r, ys);
     bool agree = true;
     for (size_t k = 0; k < xs.size(); ++k) {
-      const Vec3 &x = xs[k], &y = ys[(3 * k + 1) % ys.size()];
-      if (kernelWeight(x, R.normal, y, S.normal) <= 0.0) continue;
+      const Vec3 &x0 = xs[k], &y0 = ys[(3 * k + 1) % ys.size()];
+      if (kernelWeight(x0, R.normal, y0, S.normal) <= 0.0) continue;
+      const Vec3 x = x0 + vis.epsilon() * R.normal, y = y0 + vis.epsilon() * S.normal;
       const Vec3 d = y - x;
       const double len = glm::length(d);
       const RayHit hit = vis.intersect(x, d, vis.epsilon(), len - vis.epsilon());
-      if (!hit.hit || hit.patch == h[r].patch || hit.patch == h[s].patch) continue;
-      ++blockedRays;
+      if (!hit.hit) continue;
+      ++out.blockedRays;
       agree = agree && patches.count(hit.patch) == 1;
     }
     return agree;
   };
-  for (uint32_t r : elements)
-    for (uint32_t s : elements) {
+  for (uint32_t r : receivers)
+    for (uint32_t s : sources) {
       if (h[r].patch == h[s].patch || !mayExchange(h.patchOf(r), h.patchOf(s))) continue;
       h.polygons3D(r, ra), h.polygons3D(s, rb);
       const Vec3 &nr = h.patchOf(r).normal, &ns = h.patchOf(s).normal;
       if (!vis.occluders(ra, nr, rb, ns, nullptr, list)) continue;
-      ++pairs;
-      clear += list.empty();
+      ++out.pairs;
+      out.clear += list.empty();
       CAPTURE(r);
       CAPTURE(s);
       CHECK(raysAgree(r, s, list));
-      // The children of the receiver, tested among the pair's occluders only
       if ((r + s) % 5 != 0) continue;
       if (h[r].isLeaf()) h.subdivide(r);
       for (int c = 0; c < h[r].childCount; ++c) {
         const uint32_t rc = h[r].firstChild + uint32_t(c);
         h.polygons3D(rc, ra);
         if (!vis.occluders(ra, nr, rb, ns, &list, childList)) continue;
-        ++childPairs;
+        ++out.childPairs;
         for (uint32_t id : childList) CHECK(std::count(list.begin(), list.end(), id) == 1);
         CHECK(raysAgree(rc, s, childList));
       }
     }
-  // The case is not vacuous: pairs of both kinds, and rays that something blocked
-  CHECK(pairs > 1000);
-  CHECK(clear > pairs / 10);
-  CHECK(clear < pairs * 9 / 10);
-  CHECK(blockedRays > 1000);
-  CHECK(childPairs > 100);
+  return out;
+}
+
+// The children of every element in `ids`
+std::vector<uint32_t> childrenOf(Hierarchy &h, const std::vector<uint32_t> &ids) {
+  std::vector<uint32_t> out;
+  for (uint32_t id : ids) {
+    if (h[id].isLeaf()) h.subdivide(id);
+    for (int c = 0; c < h[id].childCount; ++c) out.push_back(h[id].firstChild + uint32_t(c));
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("every ray blocked between two elements hits one of their occluders") {
+  SUBCASE("a room with two boxes floating in it and one standing on the floor") {
+    test::ObjBuilder b;
+    b.material("white", V(0.5), V(1.0));
+    b.rect("white", V(0, 0, 0), V(0, 0, 2), V(2, 0, 0));
+    b.rect("white", V(0, 2, 0), V(2, 0, 0), V(0, 0, 2));
+    b.rect("white", V(0, 0, 0), V(0, 2, 0), V(0, 0, 2));
+    b.rect("white", V(2, 0, 0), V(0, 0, 2), V(0, 2, 0));
+    b.rect("white", V(0, 0, 0), V(2, 0, 0), V(0, 2, 0));
+    b.rect("white", V(0, 0, 2), V(0, 2, 0), V(2, 0, 0));
+    auto box = [&](V lo, V size) {  // faces outward
+      const V x(size.x, 0, 0), y(0, size.y, 0), z(0, 0, size.z);
+      b.rect("white", lo, x, z);      // bottom, -y
+      b.rect("white", lo + y, z, x);  // top, +y
+      b.rect("white", lo, z, y);      // -x
+      b.rect("white", lo + x, y, z);  // +x
+      b.rect("white", lo, y, x);      // -z
+      b.rect("white", lo + z, x, y);  // +z
+    };
+    box(V(0.3, 0.6, 0.4), V(0.5, 0.3, 0.6));
+    box(V(1.1, 1.2, 0.9), V(0.4, 0.5, 0.4));
+    box(V(1.2, 0.0, 0.2), V(0.5, 0.7, 0.3));  // on the floor: its base touches it
+    Scene scene = loadScene(b.write("shaft_boxes"));
+    Visibility vis(scene);
+    Hierarchy h(scene);
+    std::vector<uint32_t> roots(h.patchCount());
+    for (uint32_t p = 0; p < h.patchCount(); ++p) roots[p] = p;
+    const std::vector<uint32_t> elements = childrenOf(h, roots);
+    const RayCheck c = checkRaysHitOccluders(h, vis, elements, elements);
+    // Not vacuous: pairs of both kinds, and rays that something blocked
+    CHECK(c.pairs > 1000);
+    CHECK(c.clear > c.pairs / 10);
+    CHECK(c.clear < c.pairs * 9 / 10);
+    CHECK(c.blockedRays > 1000);
+    CHECK(c.childPairs > 100);
+  }
+  SUBCASE("the Cornell box: whole walls, which touch the floor's plane, to small floor cells") {
+    // (a wall's vertices on the floor's plane, some on either side of a cell's edge, are at
+    // angles pi apart about the edge: an angle comparison by cross products took them as equal
+    // and turned a plane the wrong way, losing the short block from between a wall and the
+    // floor behind it)
+    Scene scene = loadScene(test::sourceDir() + "/scenes/cornell-box/cornell_box.obj");
+    Visibility vis(scene);
+    Hierarchy h(scene);
+    std::vector<uint32_t> roots(h.patchCount());
+    for (uint32_t p = 0; p < h.patchCount(); ++p) roots[p] = p;
+    const std::vector<uint32_t> cells = childrenOf(h, childrenOf(h, childrenOf(h, roots)));
+    const RayCheck c = checkRaysHitOccluders(h, vis, roots, cells);
+    CHECK(c.pairs > 5000);
+    CHECK(c.clear > c.pairs / 10);
+    CHECK(c.blockedRays > 1000);
+  }
 }
 
 TEST_CASE("shaft culling changes no estimate where the rays see the same, with fewer rays") {

@@ -87,14 +87,20 @@ void edgePlanes(const std::vector<Vec3> &p, const Vec3 &np, const std::vector<Ve
     const double dl = glm::length(d);
     if (!(dl > tiny)) continue;
     const Vec3 v = glm::cross(d, np) / dl;  // in p's plane, away from p
-    // In the (np, v) half-plane about the edge, the vertex of q at the largest angle from np
-    double bestA = 0.0, bestB = 0.0;
+    // In the (np, v) half-plane about the edge, the vertex of q at the largest angle phi from np
+    // (phi in [-pi/2, pi/2]: its sine be / |(al, be)| grows with it; compared squared, with
+    // signs, so without square roots)
+    double bestA = 0.0, bestB = 0.0, bestKey = 0.0, bestR2 = 1.0;
     bool found = false;
     for (const Vec3 &y : q) {
       const Vec3 w = y - a;
       const double al = std::max(0.0, glm::dot(np, w)), be = glm::dot(v, w);
-      if (!(al * al + be * be > tiny * tiny)) continue;  // on the edge's line
-      if (!found || be * bestA - al * bestB > 0.0) bestA = al, bestB = be, found = true;
+      const double r2 = al * al + be * be;
+      if (!(r2 > tiny * tiny)) continue;     // on the edge's line
+      const double key = be * std::abs(be);  // sin^2(phi) r2, signed
+      if (!found || key * bestR2 > bestKey * r2) {
+        bestA = al, bestB = be, bestKey = key, bestR2 = r2, found = true;
+      }
     }
     if (!found) continue;
     const double r = std::sqrt(bestA * bestA + bestB * bestB);
