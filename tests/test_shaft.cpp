@@ -246,3 +246,24 @@ TEST_CASE("shaft culling changes no estimate where the rays see the same, with f
   CHECK(c.stats().rays - a.stats().rays ==
         uint64_t(4 * off.visibilitySamples) * a.stats().clearEstimates);
 }
+
+TEST_CASE("the Cornell box gets the same links with and without shaft culling") {
+  // Its walls meet the floor and the blocks stand on it: segments leave surfaces at grazing
+  // angles, which single-precision triangles would block unless their ends are lifted off them
+  // (oracle.h, appendWeightedSegments); with the lift the rays agree with exact geometry
+  Scene scene = loadScene(test::sourceDir() + "/scenes/cornell-box/cornell_box.obj");
+  SolverOptions on, off;
+  on.eps = off.eps = 2e-4;
+  off.shaftCulling = false;
+  Solver a(scene, on), c(scene, off);
+  a.solve();
+  c.solve();
+  REQUIRE(a.links().size() == c.links().size());
+  size_t differ = 0;
+  for (size_t i = 0; i < a.links().size(); ++i)
+    differ += a.links()[i].receiver != c.links()[i].receiver ||
+              a.links()[i].source != c.links()[i].source || a.links()[i].F != c.links()[i].F;
+  CHECK(differ == 0);
+  CHECK(a.stats().clearEstimates > a.stats().linkEstimates / 4);
+  CHECK(a.stats().rays < c.stats().rays);
+}

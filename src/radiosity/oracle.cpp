@@ -113,8 +113,8 @@ void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uin
     counts[i] = 0;
     if (k.f[i] <= 0.0) continue;
     h.stratified(source, first, count, hashIds(receiver, source, i), s.sourcePoints);
-    counts[i] =
-        appendWeightedSegments(s.receiverPoints[i], nr, s.sourcePoints, ns, s.segments, s.weights);
+    counts[i] = appendWeightedSegments(s.receiverPoints[i], nr, s.sourcePoints, ns, vis.epsilon(),
+                                       s.segments, s.weights);
   }
   s.visible.resize(s.segments.size());
   vis.visible(s.segments, s.visible);

@@ -104,15 +104,21 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
 // Visibility samples from a receiving point (x, nx) to points on a surface of normal ny: appends
 // the segments of positive point-to-point kernel weight (formfactor.h) and their weights, and
 // returns how many. The kernel-weighted visible fraction of those segments, times the
-// closed-form unoccluded factor, is the occluded form factor (oracle, probes).
+// closed-form unoccluded factor, is the occluded form factor (oracle, probes). Both ends are
+// lifted off their surfaces along their normals, by `lift` (Visibility::epsilon()) or a quarter
+// of the other end's height over the surface if less: Embree's single-precision triangles lie up
+// to about 1e-7 of the scene's extent off the exact planes, so a segment leaving a surface at a
+// grazing angle could otherwise hit that surface again; surfaces a hair apart keep their order.
 inline int appendWeightedSegments(const Vec3 &x, const Vec3 &nx, std::span<const Vec3> points,
-                                  const Vec3 &ny, std::vector<Segment> &segments,
+                                  const Vec3 &ny, double lift, std::vector<Segment> &segments,
                                   std::vector<double> &weights) {
   int n = 0;
   for (const Vec3 &y : points) {
     const double w = kernelWeight(x, nx, y, ny);
     if (w <= 0.0) continue;
-    segments.push_back({x, y});
+    const Vec3 d = y - x;
+    const double hx = glm::dot(d, nx), hy = -glm::dot(d, ny);  // > 0 where w > 0
+    segments.push_back({x + std::min(lift, 0.25 * hx) * nx, y + std::min(lift, 0.25 * hy) * ny});
     weights.push_back(w);
     ++n;
   }

@@ -43,7 +43,9 @@ double visibleKernel(const Solver &solver, uint32_t id, const Vec3 &x, const Vec
   h.stratified(id, samples, hashIds(seed, id), s.points);
   s.segments.clear();
   s.weights.clear();
-  if (appendWeightedSegments(x, n, s.points, normal, s.segments, s.weights) == 0) return f;
+  if (appendWeightedSegments(x, n, s.points, normal, solver.visibility().epsilon(), s.segments,
+                             s.weights) == 0)
+    return f;
   s.visible.resize(s.segments.size());
   solver.visibility().visible(s.segments, s.visible);
   double wv = 0.0, wsum = 0.0;

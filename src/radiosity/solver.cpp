@@ -546,8 +546,8 @@ void Solver::estimateClusterVisibility(std::vector<ClusterLink> &links,
           return glm::dot(byPower ? moment[c] : clusters_[c].areaNormal, u);
         });
         hierarchy_.stratified(ps, k, 1, seed ^ 0x5eedu, pt);
-        appendWeightedSegments(origins[size_t(k)], R.normal, pt, patches[ps].normal, segments,
-                               weights);
+        appendWeightedSegments(origins[size_t(k)], R.normal, pt, patches[ps].normal,
+                               visibility_->epsilon(), segments, weights);
       }
       if (segments.empty()) return 1.0f;
       visible.resize(segments.size());
