@@ -57,7 +57,8 @@ TEST_CASE("a shaft between two squares holds what lies between them and nothing 
   // Occluders among a given list only
   std::vector<uint32_t> all, among;
   REQUIRE(vis.occluders(floor, up, ceiling, down, nullptr, all));
-  REQUIRE(vis.occluders(corner, up, square(2, 2.1, 0.9, 1, 1, false), down, &all, among));
+  const std::span<const uint32_t> allSpan(all);
+  REQUIRE(vis.occluders(corner, up, square(2, 2.1, 0.9, 1, 1, false), down, &allSpan, among));
   CHECK(among.empty());
 }
 
@@ -139,7 +140,8 @@ RayCheck checkRaysHitOccluders(Hierarchy &h, const Visibility &vis,
       for (int c = 0; c < h[r].childCount; ++c) {
         const uint32_t rc = h[r].firstChild + uint32_t(c);
         h.polygons3D(rc, ra);
-        if (!vis.occluders(ra, nr, rb, ns, &list, childList)) continue;
+        const std::span<const uint32_t> listSpan(list);
+        if (!vis.occluders(ra, nr, rb, ns, &listSpan, childList)) continue;
         ++out.childPairs;
         for (uint32_t id : childList) CHECK(std::count(list.begin(), list.end(), id) == 1);
         CHECK(raysAgree(rc, s, childList));

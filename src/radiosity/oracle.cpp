@@ -173,7 +173,7 @@ bool splitsUnoccluded(const SplitTest &test, const LinkEstimate &est) {
 
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
                           uint32_t source, const OracleParams &params, OracleScratch &s,
-                          bool parentUnoccluded, const std::vector<uint32_t> *parentOccluders,
+                          bool parentUnoccluded, const std::span<const uint32_t> *parentOccluders,
                           const SplitTest &splitTest) {
   LinkEstimate est;
   const Patch &R = h.patchOf(receiver), &S = h.patchOf(source);

@@ -98,7 +98,7 @@ using SplitTest = std::function<int(const LinkEstimate &)>;
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
                           uint32_t source, const OracleParams &params, OracleScratch &scratch,
                           bool parentUnoccluded = false,
-                          const std::vector<uint32_t> *parentOccluders = nullptr,
+                          const std::span<const uint32_t> *parentOccluders = nullptr,
                           const SplitTest &splitTest = {});
 
 // Visibility samples from a receiving point (x, nx) to points on a surface of normal ny: appends

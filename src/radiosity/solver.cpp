@@ -143,6 +143,37 @@ void sortByReceiver(std::vector<L> &links, size_t n, std::vector<uint32_t> &offs
   links.swap(sorted);
 }
 
+// The occluders (shaft culling) that each estimate of one round of refinement found, kept while
+// the pairs split from it are estimated in the next round: one pool per chunk of kChunk
+// candidates (filled by one thread, in order), and per candidate the end of its list in its
+// chunk's pool and whether its occluders were found: 5 bytes a candidate.
+class RoundOccluders {
+ public:
+  static constexpr size_t kChunk = 256;
+  void reset(size_t n) {
+    end_.assign(n, 0);
+    known_.assign(n, 0);
+    pools_.assign((n + kChunk - 1) / kChunk, {});
+  }
+  // Candidate i's occluders; the candidates of a chunk are set in order
+  void set(size_t i, bool known, std::span<const uint32_t> list) {
+    std::vector<uint32_t> &pool = pools_[i / kChunk];
+    pool.insert(pool.end(), list.begin(), list.end());
+    end_[i] = uint32_t(pool.size());
+    known_[i] = known;
+  }
+  bool known(size_t i) const { return known_[i] != 0; }
+  std::span<const uint32_t> of(size_t i) const {
+    const uint32_t begin = i % kChunk == 0 ? 0 : end_[i - 1];
+    return {pools_[i / kChunk].data() + begin, end_[i] - begin};
+  }
+
+ private:
+  std::vector<uint32_t> end_;
+  std::vector<uint8_t> known_;
+  std::vector<std::vector<uint32_t>> pools_;
+};
+
 template <class C>
 Link makeLink(const C &c, const LinkEstimate &e) {
   return Link{c.receiver,
@@ -182,8 +213,8 @@ size_t Solver::refinePass(bool initial) {
   // Plans of the subdivisions the current decisions need (planned in parallel), by element
   std::vector<Hierarchy::Subdivision> plans;
   std::vector<int32_t> planOf;
-  auto split = [&](const Link &l, const std::vector<uint32_t> *occluders, Action a,
-                   RefineReason why, std::vector<Candidate> &out) {
+  auto split = [&](const Link &l, uint32_t parent, Action a, RefineReason why,
+                   std::vector<Candidate> &out) {
     uint32_t e = a == Action::SplitReceiver ? l.receiver : l.source;
     if (hierarchy_[e].isLeaf() && hierarchy_[e].reason == RefineReason::None)
       hierarchy_.setReason(e, why);
@@ -195,8 +226,9 @@ size_t Solver::refinePass(bool initial) {
     for (int i = 0; i < n; ++i) {
       uint32_t c = first + uint32_t(i);
       const bool clear = l.visibilitySpread == 0.0f;
-      out.push_back(a == Action::SplitReceiver ? Candidate{c, l.source, clear, occluders}
-                                               : Candidate{l.receiver, c, clear, occluders});
+      out.push_back(a == Action::SplitReceiver
+                        ? Candidate::splitFrom(c, l.source, parent, clear)
+                        : Candidate::splitFrom(l.receiver, c, parent, clear));
     }
     ++splits;
     return true;
@@ -208,11 +240,10 @@ size_t Solver::refinePass(bool initial) {
   // Decides `links` in order, as if one by one: kept links go to `kept`, split ones put their
   // children's candidates into `out`. The decisions (read-only) and the children's geometry are
   // computed in parallel first; subdivisions are then applied in order, so ids do not depend on
-  // the thread count. `occluders` (if given): per link, the patches that may block light
-  // between its elements if they were found (else null), the only ones its children test.
-  auto resolve = [&](const std::vector<Link> &links,
-                     const std::vector<const std::vector<uint32_t> *> *occluders, bool keepAll,
-                     std::vector<Candidate> &out) {
+  // the thread count. `origin` (if given): per link, its index among the candidates of the
+  // round that estimated it (their children test its occluders).
+  auto resolve = [&](const std::vector<Link> &links, const std::vector<uint32_t> *origin,
+                     bool keepAll, std::vector<Candidate> &out) {
     const size_t n = links.size();
     std::vector<Action> actions(n, Action::Keep);
     std::vector<RefineReason> reasons(n, RefineReason::None);
@@ -241,7 +272,8 @@ size_t Solver::refinePass(bool initial) {
       if (actions[i] == Action::Keep) {
         if (reasons[i] == RefineReason::MinArea) markMinArea(l.receiver);
         kept.push_back(l);
-      } else if (!split(l, occluders ? (*occluders)[i] : nullptr, actions[i], reasons[i], out)) {
+      } else if (!split(l, origin ? (*origin)[i] : Candidate::kNoParent, actions[i], reasons[i],
+                        out)) {
         kept.push_back(l);
       }
     }
@@ -317,38 +349,47 @@ size_t Solver::refinePass(bool initial) {
   params.shaftCulling = options_.shaftCulling;
   tbb::enumerable_thread_specific<OracleScratch> scratch;
   Progress progress(initial ? "linking" : "refining", 0);
-  std::vector<std::vector<uint32_t>> occluders[2];
-  std::vector<const std::vector<uint32_t> *> parentOcc;
-  unsigned round = 0;
-  while (!work.empty()) {
-    parentOcc.assign(work.size(), nullptr);
+  // Each round's occluders, kept while the pairs split from its estimates are estimated
+  RoundOccluders occluders[2];
+  std::vector<uint32_t> origin;  // per estimated link: its candidate's index in the round
+  for (unsigned round = 0; !work.empty(); ++round) {
+    HRAD_CHECK(work.size() < Candidate::kNoParent);
+    RoundOccluders &occ = occluders[round & 1];
+    const RoundOccluders &parents = occluders[(round + 1) & 1];
+    occ.reset(work.size());
     // Estimate every candidate in parallel (results depend only on the ids), straight into
-    // the links they become (the estimates themselves are twice the size)
+    // the links they become (the estimates themselves are twice the size); one thread per
+    // chunk of candidates, which keeps their occluders
     std::vector<Link> estimated(work.size());
     std::vector<uint8_t> arrives(work.size(), 0);
-    // Each estimate's occluders, kept while its children are estimated (the next round)
-    std::vector<std::vector<uint32_t>> &occ = occluders[round & 1];
-    occ.assign(work.size(), {});
-    std::vector<uint8_t> known(work.size(), 0);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, work.size(), 64), [&](const auto &range) {
+    const size_t chunks = (work.size() + RoundOccluders::kChunk - 1) / RoundOccluders::kChunk;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks), [&](const auto &range) {
       OracleScratch &s = scratch.local();
-      for (size_t i = range.begin(); i != range.end(); ++i) {
+      for (size_t i = range.begin() * RoundOccluders::kChunk;
+           i < std::min(work.size(), range.end() * RoundOccluders::kChunk); ++i) {
         // The decision rule below, so the oracle can stop once a link is certain to be split
         const SplitTest test = [&](const LinkEstimate &e) {
           RefineReason why = RefineReason::None;
           return int(decide(makeLink(work[i], e), why));
         };
-        const LinkEstimate e = estimateLink(
-            hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s,
-            options_.inheritVisibility && work[i].parentUnoccluded, work[i].parentOccluders, test);
+        const uint32_t parent = work[i].parent();
+        std::span<const uint32_t> parentList;
+        const bool inherits = parent != Candidate::kNoParent && parents.known(parent);
+        if (inherits) parentList = parents.of(parent);
+        const LinkEstimate e =
+            estimateLink(hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s,
+                         options_.inheritVisibility && work[i].parentUnoccluded(),
+                         inherits ? &parentList : nullptr, test);
         estimated[i] = makeLink(work[i], e);
         arrives[i] = e.F > 0.0;
-        known[i] = e.occludersKnown;
-        if (e.occludersKnown && !e.shaftClear) occ[i] = s.occluders;
+        occ.set(i, e.occludersKnown,
+                e.occludersKnown ? std::span<const uint32_t>(s.occluders)
+                                 : std::span<const uint32_t>());
       }
     });
     stats_.linkEstimates += work.size();
-    for (size_t i = 0; i < work.size(); ++i) stats_.clearEstimates += known[i] && occ[i].empty();
+    for (size_t i = 0; i < work.size(); ++i)
+      stats_.clearEstimates += occ.known(i) && occ.of(i).empty();
 
     // Decide in order, so element ids are assigned the same way on every run; the decisions
     // are those the oracle's split test made. Once cancelled, every estimated candidate is kept
@@ -356,17 +397,16 @@ size_t Solver::refinePass(bool initial) {
     const bool cancelled = options_.cancel && options_.cancel->load();
     if (cancelled) stats_.cancelled = true;
     std::vector<Candidate> next;
+    origin.clear();
     size_t m = 0;
     for (size_t i = 0; i < work.size(); ++i)
       if (arrives[i]) {
-        estimated[m] = estimated[i];
-        parentOcc[m++] = known[i] ? &occ[i] : nullptr;
+        estimated[m++] = estimated[i];
+        origin.push_back(uint32_t(i));
       }
     estimated.resize(m);
-    parentOcc.resize(m);
     std::vector<uint8_t>().swap(arrives);
-    resolve(estimated, &parentOcc, cancelled, next);  // F = 0: nothing arrives, no link
-    ++round;
+    resolve(estimated, &origin, cancelled, next);  // F = 0: nothing arrives, no link
     work.swap(next);
   }
   links_.swap(kept);

@@ -264,11 +264,20 @@ class Solver {
   size_t memoryBytes() const;
 
  private:
+  // A pair to estimate. 12 bytes: a pairwise first pass holds one per pair of root patches.
   struct Candidate {
+    static constexpr uint32_t kNoParent = 0x7fffffffu;
     uint32_t receiver, source;
-    bool parentUnoccluded = false;  // split from a link none of whose rays was blocked
-    // Split from a pair whose occluders were found: the only patches that may block this one
-    const std::vector<uint32_t> *parentOccluders = nullptr;
+    // The index of the estimate this pair was split from among the previous round's candidates
+    // (whose occluders it tests, RoundOccluders in solver.cpp), or kNoParent; the top bit is set
+    // when none of that link's rays was blocked
+    uint32_t parentBits = kNoParent;
+
+    static Candidate splitFrom(uint32_t r, uint32_t s, uint32_t parent, bool unoccluded) {
+      return {r, s, parent | (unoccluded ? 0x80000000u : 0u)};
+    }
+    uint32_t parent() const { return parentBits & kNoParent; }
+    bool parentUnoccluded() const { return (parentBits & 0x80000000u) != 0; }
   };
   enum class Action { Keep, SplitReceiver, SplitSource };
   // One refinement pass: the initial one links root pairs; later ones re-weigh existing links.

@@ -178,7 +178,8 @@ uint32_t ShaftCuller::build(uint32_t begin, uint32_t end, std::vector<Bounds3> &
 
 bool ShaftCuller::occluders(std::span<const std::vector<Vec3>> a, const Vec3 &na,
                             std::span<const std::vector<Vec3>> b, const Vec3 &nb,
-                            const std::vector<uint32_t> *among, std::vector<uint32_t> &out) const {
+                            const std::span<const uint32_t> *among,
+                            std::vector<uint32_t> &out) const {
   out.clear();
   if (nodes_.empty()) return true;
   thread_local std::vector<Vec3> A, B, tmp;

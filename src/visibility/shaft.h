@@ -42,7 +42,7 @@ class ShaftCuller {
   // the other): any patch may then block.
   bool occluders(std::span<const std::vector<Vec3>> a, const Vec3 &na,
                  std::span<const std::vector<Vec3>> b, const Vec3 &nb,
-                 const std::vector<uint32_t> *among, std::vector<uint32_t> &out) const;
+                 const std::span<const uint32_t> *among, std::vector<uint32_t> &out) const;
   // The patch of an occluder id.
   uint32_t patchOf(uint32_t occluder) const;
 
