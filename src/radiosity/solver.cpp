@@ -143,34 +143,54 @@ void sortByReceiver(std::vector<L> &links, size_t n, std::vector<uint32_t> &offs
   links.swap(sorted);
 }
 
-// The occluders (shaft culling) that each estimate of one round of refinement found, kept while
-// the pairs split from it are estimated in the next round: one pool per chunk of kChunk
-// candidates (filled by one thread, in order), and per candidate the end of its list in its
-// chunk's pool and whether its occluders were found: 5 bytes a candidate.
+// The occluders (shaft culling) that the estimates of one round of refinement found, kept while
+// the pairs split from them are estimated in the next round. Per chunk of kChunk candidates
+// (filled by one thread, in order): a pool of the lists, and for each candidate whose occluders
+// were found its index and the end of its list. Candidates without (every candidate of a scene
+// whose links are kept at the roots) cost nothing.
 class RoundOccluders {
  public:
   static constexpr size_t kChunk = 256;
   void reset(size_t n) {
-    end_.assign(n, 0);
-    known_.assign(n, 0);
-    pools_.assign((n + kChunk - 1) / kChunk, {});
+    const size_t chunks = (n + kChunk - 1) / kChunk;
+    entries_.assign(chunks, {});
+    pools_.assign(chunks, {});
   }
-  // Candidate i's occluders; the candidates of a chunk are set in order
-  void set(size_t i, bool known, std::span<const uint32_t> list) {
+  // Candidate i's occluders, if found; the candidates of a chunk are set in order
+  void set(size_t i, bool found, std::span<const uint32_t> list) {
+    if (!found) return;
     std::vector<uint32_t> &pool = pools_[i / kChunk];
     pool.insert(pool.end(), list.begin(), list.end());
-    end_[i] = uint32_t(pool.size());
-    known_[i] = known;
+    entries_[i / kChunk].push_back({uint32_t(i), uint32_t(pool.size())});
   }
-  bool known(size_t i) const { return known_[i] != 0; }
-  std::span<const uint32_t> of(size_t i) const {
-    const uint32_t begin = i % kChunk == 0 ? 0 : end_[i - 1];
-    return {pools_[i / kChunk].data() + begin, end_[i] - begin};
+  // Candidate i's occluders in `list`, or false if they were not found
+  bool find(size_t i, std::span<const uint32_t> &list) const {
+    const std::vector<Entry> &e = entries_[i / kChunk];
+    auto it = std::lower_bound(e.begin(), e.end(), uint32_t(i),
+                               [](const Entry &a, uint32_t b) { return a.index < b; });
+    if (it == e.end() || it->index != i) return false;
+    const uint32_t begin = it == e.begin() ? 0 : (it - 1)->end;
+    list = {pools_[i / kChunk].data() + begin, it->end - begin};
+    return true;
+  }
+  bool empty() const {
+    for (const std::vector<Entry> &e : entries_)
+      if (!e.empty()) return false;
+    return true;
+  }
+  // How many candidates had no occluders at all
+  uint64_t clear() const {
+    uint64_t n = 0;
+    for (const std::vector<Entry> &e : entries_)
+      for (size_t k = 0; k < e.size(); ++k) n += e[k].end == (k > 0 ? e[k - 1].end : 0);
+    return n;
   }
 
  private:
-  std::vector<uint32_t> end_;
-  std::vector<uint8_t> known_;
+  struct Entry {
+    uint32_t index, end;
+  };
+  std::vector<std::vector<Entry>> entries_;
   std::vector<std::vector<uint32_t>> pools_;
 };
 
@@ -374,8 +394,7 @@ size_t Solver::refinePass(bool initial) {
         };
         const uint32_t parent = work[i].parent();
         std::span<const uint32_t> parentList;
-        const bool inherits = parent != Candidate::kNoParent && parents.known(parent);
-        if (inherits) parentList = parents.of(parent);
+        const bool inherits = parent != Candidate::kNoParent && parents.find(parent, parentList);
         const LinkEstimate e =
             estimateLink(hierarchy_, *visibility_, work[i].receiver, work[i].source, params, s,
                          options_.inheritVisibility && work[i].parentUnoccluded(),
@@ -388,8 +407,7 @@ size_t Solver::refinePass(bool initial) {
       }
     });
     stats_.linkEstimates += work.size();
-    for (size_t i = 0; i < work.size(); ++i)
-      stats_.clearEstimates += occ.known(i) && occ.of(i).empty();
+    stats_.clearEstimates += occ.clear();
 
     // Decide in order, so element ids are assigned the same way on every run; the decisions
     // are those the oracle's split test made. Once cancelled, every estimated candidate is kept
@@ -397,16 +415,19 @@ size_t Solver::refinePass(bool initial) {
     const bool cancelled = options_.cancel && options_.cancel->load();
     if (cancelled) stats_.cancelled = true;
     std::vector<Candidate> next;
+    // The children's parents (by index in this round) only where some occluders were found
+    const bool handDown = !occ.empty();
     origin.clear();
     size_t m = 0;
     for (size_t i = 0; i < work.size(); ++i)
       if (arrives[i]) {
         estimated[m++] = estimated[i];
-        origin.push_back(uint32_t(i));
+        if (handDown) origin.push_back(uint32_t(i));
       }
     estimated.resize(m);
     std::vector<uint8_t>().swap(arrives);
-    resolve(estimated, &origin, cancelled, next);  // F = 0: nothing arrives, no link
+    resolve(estimated, handDown ? &origin : nullptr, cancelled,
+            next);  // F = 0: nothing arrives, no link
     work.swap(next);
   }
   links_.swap(kept);
