@@ -198,6 +198,29 @@ TEST_CASE("every ray blocked between two elements hits one of their occluders") 
     CHECK(c.blockedRays > 1000);
     CHECK(c.childPairs > 100);
   }
+  SUBCASE("non-convex patches: elements taken by their hull, in one ring or several") {
+    test::ObjBuilder b;
+    b.material("white", V(0.5), V(1.0));
+    // An L-shaped floor (faces +y), a ceiling, and a U-shaped plate hovering between (faces -y)
+    b.polygon("white", {V(0, 0, 0), V(0, 0, 2), V(1, 0, 2), V(1, 0, 1), V(2, 0, 1), V(2, 0, 0)});
+    b.rect("white", V(0, 2, 0), V(2, 0, 0), V(0, 0, 2));
+    b.polygon("white", {V(0.2, 1, 0.2), V(1.8, 1, 0.2), V(1.8, 1, 0.8), V(1.4, 1, 0.8),
+                        V(1.4, 1, 0.5), V(0.6, 1, 0.5), V(0.6, 1, 0.8), V(0.2, 1, 0.8)});
+    b.rect("white", V(0.5, 0.4, 1.2), V(0, 0, 0.5), V(0.4, 0, 0));  // a small tile, faces +y
+    Scene scene = loadScene(b.write("shaft_nonconvex"));
+    Visibility vis(scene);
+    Hierarchy h(scene);
+    std::vector<uint32_t> roots(h.patchCount());
+    for (uint32_t p = 0; p < h.patchCount(); ++p) roots[p] = p;
+    std::vector<uint32_t> elements = childrenOf(h, roots);
+    const std::vector<uint32_t> deeper = childrenOf(h, elements);
+    elements.insert(elements.end(), roots.begin(), roots.end());
+    elements.insert(elements.end(), deeper.begin(), deeper.end());
+    const RayCheck c = checkRaysHitOccluders(h, vis, elements, elements);
+    CHECK(c.pairs > 200);
+    CHECK(c.clear > 0);
+    CHECK(c.blockedRays > 100);
+  }
   SUBCASE("the Cornell box: whole walls, which touch the floor's plane, to small floor cells") {
     // (a wall's vertices on the floor's plane, some on either side of a cell's edge, are at
     // angles pi apart about the edge: an angle comparison by cross products took them as equal
