@@ -239,6 +239,35 @@ TEST_CASE("every ray blocked between two elements hits one of their occluders") 
   }
 }
 
+namespace {
+
+// The scene solved at eps 2e-4 with shaft culling (first) and without (second)
+struct CulledAndNot {
+  Solver on, off;
+  explicit CulledAndNot(const Scene &scene) : on(scene, options(true)), off(scene, options(false)) {
+    on.solve();
+    off.solve();
+  }
+  static SolverOptions options(bool culling) {
+    SolverOptions o;
+    o.eps = 2e-4;
+    o.shaftCulling = culling;
+    return o;
+  }
+  // Links of the two solves that differ in their elements or form factor
+  size_t differentLinks() const {
+    REQUIRE(on.links().size() == off.links().size());
+    size_t n = 0;
+    for (size_t i = 0; i < on.links().size(); ++i) {
+      const Link &a = on.links()[i], &b = off.links()[i];
+      n += a.receiver != b.receiver || a.source != b.source || a.F != b.F;
+    }
+    return n;
+  }
+};
+
+}  // namespace
+
 TEST_CASE("shaft culling changes no estimate where the rays see the same, with fewer rays") {
   // An emitting ceiling over a floor with a small two-sided occluder between: every ray is
   // steep, so the rays' answers are those of exact geometry
@@ -251,25 +280,16 @@ TEST_CASE("shaft culling changes no estimate where the rays see the same, with f
   b.rect("grey", V(0.35, 0.5, 0.4), V(0.3, 0, 0), V(0, 0, 0.2));  // faces down
   b.rect("grey", V(0.35, 0.5, 0.4), V(0, 0, 0.2), V(0.3, 0, 0));  // faces up
   Scene scene = loadScene(b.write("shaft_solver"));
-  SolverOptions on, off;
-  on.eps = off.eps = 2e-4;
-  off.shaftCulling = false;
-  Solver a(scene, on), c(scene, off);
-  a.solve();
-  c.solve();
-  REQUIRE(a.links().size() == c.links().size());
-  REQUIRE(a.hierarchy().size() == c.hierarchy().size());
-  for (size_t i = 0; i < a.links().size(); ++i) {
-    CHECK(a.links()[i].receiver == c.links()[i].receiver);
-    CHECK(a.links()[i].source == c.links()[i].source);
-    CHECK(a.links()[i].F == c.links()[i].F);
-  }
-  for (uint32_t id : a.hierarchy().leaves()) CHECK(a.irradiance(id).r == c.irradiance(id).r);
+  const CulledAndNot s(scene);
+  REQUIRE(s.on.hierarchy().size() == s.off.hierarchy().size());
+  CHECK(s.differentLinks() == 0);
+  for (uint32_t id : s.on.hierarchy().leaves())
+    CHECK(s.on.irradiance(id).r == s.off.irradiance(id).r);
   // Every receiver point sees all of its source here: a clear estimate saves all its 4 x 8 rays
-  CHECK(a.stats().clearEstimates > 100);
-  CHECK(c.stats().clearEstimates == 0);
-  CHECK(c.stats().rays - a.stats().rays ==
-        uint64_t(4 * off.visibilitySamples) * a.stats().clearEstimates);
+  CHECK(s.on.stats().clearEstimates > 100);
+  CHECK(s.off.stats().clearEstimates == 0);
+  CHECK(s.off.stats().rays - s.on.stats().rays ==
+        uint64_t(4 * s.off.options().visibilitySamples) * s.on.stats().clearEstimates);
 }
 
 TEST_CASE("the Cornell box gets the same links with and without shaft culling") {
@@ -277,18 +297,8 @@ TEST_CASE("the Cornell box gets the same links with and without shaft culling") 
   // angles, which single-precision triangles would block unless their ends are lifted off them
   // (oracle.h, appendWeightedSegments); with the lift the rays agree with exact geometry
   Scene scene = loadScene(test::sourceDir() + "/scenes/cornell-box/cornell_box.obj");
-  SolverOptions on, off;
-  on.eps = off.eps = 2e-4;
-  off.shaftCulling = false;
-  Solver a(scene, on), c(scene, off);
-  a.solve();
-  c.solve();
-  REQUIRE(a.links().size() == c.links().size());
-  size_t differ = 0;
-  for (size_t i = 0; i < a.links().size(); ++i)
-    differ += a.links()[i].receiver != c.links()[i].receiver ||
-              a.links()[i].source != c.links()[i].source || a.links()[i].F != c.links()[i].F;
-  CHECK(differ == 0);
-  CHECK(a.stats().clearEstimates > a.stats().linkEstimates / 4);
-  CHECK(a.stats().rays < c.stats().rays);
+  const CulledAndNot s(scene);
+  CHECK(s.differentLinks() == 0);
+  CHECK(s.on.stats().clearEstimates > s.on.stats().linkEstimates / 4);
+  CHECK(s.on.stats().rays < s.off.stats().rays);
 }
