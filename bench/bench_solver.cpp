@@ -163,31 +163,35 @@ int main(int argc, char **argv) {
 
   Scene scene = loadScene(path);
   SolverOptions opts;
-  std::unique_ptr<Solver> coarse;
-  SolveStats best;
-  double tSolve = std::numeric_limits<double>::infinity();
-  for (int i = 0; i < repeat; ++i) {
-    auto s = std::make_unique<Solver>(scene, opts);
-    Timer t;
-    s->solve();
-    double sec = t.seconds();
-    if (sec < tSolve) tSolve = sec, best = s->stats();
-    coarse = std::move(s);
-  }
+  // `repeat` solves with options o: the last solver, and the stats and time of the fastest
+  struct Timed {
+    std::unique_ptr<Solver> solver;
+    SolveStats stats;
+    double seconds = std::numeric_limits<double>::infinity();
+  };
+  auto timedSolves = [&](const SolverOptions &o) {
+    Timed r;
+    for (int i = 0; i < repeat; ++i) {
+      auto s = std::make_unique<Solver>(scene, o);
+      Timer t;
+      s->solve();
+      const double sec = t.seconds();
+      if (sec < r.seconds) r.seconds = sec, r.stats = s->stats();
+      r.solver = std::move(s);
+    }
+    return r;
+  };
+  Timed coarseRuns = timedSolves(opts);
+  std::unique_ptr<Solver> coarse = std::move(coarseRuns.solver);
+  const SolveStats best = coarseRuns.stats;
+  const double tSolve = coarseRuns.seconds;
   // The same solve without shaft culling, the baseline of what it saves (same run)
   SolverOptions noShaftOpts = opts;
   noShaftOpts.shaftCulling = false;
-  SolveStats noShaft;
-  size_t noShaftLeaves = 0;
-  double tNoShaft = std::numeric_limits<double>::infinity();
-  for (int i = 0; i < repeat; ++i) {
-    Solver s(scene, noShaftOpts);
-    Timer t;
-    s.solve();
-    double sec = t.seconds();
-    if (sec < tNoShaft) tNoShaft = sec, noShaft = s.stats();
-    noShaftLeaves = s.hierarchy().leafCount();
-  }
+  const Timed noShaftRuns = timedSolves(noShaftOpts);
+  const SolveStats &noShaft = noShaftRuns.stats;
+  const size_t noShaftLeaves = noShaftRuns.solver->hierarchy().leafCount();
+  const double tNoShaft = noShaftRuns.seconds;
   SolverOptions fineOpts = opts;
   fineOpts.eps /= fineFactor;
   fineOpts.minArea /= fineFactor;
