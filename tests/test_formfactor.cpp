@@ -66,6 +66,51 @@ TEST_CASE("a source straddling the tangent plane counts only its part above") {
   CHECK(test::relDiff(a, b) < 1e-12);
 }
 
+TEST_CASE("kernels at many points of a plane match the point-by-point kernel") {
+  // Points of a tilted receiver plane against sources in front of it, straddling it, behind
+  // some of the points, and an outline of two polygons; the batched kernel clips once
+  test::Uniform uniform(7);
+  const V n = glm::normalize(V(0.3, -0.2, 1.0));
+  const V t1 = glm::normalize(glm::cross(n, V(1, 0, 0))), t2 = glm::cross(n, t1);
+  const V o(5.0, -3.0, 2.0);  // away from the origin, as scene coordinates are
+  auto onPlane = [&](double a, double b) { return o + a * t1 + b * t2; };
+  const V s = glm::normalize(V(0.1, 0.2, -1.0));
+  const V s1 = glm::normalize(glm::cross(s, V(0, 1, 0))), s2 = glm::cross(s, s1);
+  auto quad = [&](V c, double w) {
+    return std::vector<Vec3>{c - w * s1 - w * s2, c - w * s1 + w * s2, c + w * s1 + w * s2,
+                             c + w * s1 - w * s2};
+  };
+  const std::vector<std::vector<std::vector<Vec3>>> sources = {
+      {quad(o + 2.0 * n, 0.7)},                                     // in front of the plane
+      {quad(o + 0.2 * n + 0.3 * t1, 1.5)},                          // straddles it
+      {quad(o + 0.5 * n + 1.0 * t1, 0.4), quad(o + 3.0 * n, 0.2)},  // two polygons
+      {quad(o + 0.3 * n + 0.2 * t2, 2.0)},  // some points lie behind its plane
+  };
+  for (size_t count : {size_t(1), size_t(5), size_t(10), kMaxPlanePoints}) {
+    std::vector<Vec3> points;
+    for (size_t k = 0; k < count; ++k)
+      points.push_back(onPlane(4.0 * uniform() - 2.0, 4.0 * uniform() - 2.0));
+    for (const auto &src : sources) {
+      double out[kMaxPlanePoints];
+      planePointsToPolygons(points, n, src, s, out);
+      int inFront = 0, behind = 0;
+      for (size_t k = 0; k < count; ++k) {
+        const double expected = pointToPolygons(points[k], n, src, s);
+        CHECK(std::abs(out[k] - expected) <= 1e-13 + 1e-12 * expected);
+        (expected > 0.0 ? inFront : behind)++;
+      }
+      if (count == kMaxPlanePoints) CHECK(inFront > 0);
+    }
+  }
+  // The source behind some points: those get zero, the others do not
+  std::vector<Vec3> two = {onPlane(0.0, 3.0), onPlane(0.0, -3.0)};
+  double out[2];
+  planePointsToPolygons(two, n, sources[3], s, out);
+  CHECK(std::abs(out[0] - pointToPolygons(two[0], n, sources[3], s)) < 1e-13);
+  CHECK(std::abs(out[1] - pointToPolygons(two[1], n, sources[3], s)) < 1e-13);
+  CHECK(((out[0] == 0.0) != (out[1] == 0.0)));
+}
+
 TEST_CASE("Howell closed forms are self-consistent") {
   // Unit squares at unit distance: the classic 0.1998
   CHECK(test::relDiff(closedform::parallelRectangles(1, 1, 1), 0.19982) < 1e-4);

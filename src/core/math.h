@@ -27,7 +27,8 @@ inline double cross2(const Vec2 &a, const Vec2 &b) {
 // atan2(y, x) for y >= 0 (an angle in [0, pi]), about 1.5x faster than std::atan2 and within
 // 5e-16 of it relative. The argument is reduced to |u| <= tan(pi/8) with one division, then
 // atan(u) = u P(u^2) with P the degree-10 least-squares fit to atan(sqrt z)/sqrt z on Chebyshev
-// nodes of [0, tan^2(pi/8)] (fitted in 40-digit arithmetic; 2e-16 relative error).
+// nodes of [0, tan^2(pi/8)] (fitted in 40-digit arithmetic; 2e-16 relative error). Written
+// with selects instead of branches, so that loops calling it vectorise.
 inline double atan2Upper(double y, double x) {
   constexpr double kTanPi8 = 0.41421356237309503;
   constexpr double c[11] = {1.0,
@@ -42,20 +43,26 @@ inline double atan2Upper(double y, double x) {
                             -0.043504452574300106,
                             0.021163217481242648};
   const double ax = x < 0.0 ? -x : x;
-  if (!(y > 0.0)) return x < 0.0 ? kPi : 0.0;  // y == 0 (and NaN y: 0)
-  double u, base;
-  if (y <= kTanPi8 * ax) {
-    u = y / ax, base = 0.0;
-  } else if (ax <= kTanPi8 * y) {
-    u = -ax / y, base = 0.5 * kPi;
-  } else {
-    u = (y - ax) / (y + ax), base = 0.25 * kPi;
-  }
+  // u = y / ax (angle below pi/8), -ax / y (above 3 pi/8) or (y - ax) / (y + ax)
+  const bool low = y <= kTanPi8 * ax, high = ax <= kTanPi8 * y;
+  const double num = low ? y : high ? -ax : y - ax;
+  const double den = low ? ax : high ? y : y + ax;
+  const double base = low ? 0.0 : high ? 0.5 * kPi : 0.25 * kPi;
+  const double u = num / den;
   const double z = u * u;
-  double p = c[10];
-  for (int i = 9; i >= 0; --i) p = p * z + c[i];
+  // Horner's rule written out (a loop here can keep the callers' loops from vectorising)
+  const double p =
+      ((((((((((c[10] * z + c[9]) * z + c[8]) * z + c[7]) * z + c[6]) * z + c[5]) * z + c[4]) * z +
+          c[3]) *
+             z +
+         c[2]) *
+            z +
+        c[1]) *
+           z +
+       c[0]);
   const double phi = base + u * p;
-  return x < 0.0 ? kPi - phi : phi;
+  const double angle = x < 0.0 ? kPi - phi : phi;
+  return y > 0.0 ? angle : x < 0.0 ? kPi : 0.0;  // y == 0 (and NaN y: 0)
 }
 
 inline bool isFinite(const Vec3 &v) {

@@ -1,8 +1,42 @@
 #include "radiosity/formfactor.h"
 
+#include "core/error.h"
+
 #include <cmath>
 
 namespace hrad {
+
+namespace {
+
+// Sutherland-Hodgman clip of `poly` to the open half-space dot(v - x, n) > 0, vertices written
+// relative to x into `out` (room for 2 * poly.size()); returns their count.
+size_t clipToHalfSpace(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly, Vec3 *out) {
+  const size_t count = poly.size();
+  size_t m = 0;
+  for (size_t i = 0; i < count; ++i) {
+    Vec3 a = poly[i] - x, b = poly[i + 1 < count ? i + 1 : 0] - x;
+    double da = glm::dot(a, n), db = glm::dot(b, n);
+    if (da > 0.0) out[m++] = a;
+    if ((da > 0.0) != (db > 0.0)) {
+      double t = da / (da - db);
+      out[m++] = a + t * (b - a);
+    }
+  }
+  return m;
+}
+
+// Room for a clipped polygon of `count` vertices: on the stack for the usual few
+struct ClipBuffer {
+  Vec3 local[32];
+  Vec3 *get(size_t count) {
+    thread_local std::vector<Vec3> big;
+    if (2 * count <= 32) return local;
+    big.resize(2 * count);
+    return big.data();
+  }
+};
+
+}  // namespace
 
 double pointToPolygon(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly,
                       const Vec3 &polyNormal) {
@@ -10,26 +44,11 @@ double pointToPolygon(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly,
   // The receiving point must be in front of the source
   if (glm::dot(x - poly[0], polyNormal) <= 0.0) return 0.0;
 
-  // Clip the polygon to the half-space in front of the tangent plane at x (Sutherland-Hodgman),
-  // working with vertices relative to x.
-  const size_t count = poly.size();
-  Vec3 local[32];
-  thread_local std::vector<Vec3> big;
-  Vec3 *clipped = local;
-  if (2 * count > 32) {
-    big.resize(2 * count);
-    clipped = big.data();
-  }
-  size_t m = 0;
-  for (size_t i = 0; i < count; ++i) {
-    Vec3 a = poly[i] - x, b = poly[i + 1 < count ? i + 1 : 0] - x;
-    double da = glm::dot(a, n), db = glm::dot(b, n);
-    if (da > 0.0) clipped[m++] = a;
-    if ((da > 0.0) != (db > 0.0)) {
-      double t = da / (da - db);
-      clipped[m++] = a + t * (b - a);
-    }
-  }
+  // Clip the polygon to the half-space in front of the tangent plane at x, working with
+  // vertices relative to x.
+  ClipBuffer buffer;
+  Vec3 *clipped = buffer.get(poly.size());
+  const size_t m = clipToHalfSpace(x, n, poly, clipped);
   if (m < 3) return 0.0;
 
   // Lambert's contour integral
@@ -45,6 +64,55 @@ double pointToPolygon(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly,
   }
   double f = std::abs(sum) / (2.0 * kPi);
   return std::min(f, 1.0);
+}
+
+void planePointsToPolygons(std::span<const Vec3> points, const Vec3 &n,
+                           const std::vector<std::vector<Vec3>> &polys, const Vec3 &polyNormal,
+                           double *out) {
+  const size_t np = points.size();
+  HRAD_CHECK(np <= kMaxPlanePoints);
+  if (np == 0) return;
+  // Points relative to the first one, in separate arrays for the vectorised loop
+  const Vec3 &x0 = points[0];
+  double px[kMaxPlanePoints], py[kMaxPlanePoints], pz[kMaxPlanePoints];
+  double sum[kMaxPlanePoints];
+  bool front[kMaxPlanePoints];
+  for (size_t k = 0; k < np; ++k) {
+    const Vec3 d = points[k] - x0;
+    px[k] = d.x, py[k] = d.y, pz[k] = d.z;
+    out[k] = 0.0;
+  }
+  // The normal in locals: read through the reference, it would keep the loop from vectorising
+  const double nx = n.x, ny = n.y, nz = n.z;
+  ClipBuffer buffer;
+  for (const auto &poly : polys) {
+    if (poly.size() < 3) continue;
+    Vec3 *clipped = buffer.get(poly.size());
+    const size_t m = clipToHalfSpace(x0, n, poly, clipped);
+    if (m < 3) continue;
+    bool any = false;
+    for (size_t k = 0; k < np; ++k) {
+      front[k] = glm::dot(points[k] - poly[0], polyNormal) > 0.0;
+      any = any || front[k];
+      sum[k] = 0.0;
+    }
+    if (!any) continue;
+    for (size_t i = 0; i < m; ++i) {
+      const Vec3 &A = clipped[i];
+      const Vec3 &B = clipped[i + 1 < m ? i + 1 : 0];
+      for (size_t k = 0; k < np; ++k) {
+        const double ax = A.x - px[k], ay = A.y - py[k], az = A.z - pz[k];
+        const double bx = B.x - px[k], by = B.y - py[k], bz = B.z - pz[k];
+        const double cx = ay * bz - az * by, cy = az * bx - ax * bz, cz = ax * by - ay * bx;
+        const double cl = std::sqrt(cx * cx + cy * cy + cz * cz);
+        const double angle = atan2Upper(cl, ax * bx + ay * by + az * bz);
+        const double term = angle * (cx * nx + cy * ny + cz * nz) / cl;
+        sum[k] += cl > 0.0 ? term : 0.0;
+      }
+    }
+    for (size_t k = 0; k < np; ++k)
+      out[k] += front[k] ? std::min(std::abs(sum[k]) / (2.0 * kPi), 1.0) : 0.0;
+  }
 }
 
 namespace closedform {

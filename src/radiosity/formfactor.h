@@ -29,6 +29,15 @@ inline double pointToPolygons(const Vec3 &x, const Vec3 &n,
   return f;
 }
 
+// pointToPolygons at several points of one plane (normal n) at once: out[k] for points[k]. The
+// polygons are clipped once, against the plane through points[0] (the others lie on it up to
+// round-off), and the contour integral runs over the points innermost, which the compiler
+// vectorises. At most kMaxPlanePoints points.
+constexpr size_t kMaxPlanePoints = 16;
+void planePointsToPolygons(std::span<const Vec3> points, const Vec3 &n,
+                           const std::vector<std::vector<Vec3>> &polys, const Vec3 &polyNormal,
+                           double *out);
+
 // The point-to-point kernel cos(theta_x) cos(theta_y) / r^2 (without 1/pi), 0 when either point
 // faces away: the weight of a visibility sample at y, so that the visible fraction
 // sum(w V) / sum(w) times the closed-form unoccluded factor is the occluded form factor.

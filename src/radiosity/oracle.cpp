@@ -71,18 +71,21 @@ bool receiverKernels(const Hierarchy &h, uint32_t receiver, uint32_t source, int
   const Patch &S = h.patchOf(source);
   h.quadrature(receiver, points, s.receiverPoints);
   k.n = s.receiverPoints.size();
-  HRAD_CHECK(k.n <= 16);
+  HRAD_CHECK(k.n < 16);
+  // The kernels at the points and at the centroid: the one-point rule against the quadrature
+  // is an estimate of the quadrature error that symmetric configurations (where all points
+  // agree) cannot hide.
+  s.receiverPoints.push_back(h[receiver].centroid);
+  planePointsToPolygons(s.receiverPoints, R.normal, s.sourcePolys, S.normal, k.f);
+  s.receiverPoints.pop_back();
+  const double fc = k.f[k.n];
   double fmin = 1e300, fmax = -1e300, fsum = 0.0;
   for (size_t i = 0; i < k.n; ++i) {
-    const double f = pointToPolygons(s.receiverPoints[i], R.normal, s.sourcePolys, S.normal);
-    k.f[i] = f;
+    const double f = k.f[i];
     fmin = std::min(fmin, f), fmax = std::max(fmax, f);
     fsum += f;
   }
   if (!(fmax > 0.0)) return false;
-  // The one-point rule at the centroid against the quadrature: an estimate of the quadrature
-  // error that symmetric configurations (where all points agree) cannot hide.
-  const double fc = pointToPolygons(h[receiver].centroid, R.normal, s.sourcePolys, S.normal);
   est.unoccluded = fsum / double(k.n);
   est.kernelSpread = std::max(fmax - fmin, std::abs(fc - est.unoccluded));
   est.slope = kernelSlope(h, receiver, s.receiverPoints, k.f);
@@ -194,10 +197,8 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
       return e;
     }
     h.quadrature(source, params.quadraturePoints, s.sourcePoints);
-    double g[16];
-    HRAD_CHECK(s.sourcePoints.size() <= 16);
-    for (size_t i = 0; i < s.sourcePoints.size(); ++i)
-      g[i] = pointToPolygons(s.sourcePoints[i], S.normal, s.receiverPolys, R.normal);
+    double g[kMaxPlanePoints];
+    planePointsToPolygons(s.sourcePoints, S.normal, s.receiverPolys, R.normal, g);
     e.sourceSlope = kernelSlope(h, source, s.sourcePoints, g);
     return e;
   };
