@@ -28,9 +28,31 @@ inline double cross2(const Vec2 &a, const Vec2 &b) {
 // 5e-16 of it relative. The argument is reduced to |u| <= tan(pi/8) with one division, then
 // atan(u) = u P(u^2) with P the degree-10 least-squares fit to atan(sqrt z)/sqrt z on Chebyshev
 // nodes of [0, tan^2(pi/8)] (fitted in 40-digit arithmetic; 2e-16 relative error). Written
-// with selects instead of branches, so that loops calling it vectorise.
-inline double atan2Upper(double y, double x) {
+// with selects instead of branches, so that loops calling it vectorise. In two halves for
+// callers that fold its division into one of their own: atan2Upper(y, x) is
+// atanReduced(a, a.num / a.den) with a = atanArgument(y, x), and a.den > 0 where y > 0.
+struct AtanArgument {
+  double num, den, base, y, x;
+};
+
+inline AtanArgument atanArgument(double y, double x) {
   constexpr double kTanPi8 = 0.41421356237309503;
+  const double ax = x < 0.0 ? -x : x;
+  // u = y / ax (angle below pi/8), -ax / y (above 3 pi/8) or (y - ax) / (y + ax)
+  const bool low = y <= kTanPi8 * ax, high = ax <= kTanPi8 * y;
+  return {low    ? y
+          : high ? -ax
+                 : y - ax,
+          low    ? ax
+          : high ? y
+                 : y + ax,
+          low    ? 0.0
+          : high ? 0.5 * kPi
+                 : 0.25 * kPi,
+          y, x};
+}
+
+inline double atanReduced(const AtanArgument &a, double u) {
   constexpr double c[11] = {1.0,
                             -0.3333333333332858,
                             0.19999999998882076,
@@ -42,27 +64,21 @@ inline double atan2Upper(double y, double x) {
                             0.056892235017660546,
                             -0.043504452574300106,
                             0.021163217481242648};
-  const double ax = x < 0.0 ? -x : x;
-  // u = y / ax (angle below pi/8), -ax / y (above 3 pi/8) or (y - ax) / (y + ax)
-  const bool low = y <= kTanPi8 * ax, high = ax <= kTanPi8 * y;
-  const double num = low ? y : high ? -ax : y - ax;
-  const double den = low ? ax : high ? y : y + ax;
-  const double base = low ? 0.0 : high ? 0.5 * kPi : 0.25 * kPi;
-  const double u = num / den;
   const double z = u * u;
-  // Horner's rule written out (a loop here can keep the callers' loops from vectorising)
-  const double p =
-      ((((((((((c[10] * z + c[9]) * z + c[8]) * z + c[7]) * z + c[6]) * z + c[5]) * z + c[4]) * z +
-          c[3]) *
-             z +
-         c[2]) *
-            z +
-        c[1]) *
-           z +
-       c[0]);
-  const double phi = base + u * p;
-  const double angle = x < 0.0 ? kPi - phi : phi;
-  return y > 0.0 ? angle : x < 0.0 ? kPi : 0.0;  // y == 0 (and NaN y: 0)
+  // Estrin's scheme: a shorter chain of dependent operations than Horner's rule, which is
+  // what limits vectorised callers
+  const double z2 = z * z, z4 = z2 * z2, z8 = z4 * z4;
+  const double p = ((c[0] + c[1] * z) + z2 * (c[2] + c[3] * z)) +
+                   z4 * ((c[4] + c[5] * z) + z2 * (c[6] + c[7] * z)) +
+                   z8 * ((c[8] + c[9] * z) + z2 * c[10]);
+  const double phi = a.base + u * p;
+  const double angle = a.x < 0.0 ? kPi - phi : phi;
+  return a.y > 0.0 ? angle : a.x < 0.0 ? kPi : 0.0;  // y == 0 (and NaN y: 0)
+}
+
+inline double atan2Upper(double y, double x) {
+  const AtanArgument a = atanArgument(y, x);
+  return atanReduced(a, a.num / a.den);
 }
 
 inline bool isFinite(const Vec3 &v) {

@@ -98,15 +98,18 @@ void planePointsToPolygons(std::span<const Vec3> points, const Vec3 &n,
     }
     if (!any) continue;
     for (size_t i = 0; i < m; ++i) {
-      const Vec3 &A = clipped[i];
-      const Vec3 &B = clipped[i + 1 < m ? i + 1 : 0];
+      // The edge's ends in locals too
+      const Vec3 A = clipped[i], B = clipped[i + 1 < m ? i + 1 : 0];
       for (size_t k = 0; k < np; ++k) {
         const double ax = A.x - px[k], ay = A.y - py[k], az = A.z - pz[k];
         const double bx = B.x - px[k], by = B.y - py[k], bz = B.z - pz[k];
         const double cx = ay * bz - az * by, cy = az * bx - ax * bz, cz = ax * by - ay * bx;
         const double cl = std::sqrt(cx * cx + cy * cy + cz * cz);
-        const double angle = atan2Upper(cl, ax * bx + ay * by + az * bz);
-        const double term = angle * (cx * nx + cy * ny + cz * nz) / cl;
+        // One division for the angle's argument and for 1 / cl
+        const AtanArgument arg = atanArgument(cl, ax * bx + ay * by + az * bz);
+        const double inv = 1.0 / (arg.den * cl);
+        const double angle = atanReduced(arg, arg.num * cl * inv);
+        const double term = angle * (cx * nx + cy * ny + cz * nz) * (arg.den * inv);
         sum[k] += cl > 0.0 ? term : 0.0;
       }
     }
