@@ -4,6 +4,7 @@
 // generator, so a run gives the same results for any thread count and any visiting order.
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 namespace hrad {
@@ -38,11 +39,28 @@ inline double radicalInverse2(uint32_t i, uint32_t scramble = 0) {
   return double(i ^ scramble) * 0x1.0p-32;
 }
 
-// Sobol's second dimension (with a scramble): with radicalInverse2, a (0,2)-sequence in [0,1)^2.
-inline double sobol2(uint32_t i, uint32_t scramble = 0) {
+// Sobol's second dimension, unscrambled, as 32 bits.
+constexpr uint32_t sobol2Bits(uint32_t i) {
   uint32_t v = 1u << 31, r = 0;
   for (; i; i >>= 1, v ^= v >> 1)
     if (i & 1) r ^= v;
+  return r;
+}
+
+namespace detail {
+// The first values, looked up: visibility samples use indices below 64, and the loop's
+// data-dependent branches cost more than the rest of drawing a sample
+constexpr std::array<uint32_t, 64> sobol2Table() {
+  std::array<uint32_t, 64> t{};
+  for (uint32_t i = 0; i < t.size(); ++i) t[i] = sobol2Bits(i);
+  return t;
+}
+inline constexpr std::array<uint32_t, 64> kSobol2Table = sobol2Table();
+}  // namespace detail
+
+// Sobol's second dimension (with a scramble): with radicalInverse2, a (0,2)-sequence in [0,1)^2.
+inline double sobol2(uint32_t i, uint32_t scramble = 0) {
+  const uint32_t r = i < detail::kSobol2Table.size() ? detail::kSobol2Table[i] : sobol2Bits(i);
   return double(r ^ scramble) * 0x1.0p-32;
 }
 
