@@ -185,13 +185,25 @@ int main(int argc, char **argv) {
   std::unique_ptr<Solver> coarse = std::move(coarseRuns.solver);
   const SolveStats best = coarseRuns.stats;
   const double tSolve = coarseRuns.seconds;
-  // The same solve without shaft culling, the baseline of what it saves (same run)
+  // The same solve without shaft culling, and with it but every segment traced by Embree: the
+  // baselines of what they save (same run)
+  struct Baseline {
+    const char *what;
+    SolveStats stats;
+    size_t leaves;
+    double seconds;
+  };
+  std::vector<Baseline> baselines;
+  auto addBaseline = [&](const char *what, const SolverOptions &o) {
+    const Timed runs = timedSolves(o);
+    baselines.push_back({what, runs.stats, runs.solver->hierarchy().leafCount(), runs.seconds});
+  };
   SolverOptions noShaftOpts = opts;
   noShaftOpts.shaftCulling = false;
-  const Timed noShaftRuns = timedSolves(noShaftOpts);
-  const SolveStats &noShaft = noShaftRuns.stats;
-  const size_t noShaftLeaves = noShaftRuns.solver->hierarchy().leafCount();
-  const double tNoShaft = noShaftRuns.seconds;
+  addBaseline("without shaft culling", noShaftOpts);
+  SolverOptions noListedOpts = opts;
+  noListedOpts.listedRays = false;
+  addBaseline("with shaft culling, every segment traced by Embree", noListedOpts);
   SolverOptions fineOpts = opts;
   fineOpts.eps /= fineFactor;
   fineOpts.minArea /= fineFactor;
@@ -251,18 +263,20 @@ int main(int argc, char **argv) {
       linkRate);
   std::printf("link estimates per second of all linking: %.3g\n",
               double(best.linkEstimates) / best.secondsLinking);
-  const double noShaftRate =
-      double(noShaft.linkEstimates) / (noShaft.secondsLinking - noShaft.secondsEnclosure);
   std::printf(
       "  %llu of the estimates (%.0f%%) found nothing between their elements (shaft culling) and "
       "cast no ray\n",
       (unsigned long long)best.clearEstimates,
       100.0 * double(best.clearEstimates) / double(best.linkEstimates));
-  std::printf(
-      "  without shaft culling: %.3g estimates/s, %llu rays, %zu leaves, solve %.3f s; with it "
-      "%.2f x the estimates/s, %.2f x the rays, %.2f x the solve time\n",
-      noShaftRate, (unsigned long long)noShaft.rays, noShaftLeaves, tNoShaft,
-      linkRate / noShaftRate, double(best.rays) / double(noShaft.rays), tSolve / tNoShaft);
+  for (const Baseline &b : baselines) {
+    const double rate =
+        double(b.stats.linkEstimates) / (b.stats.secondsLinking - b.stats.secondsEnclosure);
+    std::printf(
+        "  %s: %.3g estimates/s, %llu rays, %zu leaves, solve %.3f s; the default %.2f x the "
+        "estimates/s, %.2f x the rays, %.2f x the solve time\n",
+        b.what, rate, (unsigned long long)b.stats.rays, b.leaves, b.seconds, linkRate / rate,
+        double(best.rays) / double(b.stats.rays), tSolve / b.seconds);
+  }
   std::printf("solver rays per second of linking (all linking work included): %.3g\n",
               double(best.rays) / best.secondsLinking);
 

@@ -91,12 +91,14 @@ namespace {
 
 struct RayCheck {
   int pairs = 0, clear = 0, blockedRays = 0, childPairs = 0;
+  int listedRays = 0, listedBlocked = 0, listedDisagree = 0;
 };
 
 // For every pair of `receivers` and `sources` (elements of h), the occluders found, and for every
 // fifth pair those of the receiver's children among them: every ray between stratified points of
 // the two elements (lifted off their planes, as the oracle's are) that something blocks must hit
-// a listed patch
+// a listed patch. The exact test of the segments against the listed patches alone
+// (ShaftCuller::segmentsVisible) is compared with Embree's answers on the same segments.
 RayCheck checkRaysHitOccluders(Hierarchy &h, const Visibility &vis,
                                const std::vector<uint32_t> &receivers,
                                const std::vector<uint32_t> &sources) {
@@ -111,16 +113,26 @@ RayCheck checkRaysHitOccluders(Hierarchy &h, const Visibility &vis,
     h.stratified(r, 8, r * 7919u + s, xs);
     h.stratified(s, 8, s * 104729u + r, ys);
     bool agree = true;
+    std::vector<Segment> segments;
     for (size_t k = 0; k < xs.size(); ++k) {
       const Vec3 &x0 = xs[k], &y0 = ys[(3 * k + 1) % ys.size()];
       if (kernelWeight(x0, R.normal, y0, S.normal) <= 0.0) continue;
       const Vec3 x = x0 + vis.epsilon() * R.normal, y = y0 + vis.epsilon() * S.normal;
+      segments.push_back({x, y});
       const Vec3 d = y - x;
       const double len = glm::length(d);
       const RayHit hit = vis.intersect(x, d, vis.epsilon(), len - vis.epsilon());
       if (!hit.hit) continue;
       ++out.blockedRays;
       agree = agree && patches.count(hit.patch) == 1;
+    }
+    std::vector<uint8_t> embree(segments.size()), listed(segments.size());
+    vis.visible(segments, embree);
+    vis.shafts().segmentsVisible(ids, segments, vis.epsilon(), listed);
+    for (size_t k = 0; k < segments.size(); ++k) {
+      ++out.listedRays;
+      out.listedBlocked += listed[k] == 0;
+      out.listedDisagree += listed[k] != embree[k];
     }
     return agree;
   };
@@ -197,6 +209,8 @@ TEST_CASE("every ray blocked between two elements hits one of their occluders") 
     CHECK(c.clear < c.pairs * 9 / 10);
     CHECK(c.blockedRays > 1000);
     CHECK(c.childPairs > 100);
+    CHECK(c.listedDisagree == 0);
+    CHECK(c.listedBlocked > 1000);
   }
   SUBCASE("non-convex patches: elements taken by their hull, in one ring or several") {
     test::ObjBuilder b;
@@ -220,6 +234,9 @@ TEST_CASE("every ray blocked between two elements hits one of their occluders") 
     CHECK(c.pairs > 200);
     CHECK(c.clear > 0);
     CHECK(c.blockedRays > 100);
+    // The U-shaped plate and the L-shaped floor are tested as triangles
+    CHECK(c.listedDisagree == 0);
+    CHECK(c.listedBlocked > 100);
   }
   SUBCASE("the Cornell box: whole walls, which touch the floor's plane, to small floor cells") {
     // (a wall's vertices on the floor's plane, some on either side of a cell's edge, are at
@@ -236,12 +253,17 @@ TEST_CASE("every ray blocked between two elements hits one of their occluders") 
     CHECK(c.pairs > 5000);
     CHECK(c.clear > c.pairs / 10);
     CHECK(c.blockedRays > 1000);
+    CHECK(c.listedDisagree == 0);
+    CHECK(c.listedBlocked > 1000);
   }
 }
 
 namespace {
 
-// The scene solved at eps 2e-4 with shaft culling (first) and without (second)
+// The scene solved at eps 2e-4 with shaft culling (first) and without (second). With culling, the
+// segments of pairs whose occluders are known are tested against those alone, exactly
+// (SolverOptions::listedRays); without, every segment goes to Embree: the same links show that
+// neither the culling nor the exact test changes an answer.
 struct CulledAndNot {
   Solver on, off;
   explicit CulledAndNot(const Scene &scene) : on(scene, options(true)), off(scene, options(false)) {

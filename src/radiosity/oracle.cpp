@@ -107,7 +107,7 @@ struct VisibilityTally {
 // Casts samples first .. first + count - 1 of every receiver point's sequence to the source.
 void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uint32_t source,
                const ReceiverKernels &k, int first, int count, OracleScratch &s, VisibilityTally &t,
-               LinkEstimate &est) {
+               LinkEstimate &est, bool listed) {
   const Vec3 &nr = h.patchOf(receiver).normal, &ns = h.patchOf(source).normal;
   int counts[16];
   s.segments.clear();
@@ -120,7 +120,10 @@ void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uin
                                        s.segments, s.weights);
   }
   s.visible.resize(s.segments.size());
-  vis.visible(s.segments, s.visible);
+  if (listed)
+    vis.visible(s.segments, s.visible, s.occluders);
+  else
+    vis.visible(s.segments, s.visible);
   est.rays += uint32_t(s.segments.size());
   size_t seg = 0;
   for (size_t i = 0; i < k.n; ++i)
@@ -227,7 +230,9 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
 
   // Half of every receiver point's samples, at least two (4 of 8)
   const int first = std::min(nv, std::max(2, nv / 2));
-  castRound(h, vis, receiver, source, k, 0, first, s, t, est);
+  // The rays of a pair whose occluders are known test only those
+  const bool listed = params.listedRays && est.occludersKnown;
+  castRound(h, vis, receiver, source, k, 0, first, s, t, est, listed);
   settle(k, t, est);
   if (splitTest && t.partial() && splitsForAnyF(splitTest, est)) return stop();
   const bool unoccluded = parentUnoccluded && t.blocked == 0 && t.open > 0;
@@ -236,7 +241,7 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   const bool reestimate =
       t.partial() && params.quadraturePoints < 9 && splitTest && keepsForAnyF(splitTest, est);
   if (!unoccluded && !reestimate && nv > first) {
-    castRound(h, vis, receiver, source, k, first, nv - first, s, t, est);
+    castRound(h, vis, receiver, source, k, first, nv - first, s, t, est, listed);
     settle(k, t, est);
   }
 
@@ -246,9 +251,17 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
     if (splitTest && splitTest(est) != 0) return stop();
     LinkEstimate fine;
     fine.rays = est.rays;
+    // Its 9 x nv segments are worth finding the occluders for, if unknown: they are tested
+    // against those alone (and the list is handed down if the link is split after all)
+    if (params.listedRays && params.shaftCulling && !est.occludersKnown)
+      est.occludersKnown =
+          vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal, nullptr, s.occluders);
+    fine.occludersKnown = est.occludersKnown;
+    fine.shaftClear = est.occludersKnown && s.occluders.empty();
     if (receiverKernels(h, receiver, source, 9, s, k, fine)) {
       t.reset(k.n);
-      castRound(h, vis, receiver, source, k, 0, nv, s, t, fine);
+      castRound(h, vis, receiver, source, k, 0, nv, s, t, fine,
+                params.listedRays && fine.occludersKnown);
       settle(k, t, fine);
     }
     est = fine;

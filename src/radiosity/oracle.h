@@ -79,6 +79,10 @@ struct OracleParams {
   int quadraturePoints = 4;   // receiver points (1, 4 or 9)
   int visibilitySamples = 4;  // rays from each receiver point to the source
   bool shaftCulling = true;   // decide pairs with nothing between them without rays
+  // Test the segments of a pair whose occluders are known against those alone, exactly
+  // (Visibility::visible with occluders), and find them for a pair about to cast its 3 x 3
+  // samples; else every segment goes to Embree
+  bool listedRays = true;
 };
 
 // Scratch buffers reused across estimates by one thread.

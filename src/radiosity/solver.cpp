@@ -367,6 +367,7 @@ size_t Solver::refinePass(bool initial) {
   OracleParams params;
   params.visibilitySamples = options_.visibilitySamples;
   params.shaftCulling = options_.shaftCulling;
+  params.listedRays = options_.listedRays;
   tbb::enumerable_thread_specific<OracleScratch> scratch;
   Progress progress(initial ? "linking" : "refining", 0);
   // Each round's occluders, kept while the pairs split from its estimates are estimated

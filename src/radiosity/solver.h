@@ -54,6 +54,10 @@ struct SolverOptions {
   // with occluders test only those. Exact where the rays are (they would all be clear); off only
   // to measure what it saves.
   bool shaftCulling = true;
+  // With shaft culling: the segments of a pair whose occluders are known are tested against
+  // those patches alone, exactly in double precision instead of with Embree's single-precision
+  // triangles (OracleParams::listedRays). Off only to measure what it saves.
+  bool listedRays = true;
   // Stop iterating when the estimated remaining relative change of total power is below this.
   double tolerance = 1e-4;
   // Energy-conserving normalisation in enclosures: a leaf whose whole hemisphere is covered by

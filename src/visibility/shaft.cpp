@@ -1,5 +1,7 @@
 #include "visibility/shaft.h"
 
+#include "mesh/polygon2d.h"
+
 #include <algorithm>
 #include <numeric>
 
@@ -139,6 +141,80 @@ ShaftCuller::ShaftCuller(const Scene &scene) {
     for (const Vec2 &q : patch.polygon) vertices_.push_back(patch.to3D(q));
   }
   vertexStart_.push_back(uint32_t(vertices_.size()));
+
+  // Convex pieces for the segment test
+  auto addPiece = [&](const Patch &patch, std::span<const Vec2> ring) {
+    Piece piece{patch.normal, glm::dot(patch.normal, patch.to3D(ring[0])), uint32_t(edges_.size()),
+                0};
+    Vec2 c(0.0);
+    for (const Vec2 &q : ring) c += q;
+    c /= double(ring.size());
+    for (size_t i = 0; i < ring.size(); ++i) {
+      const Vec2 &a = ring[i], &b = ring[(i + 1) % ring.size()];
+      // The inward normal in the patch's plane, oriented towards the centroid
+      Vec2 e(-(b - a).y, (b - a).x);
+      const double len = glm::length(e);
+      if (!(len > 0.0)) continue;
+      e /= len;
+      if (glm::dot(e, c - a) < 0.0) e = -e;
+      const Vec3 n3 = e.x * patch.tangent + e.y * patch.bitangent;
+      edges_.push_back({n3, glm::dot(n3, patch.to3D(a))});
+    }
+    piece.edgeCount = uint32_t(edges_.size()) - piece.firstEdge;
+    pieces_.push_back(piece);
+  };
+  pieceStart_.reserve(order_.size() + 1);
+  for (uint32_t p : order_) {
+    pieceStart_.push_back(uint32_t(pieces_.size()));
+    const Patch &patch = scene.patches[p];
+    const mesh::Ring &ring = patch.polygon;
+    bool convex = true;
+    for (size_t i = 0; i < ring.size() && convex; ++i)
+      convex = cross2(ring[(i + 1) % ring.size()] - ring[i],
+                      ring[(i + 2) % ring.size()] - ring[(i + 1) % ring.size()]) >= 0.0;
+    if (convex) {
+      addPiece(patch, ring);
+    } else {
+      for (const mesh::Triangle2 &t : mesh::triangulatePolygon(ring))
+        addPiece(patch, std::span<const Vec2>(t.data(), 3));
+    }
+  }
+  pieceStart_.push_back(uint32_t(pieces_.size()));
+}
+
+size_t ShaftCuller::pieceCount(std::span<const uint32_t> ids) const {
+  size_t n = 0;
+  for (uint32_t id : ids) n += pieceStart_[id + 1] - pieceStart_[id];
+  return n;
+}
+
+void ShaftCuller::segmentsVisible(std::span<const uint32_t> ids, std::span<const Segment> segments,
+                                  double shrink, std::span<uint8_t> out) const {
+  // Whether the segment from a along d, within [tmin, tmax], crosses piece p
+  auto blocks = [&](uint32_t p, const Vec3 &a, const Vec3 &d, double tmin, double tmax) {
+    const Piece &piece = pieces_[p];
+    const double sa = glm::dot(piece.n, a) - piece.offset, sd = glm::dot(piece.n, d);
+    if ((sa > 0.0) == (sa + sd > 0.0)) return false;  // both ends on one side
+    const double t = -sa / sd;
+    if (!(t >= tmin && t <= tmax)) return false;
+    const Vec3 x = a + t * d;
+    for (uint32_t e = piece.firstEdge; e < piece.firstEdge + piece.edgeCount; ++e)
+      if (glm::dot(edges_[e].n, x) < edges_[e].offset - touch_) return false;
+    return true;
+  };
+  for (size_t s = 0; s < segments.size(); ++s) {
+    const Vec3 a = segments[s].from, d = segments[s].to - a;
+    const double len = glm::length(d);
+    bool open = true;
+    // Ends closer than twice the shrink distance: nothing can lie between them
+    if (len > 2.0 * shrink) {
+      const double tmin = shrink / len, tmax = 1.0 - tmin;
+      for (size_t k = 0; k < ids.size() && open; ++k)
+        for (uint32_t p = pieceStart_[ids[k]]; p < pieceStart_[ids[k] + 1] && open; ++p)
+          open = !blocks(p, a, d, tmin, tmax);
+    }
+    out[s] = open ? 1 : 0;
+  }
 }
 
 uint32_t ShaftCuller::build(uint32_t begin, uint32_t end, std::vector<Bounds3> &boxes,

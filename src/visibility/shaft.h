@@ -27,6 +27,10 @@
 
 namespace hrad {
 
+struct Segment {
+  Vec3 from, to;
+};
+
 class ShaftCuller {
  public:
   // Over the patches Embree traces (two-sided faces' reversed copies are left out: the front
@@ -46,6 +50,16 @@ class ShaftCuller {
   // The patch of an occluder id.
   uint32_t patchOf(uint32_t occluder) const;
 
+  // 1 for each segment that misses every listed occluder, else 0, its ends pulled in by `shrink`
+  // (scene units) as Visibility's rays are. Exact, in double precision, against the patches'
+  // convex pieces (the patch when convex, else its triangles); a point within kTouch of an edge
+  // counts as inside, so a segment through an edge two patches share is blocked. For segments
+  // between two elements, `ids` their occluders: no patch left out can block them.
+  void segmentsVisible(std::span<const uint32_t> ids, std::span<const Segment> segments,
+                       double shrink, std::span<uint8_t> out) const;
+  // How many convex pieces segmentsVisible tests per segment for these occluders.
+  size_t pieceCount(std::span<const uint32_t> ids) const;
+
   // Tolerance of "on or beyond a plane", relative to the scene's extent.
   static constexpr double kTouch = 1e-9;
 
@@ -63,7 +77,21 @@ class ShaftCuller {
   std::vector<uint32_t> order_;        // patches, grouped by leaf
   std::vector<uint32_t> vertexStart_;  // per entry of order_: its vertices in vertices_
   std::vector<Vec3> vertices_;         // the patches' vertices, as Embree traces them
-  double touch_ = 0.0;                 // kTouch in scene units
+  // Convex pieces per entry of order_ (pieces_[pieceStart_[i]] ..), each a plane and the inward
+  // planes of its edges (inside: dot(n, x) >= offset)
+  struct Piece {
+    Vec3 n;
+    double offset;
+    uint32_t firstEdge, edgeCount;
+  };
+  struct EdgePlane {
+    Vec3 n;
+    double offset;
+  };
+  std::vector<uint32_t> pieceStart_;
+  std::vector<Piece> pieces_;
+  std::vector<EdgePlane> edges_;
+  double touch_ = 0.0;  // kTouch in scene units
 };
 
 }  // namespace hrad

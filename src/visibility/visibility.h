@@ -20,10 +20,6 @@
 
 namespace hrad {
 
-struct Segment {
-  Vec3 from, to;
-};
-
 struct RayHit {
   bool hit = false;
   uint32_t patch = kInvalidId;
@@ -43,6 +39,12 @@ class Visibility {
   // Uses Embree's stream interface (rtcOccluded1M) in chunks.
   void visible(std::span<const Segment> segments, std::span<uint8_t> out) const;
   bool visible(const Vec3 &from, const Vec3 &to) const;
+  // The same for segments between two elements whose occluders are known (occluders() below):
+  // only those are tested, exactly and without Embree (ShaftCuller::segmentsVisible), when they
+  // have at most kListedPieces convex pieces; else as above.
+  void visible(std::span<const Segment> segments, std::span<uint8_t> out,
+               std::span<const uint32_t> occluders) const;
+  static constexpr size_t kListedPieces = 12;
 
   // The closest surface along the ray from origin in direction dir (need not be unit), with the
   // distance t in (tmin, tmax) measured in scene units. A hit on the back of a two-sided face
