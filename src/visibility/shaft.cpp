@@ -190,30 +190,51 @@ size_t ShaftCuller::pieceCount(std::span<const uint32_t> ids) const {
 
 void ShaftCuller::segmentsVisible(std::span<const uint32_t> ids, std::span<const Segment> segments,
                                   double shrink, std::span<uint8_t> out) const {
-  // Whether the segment from a along d, within [tmin, tmax], crosses piece p
-  auto blocks = [&](uint32_t p, const Vec3 &a, const Vec3 &d, double tmin, double tmax) {
-    const Piece &piece = pieces_[p];
-    const double sa = glm::dot(piece.n, a) - piece.offset, sd = glm::dot(piece.n, d);
-    if ((sa > 0.0) == (sa + sd > 0.0)) return false;  // both ends on one side
-    const double t = -sa / sd;
-    if (!(t >= tmin && t <= tmax)) return false;
-    const Vec3 x = a + t * d;
-    for (uint32_t e = piece.firstEdge; e < piece.firstEdge + piece.edgeCount; ++e)
-      if (glm::dot(edges_[e].n, x) < edges_[e].offset - touch_) return false;
-    return true;
-  };
-  for (size_t s = 0; s < segments.size(); ++s) {
-    const Vec3 a = segments[s].from, d = segments[s].to - a;
-    const double len = glm::length(d);
-    bool open = true;
-    // Ends closer than twice the shrink distance: nothing can lie between them
-    if (len > 2.0 * shrink) {
-      const double tmin = shrink / len, tmax = 1.0 - tmin;
-      for (size_t k = 0; k < ids.size() && open; ++k)
-        for (uint32_t p = pieceStart_[ids[k]]; p < pieceStart_[ids[k] + 1] && open; ++p)
-          open = !blocks(p, a, d, tmin, tmax);
+  // Piece by piece over chunks of segments, each step a loop over the segments that the
+  // compiler vectorises: where a segment crosses the piece's plane within its shrunk range,
+  // then whether that point is inside each edge
+  constexpr size_t kChunk = 64;
+  double ax[kChunk], ay[kChunk], az[kChunk], dx[kChunk], dy[kChunk], dz[kChunk];
+  double tmin[kChunk], tmax[kChunk], hx[kChunk], hy[kChunk], hz[kChunk];
+  // Flags as doubles (1 or 0), the vectorised loops' element type
+  double open[kChunk], hit[kChunk];
+  const double touch = touch_;
+  for (size_t base = 0; base < segments.size(); base += kChunk) {
+    const size_t n = std::min(kChunk, segments.size() - base);
+    for (size_t s = 0; s < n; ++s) {
+      const Segment &seg = segments[base + s];
+      const Vec3 d = seg.to - seg.from;
+      const double len = glm::length(d);
+      ax[s] = seg.from.x, ay[s] = seg.from.y, az[s] = seg.from.z;
+      dx[s] = d.x, dy[s] = d.y, dz[s] = d.z;
+      // Ends closer than twice the shrink distance: nothing can lie between them (an empty
+      // range)
+      tmin[s] = len > 2.0 * shrink ? shrink / len : 1.0;
+      tmax[s] = len > 2.0 * shrink ? 1.0 - shrink / len : 0.0;
+      open[s] = 1.0;
     }
-    out[s] = open ? 1 : 0;
+    for (uint32_t id : ids)
+      for (uint32_t p = pieceStart_[id]; p < pieceStart_[id + 1]; ++p) {
+        const Piece &piece = pieces_[p];
+        const double nx = piece.n.x, ny = piece.n.y, nz = piece.n.z, off = piece.offset;
+        for (size_t s = 0; s < n; ++s) {
+          const double sa = nx * ax[s] + ny * ay[s] + nz * az[s] - off;
+          const double sd = nx * dx[s] + ny * dy[s] + nz * dz[s];
+          const double t = -sa / sd;
+          // Both ends on one side (or in the plane): no crossing
+          const bool crosses = (sa > 0.0) != (sa + sd > 0.0);
+          hit[s] = crosses && t >= tmin[s] && t <= tmax[s] ? 1.0 : 0.0;
+          hx[s] = ax[s] + t * dx[s], hy[s] = ay[s] + t * dy[s], hz[s] = az[s] + t * dz[s];
+        }
+        for (uint32_t e = piece.firstEdge; e < piece.firstEdge + piece.edgeCount; ++e) {
+          const double ex = edges_[e].n.x, ey = edges_[e].n.y, ez = edges_[e].n.z;
+          const double limit = edges_[e].offset - touch;
+          for (size_t s = 0; s < n; ++s)
+            hit[s] = ex * hx[s] + ey * hy[s] + ez * hz[s] >= limit ? hit[s] : 0.0;
+        }
+        for (size_t s = 0; s < n; ++s) open[s] = hit[s] != 0.0 ? 0.0 : open[s];
+      }
+    for (size_t s = 0; s < n; ++s) out[base + s] = open[s] != 0.0 ? 1 : 0;
   }
 }
 
