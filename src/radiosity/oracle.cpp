@@ -125,17 +125,21 @@ void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uin
   else
     vis.visible(s.segments, s.visible);
   est.rays += uint32_t(s.segments.size());
+  // Without branches: in a penumbra the answers alternate unpredictably
   size_t seg = 0;
-  for (size_t i = 0; i < k.n; ++i)
+  int open = 0;
+  for (size_t i = 0; i < k.n; ++i) {
+    double wsum = 0.0, wv = 0.0;
     for (int m = 0; m < counts[i]; ++m, ++seg) {
-      t.wsum[i] += s.weights[seg];
-      if (s.visible[seg]) {
-        t.wv[i] += s.weights[seg];
-        ++t.open;
-      } else {
-        ++t.blocked;
-      }
+      const double w = s.weights[seg];
+      wsum += w;
+      wv += s.visible[seg] ? w : 0.0;
+      open += s.visible[seg] ? 1 : 0;
     }
+    t.wsum[i] += wsum, t.wv[i] += wv;
+  }
+  t.open += open;
+  t.blocked += int(seg) - open;
 }
 
 // F and the visibility term from the tally so far.
