@@ -102,6 +102,12 @@ struct VisibilityTally {
     open = blocked = 0;
   }
   bool partial() const { return open > 0 && blocked > 0; }
+  // Nothing between the elements (shaft culling): every point sees all of the source
+  void setClear(size_t n) {
+    std::fill(wv, wv + n, 1.0);
+    std::fill(wsum, wsum + n, 1.0);
+    open = 1, blocked = 0;
+  }
 };
 
 // Casts samples first .. first + count - 1 of every receiver point's sequence to the source.
@@ -225,9 +231,7 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
                                        parentOccluders, s.occluders);
   est.shaftClear = est.occludersKnown && s.occluders.empty();
   if (est.shaftClear) {
-    std::fill(t.wv, t.wv + k.n, 1.0);
-    std::fill(t.wsum, t.wsum + k.n, 1.0);
-    t.open = 1;
+    t.setClear(k.n);
     settle(k, t, est);
     return finish(est);
   }
@@ -264,8 +268,13 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
     fine.shaftClear = est.occludersKnown && s.occluders.empty();
     if (receiverKernels(h, receiver, source, 9, s, k, fine)) {
       t.reset(k.n);
-      castRound(h, vis, receiver, source, k, 0, nv, s, t, fine,
-                params.listedRays && fine.occludersKnown);
+      // No occluder after all: the blocked rays above met Embree's single-precision copy of a
+      // surface the exact geometry keeps out of the way
+      if (fine.shaftClear)
+        t.setClear(k.n);
+      else
+        castRound(h, vis, receiver, source, k, 0, nv, s, t, fine,
+                  params.listedRays && fine.occludersKnown);
       settle(k, t, fine);
     }
     est = fine;
