@@ -21,6 +21,7 @@
 #include "core/random.h"
 #include "core/stats.h"
 #include "mesh/polygon2d.h"
+#include "radiosity/oracle.h"
 #include "radiosity/solver.h"
 
 #include <embree3/rtcore.h>
@@ -77,6 +78,39 @@ std::vector<Segment> linkSegments(const Solver &s, std::vector<size_t> &groups) 
     groups.push_back(segs.size());
   }
   return segs;
+}
+
+// The oracle's segments (ends lifted, oracle.h) of the links whose occluders (shaft culling) have
+// at most Visibility::kListedPieces pieces, grouped by link, with those occluders: the segments
+// the solver tests against their pair's occluders alone.
+struct ListedSegments {
+  std::vector<Segment> segs;
+  std::vector<size_t> groups{0};
+  std::vector<std::vector<uint32_t>> occluders;
+};
+ListedSegments listedSegments(const Solver &s) {
+  const Hierarchy &h = s.hierarchy();
+  const Visibility &vis = s.visibility();
+  ListedSegments out;
+  std::vector<Vec3> rp, sp;
+  std::vector<std::vector<Vec3>> ra, rb;
+  std::vector<double> weights;
+  std::vector<uint32_t> list;
+  for (const Link &l : s.links()) {
+    const Vec3 &nr = h.patchOf(l.receiver).normal, &ns = h.patchOf(l.source).normal;
+    h.polygons3D(l.receiver, ra), h.polygons3D(l.source, rb);
+    if (!vis.occluders(ra, nr, rb, ns, nullptr, list) || list.empty() ||
+        vis.shafts().pieceCount(list) > Visibility::kListedPieces)
+      continue;
+    h.quadrature(l.receiver, 4, rp);
+    for (size_t k = 0; k < rp.size(); ++k) {
+      h.stratified(l.source, s.options().visibilitySamples, hashIds(l.receiver, l.source, k), sp);
+      appendWeightedSegments(rp[k], nr, sp, ns, vis.epsilon(), out.segs, weights);
+    }
+    out.groups.push_back(out.segs.size());
+    out.occluders.push_back(list);
+  }
+  return out;
 }
 
 // A bare Embree scene of the patches, normalised like Visibility (centred, unit extent).
@@ -338,6 +372,35 @@ int main(int argc, char **argv) {
               n / tBareM / bareRate);
   std::printf("  bare rtcOccluded1M coherent:  %.3g rays/s = %.2f x bare\n", n / tBareMC,
               n / tBareMC / bareRate);
+  // The exact test against a pair's occluders alone, against Embree on the same segments
+  const ListedSegments listed = listedSegments(*coarse);
+  const size_t nl = listed.segs.size();
+  std::vector<uint8_t> outListed(nl), outEmbree(nl);
+  auto perLink = [&](bool useList, std::vector<uint8_t> &o) {
+    return minSeconds(repeat, [&] {
+      tbb::parallel_for(
+          tbb::blocked_range<size_t>(0, listed.groups.size() - 1, 64), [&](const auto &r) {
+            for (size_t g = r.begin(); g != r.end(); ++g) {
+              const std::span<const Segment> sg(listed.segs.data() + listed.groups[g],
+                                                listed.groups[g + 1] - listed.groups[g]);
+              const std::span<uint8_t> og(o.data() + listed.groups[g], sg.size());
+              if (useList)
+                vis.visible(sg, og, listed.occluders[g]);
+              else
+                vis.visible(sg, og);
+            }
+          });
+    });
+  };
+  const double tListed = perLink(true, outListed), tEmbree = perLink(false, outEmbree);
+  size_t differ = 0;
+  for (size_t i = 0; i < nl; ++i) differ += outListed[i] != outEmbree[i];
+  std::printf(
+      "listed segments, %zu of the final links' (%.0f%%; links whose occluders have at most %zu "
+      "pieces):\n  against their occluders alone: %.3g rays/s = %.2f x Embree's path on the same "
+      "segments (%.3g rays/s); answers differ on %zu\n",
+      nl, 100.0 * double(nl) / n, Visibility::kListedPieces, double(nl) / tListed,
+      tEmbree / tListed, double(nl) / tEmbree, differ);
   std::printf(
       "memory: %zu bytes in the solver, %.1f bytes per link (sizeof(Link) = %zu), "
       "peak RSS %.1f MB\n",
