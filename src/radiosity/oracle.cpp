@@ -226,9 +226,15 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   else if (params.shaftCulling &&
            (parentOccluders || !splitTest || splitsUnoccluded(splitTest, est)))
     // A search of the whole scene pays when its answer is handed down to the pairs the link is
-    // split into; for a link that is kept it would save no more than its own rays
+    // split into
     est.occludersKnown = vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal,
                                        parentOccluders, s.occluders);
+  else if (params.shaftCulling && params.listedRays)
+    // For a link that may be kept, only its own rays are at stake: a search that gives up past
+    // the pieces the listed test takes (a clear answer saves the rays, a short list cheapens
+    // them)
+    est.occludersKnown = vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal, nullptr,
+                                       s.occluders, Visibility::kListedPieces);
   est.shaftClear = est.occludersKnown && s.occluders.empty();
   if (est.shaftClear) {
     t.setClear(k.n);
