@@ -146,8 +146,8 @@ void sortByReceiver(std::vector<L> &links, size_t n, std::vector<uint32_t> &offs
 // The occluders (shaft culling) that the estimates of one round of refinement found, kept while
 // the pairs split from them are estimated in the next round. Per chunk of kChunk candidates
 // (filled by one thread, in order): a pool of the lists, and for each candidate whose occluders
-// were found its index and the end of its list. Candidates without (every candidate of a scene
-// whose links are kept at the roots) cost nothing.
+// were found and that is split its index and the end of its list. Candidates without (every
+// candidate of a scene whose links are kept at the roots) cost nothing.
 class RoundOccluders {
  public:
   static constexpr size_t kChunk = 64;
@@ -177,13 +177,6 @@ class RoundOccluders {
     for (const std::vector<Entry> &e : entries_)
       if (!e.empty()) return false;
     return true;
-  }
-  // How many candidates had no occluders at all
-  uint64_t clear() const {
-    uint64_t n = 0;
-    for (const std::vector<Entry> &e : entries_)
-      for (size_t k = 0; k < e.size(); ++k) n += e[k].end == (k > 0 ? e[k - 1].end : 0);
-    return n;
   }
 
  private:
@@ -382,7 +375,7 @@ size_t Solver::refinePass(bool initial) {
     // the links they become (the estimates themselves are twice the size); one thread per
     // chunk of candidates, which keeps their occluders
     std::vector<Link> estimated(work.size());
-    std::vector<uint8_t> arrives(work.size(), 0);
+    std::vector<uint8_t> arrives(work.size(), 0), clear(work.size(), 0);
     const size_t chunks = (work.size() + RoundOccluders::kChunk - 1) / RoundOccluders::kChunk;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks), [&](const auto &range) {
       OracleScratch &s = scratch.local();
@@ -402,13 +395,15 @@ size_t Solver::refinePass(bool initial) {
                          inherits ? &parentList : nullptr, test);
         estimated[i] = makeLink(work[i], e);
         arrives[i] = e.F > 0.0;
-        occ.set(i, e.occludersKnown,
-                e.occludersKnown ? std::span<const uint32_t>(s.occluders)
-                                 : std::span<const uint32_t>());
+        clear[i] = e.shaftClear;
+        // Kept only for the pairs split from it: an estimate that did not stop early is kept
+        const bool handDown = e.occludersKnown && e.stoppedEarly;
+        occ.set(i, handDown,
+                handDown ? std::span<const uint32_t>(s.occluders) : std::span<const uint32_t>());
       }
     });
     stats_.linkEstimates += work.size();
-    stats_.clearEstimates += occ.clear();
+    stats_.clearEstimates += uint64_t(std::count(clear.begin(), clear.end(), uint8_t(1)));
 
     // Decide in order, so element ids are assigned the same way on every run; the decisions
     // are those the oracle's split test made. Once cancelled, every estimated candidate is kept
