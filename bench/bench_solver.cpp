@@ -197,30 +197,41 @@ int main(int argc, char **argv) {
 
   Scene scene = loadScene(path);
   SolverOptions opts;
-  // `repeat` solves with options o: the last solver, and the stats and time of the fastest
+  // `repeat` solves of each configuration, interleaved (one of each in turn, so that a burst of
+  // load on the shared machine falls on all of them alike): per configuration the last solver,
+  // the shortest solve, and the stats of the solve with the shortest link construction (linking
+  // minus the enclosure test, the link rate's denominator)
   struct Timed {
     std::unique_ptr<Solver> solver;
     SolveStats stats;
     double seconds = std::numeric_limits<double>::infinity();
+    double linkSeconds = std::numeric_limits<double>::infinity();
   };
-  auto timedSolves = [&](const SolverOptions &o) {
-    Timed r;
-    for (int i = 0; i < repeat; ++i) {
-      auto s = std::make_unique<Solver>(scene, o);
-      Timer t;
-      s->solve();
-      const double sec = t.seconds();
-      if (sec < r.seconds) r.seconds = sec, r.stats = s->stats();
-      r.solver = std::move(s);
-    }
+  auto timedSolves = [&](const std::vector<SolverOptions> &configs) {
+    std::vector<Timed> r(configs.size());
+    for (int i = 0; i < repeat; ++i)
+      for (size_t c = 0; c < configs.size(); ++c) {
+        auto s = std::make_unique<Solver>(scene, configs[c]);
+        Timer t;
+        s->solve();
+        r[c].seconds = std::min(r[c].seconds, t.seconds());
+        const SolveStats &st = s->stats();
+        if (st.secondsLinking - st.secondsEnclosure < r[c].linkSeconds)
+          r[c].linkSeconds = st.secondsLinking - st.secondsEnclosure, r[c].stats = st;
+        r[c].solver = std::move(s);
+      }
     return r;
   };
-  Timed coarseRuns = timedSolves(opts);
-  std::unique_ptr<Solver> coarse = std::move(coarseRuns.solver);
-  const SolveStats best = coarseRuns.stats;
-  const double tSolve = coarseRuns.seconds;
   // The same solve without shaft culling, and with it but every segment traced by Embree: the
   // baselines of what they save (same run)
+  SolverOptions noShaftOpts = opts;
+  noShaftOpts.shaftCulling = false;
+  SolverOptions noListedOpts = opts;
+  noListedOpts.listedRays = false;
+  std::vector<Timed> runs = timedSolves({opts, noShaftOpts, noListedOpts});
+  std::unique_ptr<Solver> coarse = std::move(runs[0].solver);
+  const SolveStats best = runs[0].stats;
+  const double tSolve = runs[0].seconds;
   struct Baseline {
     const char *what;
     SolveStats stats;
@@ -228,16 +239,11 @@ int main(int argc, char **argv) {
     double seconds;
   };
   std::vector<Baseline> baselines;
-  auto addBaseline = [&](const char *what, const SolverOptions &o) {
-    const Timed runs = timedSolves(o);
-    baselines.push_back({what, runs.stats, runs.solver->hierarchy().leafCount(), runs.seconds});
-  };
-  SolverOptions noShaftOpts = opts;
-  noShaftOpts.shaftCulling = false;
-  addBaseline("without shaft culling", noShaftOpts);
-  SolverOptions noListedOpts = opts;
-  noListedOpts.listedRays = false;
-  addBaseline("with shaft culling, every segment traced by Embree", noListedOpts);
+  const char *what[] = {"without shaft culling",
+                        "with shaft culling, every segment traced by Embree"};
+  for (size_t c = 1; c < runs.size(); ++c)
+    baselines.push_back(
+        {what[c - 1], runs[c].stats, runs[c].solver->hierarchy().leafCount(), runs[c].seconds});
   SolverOptions fineOpts = opts;
   fineOpts.eps /= fineFactor;
   fineOpts.minArea /= fineFactor;
