@@ -168,11 +168,7 @@ ShaftCuller::ShaftCuller(const Scene &scene) {
     pieceStart_.push_back(uint32_t(pieces_.size()));
     const Patch &patch = scene.patches[p];
     const mesh::Ring &ring = patch.polygon;
-    bool convex = true;
-    for (size_t i = 0; i < ring.size() && convex; ++i)
-      convex = cross2(ring[(i + 1) % ring.size()] - ring[i],
-                      ring[(i + 2) % ring.size()] - ring[(i + 1) % ring.size()]) >= 0.0;
-    if (convex) {
+    if (mesh::isConvex(ring)) {
       addPiece(patch, ring);
     } else {
       for (const mesh::Triangle2 &t : mesh::triangulatePolygon(ring))
