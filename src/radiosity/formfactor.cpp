@@ -29,8 +29,9 @@ size_t clipToHalfSpace(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly,
 struct ClipBuffer {
   Vec3 local[32];
   Vec3 *get(size_t count) {
-    thread_local std::vector<Vec3> big;
     if (2 * count <= 32) return local;
+    // Declared past the common case, whose calls then skip the thread-local's guard
+    thread_local std::vector<Vec3> big;
     big.resize(2 * count);
     return big.data();
   }
