@@ -2,9 +2,10 @@
 //
 // classifyCell tests distances to the polygon's edges with a tolerance of 1e-9 of the cell size
 // (contacts within it do not cut the cell, so scaled copies of a scene classify alike); clipCell
-// uses exact constructions (half-planes for convex polygons, Boolean set operations otherwise)
-// and rounds the result back to double; triangulations are fans of convex rings from a canonical
-// vertex, or constrained Delaunay triangulations with exact predicates.
+// clips by the half-planes of a convex polygon's cutting edges with exact predicates and points
+// built in floating point, and intersects a non-convex one with Boolean set operations on exact
+// constructions, rounding the result back to double; triangulations are fans of convex rings
+// from a canonical vertex, or constrained Delaunay triangulations with exact predicates.
 #include "mesh/polygon2d.h"
 
 #include "core/error.h"
@@ -287,45 +288,76 @@ Region clipCell(const Bounds2 &cell, const Ring &polygon) {
     case CellClass::Boundary:
       break;
   }
-  // Exact intersection of the cell rectangle with the polygon
-  ExactPolygon cellPoly, poly;
-  for (const Vec2 &p : cellRing(cell)) cellPoly.push_back(KExact::Point_2(p.x, p.y));
-  for (const Vec2 &p : withoutDuplicates(polygon)) poly.push_back(KExact::Point_2(p.x, p.y));
-  if (poly.size() < 3) return region;
-  if (poly.orientation() == CGAL::CLOCKWISE) poly.reverse_orientation();
-  if (poly.is_convex()) {
-    // A convex polygon is the intersection of its edges' left half-planes: clip the cell by
-    // each in turn (Sutherland-Hodgman with exact predicates and constructions), which is much
-    // cheaper than the general Boolean operation and gives the same exact region.
-    std::vector<KExact::Point_2> ring(cellPoly.vertices_begin(), cellPoly.vertices_end()), next;
-    for (auto e = poly.edges_begin(); e != poly.edges_end() && ring.size() >= 3; ++e) {
-      const KExact::Point_2 &a = e->source(), &b = e->target();
-      next.clear();
-      const size_t m = ring.size();
-      for (size_t i = 0; i < m; ++i) {
-        const KExact::Point_2 &p = ring[i], &q = ring[(i + 1) % m];
-        const CGAL::Orientation op = CGAL::orientation(a, b, p), oq = CGAL::orientation(a, b, q);
-        if (op != CGAL::RIGHT_TURN) next.push_back(p);
-        if ((op == CGAL::LEFT_TURN && oq == CGAL::RIGHT_TURN) ||
-            (op == CGAL::RIGHT_TURN && oq == CGAL::LEFT_TURN)) {
-          // p + t (q - p) on the line ab, t = cross(b - a, p - a) / cross(b - a, p - q)
-          const KExact::Vector_2 d = b - a;
-          const KExact::FT cp = CGAL::determinant(d, p - a), cq = CGAL::determinant(d, q - a);
-          next.push_back(p + (q - p) * (cp / (cp - cq)));
+  // The polygon's orientation and convexity: exact predicates on its input points
+  const Ring ring2 = withoutDuplicates(polygon);
+  if (ring2.size() < 3) return region;
+  std::vector<Point> pts;
+  pts.reserve(ring2.size());
+  for (const Vec2 &p : ring2) pts.push_back(toPoint(p));
+  if (CGAL::orientation_2(pts.begin(), pts.end(), K()) == CGAL::CLOCKWISE)
+    std::reverse(pts.begin(), pts.end());
+  const Ring corners = cellRing(cell);
+  if (CGAL::is_convex_2(pts.begin(), pts.end(), K())) {
+    // A convex polygon is the intersection of its edges' left half-planes. Edges with the whole
+    // cell on their left (or on them) leave it unchanged: only those with a corner strictly on
+    // their right cut it (exact predicates on the corners, which are input points).
+    std::vector<size_t> cutting;
+    const size_t n = pts.size();
+    for (size_t i = 0; i < n; ++i)
+      for (const Vec2 &c : corners)
+        if (CGAL::orientation(pts[i], pts[(i + 1) % n], toPoint(c)) == CGAL::RIGHT_TURN) {
+          cutting.push_back(i);
+          break;
         }
+    // Sutherland-Hodgman over the cutting edges. Which points are kept and which edges of the
+    // ring cross a line is decided by exact predicates (on the cell's corners, then on the
+    // points built so far); each crossing is built in floating point, as the result is rounded
+    // back to double anyway. A crossing on a side of the cell keeps that side's coordinate
+    // exactly. Exact constructions cost far more here than elsewhere: the cell's corner cells
+    // share the sides of the patch's bounding box, so points built on one edge lie exactly on
+    // the next, and every test of them fell through to exact arithmetic.
+    Ring out = corners, next;
+    for (size_t e : cutting) {
+      if (out.size() < 3) break;
+      const Point &a = pts[e], &b = pts[(e + 1) % n];
+      const Vec2 A = toVec(a), D = toVec(b) - A;
+      next.clear();
+      const size_t m = out.size();
+      CGAL::Orientation side[8];
+      std::vector<CGAL::Orientation> sides;  // (rings of more than 8 points: rare)
+      CGAL::Orientation *o = m <= 8 ? side : (sides.resize(m), sides.data());
+      for (size_t i = 0; i < m; ++i) o[i] = CGAL::orientation(a, b, toPoint(out[i]));
+      for (size_t i = 0; i < m; ++i) {
+        const Vec2 &p = out[i], &q = out[(i + 1) % m];
+        const CGAL::Orientation op = o[i], oq = o[(i + 1) % m];
+        if (op != CGAL::RIGHT_TURN) next.push_back(p);
+        if (!((op == CGAL::LEFT_TURN && oq == CGAL::RIGHT_TURN) ||
+              (op == CGAL::RIGHT_TURN && oq == CGAL::LEFT_TURN)))
+          continue;
+        // The line crosses pq strictly between its ends, so it is not parallel to it
+        Vec2 x;
+        if (p.y == q.y) {
+          x = {std::clamp(A.x + (p.y - A.y) * D.x / D.y, std::min(p.x, q.x), std::max(p.x, q.x)),
+               p.y};
+        } else if (p.x == q.x) {
+          x = {p.x,
+               std::clamp(A.y + (p.x - A.x) * D.y / D.x, std::min(p.y, q.y), std::max(p.y, q.y))};
+        } else {
+          const double cp = cross2(D, p - A), cq = cross2(D, q - A);
+          x = p + (q - p) * std::clamp(cp / (cp - cq), 0.0, 1.0);
+        }
+        next.push_back(x);
       }
-      ring.swap(next);
+      out.swap(next);
     }
-    if (ring.size() >= 3) {
-      Ring out;
-      out.reserve(ring.size());
-      for (const KExact::Point_2 &p : ring)
-        out.emplace_back(CGAL::to_double(p.x()), CGAL::to_double(p.y()));
-      addRing(region, std::move(out), minArea);
-    }
+    if (out.size() >= 3) addRing(region, std::move(out), minArea);
     if (region.area < minArea) return Region{};
     return region;
   }
+  // Exact intersection of the cell rectangle with the polygon
+  ExactPolygon cellPoly, poly;
+  for (const Vec2 &p : corners) cellPoly.push_back(KExact::Point_2(p.x, p.y));
+  for (const Point &p : pts) poly.push_back(KExact::Point_2(p.x(), p.y()));
   std::vector<ExactPolygonWithHoles> pieces;
   CGAL::intersection(cellPoly, poly, std::back_inserter(pieces));
   // Back to double (the intersection of a convex cell and a simple polygon has no holes)

@@ -183,6 +183,59 @@ TEST_CASE("clipCell: convex polygons (the half-plane path) against a floating-po
   CHECK(boundaryCells > 100);
 }
 
+TEST_CASE("clipCell: quadtree cells of a polygon's bounding box, at two scales") {
+  // Halvings of the bounding box put the polygon's vertices exactly on the cells' sides and
+  // corners, where points built on one edge lie on the next: the children of every cut cell
+  // must partition it, and a copy scaled by 1000 must give the same rings
+  const std::vector<Ring> polys = {
+      {{552.8, 0.0}, {0.0, 0.0}, {0.0, 559.2}, {549.6, 559.2}},  // the Cornell box floor
+      {{0.0, 0.0}, {4.0, 0.0}, {0.0, 3.0}},                      // a vertex at each corner
+      {{1.0, 0.0}, {3.0, 0.0}, {4.0, 2.0}, {3.0, 4.0}, {1.0, 4.0}, {0.0, 2.0}},  // a hexagon
+  };
+  for (const Ring &poly : polys) {
+    Bounds2 bounds;
+    for (const Vec2 &p : poly) bounds.extend(p);
+    std::vector<Bounds2> cells{bounds};
+    int cut = 0;
+    for (int level = 0; level < 5; ++level) {
+      std::vector<Bounds2> next;
+      for (const Bounds2 &c : cells) {
+        const Vec2 m = c.center();
+        const Bounds2 children[4] = {box(c.lo.x, c.lo.y, m.x, m.y), box(m.x, c.lo.y, c.hi.x, m.y),
+                                     box(c.lo.x, m.y, m.x, c.hi.y), box(m.x, m.y, c.hi.x, c.hi.y)};
+        const Region parent = clipCell(c, poly);
+        double sum = 0.0;
+        for (const Bounds2 &child : children) {
+          const Region r = clipCell(child, poly);
+          if (r.empty()) continue;
+          sum += r.area;
+          next.push_back(child);
+          if (classifyCell(child, poly) != CellClass::Boundary) continue;
+          ++cut;
+          // The same cell and polygon scaled by 1000
+          Ring scaled;
+          for (const Vec2 &p : poly) scaled.push_back(1000.0 * p);
+          const Region big = clipCell(box(1000.0 * child.lo.x, 1000.0 * child.lo.y,
+                                          1000.0 * child.hi.x, 1000.0 * child.hi.y),
+                                      scaled);
+          REQUIRE(big.rings.size() == r.rings.size());
+          for (size_t k = 0; k < r.rings.size(); ++k) {
+            REQUIRE(big.rings[k].size() == r.rings[k].size());
+            for (size_t v = 0; v < r.rings[k].size(); ++v)
+              CHECK(glm::length(big.rings[k][v] - 1000.0 * r.rings[k][v]) <=
+                    1e-12 * 1000.0 * std::max(bounds.size().x, bounds.size().y));
+          }
+          CHECK(big.area == doctest::Approx(1e6 * r.area).epsilon(1e-12));
+          CHECK(trianglesArea(r.triangles) == doctest::Approx(r.area).epsilon(1e-12));
+        }
+        if (!parent.empty()) CHECK(sum == doctest::Approx(parent.area).epsilon(1e-12));
+      }
+      cells.swap(next);
+    }
+    CHECK(cut > 20);
+  }
+}
+
 TEST_CASE("clipCell: slivers below 1e-12 of the cell area count as empty") {
   Ring thin = {{0, 0}, {1, 0}, {1, 1e-14}, {0, 1e-14}};
   CHECK(clipCell(box(0, -0.5, 1, 0.5), thin).empty());
