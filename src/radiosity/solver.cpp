@@ -13,6 +13,7 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <iterator>
 #include <limits>
 
 namespace hrad {
@@ -219,8 +220,11 @@ void Solver::normalizationWeights() {
 
 size_t Solver::refinePass(bool initial) {
   Timer timer;
-  if (!initial) normalizationWeights();
-  std::vector<Link> kept;
+  if (initial)
+    links_.clear();  // links from root pairs again
+  else
+    normalizationWeights();
+  std::vector<Link> added;  // the pass's new links (links_ keeps its own in place)
   std::vector<Candidate> work;
   size_t splits = 0;
   // Plans of the subdivisions the current decisions need (planned in parallel), by element
@@ -250,13 +254,14 @@ size_t Solver::refinePass(bool initial) {
     if (hierarchy_[r].isLeaf() && hierarchy_[r].reason == RefineReason::None)
       hierarchy_.setReason(r, RefineReason::MinArea);
   };
-  // Decides `links` in order, as if one by one: kept links go to `kept`, split ones put their
-  // children's candidates into `out`. The decisions (read-only) and the children's geometry are
-  // computed in parallel first; subdivisions are then applied in order, so ids do not depend on
-  // the thread count. `origin` (if given): per link, its index among the candidates of the
-  // round that estimated it (their children test its occluders).
-  auto resolve = [&](const std::vector<Link> &links, const std::vector<uint32_t> *origin,
-                     bool keepAll, std::vector<Candidate> &out) {
+  // Decides `links` in order, as if one by one: kept links go to `added` (or stay in `links`,
+  // in their order, when `inPlace`), split ones put their children's candidates into `out`. The
+  // decisions (read-only) and the children's geometry are computed in parallel first; subdivisions
+  // are then applied in order, so ids do not depend on the thread count. `origin` (if given): per
+  // link, its index among the candidates of the round that estimated it (their children test its
+  // occluders).
+  auto resolve = [&](std::vector<Link> &links, const std::vector<uint32_t> *origin, bool keepAll,
+                     bool inPlace, std::vector<Candidate> &out) {
     const size_t n = links.size();
     std::vector<Action> actions(n, Action::Keep);
     std::vector<RefineReason> reasons(n, RefineReason::None);
@@ -280,16 +285,24 @@ size_t Solver::refinePass(bool initial) {
       for (size_t j = range.begin(); j != range.end(); ++j)
         plans[j] = hierarchy_.planSubdivision(toSplit[j]);
     });
+    size_t w = 0;  // links kept in place so far (never ahead of i)
+    auto keep = [&](const Link &l) {
+      if (inPlace)
+        links[w++] = l;
+      else
+        added.push_back(l);
+    };
     for (size_t i = 0; i < n; ++i) {
       const Link &l = links[i];
       if (actions[i] == Action::Keep) {
         if (reasons[i] == RefineReason::MinArea) markMinArea(l.receiver);
-        kept.push_back(l);
+        keep(l);
       } else if (!split(l, origin ? (*origin)[i] : Candidate::kNoParent, actions[i], reasons[i],
                         out)) {
-        kept.push_back(l);
+        keep(l);
       }
     }
+    if (inPlace) links.resize(w);
     planOf.clear();
     plans.clear();
     growArrays();
@@ -333,7 +346,7 @@ size_t Solver::refinePass(bool initial) {
     // until the end of the pass)
     const std::vector<double> bound =
         clusterLinks_.empty() ? std::vector<double>() : normalizationBound();
-    resolve(links_, nullptr, false, work);
+    resolve(links_, nullptr, false, true, work);
     if (!clusterLinks_.empty()) {
       // Cluster links re-weighed with the new radiosities: kept, or split into their children
       const std::vector<double> radiosity = clusterRadiosity(false);
@@ -422,12 +435,11 @@ size_t Solver::refinePass(bool initial) {
       }
     estimated.resize(m);
     std::vector<uint8_t>().swap(arrives);
-    resolve(estimated, handDown ? &origin : nullptr, cancelled,
+    resolve(estimated, handDown ? &origin : nullptr, cancelled, false,
             next);  // F = 0: nothing arrives, no link
     work.swap(next);
   }
-  links_.swap(kept);
-  buildLinkIndex();  // also leaves links_ without growth slack (kept until the next pass)
+  mergeLinks(std::move(added));
   Timer enclosure;
   classifyEnclosedLeaves();
   stats_.secondsEnclosure += enclosure.seconds();
@@ -904,8 +916,25 @@ void Solver::classifyEnclosedLeaves() {
   }
 }
 
-void Solver::buildLinkIndex() {
-  sortByReceiver(links_, hierarchy_.size(), linkOffset_);
+void Solver::mergeLinks(std::vector<Link> fresh) {
+  // links_ is sorted by receiver (it was built so, or loaded so) and has only lost links since.
+  // The new links go after a receiver's old ones, in their order: the order a stable sort of
+  // the old links followed by the new would give, so gathers sum in the same order
+  const size_t n = hierarchy_.size();
+  if (!fresh.empty()) {
+    std::vector<uint32_t> offset;
+    sortByReceiver(fresh, n, offset);
+    std::vector<Link> merged;
+    merged.reserve(links_.size() + fresh.size());  // no growth slack: kept until the next pass
+    std::merge(links_.begin(), links_.end(), fresh.begin(), fresh.end(), std::back_inserter(merged),
+               [](const Link &a, const Link &b) { return a.receiver < b.receiver; });
+    links_.swap(merged);
+  } else if (links_.capacity() > links_.size()) {
+    links_.shrink_to_fit();
+  }
+  linkOffset_.assign(n + 1, 0);
+  for (const Link &l : links_) ++linkOffset_[l.receiver + 1];
+  for (size_t i = 0; i < n; ++i) linkOffset_[i + 1] += linkOffset_[i];
 }
 
 void Solver::gatherPushPull() {
