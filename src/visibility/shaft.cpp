@@ -3,6 +3,7 @@
 #include "mesh/polygon2d.h"
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 
 namespace hrad {
@@ -178,6 +179,49 @@ ShaftCuller::ShaftCuller(const Scene &scene) {
   pieceStart_.push_back(uint32_t(pieces_.size()));
 }
 
+// One piece's test over a chunk of n segments (a + t d, t in [tmin, tmax]): clears open[s] where
+// the segment crosses the piece's plane inside every edge. Edges > 0: that many edges, unrolled.
+template <int Edges>
+void ShaftCuller::openAfterPiece(const Piece &piece, const EdgePlane *edges, size_t n, double touch,
+                                 const double *ax, const double *ay, const double *az,
+                                 const double *dx, const double *dy, const double *dz,
+                                 const double *tmin, const double *tmax, double *open) {
+  const double nx = piece.n.x, ny = piece.n.y, nz = piece.n.z, off = piece.offset;
+  if constexpr (Edges > 0) {
+    double ex[Edges], ey[Edges], ez[Edges], limit[Edges];
+    for (int e = 0; e < Edges; ++e)
+      ex[e] = edges[e].n.x, ey[e] = edges[e].n.y, ez[e] = edges[e].n.z,
+      limit[e] = edges[e].offset - touch;
+    for (size_t s = 0; s < n; ++s) {
+      const double sa = nx * ax[s] + ny * ay[s] + nz * az[s] - off;
+      const double sd = nx * dx[s] + ny * dy[s] + nz * dz[s];
+      const double t = -sa / sd;
+      // Both ends on one side (or in the plane): no crossing
+      bool hit = ((sa > 0.0) != (sa + sd > 0.0)) & (t >= tmin[s]) & (t <= tmax[s]);
+      const double hx = ax[s] + t * dx[s], hy = ay[s] + t * dy[s], hz = az[s] + t * dz[s];
+      for (int e = 0; e < Edges; ++e) hit &= ex[e] * hx + ey[e] * hy + ez[e] * hz >= limit[e];
+      open[s] = hit ? 0.0 : open[s];
+    }
+  } else {
+    double hx[kSegmentChunk], hy[kSegmentChunk], hz[kSegmentChunk], hit[kSegmentChunk];
+    for (size_t s = 0; s < n; ++s) {
+      const double sa = nx * ax[s] + ny * ay[s] + nz * az[s] - off;
+      const double sd = nx * dx[s] + ny * dy[s] + nz * dz[s];
+      const double t = -sa / sd;
+      const bool crosses = (sa > 0.0) != (sa + sd > 0.0);
+      hit[s] = crosses && t >= tmin[s] && t <= tmax[s] ? 1.0 : 0.0;
+      hx[s] = ax[s] + t * dx[s], hy[s] = ay[s] + t * dy[s], hz[s] = az[s] + t * dz[s];
+    }
+    for (uint32_t e = 0; e < piece.edgeCount; ++e) {
+      const double ex = edges[e].n.x, ey = edges[e].n.y, ez = edges[e].n.z;
+      const double limit = edges[e].offset - touch;
+      for (size_t s = 0; s < n; ++s)
+        hit[s] = ex * hx[s] + ey * hy[s] + ez * hz[s] >= limit ? hit[s] : 0.0;
+    }
+    for (size_t s = 0; s < n; ++s) open[s] = hit[s] != 0.0 ? 0.0 : open[s];
+  }
+}
+
 size_t ShaftCuller::pieceCount(std::span<const uint32_t> ids) const {
   size_t n = 0;
   for (uint32_t id : ids) n += pieceStart_[id + 1] - pieceStart_[id];
@@ -189,46 +233,41 @@ void ShaftCuller::segmentsVisible(std::span<const uint32_t> ids, std::span<const
   // Piece by piece over chunks of segments, each step a loop over the segments that the
   // compiler vectorises: where a segment crosses the piece's plane within its shrunk range,
   // then whether that point is inside each edge
-  constexpr size_t kChunk = 64;
+  constexpr size_t kChunk = kSegmentChunk;
   double ax[kChunk], ay[kChunk], az[kChunk], dx[kChunk], dy[kChunk], dz[kChunk];
-  double tmin[kChunk], tmax[kChunk], hx[kChunk], hy[kChunk], hz[kChunk];
+  double tmin[kChunk], tmax[kChunk];
   // Flags as doubles (1 or 0), the vectorised loops' element type
-  double open[kChunk], hit[kChunk];
+  double open[kChunk];
   const double touch = touch_;
   for (size_t base = 0; base < segments.size(); base += kChunk) {
     const size_t n = std::min(kChunk, segments.size() - base);
     for (size_t s = 0; s < n; ++s) {
       const Segment &seg = segments[base + s];
-      const Vec3 d = seg.to - seg.from;
-      const double len = glm::length(d);
       ax[s] = seg.from.x, ay[s] = seg.from.y, az[s] = seg.from.z;
-      dx[s] = d.x, dy[s] = d.y, dz[s] = d.z;
+      dx[s] = seg.to.x - seg.from.x, dy[s] = seg.to.y - seg.from.y, dz[s] = seg.to.z - seg.from.z;
+    }
+    for (size_t s = 0; s < n; ++s) {
+      const double len = std::sqrt(dx[s] * dx[s] + dy[s] * dy[s] + dz[s] * dz[s]);
       // Ends closer than twice the shrink distance: nothing can lie between them (an empty
       // range)
-      tmin[s] = len > 2.0 * shrink ? shrink / len : 1.0;
-      tmax[s] = len > 2.0 * shrink ? 1.0 - shrink / len : 0.0;
+      const bool apart = len > 2.0 * shrink;
+      const double u = shrink / (apart ? len : 1.0);
+      tmin[s] = apart ? u : 1.0;
+      tmax[s] = apart ? 1.0 - u : 0.0;
       open[s] = 1.0;
     }
     for (uint32_t id : ids)
       for (uint32_t p = pieceStart_[id]; p < pieceStart_[id + 1]; ++p) {
         const Piece &piece = pieces_[p];
-        const double nx = piece.n.x, ny = piece.n.y, nz = piece.n.z, off = piece.offset;
-        for (size_t s = 0; s < n; ++s) {
-          const double sa = nx * ax[s] + ny * ay[s] + nz * az[s] - off;
-          const double sd = nx * dx[s] + ny * dy[s] + nz * dz[s];
-          const double t = -sa / sd;
-          // Both ends on one side (or in the plane): no crossing
-          const bool crosses = (sa > 0.0) != (sa + sd > 0.0);
-          hit[s] = crosses && t >= tmin[s] && t <= tmax[s] ? 1.0 : 0.0;
-          hx[s] = ax[s] + t * dx[s], hy[s] = ay[s] + t * dy[s], hz[s] = az[s] + t * dz[s];
-        }
-        for (uint32_t e = piece.firstEdge; e < piece.firstEdge + piece.edgeCount; ++e) {
-          const double ex = edges_[e].n.x, ey = edges_[e].n.y, ez = edges_[e].n.z;
-          const double limit = edges_[e].offset - touch;
-          for (size_t s = 0; s < n; ++s)
-            hit[s] = ex * hx[s] + ey * hy[s] + ez * hz[s] >= limit ? hit[s] : 0.0;
-        }
-        for (size_t s = 0; s < n; ++s) open[s] = hit[s] != 0.0 ? 0.0 : open[s];
+        const EdgePlane *edges = edges_.data() + piece.firstEdge;
+        // Triangles and quads (nearly every piece) in one pass with their edges unrolled, the
+        // values staying in registers; other pieces edge by edge
+        if (piece.edgeCount == 3)
+          openAfterPiece<3>(piece, edges, n, touch, ax, ay, az, dx, dy, dz, tmin, tmax, open);
+        else if (piece.edgeCount == 4)
+          openAfterPiece<4>(piece, edges, n, touch, ax, ay, az, dx, dy, dz, tmin, tmax, open);
+        else
+          openAfterPiece<0>(piece, edges, n, touch, ax, ay, az, dx, dy, dz, tmin, tmax, open);
       }
     for (size_t s = 0; s < n; ++s) out[base + s] = open[s] != 0.0 ? 1 : 0;
   }

@@ -91,6 +91,12 @@ class ShaftCuller {
     Vec3 n;
     double offset;
   };
+  static constexpr size_t kSegmentChunk = 64;  // segments tested together
+  template <int Edges>
+  static void openAfterPiece(const Piece &piece, const EdgePlane *edges, size_t n, double touch,
+                             const double *ax, const double *ay, const double *az, const double *dx,
+                             const double *dy, const double *dz, const double *tmin,
+                             const double *tmax, double *open);
   std::vector<uint32_t> pieceStart_;
   std::vector<Piece> pieces_;
   std::vector<EdgePlane> edges_;
