@@ -13,7 +13,6 @@
 #include <array>
 #include <atomic>
 #include <cmath>
-#include <iterator>
 #include <limits>
 
 namespace hrad {
@@ -918,23 +917,23 @@ void Solver::classifyEnclosedLeaves() {
 
 void Solver::mergeLinks(std::vector<Link> fresh) {
   // links_ is sorted by receiver (it was built so, or loaded so) and has only lost links since.
-  // The new links go after a receiver's old ones, in their order: the order a stable sort of
-  // the old links followed by the new would give, so gathers sum in the same order
+  // The new links go after a receiver's old ones, in their order: a counting sort of the old
+  // links followed by the new, so gathers sum in the same order as ever
   const size_t n = hierarchy_.size();
-  if (!fresh.empty()) {
-    std::vector<uint32_t> offset;
-    sortByReceiver(fresh, n, offset);
-    std::vector<Link> merged;
-    merged.reserve(links_.size() + fresh.size());  // no growth slack: kept until the next pass
-    std::merge(links_.begin(), links_.end(), fresh.begin(), fresh.end(), std::back_inserter(merged),
-               [](const Link &a, const Link &b) { return a.receiver < b.receiver; });
-    links_.swap(merged);
-  } else if (links_.capacity() > links_.size()) {
-    links_.shrink_to_fit();
-  }
   linkOffset_.assign(n + 1, 0);
   for (const Link &l : links_) ++linkOffset_[l.receiver + 1];
+  for (const Link &l : fresh) ++linkOffset_[l.receiver + 1];
   for (size_t i = 0; i < n; ++i) linkOffset_[i + 1] += linkOffset_[i];
+  if (fresh.empty()) {
+    if (links_.capacity() > links_.size()) links_.shrink_to_fit();
+    return;
+  }
+  // Exactly sized: no growth slack while the links are kept (until the next pass)
+  std::vector<Link> merged(links_.size() + fresh.size());
+  std::vector<uint32_t> next(linkOffset_.begin(), linkOffset_.end() - 1);
+  for (const Link &l : links_) merged[next[l.receiver]++] = l;
+  for (const Link &l : fresh) merged[next[l.receiver]++] = l;
+  links_.swap(merged);
 }
 
 void Solver::gatherPushPull() {
