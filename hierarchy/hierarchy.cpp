@@ -3,6 +3,7 @@
 #include "core/error.h"
 #include "core/random.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace hrad {
@@ -210,47 +211,65 @@ void Hierarchy::quadrature(uint32_t id, int n, std::vector<Vec3> &points) const 
   stratified(id, n, 0x51ed27u, points);
 }
 
-void Hierarchy::stratified(uint32_t id, int first, int n, uint64_t seed,
-                           std::vector<Vec3> &points) const {
+template <class Store>
+void Hierarchy::stratifiedTo(uint32_t id, int first, int n, uint64_t seed, Store store) const {
   const Element &e = elements_[id];
   const Patch &P = patchOf(id);
-  points.clear();
-  uint64_t h = hashIds(id, seed);
-  uint32_t s0 = uint32_t(h), s1 = uint32_t(h >> 32);
-  // Cumulative triangle areas of a clipped region, for picking a triangle with the first coordinate
-  static const mesh::Region kNoRegion;
-  const mesh::Region &r = e.region == kInvalidId ? kNoRegion : regions_[e.region];
+  const uint64_t h = hashIds(id, seed);
+  const uint32_t s0 = uint32_t(h), s1 = uint32_t(h >> 32);
+  // Points keep a small distance from the element's boundary, so that a segment to a point on
+  // a ceiling never grazes the junction of that ceiling with a wall standing on it
+  constexpr double kInset = 1e-3;
+  if (e.region == kInvalidId) {
+    // A whole cell (the common case, one loop without branches)
+    const Vec2 lo = e.cell.lo, size = e.cell.size();
+    for (int j = 0; j < n; ++j) {
+      const uint32_t k = uint32_t(first + j);
+      const double u = kInset + (1.0 - 2.0 * kInset) * radicalInverse2(k, s0);
+      const double v = kInset + (1.0 - 2.0 * kInset) * sobol2(k, s1);
+      store(j, P.to3D(lo + Vec2(u, v) * size));
+    }
+    return;
+  }
+  // Cumulative triangle areas of a clipped region, for picking a triangle with the first
+  // coordinate
+  const mesh::Region &r = regions_[e.region];
   double total = 0.0;
   double cdf[64];
-  size_t nt = std::min<size_t>(r.triangles.size(), 64);
+  const size_t nt = std::min<size_t>(r.triangles.size(), 64);
   for (size_t t = 0; t < nt; ++t) {
     const mesh::Triangle2 &T = r.triangles[t];
     total += 0.5 * std::abs(cross2(T[1] - T[0], T[2] - T[0]));
     cdf[t] = total;
   }
-  // Points keep a small distance from the element's boundary, so that a segment to a point on
-  // a ceiling never grazes the junction of that ceiling with a wall standing on it
-  constexpr double kInset = 1e-3;
-  for (int k = first; k < first + n; ++k) {
-    double u = kInset + (1.0 - 2.0 * kInset) * radicalInverse2(uint32_t(k), s0);
-    double v = kInset + (1.0 - 2.0 * kInset) * sobol2(uint32_t(k), s1);
-    Vec2 q;
-    if (e.region == kInvalidId) {
-      q = e.cell.lo + Vec2(u, v) * e.cell.size();
-    } else {
-      double x = u * total;
-      size_t t = 0;
-      while (t + 1 < nt && cdf[t] < x) ++t;
-      double lo = t ? cdf[t - 1] : 0.0;
-      double w = cdf[t] - lo;
-      double a = w > 0.0 ? std::clamp((x - lo) / w, kInset, 1.0 - kInset) : 0.5;
-      // Uniform point in triangle t from (a, v) (square-root parameterisation)
-      const mesh::Triangle2 &T = r.triangles[t];
-      double sa = std::sqrt(a);
-      q = (1.0 - sa) * T[0] + sa * (1.0 - v) * T[1] + sa * v * T[2];
-    }
-    points.push_back(P.to3D(q));
+  for (int j = 0; j < n; ++j) {
+    const uint32_t k = uint32_t(first + j);
+    const double u = kInset + (1.0 - 2.0 * kInset) * radicalInverse2(k, s0);
+    const double v = kInset + (1.0 - 2.0 * kInset) * sobol2(k, s1);
+    const double x = u * total;
+    size_t t = 0;
+    while (t + 1 < nt && cdf[t] < x) ++t;
+    const double lo = t ? cdf[t - 1] : 0.0;
+    const double w = cdf[t] - lo;
+    const double a = w > 0.0 ? std::clamp((x - lo) / w, kInset, 1.0 - kInset) : 0.5;
+    // Uniform point in triangle t from (a, v) (square-root parameterisation)
+    const mesh::Triangle2 &T = r.triangles[t];
+    const double sa = std::sqrt(a);
+    store(j, P.to3D((1.0 - sa) * T[0] + sa * (1.0 - v) * T[1] + sa * v * T[2]));
   }
+}
+
+void Hierarchy::stratified(uint32_t id, int first, int n, uint64_t seed,
+                           std::vector<Vec3> &points) const {
+  points.resize(size_t(std::max(n, 0)));
+  Vec3 *out = points.data();
+  stratifiedTo(id, first, n, seed, [out](int j, const Vec3 &p) { out[j] = p; });
+}
+
+void Hierarchy::stratified(uint32_t id, int first, int n, uint64_t seed, double *x, double *y,
+                           double *z) const {
+  stratifiedTo(id, first, n, seed,
+               [x, y, z](int j, const Vec3 &p) { x[j] = p.x, y[j] = p.y, z[j] = p.z; });
 }
 
 uint32_t Hierarchy::findLeaf(uint32_t patch, const Vec2 &q) const {

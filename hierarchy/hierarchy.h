@@ -89,6 +89,9 @@ class Hierarchy {
   // Points first .. first + n - 1 of the same sequence (a point depends on its index and the
   // seed only, so a set can be drawn in rounds).
   void stratified(uint32_t id, int first, int n, uint64_t seed, std::vector<Vec3> &points) const;
+  // The same points by coordinate: x[j], y[j], z[j] for j < n.
+  void stratified(uint32_t id, int first, int n, uint64_t seed, double *x, double *y,
+                  double *z) const;
 
   // Centroid of `to` minus centroid of `from` (elements of one patch), in the patch frame, in
   // units of the scene's extent (so that slopes per unit of it are the same at every scale).
@@ -119,6 +122,9 @@ class Hierarchy {
   bool makeElement(uint32_t patch, uint32_t parent, const Bounds2 &cell, uint8_t depth, Element &e,
                    mesh::Region &region) const;
   void pushElement(Element e, mesh::Region &&region);
+  // stratified(): store(j, point) for each of the n points
+  template <class Store>
+  void stratifiedTo(uint32_t id, int first, int n, uint64_t seed, Store store) const;
 
   const Scene *scene_;
   std::vector<Element> elements_;

@@ -110,10 +110,85 @@ struct VisibilityTally {
   }
 };
 
+// castRound() for a pair whose occluders the listed test takes: each receiver point's segments
+// are built by coordinate straight into blocks (SegmentBlock) with appendWeightedSegments'
+// arithmetic, so weights and answers are those of the general path, without its copies.
+void castListedRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uint32_t source,
+                     const ReceiverKernels &k, int first, int count, OracleScratch &s,
+                     VisibilityTally &t, LinkEstimate &est) {
+  const Vec3 nr = h.patchOf(receiver).normal, ns = h.patchOf(source).normal;
+  const double lift = vis.epsilon();
+  s.sourceX.resize(size_t(count)), s.sourceY.resize(size_t(count)), s.sourceZ.resize(size_t(count));
+  const double *yx = s.sourceX.data(), *yy = s.sourceY.data(), *yz = s.sourceZ.data();
+  SegmentBlock b;
+  double w[SegmentBlock::kSize], open[SegmentBlock::kSize];
+  // The block's runs of segments from one receiver point: point, first segment
+  uint8_t runPoint[SegmentBlock::kSize + 1], runStart[SegmentBlock::kSize + 1];
+  size_t runs = 0;
+  double wsum[16] = {}, wv[16] = {};  // this round's sums per receiver point
+  int opened = 0, rays = 0;
+  auto flush = [&]() {
+    b.shrinkEnds(lift);
+    int active = 0, seen = 0;
+    for (size_t j = 0; j < b.n; ++j) active += w[j] > 0.0 ? 1 : 0;
+    vis.openSegments(s.occluders, b, open, size_t(active));
+    // Without branches: in a penumbra the answers alternate unpredictably. A segment of weight
+    // 0 (facing away) adds nothing and counts as no ray. Each point's sums run in the order of
+    // its segments, as the general path adds them.
+    runStart[runs] = uint8_t(b.n);
+    for (size_t r = 0; r < runs; ++r) {
+      double sw = wsum[runPoint[r]], sv = wv[runPoint[r]];
+      for (size_t j = runStart[r]; j < runStart[r + 1]; ++j) {
+        sw += w[j];
+        sv += open[j] != 0.0 ? w[j] : 0.0;
+        seen += w[j] > 0.0 && open[j] != 0.0 ? 1 : 0;
+      }
+      wsum[runPoint[r]] = sw, wv[runPoint[r]] = sv;
+    }
+    opened += seen;
+    rays += active;
+    b.n = 0, runs = 0;
+  };
+  for (size_t i = 0; i < k.n; ++i) {
+    if (k.f[i] <= 0.0) continue;
+    h.stratified(source, first, count, hashIds(receiver, source, i), s.sourceX.data(),
+                 s.sourceY.data(), s.sourceZ.data());
+    const Vec3 &x = s.receiverPoints[i];
+    for (int j = 0; j < count;) {
+      const int m = std::min(count - j, int(SegmentBlock::kSize - b.n));
+      runPoint[runs] = uint8_t(i), runStart[runs] = uint8_t(b.n), ++runs;
+      for (int q = 0; q < m; ++q, ++j) {
+        // kernelWeight(), then appendWeightedSegments()'s lifted ends
+        const size_t o = b.n + size_t(q);
+        const double dx = yx[j] - x.x, dy = yy[j] - x.y, dz = yz[j] - x.z;
+        const double r2 = dx * dx + dy * dy + dz * dz;
+        const double cx = dx * nr.x + dy * nr.y + dz * nr.z;
+        const double cy = -(dx * ns.x + dy * ns.y + dz * ns.z);
+        w[o] = cx > 0.0 && cy > 0.0 && r2 > 0.0 ? cx * cy / (r2 * r2) : 0.0;
+        const double lx = std::min(lift, 0.25 * cx), ly = std::min(lift, 0.25 * cy);
+        const double fx = x.x + lx * nr.x, fy = x.y + lx * nr.y, fz = x.z + lx * nr.z;
+        b.ax[o] = fx, b.ay[o] = fy, b.az[o] = fz;
+        b.dx[o] = (yx[j] + ly * ns.x) - fx;
+        b.dy[o] = (yy[j] + ly * ns.y) - fy;
+        b.dz[o] = (yz[j] + ly * ns.z) - fz;
+      }
+      b.n += size_t(m);
+      if (b.n == SegmentBlock::kSize) flush();
+    }
+  }
+  if (b.n > 0) flush();
+  for (size_t i = 0; i < k.n; ++i) t.wsum[i] += wsum[i], t.wv[i] += wv[i];
+  est.rays += uint32_t(rays);
+  t.open += opened;
+  t.blocked += rays - opened;
+}
+
 // Casts samples first .. first + count - 1 of every receiver point's sequence to the source.
 void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uint32_t source,
                const ReceiverKernels &k, int first, int count, OracleScratch &s, VisibilityTally &t,
                LinkEstimate &est, bool listed) {
+  if (listed && vis.testsListed(s.occluders))
+    return castListedRound(h, vis, receiver, source, k, first, count, s, t, est);
   const Vec3 &nr = h.patchOf(receiver).normal, &ns = h.patchOf(source).normal;
   int counts[16];
   s.segments.clear();

@@ -90,6 +90,7 @@ struct OracleScratch {
   std::vector<Vec3> receiverPoints, sourcePoints;
   std::vector<std::vector<Vec3>> sourcePolys, receiverPolys;
   std::vector<Segment> segments;
+  std::vector<double> sourceX, sourceY, sourceZ;  // sample points by coordinate (listed rounds)
   std::vector<uint8_t> visible;
   std::vector<double> weights;
   std::vector<uint32_t> occluders;  // of the last estimate, if LinkEstimate::occludersKnown

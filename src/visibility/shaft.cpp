@@ -179,38 +179,49 @@ ShaftCuller::ShaftCuller(const Scene &scene) {
   pieceStart_.push_back(uint32_t(pieces_.size()));
 }
 
-// One piece's test over a chunk of n segments (a + t d, t in [tmin, tmax]): clears open[s] where
-// the segment crosses the piece's plane inside every edge. Edges > 0: that many edges, unrolled.
+void SegmentBlock::shrinkEnds(double shrink) {
+  for (size_t s = 0; s < n; ++s) {
+    const double len = std::sqrt(dx[s] * dx[s] + dy[s] * dy[s] + dz[s] * dz[s]);
+    const bool apart = len > 2.0 * shrink;
+    const double u = shrink / (apart ? len : 1.0);
+    tmin[s] = apart ? u : 1.0;
+    tmax[s] = apart ? 1.0 - u : 0.0;
+  }
+}
+
+// One piece's test over a block: clears open[s] where segment s crosses the piece's plane inside
+// every edge. Edges > 0: that many edges, unrolled.
 template <int Edges>
-void ShaftCuller::openAfterPiece(const Piece &piece, const EdgePlane *edges, size_t n, double touch,
-                                 const double *ax, const double *ay, const double *az,
-                                 const double *dx, const double *dy, const double *dz,
-                                 const double *tmin, const double *tmax, double *open) {
+void ShaftCuller::openAfterPiece(const Piece &piece, const EdgePlane *edges, double touch,
+                                 const SegmentBlock &b, double *open) {
   const double nx = piece.n.x, ny = piece.n.y, nz = piece.n.z, off = piece.offset;
+  const size_t n = b.n;
   if constexpr (Edges > 0) {
     double ex[Edges], ey[Edges], ez[Edges], limit[Edges];
     for (int e = 0; e < Edges; ++e)
       ex[e] = edges[e].n.x, ey[e] = edges[e].n.y, ez[e] = edges[e].n.z,
       limit[e] = edges[e].offset - touch;
     for (size_t s = 0; s < n; ++s) {
-      const double sa = nx * ax[s] + ny * ay[s] + nz * az[s] - off;
-      const double sd = nx * dx[s] + ny * dy[s] + nz * dz[s];
+      const double sa = nx * b.ax[s] + ny * b.ay[s] + nz * b.az[s] - off;
+      const double sd = nx * b.dx[s] + ny * b.dy[s] + nz * b.dz[s];
       const double t = -sa / sd;
       // Both ends on one side (or in the plane): no crossing
-      bool hit = ((sa > 0.0) != (sa + sd > 0.0)) & (t >= tmin[s]) & (t <= tmax[s]);
-      const double hx = ax[s] + t * dx[s], hy = ay[s] + t * dy[s], hz = az[s] + t * dz[s];
+      bool hit = ((sa > 0.0) != (sa + sd > 0.0)) & (t >= b.tmin[s]) & (t <= b.tmax[s]);
+      const double hx = b.ax[s] + t * b.dx[s], hy = b.ay[s] + t * b.dy[s],
+                   hz = b.az[s] + t * b.dz[s];
       for (int e = 0; e < Edges; ++e) hit &= ex[e] * hx + ey[e] * hy + ez[e] * hz >= limit[e];
       open[s] = hit ? 0.0 : open[s];
     }
   } else {
-    double hx[kSegmentChunk], hy[kSegmentChunk], hz[kSegmentChunk], hit[kSegmentChunk];
+    double hx[SegmentBlock::kSize], hy[SegmentBlock::kSize], hz[SegmentBlock::kSize],
+        hit[SegmentBlock::kSize];
     for (size_t s = 0; s < n; ++s) {
-      const double sa = nx * ax[s] + ny * ay[s] + nz * az[s] - off;
-      const double sd = nx * dx[s] + ny * dy[s] + nz * dz[s];
+      const double sa = nx * b.ax[s] + ny * b.ay[s] + nz * b.az[s] - off;
+      const double sd = nx * b.dx[s] + ny * b.dy[s] + nz * b.dz[s];
       const double t = -sa / sd;
       const bool crosses = (sa > 0.0) != (sa + sd > 0.0);
-      hit[s] = crosses && t >= tmin[s] && t <= tmax[s] ? 1.0 : 0.0;
-      hx[s] = ax[s] + t * dx[s], hy[s] = ay[s] + t * dy[s], hz[s] = az[s] + t * dz[s];
+      hit[s] = crosses && t >= b.tmin[s] && t <= b.tmax[s] ? 1.0 : 0.0;
+      hx[s] = b.ax[s] + t * b.dx[s], hy[s] = b.ay[s] + t * b.dy[s], hz[s] = b.az[s] + t * b.dz[s];
     }
     for (uint32_t e = 0; e < piece.edgeCount; ++e) {
       const double ex = edges[e].n.x, ey = edges[e].n.y, ez = edges[e].n.z;
@@ -228,48 +239,42 @@ size_t ShaftCuller::pieceCount(std::span<const uint32_t> ids) const {
   return n;
 }
 
+void ShaftCuller::openSegments(std::span<const uint32_t> ids, const SegmentBlock &block,
+                               double *open) const {
+  // Piece by piece, each a loop over the block's segments that the compiler vectorises: where a
+  // segment crosses the piece's plane within its range, then whether that point is inside each
+  // edge (flags as doubles, 1 or 0, the vectorised loops' element type)
+  for (size_t s = 0; s < block.n; ++s) open[s] = 1.0;
+  for (uint32_t id : ids)
+    for (uint32_t p = pieceStart_[id]; p < pieceStart_[id + 1]; ++p) {
+      const Piece &piece = pieces_[p];
+      const EdgePlane *edges = edges_.data() + piece.firstEdge;
+      // Triangles and quads (nearly every piece) in one pass with their edges unrolled, the
+      // values staying in registers; other pieces edge by edge
+      if (piece.edgeCount == 3)
+        openAfterPiece<3>(piece, edges, touch_, block, open);
+      else if (piece.edgeCount == 4)
+        openAfterPiece<4>(piece, edges, touch_, block, open);
+      else
+        openAfterPiece<0>(piece, edges, touch_, block, open);
+    }
+}
+
 void ShaftCuller::segmentsVisible(std::span<const uint32_t> ids, std::span<const Segment> segments,
                                   double shrink, std::span<uint8_t> out) const {
-  // Piece by piece over chunks of segments, each step a loop over the segments that the
-  // compiler vectorises: where a segment crosses the piece's plane within its shrunk range,
-  // then whether that point is inside each edge
-  constexpr size_t kChunk = kSegmentChunk;
-  double ax[kChunk], ay[kChunk], az[kChunk], dx[kChunk], dy[kChunk], dz[kChunk];
-  double tmin[kChunk], tmax[kChunk];
-  // Flags as doubles (1 or 0), the vectorised loops' element type
-  double open[kChunk];
-  const double touch = touch_;
-  for (size_t base = 0; base < segments.size(); base += kChunk) {
-    const size_t n = std::min(kChunk, segments.size() - base);
-    for (size_t s = 0; s < n; ++s) {
+  SegmentBlock block;
+  double open[SegmentBlock::kSize];
+  for (size_t base = 0; base < segments.size(); base += SegmentBlock::kSize) {
+    block.n = std::min(SegmentBlock::kSize, segments.size() - base);
+    for (size_t s = 0; s < block.n; ++s) {
       const Segment &seg = segments[base + s];
-      ax[s] = seg.from.x, ay[s] = seg.from.y, az[s] = seg.from.z;
-      dx[s] = seg.to.x - seg.from.x, dy[s] = seg.to.y - seg.from.y, dz[s] = seg.to.z - seg.from.z;
+      block.ax[s] = seg.from.x, block.ay[s] = seg.from.y, block.az[s] = seg.from.z;
+      block.dx[s] = seg.to.x - seg.from.x, block.dy[s] = seg.to.y - seg.from.y,
+      block.dz[s] = seg.to.z - seg.from.z;
     }
-    for (size_t s = 0; s < n; ++s) {
-      const double len = std::sqrt(dx[s] * dx[s] + dy[s] * dy[s] + dz[s] * dz[s]);
-      // Ends closer than twice the shrink distance: nothing can lie between them (an empty
-      // range)
-      const bool apart = len > 2.0 * shrink;
-      const double u = shrink / (apart ? len : 1.0);
-      tmin[s] = apart ? u : 1.0;
-      tmax[s] = apart ? 1.0 - u : 0.0;
-      open[s] = 1.0;
-    }
-    for (uint32_t id : ids)
-      for (uint32_t p = pieceStart_[id]; p < pieceStart_[id + 1]; ++p) {
-        const Piece &piece = pieces_[p];
-        const EdgePlane *edges = edges_.data() + piece.firstEdge;
-        // Triangles and quads (nearly every piece) in one pass with their edges unrolled, the
-        // values staying in registers; other pieces edge by edge
-        if (piece.edgeCount == 3)
-          openAfterPiece<3>(piece, edges, n, touch, ax, ay, az, dx, dy, dz, tmin, tmax, open);
-        else if (piece.edgeCount == 4)
-          openAfterPiece<4>(piece, edges, n, touch, ax, ay, az, dx, dy, dz, tmin, tmax, open);
-        else
-          openAfterPiece<0>(piece, edges, n, touch, ax, ay, az, dx, dy, dz, tmin, tmax, open);
-      }
-    for (size_t s = 0; s < n; ++s) out[base + s] = open[s] != 0.0 ? 1 : 0;
+    block.shrinkEnds(shrink);
+    openSegments(ids, block, open);
+    for (size_t s = 0; s < block.n; ++s) out[base + s] = open[s] != 0.0 ? 1 : 0;
   }
 }
 

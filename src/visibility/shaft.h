@@ -32,6 +32,18 @@ struct Segment {
   Vec3 from, to;
 };
 
+// Up to kSize segments a + t d, t in [tmin, tmax], by coordinate: the layout the listed test
+// runs on (ShaftCuller::openSegments), filled by the caller or from Segments.
+struct SegmentBlock {
+  static constexpr size_t kSize = 64;
+  size_t n = 0;
+  double ax[kSize], ay[kSize], az[kSize], dx[kSize], dy[kSize], dz[kSize];
+  double tmin[kSize], tmax[kSize];
+  // The range of t of the first n segments: their ends pulled in by `shrink` (scene units), as
+  // Visibility's rays are; ends closer than twice that leave nothing between them.
+  void shrinkEnds(double shrink);
+};
+
 class ShaftCuller {
  public:
   // Over the patches Embree traces (two-sided faces' reversed copies are left out: the front
@@ -60,6 +72,9 @@ class ShaftCuller {
   // between two elements, `ids` their occluders: no patch left out can block them.
   void segmentsVisible(std::span<const uint32_t> ids, std::span<const Segment> segments,
                        double shrink, std::span<uint8_t> out) const;
+  // segmentsVisible over one block: open[s] 1 (as a double) where segment s misses every listed
+  // occluder, else 0.
+  void openSegments(std::span<const uint32_t> ids, const SegmentBlock &block, double *open) const;
   // How many convex pieces segmentsVisible tests per segment for these occluders.
   size_t pieceCount(std::span<const uint32_t> ids) const;
 
@@ -91,12 +106,9 @@ class ShaftCuller {
     Vec3 n;
     double offset;
   };
-  static constexpr size_t kSegmentChunk = 64;  // segments tested together
   template <int Edges>
-  static void openAfterPiece(const Piece &piece, const EdgePlane *edges, size_t n, double touch,
-                             const double *ax, const double *ay, const double *az, const double *dx,
-                             const double *dy, const double *dz, const double *tmin,
-                             const double *tmax, double *open);
+  static void openAfterPiece(const Piece &piece, const EdgePlane *edges, double touch,
+                             const SegmentBlock &b, double *open);
   std::vector<uint32_t> pieceStart_;
   std::vector<Piece> pieces_;
   std::vector<EdgePlane> edges_;

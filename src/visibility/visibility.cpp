@@ -149,7 +149,7 @@ void Visibility::visible(std::span<const Segment> segments, std::span<uint8_t> o
 
 void Visibility::visible(std::span<const Segment> segments, std::span<uint8_t> out,
                          std::span<const uint32_t> occluders) const {
-  if (shafts_.pieceCount(occluders) > kListedPieces) return visible(segments, out);
+  if (!testsListed(occluders)) return visible(segments, out);
   HRAD_CHECK(out.size() >= segments.size());
   shafts_.segmentsVisible(occluders, segments, epsilon_, out);
   rays_.fetch_add(segments.size(), std::memory_order_relaxed);

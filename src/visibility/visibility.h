@@ -45,6 +45,18 @@ class Visibility {
   void visible(std::span<const Segment> segments, std::span<uint8_t> out,
                std::span<const uint32_t> occluders) const;
   static constexpr size_t kListedPieces = 12;
+  // Whether visible() tests segments with these occluders itself (at most kListedPieces pieces).
+  bool testsListed(std::span<const uint32_t> occluders) const {
+    return shafts_.pieceCount(occluders) <= kListedPieces;
+  }
+  // visible() with such occluders over one block of segments whose range is set
+  // (SegmentBlock::shrinkEnds(epsilon())): open[s] 1 or 0 (as a double); `rays` of them count
+  // as rays cast.
+  void openSegments(std::span<const uint32_t> occluders, const SegmentBlock &block, double *open,
+                    size_t rays) const {
+    shafts_.openSegments(occluders, block, open);
+    rays_.fetch_add(rays, std::memory_order_relaxed);
+  }
 
   // The closest surface along the ray from origin in direction dir (need not be unit), with the
   // distance t in (tmin, tmax) measured in scene units. A hit on the back of a two-sided face
