@@ -32,8 +32,18 @@ TEST_CASE("radicalInverse2 and sobol2 form a (0,2)-sequence") {
     }
 }
 
-TEST_CASE("sobol2's table of first values matches the generator") {
-  for (uint32_t i = 0; i < 200; ++i) CHECK(sobol2(i) == double(sobol2Bits(i)) * 0x1.0p-32);
+TEST_CASE("the tables of first values match the generators, across the tables' end") {
+  for (uint32_t i = 0; i < 600; ++i) {
+    CHECK(sobol2(i) == double(sobol2Bits(i)) * 0x1.0p-32);
+    CHECK(radicalInverse2(i, 0x9e3779b9u) == double(reverseBits(i) ^ 0x9e3779b9u) * 0x1.0p-32);
+  }
+  // The radical inverse: 1/2, 1/4, 3/4, then 1/8 ...; bit reversal of the top bit and of all
+  CHECK(radicalInverse2(1) == 0.5);
+  CHECK(radicalInverse2(2) == 0.25);
+  CHECK(radicalInverse2(3) == 0.75);
+  CHECK(radicalInverse2(4) == 0.125);
+  CHECK(reverseBits(0x80000000u) == 1u);
+  CHECK(reverseBits(0x12345678u) == 0x1e6a2c48u);
   // Sobol's second dimension in index (not Gray-code) order: direction numbers 1/2, 3/4, 5/8
   const double expected[8] = {0.0, 0.5, 0.75, 0.25, 0.625, 0.125, 0.375, 0.875};
   for (uint32_t i = 0; i < 8; ++i) CHECK(sobol2(i) == expected[i]);

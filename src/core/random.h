@@ -28,15 +28,14 @@ inline double hashToUnit(uint64_t h) {
   return double(h >> 11) * 0x1.0p-53;
 }
 
-// Base-2 radical inverse (van der Corput) with a scramble: the first coordinate of a
-// (0,2)-sequence.
-inline double radicalInverse2(uint32_t i, uint32_t scramble = 0) {
+// The base-2 radical inverse's bits (van der Corput): i with its 32 bits reversed.
+constexpr uint32_t reverseBits(uint32_t i) {
   i = (i << 16) | (i >> 16);
   i = ((i & 0x00ff00ffu) << 8) | ((i & 0xff00ff00u) >> 8);
   i = ((i & 0x0f0f0f0fu) << 4) | ((i & 0xf0f0f0f0u) >> 4);
   i = ((i & 0x33333333u) << 2) | ((i & 0xccccccccu) >> 2);
   i = ((i & 0x55555555u) << 1) | ((i & 0xaaaaaaaau) >> 1);
-  return double(i ^ scramble) * 0x1.0p-32;
+  return i;
 }
 
 // Sobol's second dimension, unscrambled, as 32 bits.
@@ -48,15 +47,25 @@ constexpr uint32_t sobol2Bits(uint32_t i) {
 }
 
 namespace detail {
-// The first values, looked up: visibility samples use indices below 64, and the loop's
-// data-dependent branches cost more than the rest of drawing a sample
-constexpr std::array<uint32_t, 64> sobol2Table() {
-  std::array<uint32_t, 64> t{};
-  for (uint32_t i = 0; i < t.size(); ++i) t[i] = sobol2Bits(i);
+// Both sequences' first values, looked up: visibility samples use indices below 256, and
+// computing them costs more than the rest of drawing a sample (the bit reversal's dozen
+// dependent operations, Sobol's data-dependent branches)
+template <uint32_t (*F)(uint32_t)>
+constexpr std::array<uint32_t, 256> bitsTable() {
+  std::array<uint32_t, 256> t{};
+  for (uint32_t i = 0; i < t.size(); ++i) t[i] = F(i);
   return t;
 }
-inline constexpr std::array<uint32_t, 64> kSobol2Table = sobol2Table();
+inline constexpr std::array<uint32_t, 256> kReverseTable = bitsTable<reverseBits>();
+inline constexpr std::array<uint32_t, 256> kSobol2Table = bitsTable<sobol2Bits>();
 }  // namespace detail
+
+// Base-2 radical inverse (van der Corput) with a scramble: the first coordinate of a
+// (0,2)-sequence.
+inline double radicalInverse2(uint32_t i, uint32_t scramble = 0) {
+  const uint32_t r = i < detail::kReverseTable.size() ? detail::kReverseTable[i] : reverseBits(i);
+  return double(r ^ scramble) * 0x1.0p-32;
+}
 
 // Sobol's second dimension (with a scramble): with radicalInverse2, a (0,2)-sequence in [0,1)^2.
 inline double sobol2(uint32_t i, uint32_t scramble = 0) {
