@@ -67,9 +67,11 @@ double pointToPolygon(const Vec3 &x, const Vec3 &n, std::span<const Vec3> poly,
   return std::min(f, 1.0);
 }
 
-void planePointsToPolygons(std::span<const Vec3> points, const Vec3 &n,
-                           const std::vector<std::vector<Vec3>> &polys, const Vec3 &polyNormal,
-                           double *out) {
+// Built for AVX2 and the baseline (core/math.h: HRAD_VECTOR_CLONES): the loop over the points
+// runs four wide
+HRAD_VECTOR_CLONES void planePointsToPolygons(std::span<const Vec3> points, const Vec3 &n,
+                                              const std::vector<std::vector<Vec3>> &polys,
+                                              const Vec3 &polyNormal, double *out) {
   const size_t np = points.size();
   HRAD_CHECK(np <= kMaxPlanePoints);
   if (np == 0) return;

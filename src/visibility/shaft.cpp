@@ -239,8 +239,10 @@ size_t ShaftCuller::pieceCount(std::span<const uint32_t> ids) const {
   return n;
 }
 
-void ShaftCuller::openSegments(std::span<const uint32_t> ids, const SegmentBlock &block,
-                               double *open) const {
+// Built for AVX2 and the baseline (core/math.h: HRAD_VECTOR_CLONES): the loops over the segments
+// run four wide
+HRAD_VECTOR_CLONES void ShaftCuller::openSegments(std::span<const uint32_t> ids,
+                                                  const SegmentBlock &block, double *open) const {
   // Piece by piece, each a loop over the block's segments that the compiler vectorises: where a
   // segment crosses the piece's plane within its range, then whether that point is inside each
   // edge (flags as doubles, 1 or 0, the vectorised loops' element type)
