@@ -112,10 +112,12 @@ struct VisibilityTally {
 
 // castRound() for a pair whose occluders the listed test takes: each receiver point's segments
 // are built by coordinate straight into blocks (SegmentBlock) with appendWeightedSegments'
-// arithmetic, so weights and answers are those of the general path, without its copies.
-void castListedRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uint32_t source,
-                     const ReceiverKernels &k, int first, int count, OracleScratch &s,
-                     VisibilityTally &t, LinkEstimate &est) {
+// arithmetic, so weights and answers are those of the general path, without its copies. Built
+// for AVX2 and the baseline (core/math.h: HRAD_VECTOR_CLONES).
+HRAD_VECTOR_CLONES void castListedRound(const Hierarchy &h, const Visibility &vis,
+                                        uint32_t receiver, uint32_t source,
+                                        const ReceiverKernels &k, int first, int count,
+                                        OracleScratch &s, VisibilityTally &t, LinkEstimate &est) {
   const Vec3 nr = h.patchOf(receiver).normal, ns = h.patchOf(source).normal;
   const double lift = vis.epsilon();
   s.sourceX.resize(size_t(count)), s.sourceY.resize(size_t(count)), s.sourceZ.resize(size_t(count));
@@ -128,7 +130,6 @@ void castListedRound(const Hierarchy &h, const Visibility &vis, uint32_t receive
   double wsum[16] = {}, wv[16] = {};  // this round's sums per receiver point
   int opened = 0, rays = 0;
   auto flush = [&]() {
-    b.shrinkEnds(lift);
     int active = 0, seen = 0;
     for (size_t j = 0; j < b.n; ++j) active += w[j] > 0.0 ? 1 : 0;
     vis.openSegments(s.occluders, b, open, size_t(active));

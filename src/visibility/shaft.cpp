@@ -179,16 +179,6 @@ ShaftCuller::ShaftCuller(const Scene &scene) {
   pieceStart_.push_back(uint32_t(pieces_.size()));
 }
 
-void SegmentBlock::shrinkEnds(double shrink) {
-  for (size_t s = 0; s < n; ++s) {
-    const double len = std::sqrt(dx[s] * dx[s] + dy[s] * dy[s] + dz[s] * dz[s]);
-    const bool apart = len > 2.0 * shrink;
-    const double u = shrink / (apart ? len : 1.0);
-    tmin[s] = apart ? u : 1.0;
-    tmax[s] = apart ? 1.0 - u : 0.0;
-  }
-}
-
 // One piece's test over a block: clears open[s] where segment s crosses the piece's plane inside
 // every edge. Edges > 0: that many edges, unrolled.
 template <int Edges>
@@ -242,11 +232,22 @@ size_t ShaftCuller::pieceCount(std::span<const uint32_t> ids) const {
 // Built for AVX2 and the baseline (core/math.h: HRAD_VECTOR_CLONES): the loops over the segments
 // run four wide
 HRAD_VECTOR_CLONES void ShaftCuller::openSegments(std::span<const uint32_t> ids,
-                                                  const SegmentBlock &block, double *open) const {
+                                                  SegmentBlock &block, double shrink,
+                                                  double *open) const {
+  // The range of t left once the ends are pulled in by `shrink` (as Visibility's rays are); ends
+  // closer than twice that leave nothing between them
+  for (size_t s = 0; s < block.n; ++s) {
+    const double len = std::sqrt(block.dx[s] * block.dx[s] + block.dy[s] * block.dy[s] +
+                                 block.dz[s] * block.dz[s]);
+    const bool apart = len > 2.0 * shrink;
+    const double u = shrink / (apart ? len : 1.0);
+    block.tmin[s] = apart ? u : 1.0;
+    block.tmax[s] = apart ? 1.0 - u : 0.0;
+    open[s] = 1.0;
+  }
   // Piece by piece, each a loop over the block's segments that the compiler vectorises: where a
   // segment crosses the piece's plane within its range, then whether that point is inside each
   // edge (flags as doubles, 1 or 0, the vectorised loops' element type)
-  for (size_t s = 0; s < block.n; ++s) open[s] = 1.0;
   for (uint32_t id : ids)
     for (uint32_t p = pieceStart_[id]; p < pieceStart_[id + 1]; ++p) {
       const Piece &piece = pieces_[p];
@@ -274,8 +275,7 @@ void ShaftCuller::segmentsVisible(std::span<const uint32_t> ids, std::span<const
       block.dx[s] = seg.to.x - seg.from.x, block.dy[s] = seg.to.y - seg.from.y,
       block.dz[s] = seg.to.z - seg.from.z;
     }
-    block.shrinkEnds(shrink);
-    openSegments(ids, block, open);
+    openSegments(ids, block, shrink, open);
     for (size_t s = 0; s < block.n; ++s) out[base + s] = open[s] != 0.0 ? 1 : 0;
   }
 }

@@ -32,16 +32,14 @@ struct Segment {
   Vec3 from, to;
 };
 
-// Up to kSize segments a + t d, t in [tmin, tmax], by coordinate: the layout the listed test
-// runs on (ShaftCuller::openSegments), filled by the caller or from Segments.
+// Up to kSize segments a + t d, t in [0, 1], by coordinate: the layout the listed test runs on
+// (ShaftCuller::openSegments), filled by the caller or from Segments; the test keeps the range
+// of t left once the ends are pulled in.
 struct SegmentBlock {
   static constexpr size_t kSize = 64;
   size_t n = 0;
   double ax[kSize], ay[kSize], az[kSize], dx[kSize], dy[kSize], dz[kSize];
   double tmin[kSize], tmax[kSize];
-  // The range of t of the first n segments: their ends pulled in by `shrink` (scene units), as
-  // Visibility's rays are; ends closer than twice that leave nothing between them.
-  void shrinkEnds(double shrink);
 };
 
 class ShaftCuller {
@@ -74,7 +72,8 @@ class ShaftCuller {
                        double shrink, std::span<uint8_t> out) const;
   // segmentsVisible over one block: open[s] 1 (as a double) where segment s misses every listed
   // occluder, else 0.
-  void openSegments(std::span<const uint32_t> ids, const SegmentBlock &block, double *open) const;
+  void openSegments(std::span<const uint32_t> ids, SegmentBlock &block, double shrink,
+                    double *open) const;
   // How many convex pieces segmentsVisible tests per segment for these occluders.
   size_t pieceCount(std::span<const uint32_t> ids) const;
 

@@ -49,12 +49,11 @@ class Visibility {
   bool testsListed(std::span<const uint32_t> occluders) const {
     return shafts_.pieceCount(occluders) <= kListedPieces;
   }
-  // visible() with such occluders over one block of segments whose range is set
-  // (SegmentBlock::shrinkEnds(epsilon())): open[s] 1 or 0 (as a double); `rays` of them count
-  // as rays cast.
-  void openSegments(std::span<const uint32_t> occluders, const SegmentBlock &block, double *open,
+  // visible() with such occluders over one block of segments: open[s] 1 or 0 (as a double);
+  // `rays` of them count as rays cast.
+  void openSegments(std::span<const uint32_t> occluders, SegmentBlock &block, double *open,
                     size_t rays) const {
-    shafts_.openSegments(occluders, block, open);
+    shafts_.openSegments(occluders, block, epsilon_, open);
     rays_.fetch_add(rays, std::memory_order_relaxed);
   }
 
