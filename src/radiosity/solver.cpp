@@ -223,7 +223,8 @@ size_t Solver::refinePass(bool initial) {
     links_.clear();  // links from root pairs again
   else
     normalizationWeights();
-  std::vector<Link> added;  // the pass's new links (links_ keeps its own in place)
+  // The pass's new links, round by round (links_ keeps its own in place)
+  std::vector<std::vector<Link>> added;
   std::vector<Candidate> work;
   size_t splits = 0;
   // Plans of the subdivisions the current decisions need (planned in parallel), by element
@@ -253,14 +254,13 @@ size_t Solver::refinePass(bool initial) {
     if (hierarchy_[r].isLeaf() && hierarchy_[r].reason == RefineReason::None)
       hierarchy_.setReason(r, RefineReason::MinArea);
   };
-  // Decides `links` in order, as if one by one: kept links go to `added` (or stay in `links`,
-  // in their order, when `inPlace`), split ones put their children's candidates into `out`. The
-  // decisions (read-only) and the children's geometry are computed in parallel first; subdivisions
-  // are then applied in order, so ids do not depend on the thread count. `origin` (if given): per
-  // link, its index among the candidates of the round that estimated it (their children test its
-  // occluders).
+  // Decides `links` in order, as if one by one: kept links stay in `links`, in their order, split
+  // ones put their children's candidates into `out`. The decisions (read-only) and the children's
+  // geometry are computed in parallel first; subdivisions are then applied in order, so ids do
+  // not depend on the thread count. `origin` (if given): per link, its index among the
+  // candidates of the round that estimated it (their children test its occluders).
   auto resolve = [&](std::vector<Link> &links, const std::vector<uint32_t> *origin, bool keepAll,
-                     bool inPlace, std::vector<Candidate> &out) {
+                     std::vector<Candidate> &out) {
     const size_t n = links.size();
     std::vector<Action> actions(n, Action::Keep);
     std::vector<RefineReason> reasons(n, RefineReason::None);
@@ -271,8 +271,10 @@ size_t Solver::refinePass(bool initial) {
       });
     std::vector<uint32_t> toSplit;
     planOf.assign(hierarchy_.size(), -1);
+    size_t splitting = 0;
     for (size_t i = 0; i < n; ++i) {
       if (actions[i] == Action::Keep) continue;
+      ++splitting;
       uint32_t e = actions[i] == Action::SplitReceiver ? links[i].receiver : links[i].source;
       if (hierarchy_[e].isLeaf() && planOf[e] < 0) {
         planOf[e] = int32_t(toSplit.size());
@@ -284,13 +286,9 @@ size_t Solver::refinePass(bool initial) {
       for (size_t j = range.begin(); j != range.end(); ++j)
         plans[j] = hierarchy_.planSubdivision(toSplit[j]);
     });
-    size_t w = 0;  // links kept in place so far (never ahead of i)
-    auto keep = [&](const Link &l) {
-      if (inPlace)
-        links[w++] = l;
-      else
-        added.push_back(l);
-    };
+    out.reserve(out.size() + 4 * splitting);  // (at most four children each)
+    size_t w = 0;                             // links kept so far (never ahead of i)
+    auto keep = [&](const Link &l) { links[w++] = l; };
     for (size_t i = 0; i < n; ++i) {
       const Link &l = links[i];
       if (actions[i] == Action::Keep) {
@@ -301,7 +299,7 @@ size_t Solver::refinePass(bool initial) {
         keep(l);
       }
     }
-    if (inPlace) links.resize(w);
+    links.resize(w);
     planOf.clear();
     plans.clear();
     growArrays();
@@ -345,7 +343,7 @@ size_t Solver::refinePass(bool initial) {
     // until the end of the pass)
     const std::vector<double> bound =
         clusterLinks_.empty() ? std::vector<double>() : normalizationBound();
-    resolve(links_, nullptr, false, true, work);
+    resolve(links_, nullptr, false, work);
     if (!clusterLinks_.empty()) {
       // Cluster links re-weighed with the new radiosities: kept, or split into their children
       const std::vector<double> radiosity = clusterRadiosity(false);
@@ -434,11 +432,14 @@ size_t Solver::refinePass(bool initial) {
       }
     estimated.resize(m);
     std::vector<uint8_t>().swap(arrives);
-    resolve(estimated, handDown ? &origin : nullptr, cancelled, false,
+    resolve(estimated, handDown ? &origin : nullptr, cancelled,
             next);  // F = 0: nothing arrives, no link
+    // Kept until the pass ends: without the room of the candidates split or not arriving
+    if (estimated.capacity() > 2 * estimated.size()) estimated.shrink_to_fit();
+    added.push_back(std::move(estimated));
     work.swap(next);
   }
-  mergeLinks(std::move(added));
+  mergeLinks(added);
   Timer enclosure;
   classifyEnclosedLeaves();
   stats_.secondsEnclosure += enclosure.seconds();
@@ -915,24 +916,29 @@ void Solver::classifyEnclosedLeaves() {
   }
 }
 
-void Solver::mergeLinks(std::vector<Link> fresh) {
+void Solver::mergeLinks(const std::vector<std::vector<Link>> &fresh) {
   // links_ is sorted by receiver (it was built so, or loaded so) and has only lost links since.
   // The new links go after a receiver's old ones, in their order: a counting sort of the old
   // links followed by the new, so gathers sum in the same order as ever
   const size_t n = hierarchy_.size();
   linkOffset_.assign(n + 1, 0);
+  size_t added = 0;
   for (const Link &l : links_) ++linkOffset_[l.receiver + 1];
-  for (const Link &l : fresh) ++linkOffset_[l.receiver + 1];
+  for (const std::vector<Link> &round : fresh) {
+    for (const Link &l : round) ++linkOffset_[l.receiver + 1];
+    added += round.size();
+  }
   for (size_t i = 0; i < n; ++i) linkOffset_[i + 1] += linkOffset_[i];
-  if (fresh.empty()) {
+  if (added == 0) {
     if (links_.capacity() > links_.size()) links_.shrink_to_fit();
     return;
   }
   // Exactly sized: no growth slack while the links are kept (until the next pass)
-  std::vector<Link> merged(links_.size() + fresh.size());
+  std::vector<Link> merged(links_.size() + added);
   std::vector<uint32_t> next(linkOffset_.begin(), linkOffset_.end() - 1);
   for (const Link &l : links_) merged[next[l.receiver]++] = l;
-  for (const Link &l : fresh) merged[next[l.receiver]++] = l;
+  for (const std::vector<Link> &round : fresh)
+    for (const Link &l : round) merged[next[l.receiver]++] = l;
   links_.swap(merged);
 }
 

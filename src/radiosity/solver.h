@@ -290,9 +290,9 @@ class Solver {
   Action decide(const Link &l, RefineReason &why) const;
   // Fills enclosedShare_ and enclosedH_ from the leaves' current irradiance and enclosure.
   void normalizationWeights();
-  // Adds a refinement pass's new links to links_ (which keeps its order by receiver) and
-  // rebuilds the index linkOffset_.
-  void mergeLinks(std::vector<Link> fresh);
+  // Adds a refinement pass's new links (round by round) to links_, which keeps its order by
+  // receiver, and rebuilds the index linkOffset_.
+  void mergeLinks(const std::vector<std::vector<Link>> &fresh);
   // Cluster links: from the node pairs in `pairs`, links pairs the rule accepts (new links are
   // appended to `out`, without visibility yet) and splits the others, down to pairs of single
   // patches, which become candidates. `initial`: radiosities are not known yet (a bound is
