@@ -150,7 +150,7 @@ void sortByReceiver(std::vector<L> &links, size_t n, std::vector<uint32_t> &offs
 // candidate of a scene whose links are kept at the roots) cost nothing.
 class RoundOccluders {
  public:
-  static constexpr size_t kChunk = 64;
+  static constexpr size_t kChunk = 16;
   void reset(size_t n) {
     const size_t chunks = (n + kChunk - 1) / kChunk;
     entries_.assign(chunks, {});
