@@ -221,14 +221,21 @@ void Hierarchy::stratifiedTo(uint32_t id, int first, int n, uint64_t seed, Store
   // a ceiling never grazes the junction of that ceiling with a wall standing on it
   constexpr double kInset = 1e-3;
   if (e.region == kInvalidId) {
-    // A whole cell (the common case, one loop without branches)
+    // A whole cell (the common case): one loop without branches, which vectorises for the
+    // indices of visibility samples
     const Vec2 lo = e.cell.lo, size = e.cell.size();
-    for (int j = 0; j < n; ++j) {
-      const uint32_t k = uint32_t(first + j);
-      const double u = kInset + (1.0 - 2.0 * kInset) * radicalInverse2(k, s0);
-      const double v = kInset + (1.0 - 2.0 * kInset) * sobol2(k, s1);
-      store(j, P.to3D(lo + Vec2(u, v) * size));
-    }
+    auto cell = [&](auto radical, auto sobol) {
+      for (int j = 0; j < n; ++j) {
+        const uint32_t k = uint32_t(first + j);
+        const double u = kInset + (1.0 - 2.0 * kInset) * radical(k, s0);
+        const double v = kInset + (1.0 - 2.0 * kInset) * sobol(k, s1);
+        store(j, P.to3D(lo + Vec2(u, v) * size));
+      }
+    };
+    if (first >= 0 && uint32_t(first + n) <= kSmallIndices)
+      cell(radicalInverse2Small, sobol2Small);
+    else
+      cell(radicalInverse2, sobol2);
     return;
   }
   // Cumulative triangle areas of a clipped region, for picking a triangle with the first
@@ -266,8 +273,8 @@ void Hierarchy::stratified(uint32_t id, int first, int n, uint64_t seed,
   stratifiedTo(id, first, n, seed, [out](int j, const Vec3 &p) { out[j] = p; });
 }
 
-void Hierarchy::stratified(uint32_t id, int first, int n, uint64_t seed, double *x, double *y,
-                           double *z) const {
+HRAD_VECTOR_CLONES void Hierarchy::stratified(uint32_t id, int first, int n, uint64_t seed,
+                                              double *x, double *y, double *z) const {
   stratifiedTo(id, first, n, seed,
                [x, y, z](int j, const Vec3 &p) { x[j] = p.x, y[j] = p.y, z[j] = p.z; });
 }

@@ -60,17 +60,33 @@ inline constexpr std::array<uint32_t, 256> kReverseTable = bitsTable<reverseBits
 inline constexpr std::array<uint32_t, 256> kSobol2Table = bitsTable<sobol2Bits>();
 }  // namespace detail
 
+namespace detail {
+// 32 bits as a fraction of 2^32: double(b) * 2^-32, exactly (both steps are exact), through a
+// signed conversion, which vector units have
+inline double bitsToUnit(uint32_t b) {
+  return (double(int32_t(b ^ 0x80000000u)) + 2147483648.0) * 0x1.0p-32;
+}
+}  // namespace detail
+
 // Base-2 radical inverse (van der Corput) with a scramble: the first coordinate of a
 // (0,2)-sequence.
 inline double radicalInverse2(uint32_t i, uint32_t scramble = 0) {
   const uint32_t r = i < detail::kReverseTable.size() ? detail::kReverseTable[i] : reverseBits(i);
-  return double(r ^ scramble) * 0x1.0p-32;
+  return detail::bitsToUnit(r ^ scramble);
+}
+// The same for i < 256 only (kSmallIndices), without the branch: loops over it vectorise.
+inline constexpr uint32_t kSmallIndices = 256;
+inline double radicalInverse2Small(uint32_t i, uint32_t scramble = 0) {
+  return detail::bitsToUnit(detail::kReverseTable[i] ^ scramble);
 }
 
 // Sobol's second dimension (with a scramble): with radicalInverse2, a (0,2)-sequence in [0,1)^2.
 inline double sobol2(uint32_t i, uint32_t scramble = 0) {
   const uint32_t r = i < detail::kSobol2Table.size() ? detail::kSobol2Table[i] : sobol2Bits(i);
-  return double(r ^ scramble) * 0x1.0p-32;
+  return detail::bitsToUnit(r ^ scramble);
+}
+inline double sobol2Small(uint32_t i, uint32_t scramble = 0) {  // i < kSmallIndices
+  return detail::bitsToUnit(detail::kSobol2Table[i] ^ scramble);
 }
 
 }  // namespace hrad
