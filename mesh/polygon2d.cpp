@@ -334,18 +334,20 @@ Region clipCell(const Bounds2 &cell, const Ring &polygon) {
         if (!((op == CGAL::LEFT_TURN && oq == CGAL::RIGHT_TURN) ||
               (op == CGAL::RIGHT_TURN && oq == CGAL::LEFT_TURN)))
           continue;
-        // The line crosses pq strictly between its ends, so it is not parallel to it
+        // The line crosses pq strictly between its ends, so it is not parallel to it; but pq
+        // may lie within rounding of it (both ends a few units in the last place from the
+        // line), and a quotient then be 0/0: any point of pq is as good, its middle is taken
         Vec2 x;
         if (p.y == q.y) {
-          x = {std::clamp(A.x + (p.y - A.y) * D.x / D.y, std::min(p.x, q.x), std::max(p.x, q.x)),
-               p.y};
+          x = {A.x + (p.y - A.y) * D.x / D.y, p.y};
         } else if (p.x == q.x) {
-          x = {p.x,
-               std::clamp(A.y + (p.x - A.x) * D.y / D.x, std::min(p.y, q.y), std::max(p.y, q.y))};
+          x = {p.x, A.y + (p.x - A.x) * D.y / D.x};
         } else {
           const double cp = cross2(D, p - A), cq = cross2(D, q - A);
           x = p + (q - p) * std::clamp(cp / (cp - cq), 0.0, 1.0);
         }
+        if (!(std::isfinite(x.x) && std::isfinite(x.y))) x = 0.5 * (p + q);
+        x = glm::clamp(x, glm::min(p, q), glm::max(p, q));
         next.push_back(x);
       }
       out.swap(next);

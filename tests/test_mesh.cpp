@@ -4,6 +4,7 @@
 #include "test_util.h"
 
 #include <doctest/doctest.h>
+#include <cmath>
 
 #include <map>
 #include <set>
@@ -174,6 +175,16 @@ TEST_CASE("clipCell: convex polygons (the half-plane path) against a floating-po
         continue;
       }
       REQUIRE(r.rings.size() == 1);
+      // Every vertex a finite point of the cell (a crossing built within rounding of its line
+      // must not come out as 0/0)
+      for (const Vec2 &v : r.rings[0]) {
+        CHECK(std::isfinite(v.x));
+        CHECK(std::isfinite(v.y));
+        CHECK(v.x >= cell.lo.x);
+        CHECK(v.x <= cell.hi.x);
+        CHECK(v.y >= cell.lo.y);
+        CHECK(v.y <= cell.hi.y);
+      }
       CHECK(r.area == doctest::Approx(expected).epsilon(1e-12));
       CHECK(signedArea(r.rings[0]) > 0.0);
       checkCcw(r.triangles);
