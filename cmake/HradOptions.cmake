@@ -8,8 +8,11 @@ add_library(hrad_options INTERFACE)
 target_compile_options(hrad_options INTERFACE -Wall -Wextra -Wpedantic $<$<CXX_COMPILER_ID:GNU>:-Wshadow=local> -Wno-unused-parameter)
 # hrad reads neither errno nor floating-point exception flags: without them the compiler may
 # vectorise loops with square roots and guarded divisions (the form-factor kernels). Results
-# are the same IEEE operations either way.
-target_compile_options(hrad_options INTERFACE -fno-math-errno -fno-trapping-math)
+# are the same IEEE operations either way. No multiply-add contraction: the functions built for
+# wider vector units too (HRAD_VECTOR_CLONES) then round exactly as the baseline build, and a
+# solve gives the same bits on every machine.
+target_compile_options(hrad_options INTERFACE -fno-math-errno -fno-trapping-math
+                                              $<$<CXX_COMPILER_ID:GNU>:-ffp-contract=off>)
 if(HRAD_WERROR)
   target_compile_options(hrad_options INTERFACE -Werror)
 endif()
