@@ -674,6 +674,14 @@ TEST_CASE("json error: bad values") {
   };
   std::string p1 = scene("s1.json", "\"render\": {\"camera\": \"nope\"}");
   expectError(p1, p1, 2, "no camera named 'nope'");
+  // An empty name (which looks up the default camera, the one being named) is an error too, with
+  // or without cameras (found by fuzzing: it recursed without end)
+  std::string p1b = scene("s1b.json", "\"render\": {\"camera\": \"\"}");
+  expectError(p1b, p1b, 2, "no camera named ''");
+  std::string p1c = scene("s1c.json",
+                          "\"cameras\": {\"c\": {\"eye\": [0, 0, 1], \"target\": [0, 0, 0]}},\n"
+                          "\"render\": {\"camera\": \"\"}");
+  expectError(p1c, p1c, 3, "no camera named ''");
   std::string p2 =
       scene("s2.json", "\"cameras\": {\"c\": {\"eye\": [0, 0, 0], \"target\": [0, 0, 0]}}");
   expectError(p2, p2, 2, "cameras.c");

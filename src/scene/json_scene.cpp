@@ -394,7 +394,8 @@ void readRender(Scene &scene, const Walker &w, const JVal &v) {
     const std::string fp = Walker::member(path, f.key);
     if (f.key == "camera") {
       r.camera = w.string(f, fp);
-      if (!scene.findCamera(*r.camera) || r.camera->empty())
+      // (an empty name asks findCamera for the default camera, the one named here: test it first)
+      if (r.camera->empty() || !scene.findCamera(*r.camera))
         w.fail(f, fp, "no camera named " + inQuotes(*r.camera) + " in \"cameras\"");
     } else if (f.key == "width")
       r.width = w.integer(f, fp, 1, kMaxImageSize);

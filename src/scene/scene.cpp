@@ -240,7 +240,7 @@ RGB Scene::emittedPower() const {
 
 const Camera *Scene::findCamera(const std::string &name) const {
   if (name.empty()) {
-    if (render.camera) return findCamera(*render.camera);
+    if (render.camera && !render.camera->empty()) return findCamera(*render.camera);
     return cameras.empty() ? nullptr : &cameras.front();
   }
   for (const Camera &c : cameras)
