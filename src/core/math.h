@@ -21,9 +21,10 @@ inline constexpr double kInvPi = 1.0 / kPi;
 inline constexpr uint32_t kInvalidId = 0xffffffffu;
 
 // For the few vectorised loops that dominate a solve: the function is built for AVX2 and for the
-// baseline x86-64, and the loader picks one for the machine. AVX2 does not imply FMA, so both
-// versions round every operation alike and give the same bits. `flatten` inlines what they call
-// into each version.
+// baseline x86-64, and the loader picks one for the machine. AVX2 does not imply FMA and the
+// build forbids contraction (-ffp-contract=off, cmake/HradOptions.cmake), so both versions round
+// every operation alike and give the same bits. `flatten` inlines what they call into each
+// version.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && \
     !defined(__SANITIZE_ADDRESS__)
 #define HRAD_VECTOR_CLONES __attribute__((target_clones("avx2", "default"), flatten))

@@ -58,9 +58,7 @@ constexpr std::array<uint32_t, 256> bitsTable() {
 }
 inline constexpr std::array<uint32_t, 256> kReverseTable = bitsTable<reverseBits>();
 inline constexpr std::array<uint32_t, 256> kSobol2Table = bitsTable<sobol2Bits>();
-}  // namespace detail
 
-namespace detail {
 // 32 bits as a fraction of 2^32: double(b) * 2^-32, exactly (both steps are exact), through a
 // signed conversion, which vector units have
 inline double bitsToUnit(uint32_t b) {
@@ -68,25 +66,27 @@ inline double bitsToUnit(uint32_t b) {
 }
 }  // namespace detail
 
+// The indices whose values are looked up. The *Small functions take only those, without the
+// branch to the generators: loops over them vectorise.
+inline constexpr uint32_t kSmallIndices = uint32_t(detail::kReverseTable.size());
+
 // Base-2 radical inverse (van der Corput) with a scramble: the first coordinate of a
 // (0,2)-sequence.
-inline double radicalInverse2(uint32_t i, uint32_t scramble = 0) {
-  const uint32_t r = i < detail::kReverseTable.size() ? detail::kReverseTable[i] : reverseBits(i);
-  return detail::bitsToUnit(r ^ scramble);
-}
-// The same for i < 256 only (kSmallIndices), without the branch: loops over it vectorise.
-inline constexpr uint32_t kSmallIndices = 256;
 inline double radicalInverse2Small(uint32_t i, uint32_t scramble = 0) {
   return detail::bitsToUnit(detail::kReverseTable[i] ^ scramble);
 }
+inline double radicalInverse2(uint32_t i, uint32_t scramble = 0) {
+  return i < kSmallIndices ? radicalInverse2Small(i, scramble)
+                           : detail::bitsToUnit(reverseBits(i) ^ scramble);
+}
 
 // Sobol's second dimension (with a scramble): with radicalInverse2, a (0,2)-sequence in [0,1)^2.
-inline double sobol2(uint32_t i, uint32_t scramble = 0) {
-  const uint32_t r = i < detail::kSobol2Table.size() ? detail::kSobol2Table[i] : sobol2Bits(i);
-  return detail::bitsToUnit(r ^ scramble);
-}
-inline double sobol2Small(uint32_t i, uint32_t scramble = 0) {  // i < kSmallIndices
+inline double sobol2Small(uint32_t i, uint32_t scramble = 0) {
   return detail::bitsToUnit(detail::kSobol2Table[i] ^ scramble);
+}
+inline double sobol2(uint32_t i, uint32_t scramble = 0) {
+  return i < kSmallIndices ? sobol2Small(i, scramble)
+                           : detail::bitsToUnit(sobol2Bits(i) ^ scramble);
 }
 
 }  // namespace hrad

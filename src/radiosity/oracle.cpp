@@ -184,7 +184,8 @@ HRAD_VECTOR_CLONES void castListedRound(const Hierarchy &h, const Visibility &vi
   t.blocked += rays - opened;
 }
 
-// Casts samples first .. first + count - 1 of every receiver point's sequence to the source.
+// Casts samples first .. first + count - 1 of every receiver point's sequence to the source;
+// `listed`: the pair's occluders (s.occluders) are known, and test its segments where they can.
 void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uint32_t source,
                const ReceiverKernels &k, int first, int count, OracleScratch &s, VisibilityTally &t,
                LinkEstimate &est, bool listed) {
@@ -201,11 +202,9 @@ void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uin
     counts[i] = appendWeightedSegments(s.receiverPoints[i], nr, s.sourcePoints, ns, vis.epsilon(),
                                        s.segments, s.weights);
   }
+  // (here the occluders, if listed, have more pieces than the listed test takes)
   s.visible.resize(s.segments.size());
-  if (listed)
-    vis.visible(s.segments, s.visible, s.occluders);
-  else
-    vis.visible(s.segments, s.visible);
+  vis.visible(s.segments, s.visible);
   est.rays += uint32_t(s.segments.size());
   // Without branches: in a penumbra the answers alternate unpredictably
   size_t seg = 0;

@@ -288,16 +288,13 @@ size_t Solver::refinePass(bool initial) {
     });
     out.reserve(out.size() + 4 * splitting);  // (at most four children each)
     size_t w = 0;                             // links kept so far (never ahead of i)
-    auto keep = [&](const Link &l) { links[w++] = l; };
     for (size_t i = 0; i < n; ++i) {
       const Link &l = links[i];
-      if (actions[i] == Action::Keep) {
-        if (reasons[i] == RefineReason::MinArea) markMinArea(l.receiver);
-        keep(l);
-      } else if (!split(l, origin ? (*origin)[i] : Candidate::kNoParent, actions[i], reasons[i],
-                        out)) {
-        keep(l);
-      }
+      bool kept = actions[i] == Action::Keep;
+      if (kept && reasons[i] == RefineReason::MinArea) markMinArea(l.receiver);
+      if (!kept)
+        kept = !split(l, origin ? (*origin)[i] : Candidate::kNoParent, actions[i], reasons[i], out);
+      if (kept) links[w++] = l;
     }
     links.resize(w);
     planOf.clear();
