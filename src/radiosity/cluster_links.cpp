@@ -397,11 +397,12 @@ struct NodeLight {
 };
 }  // namespace
 
-void ClusterLinks::gather(const std::vector<ClusterLink> &links, SolverState &state,
-                          std::vector<PushedLight> &gathered) {
+void ClusterLinks::gather(const std::vector<ClusterLink> &links, const std::vector<RGB> &B,
+                          std::vector<RGB> *H, std::vector<PushedLight> &gathered,
+                          bool geometric) {
   if (links.empty()) return;
   const auto &patches = scene_->patches;
-  const NodeLight light(tree_, *scene_, state.B);
+  const NodeLight light(tree_, *scene_, B);
   // Each root patch gathers on the cluster links of its single-patch node, and sums their
   // form factors once after they change (formFactor(), through the same pieces)
   const bool formFactors = F_.empty();
@@ -411,7 +412,7 @@ void ClusterLinks::gather(const std::vector<ClusterLink> &links, SolverState &st
         for (uint32_t p = range.begin(); p != range.end(); ++p) {
           const uint32_t a = tree_.leafOf(p);
           if (offset_[a] == offset_[a + 1]) continue;
-          RGB H(0.0);
+          RGB Hp(0.0);
           double F = 0.0;
           for (uint32_t k = offset_[a]; k < offset_[a + 1]; ++k) {
             const ClusterLink &l = links[k];
@@ -422,11 +423,12 @@ void ClusterLinks::gather(const std::vector<ClusterLink> &links, SolverState &st
                                  if (formFactors) f += pieceFormFactor(tree_, q, K);
                                  h += light.sent(tree_, q, K);
                                });
-            H += l.factor() * h, F += l.geometricFactor() * f;
+            Hp += (geometric ? l.geometricFactor() : l.factor()) * h;
+            F += l.geometricFactor() * f;
           }
           if (formFactors) F_[p] = F;
-          gathered[p].H += H, gathered[p].F += F_[p];
-          state.H[p] += H;
+          gathered[p].H += Hp, gathered[p].F += F_[p];
+          if (H) (*H)[p] += Hp;
         }
       });
 }
@@ -459,6 +461,7 @@ std::vector<Link> ClusterLinks::expand(const std::vector<ClusterLink> &links) co
 }
 
 void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
+                              const std::vector<double> *receiverScale,
                               std::vector<double> &carried) const {
   // A cluster link carries A_r F(r <- s) / A_s of each source patch's light (cluster.h): with
   // the transfer's factor, so that what the sources send adds up to what the receivers gather.
@@ -471,7 +474,7 @@ void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
   for (const ClusterLink &l : links) {
     const uint32_t r = tree_.patches(l.receiver)[0];
     const Patch &R = scene_->patches[r];
-    const double scale = R.area * l.factor();
+    const double scale = R.area * l.factor() * (receiverScale ? (*receiverScale)[r] : 1.0);
     forEachSourcePiece(tree_, l.source, (*hierarchy_)[r].centroid, R.normal,
                        [&](uint32_t q, const PieceKernel &K) {
                          collected[q] += scale * K.k * K.u;

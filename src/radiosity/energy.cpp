@@ -82,29 +82,144 @@ void Solver::classifyEnclosedLeaves() {
   }
 }
 
-void Solver::computeEnergy() {
-  // The fraction of each leaf's outgoing light that the links carry to a receiver (source side):
-  // a link l = (r <- s) carries A_r F_l w_l(j) A_j / A_s B_j from leaf j below s, so the fraction
-  // is the sum over the links of j and its ancestors of (A_r F_l / A_s) w_l(j), linear over s
-  // like the receiver side's delivery and pushed down the same way (parents have smaller ids).
-  // The links are refined by what their receivers need, so this is accurate even for sources
-  // that are never refined as receivers (a black emitter), unlike the leaf's own gathering sum.
+namespace {
+// Per element, the area average over its leaves of a per-leaf value (children have larger ids
+// than their parents, and their areas sum to the parent's)
+template <class V>
+void leafAverages(const Hierarchy &h, std::vector<V> &value) {
+  for (uint32_t id = uint32_t(h.size()); id-- > 0;) {
+    const Element &e = h[id];
+    if (!e.isLeaf()) value[id] /= e.area;
+    if (e.parent != kInvalidId) value[e.parent] += e.area * value[id];
+  }
+}
+}  // namespace
+
+void Solver::sentRadiosity(std::vector<RGB> &out) const {
   const uint32_t n = uint32_t(hierarchy_.size());
+  out.assign(n, RGB(0.0));
+  for (uint32_t id = 0; id < n; ++id)
+    if (hierarchy_[id].isLeaf()) out[id] = state_.sendScale[id] * state_.B[id];
+  leafAverages(hierarchy_, out);
+}
+
+std::vector<double> Solver::gatheredFractions(const std::vector<double> &send) {
+  const uint32_t n = uint32_t(hierarchy_.size());
+  std::vector<double> mean(n, 0.0);
+  for (uint32_t id = 0; id < n; ++id)
+    if (hierarchy_[id].isLeaf()) mean[id] = send[id];
+  leafAverages(hierarchy_, mean);
+  std::vector<Moment<double>> moment;
+  firstMoments(hierarchy_, mean, moment);
+  std::vector<double> f(n, 0.0);
+  std::vector<Vec2> gradient(n, Vec2(0.0));
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 256), [&](const auto &range) {
+    for (uint32_t id = range.begin(); id != range.end(); ++id)
+      for (uint32_t k = state_.linkOffset[id]; k < state_.linkOffset[id + 1]; ++k) {
+        const Link &l = state_.links[k];
+        const double v = double(l.F) * l.sourceValue(mean[l.source], moment[l.source]);
+        f[id] += v;
+        gradient[id] += v * Vec2(l.slopeX, l.slopeY);
+      }
+  });
+  if (!state_.clusterLinks.empty()) {
+    const uint32_t patches = uint32_t(hierarchy_.patchCount());
+    std::vector<RGB> B(patches);
+    for (uint32_t p = 0; p < patches; ++p) B[p] = RGB(mean[p]);
+    std::vector<PushedLight> gathered(patches);
+    clusterLinks_.gather(state_.clusterLinks, B, nullptr, gathered, true);
+    for (uint32_t p = 0; p < patches; ++p) f[p] += gathered[p].H.r;
+  }
+  for (uint32_t id = 0; id < n; ++id) {  // parents have smaller ids
+    const uint32_t p = hierarchy_[id].parent;
+    if (p == kInvalidId) continue;
+    f[id] += f[p] + glm::dot(gradient[p], hierarchy_.centroidOffset(p, id));
+    gradient[id] += gradient[p];
+  }
+  return f;
+}
+
+std::vector<double> Solver::deliveredFractions(const std::vector<double> *receive) const {
+  // A link l = (r <- s) carries A_r F_l w_l(j) A_j / A_s B_j from leaf j below s to the leaves
+  // i below r in proportion to their factor r_l(i), each weighted by receive(i): the fraction is
+  // the sum over the links of j and its ancestors of (A_r F_l / A_s) w_l(j) times the mean of
+  // receive r_l over r, linear over s like the receiver side's delivery and pushed down the same
+  // way (parents have smaller ids).
+  const uint32_t n = uint32_t(hierarchy_.size());
+  std::vector<double> mean;
+  std::vector<Moment<double>> moment;
+  if (receive) {
+    mean.assign(n, 0.0);
+    for (uint32_t id = 0; id < n; ++id)
+      if (hierarchy_[id].isLeaf()) mean[id] = (*receive)[id];
+    leafAverages(hierarchy_, mean);
+    firstMoments(hierarchy_, mean, moment);
+  }
   std::vector<double> carried(n, 0.0);
   std::vector<Vec2> gradient(n, Vec2(0.0));
   for (const Link &l : state_.links) {
-    const double c = hierarchy_[l.receiver].area * double(l.F) / hierarchy_[l.source].area;
+    double c = hierarchy_[l.receiver].area * double(l.F) / hierarchy_[l.source].area;
+    if (receive) {
+      const Moment<double> &m = moment[l.receiver];
+      c *= mean[l.receiver] + double(l.slopeX) * m.x + double(l.slopeY) * m.y;
+    }
     carried[l.source] += c;
     gradient[l.source] += c * Vec2(l.sourceSlopeX, l.sourceSlopeY);
   }
   // and the cluster links their share of each source patch's light (cluster_links.h)
-  clusterLinks_.addCarried(state_.clusterLinks, carried);
+  clusterLinks_.addCarried(state_.clusterLinks, receive ? &mean : nullptr, carried);
   for (uint32_t id = 0; id < n; ++id) {
     const uint32_t p = hierarchy_[id].parent;
     if (p == kInvalidId) continue;
     carried[id] += carried[p] + glm::dot(gradient[p], hierarchy_.centroidOffset(p, id));
     gradient[id] += gradient[p];
   }
+  return carried;
+}
+
+void Solver::balanceEnclosures() {
+  // The hierarchy's form factors F carry quadrature errors of a percent or so. An enclosed leaf
+  // i gathers a form-factor sum of exactly 1 (its hemisphere is covered by front faces), and
+  // all the light an enclosed leaf j sends arrives somewhere: with gather scales g and send
+  // scales h, the operator g_i F_ij h_j keeps both if
+  //   g_i = 1 / sum_j F_ij h_j   and   h_j = 1 / sum_i (A_i / A_j) g_i F_ij,
+  // which alternating updates (Sinkhorn's iteration) reach geometrically. Normalising the
+  // receivers alone (h = 1) is exact only for uniform radiosity: light sent from a bright
+  // source whose links deliver 1 + d of it gains d at every bounce, and in a bright enclosure
+  // the error grows like d / (1 - rho).
+  const uint32_t n = uint32_t(hierarchy_.size());
+  state_.receiveScale.assign(n, 1.0), state_.sendScale.assign(n, 1.0);
+  sendScaled_ = receiveScaled_ = false;
+  std::vector<uint32_t> enclosed;
+  for (uint32_t id = 0; id < n; ++id)
+    if (hierarchy_[id].isLeaf() && state_.enclosed[id] == 1) enclosed.push_back(id);
+  if (enclosed.empty()) return;
+  receiveScaled_ = true;
+  auto inRange = [](double f) { return f > 0.5 && f < 2.0; };
+  std::vector<double> &g = state_.receiveScale, &h = state_.sendScale;
+  for (int it = 0;; ++it) {
+    const std::vector<double> F = gatheredFractions(h);
+    for (uint32_t id : enclosed) g[id] = inRange(F[id]) ? 1.0 / F[id] : 1.0;
+    if (it == kBalanceSweeps) break;
+    const std::vector<double> C = deliveredFractions(&g);
+    double worst = 0.0;
+    for (uint32_t id : enclosed) {
+      worst = std::max(worst, std::abs(h[id] * C[id] - 1.0));
+      h[id] = inRange(C[id]) ? 1.0 / C[id] : 1.0;
+    }
+    if (worst < kBalanceTolerance) break;
+  }
+  for (uint32_t id : enclosed) sendScaled_ = sendScaled_ || h[id] != 1.0;
+}
+
+void Solver::computeEnergy() {
+  // The fraction of each leaf's outgoing light that the links carry to a receiver (source
+  // side), with the receivers' gather scales. The links are refined by what their receivers
+  // need, so this is accurate even for sources that are never refined as receivers (a black
+  // emitter), unlike the leaf's own gathering sum.
+  const uint32_t n = uint32_t(hierarchy_.size());
+  const std::vector<double> carried =
+      deliveredFractions(receiveScaled_ ? &state_.receiveScale : nullptr);
 
   EnergyBalance e;
   e.unconverged = state_.energy.unconverged;
@@ -115,23 +230,11 @@ void Solver::computeEnergy() {
     e.emitted += el.area * E;
     e.absorbed += el.area * (RGB(1.0) - rho) * state_.Hleaf[id];
     // Nothing escapes from an enclosed leaf (its whole hemisphere is covered by front faces)
-    if (state_.enclosed[id] != 1) e.escaped += el.area * state_.B[id] * (1.0 - carried[id]);
+    if (state_.enclosed[id] != 1)
+      e.escaped += el.area * state_.B[id] * (1.0 - state_.sendScale[id] * carried[id]);
   }
   e.escaped = glm::max(e.escaped, RGB(0.0));
   state_.energy = e;
-}
-
-double Solver::gatherScale(uint32_t id) const {
-  if (state_.enclosed[id] != 1) return 1.0;
-  double f = 0.0;
-  for (uint32_t a = id; a != kInvalidId; a = hierarchy_[a].parent) {
-    const Vec2 d = hierarchy_.centroidOffset(a, id);
-    for (uint32_t k = state_.linkOffset[a]; k < state_.linkOffset[a + 1]; ++k)
-      f += double(state_.links[k].F) * state_.links[k].factorAt(d);
-  }
-  // The cluster links of its patch, as their gather counts them
-  f = clusterLinks_.addFormFactors(state_.clusterLinks, hierarchy_[id].patch, f);
-  return (f > 0.5 && f < 2.0) ? 1.0 / f : 1.0;
 }
 
 }  // namespace hrad

@@ -57,14 +57,15 @@ std::vector<Link> allLinks(const Solver &s) {
 
 // y = M x on leaf vectors (in leaf order), through the links: area averages up, gather, push down.
 Eigen::VectorXd applyM(const Solver &s, const std::vector<Link> &links, const LeafOrder &o,
-                       const std::vector<double> &g, const Eigen::VectorXd &x) {
+                       const std::vector<double> &g, const std::vector<double> &sent,
+                       const Eigen::VectorXd &x) {
   const Hierarchy &h = s.hierarchy();
   std::vector<double> avg(h.size(), 0.0), H(h.size(), 0.0);
   std::vector<Vec2> G(h.size(), Vec2(0.0));  // gradient of each element's gathered irradiance
   for (uint32_t id = 0; id < h.size(); ++id) {
     double acc = 0.0;
     for (uint32_t k = o.first[id]; k < o.first[id] + o.count[id]; ++k)
-      acc += h[o.leaves[k]].area * x[k];
+      acc += h[o.leaves[k]].area * (sent[k] * x[k]);
     avg[id] = acc / h[id].area;
   }
   std::vector<Moment<double>> moment;
@@ -134,14 +135,17 @@ struct LeafSystem {
   const Hierarchy &h;
   std::vector<Link> links;
   LeafOrder order;
-  std::vector<double> g;  // gather scales
+  std::vector<double> g, sent;  // gather and send scales
   Eigen::Index L;
 
   explicit LeafSystem(const Solver &solver)
       : s(solver), h(solver.hierarchy()), links(allLinks(solver)), order(leafOrder(h)) {
     L = Eigen::Index(order.leaves.size());
-    g.resize(order.leaves.size());
-    for (size_t k = 0; k < order.leaves.size(); ++k) g[k] = s.gatherScale(order.leaves[k]);
+    g.resize(order.leaves.size()), sent.resize(order.leaves.size());
+    for (size_t k = 0; k < order.leaves.size(); ++k) {
+      g[k] = s.gatherScale(order.leaves[k]);
+      sent[k] = s.sendScale(order.leaves[k]);
+    }
   }
   double rho(Eigen::Index k, int c) const {
     return s.state().reflectance[h[order.leaves[size_t(k)]].patch][c];
@@ -174,7 +178,8 @@ void solveDense(const LeafSystem &sys, Eigen::MatrixXd &X) {
       const Eigen::VectorXd col =
           coef.segment(r0, nr).cwiseProduct(Eigen::Map<const Eigen::VectorXd>(sh.share.data(), nr));
       for (uint32_t j = s0; j < s0 + ns; ++j)
-        A.col(j).segment(r0, nr) -= (Fs * sh.weight[j - s0] * h[order.leaves[j]].area) * col;
+        A.col(j).segment(r0, nr) -=
+            (Fs * sh.weight[j - s0] * (sys.sent[j] * h[order.leaves[j]].area)) * col;
     }
     Eigen::PartialPivLU<Eigen::Ref<Eigen::MatrixXd>> lu(A);
     X.col(c) = lu.solve(b);
@@ -202,7 +207,8 @@ void solveSparse(const LeafSystem &sys, const ExactOptions &o, Eigen::MatrixXd &
         for (uint32_t j = s0; j < s0 + ns; ++j)
           triplets.emplace_back(
               int(i), int(j),
-              sys.g[i] * sh.share[i - r0] * Fs * sh.weight[j - s0] * h[order.leaves[j]].area);
+              sys.g[i] * sh.share[i - r0] * Fs * sh.weight[j - s0] *
+                  (sys.sent[j] * h[order.leaves[j]].area));
     }
     M.setFromTriplets(triplets.begin(), triplets.end());
   }
@@ -236,7 +242,7 @@ double residual(const LeafSystem &sys, const Eigen::MatrixXd &X) {
   for (int c = 0; c < 3; ++c) {
     Eigen::VectorXd x = X.col(c), E(sys.L), rho(sys.L);
     for (Eigen::Index k = 0; k < sys.L; ++k) E[k] = sys.E(k, c), rho[k] = sys.rho(k, c);
-    Eigen::VectorXd r = E - x + rho.cwiseProduct(applyM(sys.s, sys.links, sys.order, sys.g, x));
+    Eigen::VectorXd r = E - x + rho.cwiseProduct(applyM(sys.s, sys.links, sys.order, sys.g, sys.sent, x));
     double norm = E.norm();
     if (norm > 0.0) worst = std::max(worst, r.norm() / norm);
   }

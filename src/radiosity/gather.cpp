@@ -17,21 +17,25 @@ namespace hrad {
 void Solver::gatherPushPull() {
   // What each element gathers, with its linear part (needed only on the way down: transient)
   std::vector<PushedLight> gathered(hierarchy_.size());
+  // The radiosity the sources send: B, scaled on enclosed leaves (balanceEnclosures)
+  std::vector<RGB> scaled;
+  if (sendScaled_) sentRadiosity(scaled);
+  const std::vector<RGB> &sent = sendScaled_ ? scaled : state_.B;
   std::vector<Moment<RGB>> moment;
-  firstMoments(hierarchy_, state_.B, moment);
+  firstMoments(hierarchy_, sent, moment);
   tbb::parallel_for(
       tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.size()), 256), [&](const auto &range) {
         for (uint32_t id = range.begin(); id != range.end(); ++id) {
           PushedLight g;
           for (uint32_t k = state_.linkOffset[id]; k < state_.linkOffset[id + 1]; ++k) {
             const Link &l = state_.links[k];
-            g.add(l, l.sourceValue(state_.B[l.source], moment[l.source]));
+            g.add(l, l.sourceValue(sent[l.source], moment[l.source]));
           }
           state_.H[id] = g.H;
           gathered[id] = g;
         }
       });
-  clusterLinks_.gather(state_.clusterLinks, state_, gathered);
+  clusterLinks_.gather(state_.clusterLinks, sent, &state_.H, gathered);
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.patchCount()), 16),
                     [&](const auto &range) {
                       for (uint32_t p = range.begin(); p != range.end(); ++p) {
@@ -49,9 +53,10 @@ RGB Solver::pushPullElement(uint32_t id, const PushedLight &down,
   RGB Htot = total.H;
   double Ftot = total.F;
   if (e.isLeaf()) {
-    if (state_.enclosed[id] == 1 && Ftot > 0.5 && Ftot < 2.0) {
-      Htot /= Ftot;
-      Ftot = 1.0;
+    if (state_.enclosed[id] == 1) {
+      const double g = state_.receiveScale[id];
+      Htot *= g;
+      Ftot *= g;
     }
     state_.Hleaf[id] = Htot;
     state_.FleafSum[id] = Ftot;

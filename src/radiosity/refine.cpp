@@ -76,6 +76,7 @@ void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enc
   s.B.resize(n), s.H.resize(n, RGB(0.0)), s.Hleaf.resize(n, RGB(0.0));
   s.FleafSum.resize(n, 0.0), s.spread.resize(n, 0.0);
   s.enclosed.resize(n, 0);
+  s.receiveScale.resize(n, 1.0), s.sendScale.resize(n, 1.0);
   enclosure.raysClosed.resize(n, -1);
   enclosure.share.resize(n, 0.0f), enclosure.H.resize(n, 0.0f);
   // New elements start with their parent's values (what a push would give them)

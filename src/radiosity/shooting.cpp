@@ -19,7 +19,7 @@ struct ShootingSolver::State {
   std::vector<RGB> U, Ubar;
   std::vector<Moment<RGB>> Umoment;  // first moments of the unshot radiosity
   std::vector<PushedLight> dH;       // irradiance shot to each element, not yet pushed down
-  std::vector<double> g, patchUnshot;
+  std::vector<double> g, sent, patchUnshot;  // gather and send scales (Solver::gatherScale)
   std::vector<uint32_t> bySourceOffset, bySource;
   // Cluster links by source node: a shooting patch sends along those of its node's ancestors,
   // each patch's share found on the way (sourcePatchFactor), so they are never expanded into
@@ -43,9 +43,9 @@ void ShootingSolver::prepare(Solver &s) {
   st.Ubar.assign(n, RGB(0.0));
   st.Umoment.assign(n, Moment<RGB>{});
   st.dH.assign(n, PushedLight{});
-  st.g.assign(n, 1.0);
+  st.g.assign(n, 1.0), st.sent.assign(n, 1.0);
   for (uint32_t id = 0; id < n; ++id)
-    if (h[id].isLeaf()) st.g[id] = s.gatherScale(id);
+    if (h[id].isLeaf()) st.g[id] = s.gatherScale(id), st.sent[id] = s.sendScale(id);
   // Counting sorts of the links by source patch and of the cluster links by source node, in
   // link order
   auto countingSort = [](size_t keys, size_t count, auto &&keyOf, std::vector<uint32_t> &offset,
@@ -87,13 +87,14 @@ void ShootingSolver::residualFromJacobiStep(Solver &s) {
     if (h[id].isLeaf()) st_->U[id] = B[id] - Bold[id];
 }
 
-// Area averages and first moments (as firstMoments()) of the unshot radiosity below `id`.
+// Area averages and first moments (as firstMoments()) of the unshot radiosity below `id`, as
+// the links send it (times the leaves' send scales).
 void ShootingSolver::pullUnshot(const Solver &s, uint32_t id) {
   State &st = *st_;
   const Hierarchy &h = s.hierarchy();
   const Element &e = h[id];
   if (e.isLeaf()) {
-    st.Ubar[id] = st.U[id];
+    st.Ubar[id] = st.sent[id] * st.U[id];
     st.Umoment[id] = Moment<RGB>{};
     return;
   }

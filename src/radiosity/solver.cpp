@@ -50,6 +50,7 @@ Solver::Solver(const Scene &scene, const SolverOptions &options, std::vector<Ele
   // Re-tested if the solution is refined further
   enclosure_ = EnclosureWeights{};
   growElementArrays(hierarchy_, state_, enclosure_);
+  balanceEnclosures();
 }
 
 Solver::~Solver() = default;
@@ -70,6 +71,7 @@ size_t Solver::refinePass(bool initial) {
   const size_t splits = pass.run();
   Timer enclosure;
   classifyEnclosedLeaves();
+  balanceEnclosures();
   state_.stats.secondsEnclosure += enclosure.seconds();
   state_.stats.secondsLinking += timer.seconds();
   return splits;

@@ -128,6 +128,10 @@ struct SolverState {
   std::vector<double> FleafSum;            // leaves: form-factor sum (own links and ancestors')
   std::vector<double> spread;              // radiosity spread (luminance) over the leaves below
   std::vector<int8_t> enclosed;            // leaves: 1 if enclosed by front faces (normalised)
+  // Leaves: the balanced enclosure normalisation (Solver::balanceEnclosures): an enclosed leaf's
+  // gathered light is multiplied by receiveScale, the light it sends by sendScale; 1 elsewhere.
+  // Derived from the links and `enclosed` (not kept in solution files).
+  std::vector<double> receiveScale, sendScale;
   std::vector<RGB> emission, reflectance;  // per patch: E = pi L_e, and rho clamped to [0, 1]
   double emittedLuminance = 0.0;           // luminance of the emitted power, W
   double minArea = 0.0;                    // smallest element area, scene units^2
@@ -191,9 +195,11 @@ class Solver {
   void iterateOnly();
   // Sets the emitted radiance of every patch made of `material` (W sr^-1 m^-2).
   void setMaterialEmission(uint32_t material, const RGB &radiance);
-  // The factor a leaf's gathered irradiance is multiplied by (1/form-factor sum for enclosed
-  // leaves, see normalizeEnclosed; else 1). Part of the operator the iterative solver applies.
-  double gatherScale(uint32_t id) const;
+  // The factors a leaf's gathered irradiance and its sent radiosity are multiplied by (the
+  // balanced normalisation of enclosed leaves, see normalizeEnclosed and balanceEnclosures; else
+  // 1). Part of the operator the iterative solver applies.
+  double gatherScale(uint32_t id) const { return state_.receiveScale[id]; }
+  double sendScale(uint32_t id) const { return state_.sendScale[id]; }
 
   // The steps the iteration methods are made of (gather.cpp, energy.cpp):
   // one Jacobi step: gather along every link, push down to the leaves (B = E + rho H there),
@@ -281,6 +287,18 @@ class Solver {
   void normalizationWeights();
   // Casts the enclosure rays of leaves not tested yet and sets state_.enclosed of every leaf.
   void classifyEnclosedLeaves();
+  // Sets state_.receiveScale and state_.sendScale of the enclosed leaves so that each gathers
+  // a form-factor sum of 1 and what each sends reaches the receivers whole (docs/algorithms.md,
+  // enclosure normalisation).
+  void balanceEnclosures();
+  // Per element (leaves meaningful): the form-factor sum a leaf gathers, each source weighted
+  // by the mean of `send` over it (per leaf), with each link's geometric visibility
+  std::vector<double> gatheredFractions(const std::vector<double> &send);
+  // Per element (leaves meaningful): the fraction of a leaf's light that the links deliver to
+  // receivers, each receiver leaf's share weighted by `receive` (per leaf; null: 1)
+  std::vector<double> deliveredFractions(const std::vector<double> *receive) const;
+  // The radiosity the links carry: B times sendScale on the leaves, area averages above
+  void sentRadiosity(std::vector<RGB> &out) const;
   RGB pushPullElement(uint32_t id, const PushedLight &down,
                       const std::vector<PushedLight> &gathered, double &bmin, double &bmax);
 
@@ -291,6 +309,12 @@ class Solver {
   SolverState state_;
   ClusterLinks clusterLinks_;
   EnclosureWeights enclosure_;
+  bool sendScaled_ = false;     // some leaf's sendScale is not 1
+  bool receiveScaled_ = false;  // some leaf is enclosed
+  // balanceEnclosures() stops when every enclosed leaf delivers its light within this of whole,
+  // or after this many sweeps
+  static constexpr double kBalanceTolerance = 1e-9;
+  static constexpr int kBalanceSweeps = 100;
 };
 
 OracleKind parseOracle(const std::string &name);
