@@ -398,8 +398,7 @@ struct NodeLight {
 }  // namespace
 
 void ClusterLinks::gather(const std::vector<ClusterLink> &links, const std::vector<RGB> &B,
-                          std::vector<RGB> *H, std::vector<PushedLight> &gathered,
-                          bool geometric) {
+                          std::vector<RGB> *H, std::vector<PushedLight> &gathered, bool geometric) {
   if (links.empty()) return;
   const auto &patches = scene_->patches;
   const NodeLight light(tree_, *scene_, B);
@@ -462,7 +461,7 @@ std::vector<Link> ClusterLinks::expand(const std::vector<ClusterLink> &links) co
 
 void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
                               const std::vector<double> *receiverScale,
-                              std::vector<double> &carried) const {
+                              std::vector<double> &carried, bool geometric) const {
   // A cluster link carries A_r F(r <- s) / A_s of each source patch's light (cluster.h): with
   // the transfer's factor, so that what the sources send adds up to what the receivers gather.
   // Patch s at delta from the center of a piece q gets A_r V k n_s . (k_q u_q + L_q delta)
@@ -474,7 +473,8 @@ void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
   for (const ClusterLink &l : links) {
     const uint32_t r = tree_.patches(l.receiver)[0];
     const Patch &R = scene_->patches[r];
-    const double scale = R.area * l.factor() * (receiverScale ? (*receiverScale)[r] : 1.0);
+    const double scale = R.area * (geometric ? l.geometricFactor() : l.factor()) *
+                         (receiverScale ? (*receiverScale)[r] : 1.0);
     forEachSourcePiece(tree_, l.source, (*hierarchy_)[r].centroid, R.normal,
                        [&](uint32_t q, const PieceKernel &K) {
                          collected[q] += scale * K.k * K.u;

@@ -91,13 +91,14 @@ class ClusterLinks {
   // sums) and to H (if given), from the patches' radiosities B (per element: the root patches'
   // entries are read). `geometric`: with each link's geometric visibility instead of the
   // transfer's (what a form-factor sum weighted by B is made of)
-  void gather(const std::vector<ClusterLink> &links, const std::vector<RGB> &B,
-              std::vector<RGB> *H, std::vector<PushedLight> &gathered, bool geometric = false);
+  void gather(const std::vector<ClusterLink> &links, const std::vector<RGB> &B, std::vector<RGB> *H,
+              std::vector<PushedLight> &gathered, bool geometric = false);
   // Adds to carried[patch] the fraction of each source patch's light the links carry to their
   // receivers (the energy report's source side), each receiving patch's share weighted by
-  // receiverScale[patch] (the mean gather scale of its leaves; null: 1)
+  // receiverScale[patch] (the mean gather scale of its leaves; null: 1); `geometric`: with the
+  // links' geometric visibility instead of the transfer's
   void addCarried(const std::vector<ClusterLink> &links, const std::vector<double> *receiverScale,
-                  std::vector<double> &carried) const;
+                  std::vector<double> &carried, bool geometric = false) const;
 
   // What the tree and the per-node and per-patch arrays take
   size_t memoryBytes() const;

@@ -139,7 +139,8 @@ std::vector<double> Solver::gatheredFractions(const std::vector<double> &send) {
   return f;
 }
 
-std::vector<double> Solver::deliveredFractions(const std::vector<double> *receive) const {
+std::vector<double> Solver::deliveredFractions(const std::vector<double> *receive,
+                                               bool geometric) const {
   // A link l = (r <- s) carries A_r F_l w_l(j) A_j / A_s B_j from leaf j below s to the leaves
   // i below r in proportion to their factor r_l(i), each weighted by receive(i): the fraction is
   // the sum over the links of j and its ancestors of (A_r F_l / A_s) w_l(j) times the mean of
@@ -167,7 +168,7 @@ std::vector<double> Solver::deliveredFractions(const std::vector<double> *receiv
     gradient[l.source] += c * Vec2(l.sourceSlopeX, l.sourceSlopeY);
   }
   // and the cluster links their share of each source patch's light (cluster_links.h)
-  clusterLinks_.addCarried(state_.clusterLinks, receive ? &mean : nullptr, carried);
+  clusterLinks_.addCarried(state_.clusterLinks, receive ? &mean : nullptr, carried, geometric);
   for (uint32_t id = 0; id < n; ++id) {
     const uint32_t p = hierarchy_[id].parent;
     if (p == kInvalidId) continue;
@@ -197,13 +198,22 @@ void Solver::balanceEnclosures() {
   receiveScaled_ = true;
   auto inRange = [](double f) { return f > 0.5 && f < 2.0; };
   std::vector<double> &g = state_.receiveScale, &h = state_.sendScale;
+  // Each leaf's own delivery is balanced: the links carry a coarse source's light to its leaves
+  // with linear weights, so a leaf's share of what they deliver is 10-30% off its own light
+  // even where a patch's is within 1e-5 (the integrating cube), and radiosity varying over the
+  // patch then gains or loses light at every bounce. Surfaces that send nothing (black, not
+  // emitting) need no send scale: theirs would only move the gather scales of their viewers.
+  std::vector<uint8_t> sends(hierarchy_.patchCount());
+  for (uint32_t p = 0; p < sends.size(); ++p)
+    sends[p] = maxComponent(state_.emission[p]) > 0.0 || maxComponent(state_.reflectance[p]) > 0.0;
   for (int it = 0;; ++it) {
     const std::vector<double> F = gatheredFractions(h);
     for (uint32_t id : enclosed) g[id] = inRange(F[id]) ? 1.0 / F[id] : 1.0;
     if (it == kBalanceSweeps) break;
-    const std::vector<double> C = deliveredFractions(&g);
+    const std::vector<double> C = deliveredFractions(&g, true);
     double worst = 0.0;
     for (uint32_t id : enclosed) {
+      if (!sends[hierarchy_[id].patch]) continue;
       worst = std::max(worst, std::abs(h[id] * C[id] - 1.0));
       h[id] = inRange(C[id]) ? 1.0 / C[id] : 1.0;
     }

@@ -205,10 +205,9 @@ void solveSparse(const LeafSystem &sys, const ExactOptions &o, Eigen::MatrixXd &
       sh.of(h, order, l);
       for (uint32_t i = r0; i < r0 + nr; ++i)
         for (uint32_t j = s0; j < s0 + ns; ++j)
-          triplets.emplace_back(
-              int(i), int(j),
-              sys.g[i] * sh.share[i - r0] * Fs * sh.weight[j - s0] *
-                  (sys.sent[j] * h[order.leaves[j]].area));
+          triplets.emplace_back(int(i), int(j),
+                                sys.g[i] * sh.share[i - r0] * Fs * sh.weight[j - s0] *
+                                    (sys.sent[j] * h[order.leaves[j]].area));
     }
     M.setFromTriplets(triplets.begin(), triplets.end());
   }
@@ -242,7 +241,8 @@ double residual(const LeafSystem &sys, const Eigen::MatrixXd &X) {
   for (int c = 0; c < 3; ++c) {
     Eigen::VectorXd x = X.col(c), E(sys.L), rho(sys.L);
     for (Eigen::Index k = 0; k < sys.L; ++k) E[k] = sys.E(k, c), rho[k] = sys.rho(k, c);
-    Eigen::VectorXd r = E - x + rho.cwiseProduct(applyM(sys.s, sys.links, sys.order, sys.g, sys.sent, x));
+    Eigen::VectorXd r =
+        E - x + rho.cwiseProduct(applyM(sys.s, sys.links, sys.order, sys.g, sys.sent, x));
     double norm = E.norm();
     if (norm > 0.0) worst = std::max(worst, r.norm() / norm);
   }

@@ -138,8 +138,13 @@ RefinementPass::Action RefinementPass::decide(const Link &l, RefineReason &why) 
   } else {
     const double rho = std::max(luminance(state_.reflectance[r.patch]),
                                 Solver::kMinErrorReflectance);  // Solver::errorReflectance
-    const double eK = rho * r.area * Bf * double(l.kernelSpread);
-    const double eV = rho * r.area * Bf * double(l.visibilitySpread);
+    // An enclosed source's light is scaled to reach its receivers whole (balanceEnclosures), so
+    // an error dF of this link also moves A_r dF B_s of it onto the source's other receivers,
+    // of about the source's reflectance: weighed so even when the receiver is black
+    const double rhoSent = enclosure_.share[l.source] * luminance(state_.reflectance[s.patch]);
+    const double weight = std::max(rho * Bf, rhoSent * Bs);
+    const double eK = weight * r.area * double(l.kernelSpread);
+    const double eV = weight * r.area * double(l.visibilitySpread);
     const double eB = rho * r.area * double(l.F) * state_.spread[l.source];
     if (eK + eV + eB <= threshold_) return Action::Keep;
     if (eV >= eK && eV >= eB) {

@@ -17,8 +17,8 @@ double luminanceAbs(const RGB &c) {
 // Unshot radiosity, gather scales and the links grouped by the root patch of their source.
 struct ShootingSolver::State {
   std::vector<RGB> U, Ubar;
-  std::vector<Moment<RGB>> Umoment;  // first moments of the unshot radiosity
-  std::vector<PushedLight> dH;       // irradiance shot to each element, not yet pushed down
+  std::vector<Moment<RGB>> Umoment;          // first moments of the unshot radiosity
+  std::vector<PushedLight> dH;               // irradiance shot to each element, not yet pushed down
   std::vector<double> g, sent, patchUnshot;  // gather and send scales (Solver::gatherScale)
   std::vector<uint32_t> bySourceOffset, bySource;
   // Cluster links by source node: a shooting patch sends along those of its node's ancestors,

@@ -121,13 +121,13 @@ struct SolverState {
   std::vector<Link> links;  // sorted by receiver
   std::vector<uint32_t>
       linkOffset;  // per element + 1: links of id are [offset[id], offset[id + 1])
-  std::vector<ClusterLink> clusterLinks;   // sorted by receiver node (cluster_links.h)
-  std::vector<RGB> B;                      // radiosity (interior: area average of the leaves)
-  std::vector<RGB> H;                      // irradiance gathered by the element's own links
-  std::vector<RGB> Hleaf;                  // leaves: total irradiance (own links and ancestors')
-  std::vector<double> FleafSum;            // leaves: form-factor sum (own links and ancestors')
-  std::vector<double> spread;              // radiosity spread (luminance) over the leaves below
-  std::vector<int8_t> enclosed;            // leaves: 1 if enclosed by front faces (normalised)
+  std::vector<ClusterLink> clusterLinks;  // sorted by receiver node (cluster_links.h)
+  std::vector<RGB> B;                     // radiosity (interior: area average of the leaves)
+  std::vector<RGB> H;                     // irradiance gathered by the element's own links
+  std::vector<RGB> Hleaf;                 // leaves: total irradiance (own links and ancestors')
+  std::vector<double> FleafSum;           // leaves: form-factor sum (own links and ancestors')
+  std::vector<double> spread;             // radiosity spread (luminance) over the leaves below
+  std::vector<int8_t> enclosed;           // leaves: 1 if enclosed by front faces (normalised)
   // Leaves: the balanced enclosure normalisation (Solver::balanceEnclosures): an enclosed leaf's
   // gathered light is multiplied by receiveScale, the light it sends by sendScale; 1 elsewhere.
   // Derived from the links and `enclosed` (not kept in solution files).
@@ -296,7 +296,9 @@ class Solver {
   std::vector<double> gatheredFractions(const std::vector<double> &send);
   // Per element (leaves meaningful): the fraction of a leaf's light that the links deliver to
   // receivers, each receiver leaf's share weighted by `receive` (per leaf; null: 1)
-  std::vector<double> deliveredFractions(const std::vector<double> *receive) const;
+  // (`geometric`: the cluster links with their geometric visibility, as gatheredFractions)
+  std::vector<double> deliveredFractions(const std::vector<double> *receive,
+                                         bool geometric = false) const;
   // The radiosity the links carry: B times sendScale on the leaves, area averages above
   void sentRadiosity(std::vector<RGB> &out) const;
   RGB pushPullElement(uint32_t id, const PushedLight &down,
