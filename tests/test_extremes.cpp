@@ -276,3 +276,38 @@ TEST_CASE("slivers of aspect 1e4: receiver and emitter") {
   CHECK(test::relDiff(H, exact) < 0.01);
   CHECK(balanceError(s2) < 0.01);
 }
+
+TEST_CASE("integrating cube (CIE 171:2006 TC 5.8): mean irradiance is Phi / (S (1 - rho))") {
+  // A unit cube whose ceiling is a 3 x 3 grid of quads, the middle one (0.1 x 0.1) the lamp,
+  // every surface of reflectance rho (scenes/integrating-cube). Sumpner's relation holds for
+  // the area-weighted mean irradiance over the whole inner surface, S = 6.
+  for (double rho : {0.5, 0.9, 0.99}) {
+    CAPTURE(rho);
+    test::ObjBuilder b;
+    b.material("wall", V(rho));
+    b.material("lamp", V(rho), V(1.0));
+    b.rect("wall", V(0, 0, 0), V(0, 0, 1), V(1, 0, 0));  // floor, faces +y
+    b.rect("wall", V(0, 0, 0), V(1, 0, 0), V(0, 1, 0));
+    b.rect("wall", V(0, 0, 1), V(0, 1, 0), V(1, 0, 0));
+    b.rect("wall", V(0, 0, 0), V(0, 1, 0), V(0, 0, 1));
+    b.rect("wall", V(1, 0, 0), V(0, 0, 1), V(0, 1, 0));
+    const double cut[4] = {0.0, 0.45, 0.55, 1.0};
+    for (int i = 0; i < 3; ++i)
+      for (int k = 0; k < 3; ++k)  // the ceiling faces -y
+        b.rect(i == 1 && k == 1 ? "lamp" : "wall", V(cut[i], 1, cut[k]),
+               V(cut[i + 1] - cut[i], 0, 0), V(0, 0, cut[k + 1] - cut[k]));
+    Scene scene = loadScene(b.write("integrating_cube"));
+    Solver s(scene, SolverOptions{});
+    s.solve();
+    const Hierarchy &h = s.hierarchy();
+    double area = 0.0, AH = 0.0;
+    for (uint32_t id = 0; id < h.size(); ++id)
+      if (h[id].isLeaf()) area += h[id].area, AH += h[id].area * luminance(s.irradiance(id));
+    const double phi = luminance(s.energy().emitted);
+    const double sumpner = phi / (area * (1.0 - rho));
+    MESSAGE("rho " << rho << ": mean irradiance " << AH / area << ", Sumpner " << sumpner);
+    CHECK(std::abs(area - 6.0) < 1e-9);
+    CHECK(test::relDiff(AH / area, sumpner) < 1e-3);
+    CHECK(luminance(s.energy().escaped) == 0.0);
+  }
+}
