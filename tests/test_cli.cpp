@@ -123,8 +123,10 @@ TEST_CASE("--no-clusters links every pair of patches; stats and the CSV count cl
 }
 
 TEST_CASE("solve warns, even when quiet, when the energy balance is far off") {
-  // A closed room of reflectance 0.99 with a lamp a hair under the ceiling: the gap between
-  // the lamp's black back and the ceiling loses light the draft mesh cannot account for
+  // A closed room of reflectance 0.99 with a lamp a hair under the ceiling, an L-shaped
+  // polygon there (contact splitting cuts only convex patches along the lamp's outline): the
+  // gap between the lamp's black back and the ceiling loses light the draft mesh cannot
+  // account for
   const std::string dir = (hrad::test::tempDir() / "cli").string();
   std::filesystem::create_directories(dir);
   hrad::test::writeFile("cli/bright.mtl",
@@ -132,8 +134,9 @@ TEST_CASE("solve warns, even when quiet, when the energy balance is far off") {
   const std::string room =
       "mtllib bright.mtl\nusemtl white\n"
       "v 0 0 0\nv 5 0 0\nv 5 0 5\nv 0 0 5\nv 0 4 0\nv 5 4 0\nv 5 4 5\nv 0 4 5\n"
-      "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\nusemtl light\n"
-      "v 2 3.999 2\nv 3 3.999 2\nv 3 3.999 3\nv 2 3.999 3\nf 9 10 11 12\n";
+      "f 1 4 3 2\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n"
+      "v 2.5 4 0\nv 2.5 4 2.5\nv 0 4 2.5\nf 5 9 10 11\nf 9 6 7 8 11 10\nusemtl light\n"
+      "v 2 3.999 2\nv 3 3.999 2\nv 3 3.999 3\nv 2 3.999 3\nf 12 13 14 15\n";
   const std::string obj = hrad::test::writeFile("cli/bright.obj", room);
   Run r = runHrad("solve " + obj + " --quiet --quality draft");
   CHECK(r.exitCode == 0);

@@ -390,10 +390,18 @@ TEST_CASE("clusters: a lamp facing the ceiling 1 mm below it lights the room as 
   // that spot gather on cluster links whose form factor reaches all their leaves alike, also
   // those the lamp covers, whose whole (direct) irradiance is normalised by their form-factor
   // sum: partly occluded cluster links that would move it by more than the threshold are split
-  // (12-14% too little light everywhere, and 12% of the emitted power lost, before)
+  // (12-14% too little light everywhere, and 12% of the emitted power lost, before).
+  // The ceiling is cut along the lamp's outline (contact-split across a narrow gap): elements
+  // straddling it sent the light trapped in the gap into the room, which was 25-31 times too
+  // bright (floor 0.126-0.163). A photon tracer of this scene (bench/lamp_gap.py, 2e7 photons)
+  // gives a mean irradiance of 1.26069 +- 0.00002 on the ceiling, of which 1.2566 comes
+  // straight from the lamp, and 0.00505 +- 0.00002 on the floor: the floor gets 0.4% of the
+  // emitted power, all through the gap, and hrad resolves that slot only in part (0.0020 at this
+  // eps). That light is a few 1e-3 of the emitted power: eps 2e-4 resolved it to 20%, and the two
+  // solves differed by 2%, so this solves at the default eps
   Scene scene = loadScene(subdividedRoom("cluster_lamp_up", 8, 1.0, 0.7, true));
   SolverOptions o = roomOptions(true);
-  o.eps = 2e-4;
+  o.eps = 5e-5;
   Solver clustered(scene, o);
   o.clusters = false;
   Solver pairwise(scene, o);
@@ -416,6 +424,8 @@ TEST_CASE("clusters: a lamp facing the ceiling 1 mm below it lights the room as 
   MESSAGE("floor " << floorC << " vs " << floorP << ", ceiling " << ceilC << " vs " << ceilP);
   CHECK(test::relDiff(floorC, floorP) < 0.01);
   CHECK(test::relDiff(ceilC, ceilP) < 0.01);
+  CHECK(test::relDiff(ceilC, 1.26069) < 5e-3);  // the photon tracer's
+  CHECK(test::relDiff(ceilP, 1.26069) < 5e-3);
   const EnergyBalance &e = clustered.energy(), &ep = pairwise.energy();
   CHECK(test::relDiff(luminance(e.absorbed + e.escaped), luminance(ep.absorbed + ep.escaped)) <
         0.01);

@@ -434,6 +434,52 @@ TEST_CASE("patches: non-planar faces are split, degenerate ones dropped, repeats
   CHECK(s.patches[5].vertices.size() == 4);
 }
 
+TEST_CASE("patches: a ceiling is cut along a lamp's outline across a narrow gap, not a wide one") {
+  // A 1 x 1 ceiling (facing down) and a 0.2 x 0.2 lamp under it, facing up or down: 1 mm below
+  // (0.5% of the lamp's size) the ceiling is cut along the lamp's outline, so no element of it
+  // straddles the edge of the gap; 0.1 below it is not
+  for (double gap : {0.001, 0.1})
+    for (double up : {1.0, -1.0}) {
+      CAPTURE(gap);
+      CAPTURE(up);
+      test::ObjBuilder b;
+      b.material("white", glm::dvec3(0.7));
+      b.material("light", glm::dvec3(0.0), glm::dvec3(10.0));
+      b.rect("white", Vec3(0, 1, 0), Vec3(1, 0, 0), Vec3(0, 0, 1));
+      if (up > 0)
+        b.rect("light", Vec3(0.4, 1 - gap, 0.4), Vec3(0, 0, 0.2), Vec3(0.2, 0, 0));
+      else
+        b.rect("light", Vec3(0.4, 1 - gap, 0.4), Vec3(0.2, 0, 0), Vec3(0, 0, 0.2));
+      Scene s = loadScene(b.write("gap_ceiling"));
+      std::vector<const Patch *> ceiling;
+      double area = 0.0;
+      for (const Patch &p : s.patches)
+        if (s.materialOf(p).name == "white") ceiling.push_back(&p), area += p.area;
+      CHECK(area == doctest::Approx(1.0).epsilon(1e-12));
+      if (gap > 0.01) {
+        CHECK(ceiling.size() == 1);
+        CHECK(countCode(s, "contact-split") == 0);
+        continue;
+      }
+      CHECK(countCode(s, "contact-split") == 1);
+      CHECK(ceiling.size() == 9);  // two chords each way
+      // No piece has points both inside and outside the lamp's outline
+      for (const Patch *p : ceiling) {
+        Vec3 c(0.0);
+        for (const Vec3 &v : p->vertices) c += v / double(p->vertices.size());
+        const bool in = c.x > 0.4 && c.x < 0.6 && c.z > 0.4 && c.z < 0.6;
+        // a piece inside has every corner on the outline or within; one outside, none within
+        for (const Vec3 &v : p->vertices) {
+          const double t = 1e-12;
+          const bool within = v.x > 0.4 + t && v.x < 0.6 - t && v.z > 0.4 + t && v.z < 0.6 - t;
+          const bool closed = v.x > 0.4 - t && v.x < 0.6 + t && v.z > 0.4 - t && v.z < 0.6 + t;
+          CHECK((in ? closed : !within));
+        }
+        CHECK(std::abs(p->vertices[0].y - 1.0) < 1e-12);
+      }
+    }
+}
+
 TEST_CASE("patches: a non-planar concave face is ear-clipped into non-overlapping triangles") {
   TempDir dir;
   // An L shape (area 3) with one corner lifted a little.

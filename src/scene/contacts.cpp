@@ -16,6 +16,13 @@
 // tolerance can exceed a percent of the patch, and finely layered geometry near it (the slats
 // of a chair) then counted as dozens of contacts, each cutting every piece along its whole
 // chord (a 0.04 cm^2 triangle of the conference room fell into 1000 pieces).
+//
+// A patch is also cut along the outline of a parallel surface in front of it, across a gap
+// narrower than 2% of that surface's size and of the patch's (a lamp 1 mm below the ceiling, a
+// rug on a floor): an element straddling the outline would gather the light trapped in the gap
+// (or its darkness) and send it into the room from its part outside. A lamp facing the ceiling
+// 1 mm below it lit the room 25 times too bright (bench/lamp_gap.py). The outline's edges are
+// projected onto the patch along its normal.
 #include "scene/readers.h"
 
 #include "core/box_tree.h"
@@ -34,6 +41,7 @@ namespace {
 
 constexpr double kContactPlaneRel = 1e-4;  // of the patch size, see above
 constexpr size_t kWholeChordCuts = 16;     // later cuts split only the pieces they run through
+constexpr double kGapRel = 0.02;           // of both surfaces' sizes, see above
 
 struct Line2 {
   Vec2 a, b;
@@ -176,23 +184,35 @@ struct Candidate {
   uint32_t patch, edge, index;
 };
 
-// Contact edges: edges of non-parallel patches lying in P's plane and inside P, in the order of
-// their first such patch and edge
-void contactCandidates(const ContactEdges &index, const Patch &P, size_t i, double inPlane,
+// Contact edges: edges of non-parallel patches lying in P's plane and inside P, and edges of
+// parallel patches in front of P across a narrow gap (kGapRel), in the order of their first such
+// patch and edge
+void contactCandidates(const std::vector<Patch> &patches, const ContactEdges &index, const Patch &P,
+                       size_t i, double inPlane, double maxGap,
                        std::vector<Candidate> &candidates) {
   Bounds3 box;
   for (const Vec3 &v : P.vertices) box.extend(v);
   box.lo -= Vec3(2.0 * inPlane), box.hi += Vec3(2.0 * inPlane);
+  box.extend(box.lo + maxGap * P.normal), box.extend(box.hi + maxGap * P.normal);
   candidates.clear();
   index.tree.query(box, [&](uint32_t e) {
     const ContactEdge &edge = index.edges[e];
-    if (std::abs(glm::dot(edge.a - P.origin, P.normal)) > inPlane ||
-        std::abs(glm::dot(edge.b - P.origin, P.normal)) > inPlane)
-      return;
+    const double da = glm::dot(edge.a - P.origin, P.normal),
+                 db = glm::dot(edge.b - P.origin, P.normal);
+    const bool inside = std::abs(da) <= inPlane && std::abs(db) <= inPlane;
+    // In front of P, parallel to its plane, closer than maxGap (kGapRel of P's size)
+    const bool facing = !inside && da > inPlane && db > inPlane && da <= maxGap && db <= maxGap &&
+                        std::abs(da - db) <= inPlane;
+    if (!inside && !facing) return;
     const EdgeOwner *first = nullptr;
     for (uint32_t k = edge.owner; k != kInvalidId; k = index.owners[k].next) {
       const EdgeOwner &o = index.owners[k];
-      if (o.patch == i || std::abs(glm::dot(o.normal, P.normal)) > 1.0 - 1e-9) continue;
+      if (o.patch == i) continue;
+      const double c = glm::dot(o.normal, P.normal);
+      if (inside
+              ? std::abs(c) > 1.0 - 1e-9
+              : !(std::abs(c) > 1.0 - 1e-9) || !(da <= kGapRel * std::sqrt(patches[o.patch].area)))
+        continue;
       if (!first || o.patch < first->patch || (o.patch == first->patch && o.edge < first->edge))
         first = &o;
     }
@@ -295,7 +315,7 @@ void splitAtContacts(Loader &loader) {
       continue;
     }
     const double inPlane = std::min(planeTol, kContactPlaneRel * size);
-    contactCandidates(index, P, i, inPlane, candidates);
+    contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, candidates);
     const std::vector<Line2> cuts = contactCuts(index, P, size, candidates);
     if (cuts.empty()) {
       out.push_back(std::move(P));
@@ -312,9 +332,11 @@ void splitAtContacts(Loader &loader) {
   if (splitPatches > 0) {
     loader.diagnose(Severity::Info, "contact-split",
                     std::to_string(splitPatches) +
-                        " patches cut along lines where other surfaces stand on them (now " +
+                        " patches cut along lines where other surfaces stand on them or face "
+                        "them closely (now " +
                         std::to_string(out.size()) +
-                        " patches), so no element straddles a wall's foot",
+                        " patches), so no element straddles a wall's foot or the outline of "
+                        "a surface facing it across a narrow gap",
                     FileLoc{scene.path});
   }
   scene.patches.swap(out);  // the unsplit patches were moved there too
