@@ -76,6 +76,7 @@ void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enc
   s.B.resize(n), s.H.resize(n, RGB(0.0)), s.Hleaf.resize(n, RGB(0.0));
   s.FleafSum.resize(n, 0.0), s.spread.resize(n, 0.0);
   s.enclosed.resize(n, 0);
+  s.receiveScale.resize(n, 1.0), s.sendScale.resize(n, 1.0);
   enclosure.raysClosed.resize(n, -1);
   enclosure.share.resize(n, 0.0f), enclosure.H.resize(n, 0.0f);
   // New elements start with their parent's values (what a push would give them)
@@ -137,8 +138,13 @@ RefinementPass::Action RefinementPass::decide(const Link &l, RefineReason &why) 
   } else {
     const double rho = std::max(luminance(state_.reflectance[r.patch]),
                                 Solver::kMinErrorReflectance);  // Solver::errorReflectance
-    const double eK = rho * r.area * Bf * double(l.kernelSpread);
-    const double eV = rho * r.area * Bf * double(l.visibilitySpread);
+    // An enclosed source's light is scaled to reach its receivers whole (balanceEnclosures), so
+    // an error dF of this link also moves A_r dF B_s of it onto the source's other receivers,
+    // of about the source's reflectance: weighed so even when the receiver is black
+    const double rhoSent = enclosure_.share[l.source] * luminance(state_.reflectance[s.patch]);
+    const double weight = std::max(rho * Bf, rhoSent * Bs);
+    const double eK = weight * r.area * double(l.kernelSpread);
+    const double eV = weight * r.area * double(l.visibilitySpread);
     const double eB = rho * r.area * double(l.F) * state_.spread[l.source];
     if (eK + eV + eB <= threshold_) return Action::Keep;
     if (eV >= eK && eV >= eB) {
