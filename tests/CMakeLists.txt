@@ -1,7 +1,7 @@
 # One doctest executable per module; each TEST_CASE becomes a ctest test.
 include(${doctest_DIR}/doctest.cmake)
 
-set(HRAD_SERIAL_TESTS test_cli_outputs test_loader_scale)
+set(HRAD_SERIAL_TESTS test_cli_outputs test_loader_scale test_solver_cancel)
 
 function(hrad_add_test name)
   add_executable(${name} ${name}.cpp)
@@ -27,6 +27,7 @@ hrad_add_test(test_check_index hrad_check)
 hrad_add_test(test_loader_scale hrad_scene)
 hrad_add_test(test_formfactor hrad_radiosity)
 hrad_add_test(test_solver hrad_radiosity)
+hrad_add_test(test_solver_cancel hrad_radiosity)
 hrad_add_test(test_visibility hrad_radiosity)
 hrad_add_test(test_refinement hrad_radiosity)
 hrad_add_test(test_extremes hrad_radiosity)

@@ -1,5 +1,6 @@
 // Clusters (src/radiosity/cluster.h): the tree over the root patches, and links between groups
 // of patches against linking every pair of patches.
+#include "core/log.h"
 #include "radiosity/exact.h"
 #include "radiosity/formfactor.h"
 #include "radiosity/shooting.h"
@@ -625,4 +626,47 @@ TEST_CASE("clusters: scenes whose patches all exchange light form none") {
   REQUIRE(a.hierarchy().size() == b.hierarchy().size());
   REQUIRE(a.links().size() == b.links().size());
   CHECK(patchPower(a) == patchPower(b));
+}
+
+namespace {
+std::vector<ProgressStage> gLinkingStages;
+void recordLinkingStage(const ProgressStage &s) {
+  gLinkingStages.push_back(s);
+}
+}  // namespace
+
+TEST_CASE("linking progress: every round of estimates and of cluster links reaches its total") {
+  Scene scene = loadScene(subdividedRoom("cluster_progress", 8));
+  SolverOptions o;
+  gLinkingStages.clear();
+  setProgressObserver(recordLinkingStage);
+  Solver s(scene, o);
+  s.solve();
+  setProgressObserver(nullptr);
+  REQUIRE_FALSE(s.clusterLinks().empty());
+  REQUIRE(s.stats().refinePasses >= 2);
+  uint64_t estimates = 0;
+  size_t rounds = 0, clusterStages = 0, laterPasses = 0;
+  for (const ProgressStage &st : gLinkingStages) {
+    CAPTURE(st.label);
+    const bool round = st.label.find(", round ") != std::string::npos;
+    const bool cluster = st.label.find(" cluster links") != std::string::npos;
+    if (round || cluster) {
+      CHECK(st.total > 0);
+      CHECK(st.done == st.total);
+    }
+    if (round) {
+      ++rounds;
+      estimates += st.total;
+      CHECK(st.label.find(" pairs") != std::string::npos);
+    }
+    clusterStages += cluster;
+    laterPasses += st.label.rfind("refining pass ", 0) == 0;
+  }
+  CHECK(rounds > 0);
+  CHECK(clusterStages > 0);
+  CHECK(laterPasses > 0);
+  // The rounds' totals are the solve's estimates, each counted once
+  CHECK(estimates == s.stats().linkEstimates);
+  CHECK(gLinkingStages.front().label.rfind("linking", 0) == 0);
 }

@@ -120,14 +120,28 @@ TEST_CASE("solution file: corrupt, truncated, foreign and newer files are refuse
   }
 }
 
+namespace {
+// Jacobi iterations cancelled as they start, after the initial linking
+struct CancelledIteration : JacobiIteration {
+  std::atomic<bool> *cancel;
+  explicit CancelledIteration(std::atomic<bool> *c) : cancel(c) {}
+  void start(Solver &solver) override {
+    cancel->store(true);
+    JacobiIteration::start(solver);
+  }
+};
+}  // namespace
+
 TEST_CASE("an interrupted gather solve saved after makeConsistent reloads consistently") {
   Scene scene = loadScene(roomScene());
-  std::atomic<bool> cancel{true};
+  std::atomic<bool> cancel{false};
   SolverOptions o = testOptions();
   o.cancel = &cancel;
   Solver s(scene, o);
-  s.solve();
+  CancelledIteration method(&cancel);
+  s.solve(method);
   CHECK(s.stats().cancelled);
+  CHECK(s.stats().iterations == 0);
   makeConsistent(s);
   const std::string path = tempPath("toolbox_interrupted.hrad");
   saveSolution(s, path);

@@ -38,6 +38,30 @@ inline void throwIfCancelled() {
   if (cancelRequested()) throw Interrupted();
 }
 
+// Polling a cancellation flag (null: never set) from the items of a long, possibly parallel,
+// loop: each item (or chunk of a few items) asks stop() first and, once it is true, skips its
+// work; after the loop throwIfStopped() throws Interrupted if any item was skipped. One relaxed
+// atomic load per poll, so a poll every few microseconds of work costs nothing measurable; an
+// unset flag changes nothing, so results do not depend on the polling (nor on the thread count).
+class CancelPoll {
+ public:
+  explicit CancelPoll(const std::atomic<bool> *flag) : flag_(flag) {}
+  bool stop() {
+    if (!flag_ || !flag_->load(std::memory_order_relaxed)) return false;
+    stopped_.store(true, std::memory_order_relaxed);
+    return true;
+  }
+  // Whether some item was skipped
+  bool stopped() const { return stopped_.load(std::memory_order_relaxed); }
+  void throwIfStopped() const {
+    if (stopped()) throw Interrupted();
+  }
+
+ private:
+  const std::atomic<bool> *flag_;
+  std::atomic<bool> stopped_{false};
+};
+
 // While one exists, a first SIGINT requests cancellation instead of ending the process. The
 // outermost scope clears the flag when it opens.
 class CancelScope {

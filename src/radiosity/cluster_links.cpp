@@ -100,7 +100,8 @@ bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> 
 
 void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<double> &power,
                         double threshold, std::vector<ClusterLink> &out,
-                        std::vector<NodePair> &rootPairs) const {
+                        std::vector<NodePair> &rootPairs, CancelPoll *poll,
+                        Progress *progress) const {
   const auto &patches = scene_->patches;
   std::vector<NodePair> roots;
   // The pairs given are split (the caller decided so); the pairs that produces are tested
@@ -120,7 +121,11 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
     }
   };
   for (auto it = pairs.rbegin(); it != pairs.rend(); ++it) splitPair(it->first, it->second);
-  while (!stack.empty()) {
+  for (uint64_t pops = 0; !stack.empty(); ++pops) {
+    if (pops % 4096 == 0) {
+      if (poll && poll->stop()) throw Interrupted();
+      if (progress) progress->update(4096);
+    }
     const auto [r, s] = stack.back();
     stack.pop_back();
     if (tree_[r].isLeaf() && !tree_[s].isLeaf() && acceptable(r, s, power, threshold)) {
@@ -176,7 +181,8 @@ float ClusterLinks::visibleFraction(uint32_t pr, bool byPower, uint64_t seed,
 
 uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
                                           const std::vector<double> &radiosity,
-                                          const Visibility &visibility) {
+                                          const Visibility &visibility, CancelPoll *poll,
+                                          Progress *progress) {
   // Kernel-weighted visible fractions of 16 pairs of points each: the source's patches drawn in
   // proportion to the light they send to the receiver (f B_s, cluster.h) for the transfer, whose
   // bright parts may be hidden or not unlike the rest (a lit spot of ceiling just above a lamp
@@ -218,8 +224,11 @@ uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
   std::atomic<uint64_t> visibilityDraws{0};
   tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
     DrawScratch d;
-    uint64_t draws = 0;
+    uint64_t draws = 0, counted = 0;
+    // (a range can be much larger than the grain size: polled per link, counted per 64)
     for (size_t i = range.begin(); i != range.end(); ++i) {
+      if (poll && poll->stop()) break;
+      if (progress && ++counted == 64) progress->update(counted), counted = 0;
       ClusterLink &l = links[i];
       const uint32_t pr = tree_.patches(l.receiver)[0];
       const Patch &R = patches[pr];
@@ -264,6 +273,7 @@ uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
       }
     }
     visibilityDraws += draws;
+    if (progress && counted > 0) progress->update(counted);
   });
   return visibilityDraws.load();
 }

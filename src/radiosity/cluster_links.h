@@ -16,6 +16,8 @@
 // threshold (normalizationMatters()). docs/algorithms.md gives the rules and their reasons.
 #pragma once
 
+#include "core/cancel.h"
+#include "core/log.h"
 #include "radiosity/cluster.h"
 #include "radiosity/link.h"
 #include "visibility/visibility.h"
@@ -68,13 +70,18 @@ class ClusterLinks {
   // From the node pairs in `pairs` (which are split), links the pairs acceptable() takes
   // (appended to `out`, without visibility yet) and splits the others down to pairs of single
   // patches, appended to `rootPairs` in the order of the pairwise loop (receiver, then source).
+  // Throws Interrupted once `poll` says stop (polled every few thousand pairs, when `progress`
+  // advances).
   void link(const std::vector<NodePair> &pairs, const std::vector<double> &power, double threshold,
-            std::vector<ClusterLink> &out, std::vector<NodePair> &rootPairs) const;
+            std::vector<ClusterLink> &out, std::vector<NodePair> &rootPairs,
+            CancelPoll *poll = nullptr, Progress *progress = nullptr) const;
   // Estimates the visibility of links not estimated yet, and again for those whose source's
   // radiosities changed in proportion by more than kReweigh since their last estimate.
-  // Returns the number of visible fractions drawn.
+  // Returns the number of visible fractions drawn. Once `poll` says stop, the links not reached
+  // are left as they were (poll->stopped() tells); `progress` advances by one per link.
   uint64_t estimateVisibility(std::vector<ClusterLink> &links, const std::vector<double> &radiosity,
-                              const Visibility &visibility);
+                              const Visibility &visibility, CancelPoll *poll = nullptr,
+                              Progress *progress = nullptr);
   // Whether a link's kernel scale (closed form over far-field sum, ClusterLink::scale) is within
   // a factor kScaleRange of 1; it is split otherwise
   static bool farFieldHolds(const ClusterLink &l) {

@@ -1,5 +1,6 @@
 #include "radiosity/refine.h"
 
+#include "core/cancel.h"
 #include "core/error.h"
 #include "core/log.h"
 
@@ -100,7 +101,10 @@ RefinementPass::RefinementPass(const Scene &scene, const SolverOptions &options,
       clusters_(clusters),
       enclosure_(enclosure),
       initial_(initial),
-      threshold_(threshold) {}
+      threshold_(threshold),
+      label_(initial ? std::string("linking")
+                     : "refining pass " + std::to_string(state.stats.refinePasses + 1)),
+      progress_(label_, 0) {}
 
 RefinementPass::~RefinementPass() = default;
 
@@ -184,8 +188,8 @@ void RefinementPass::markMinArea(uint32_t r) {
     hierarchy_.setReason(r, RefineReason::MinArea);
 }
 
-void RefinementPass::planSplits(const std::vector<Link> &links,
-                                const std::vector<Action> &actions) {
+void RefinementPass::planSplits(const std::vector<Link> &links, const std::vector<Action> &actions,
+                                CancelPoll &poll) {
   std::vector<uint32_t> toSplit;
   planOf_.assign(hierarchy_.size(), -1);
   for (size_t i = 0; i < links.size(); ++i) {
@@ -198,7 +202,7 @@ void RefinementPass::planSplits(const std::vector<Link> &links,
   }
   plans_.assign(toSplit.size(), Hierarchy::Subdivision{});
   tbb::parallel_for(tbb::blocked_range<size_t>(0, toSplit.size(), 16), [&](const auto &range) {
-    for (size_t j = range.begin(); j != range.end(); ++j)
+    for (size_t j = range.begin(); j != range.end() && !poll.stop(); ++j)
       plans_[j] = hierarchy_.planSubdivision(toSplit[j]);
   });
 }
@@ -210,12 +214,23 @@ void RefinementPass::resolve(std::vector<Link> &links, const std::vector<uint32_
   const size_t n = links.size();
   std::vector<Action> actions(n, Action::Keep);
   std::vector<RefineReason> reasons(n, RefineReason::None);
+  CancelPoll poll(options_.cancel);
   if (!keepAll)
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const auto &range) {
-      for (size_t i = range.begin(); i != range.end(); ++i)
+      for (size_t i = range.begin(); i != range.end(); ++i) {
+        if (i % 256 == 0 && poll.stop()) return;
         actions[i] = decide(links[i], reasons[i]);
+      }
     });
-  planSplits(links, actions);
+  if (!poll.stopped()) planSplits(links, actions, poll);
+  if (poll.stopped()) {
+    // Cancelled before anything was split: every estimate kept, as at the end of a round
+    std::fill(actions.begin(), actions.end(), Action::Keep);
+    std::fill(reasons.begin(), reasons.end(), RefineReason::None);
+    planOf_.clear();
+    plans_.clear();
+    state_.stats.cancelled = true;
+  }
   const size_t splitting = size_t(
       std::count_if(actions.begin(), actions.end(), [](Action a) { return a != Action::Keep; }));
   out.reserve(out.size() + 4 * splitting);  // (at most four children each)
@@ -241,12 +256,17 @@ void RefinementPass::linkAndEstimate(std::vector<ClusterLinks::NodePair> refined
   const std::vector<double> power = clusters_.nodePower(radiosity);
   std::vector<ClusterLink> fresh;
   std::vector<ClusterLinks::NodePair> roots;
+  CancelPoll poll(options_.cancel);
   while (!refined.empty()) {
     fresh.clear();
-    clusters_.link(refined, power, threshold_, fresh, roots);
+    progress_.restart(label_ + ": grouping patches", 0);
+    clusters_.link(refined, power, threshold_, fresh, roots, &poll, &progress_);
     refined.clear();
+    // Links without visibility cannot be kept
+    progress_.restart(label_ + ": " + std::to_string(fresh.size()) + " cluster links", fresh.size());
     state_.stats.clusterVisibilityDraws +=
-        clusters_.estimateVisibility(fresh, radiosity, visibility_);
+        clusters_.estimateVisibility(fresh, radiosity, visibility_, &poll, &progress_);
+    poll.throwIfStopped();
     for (const ClusterLink &l : fresh) {
       if (!ClusterLinks::farFieldHolds(l) ||
           (bound && clusters_.normalizationMatters(l, *bound, threshold_)))
@@ -267,9 +287,12 @@ void RefinementPass::linkRoots() {
     linkAndEstimate({{ClusterTree::root(), ClusterTree::root()}},
                     clusters_.patchRadiosity(state_, true), nullptr, state_.clusterLinks);
   } else {
-    for (uint32_t r = 0; r < patches.size(); ++r)
+    CancelPoll poll(options_.cancel);
+    for (uint32_t r = 0; r < patches.size(); ++r) {
+      if (poll.stop()) throw Interrupted();
       for (uint32_t s = 0; s < patches.size(); ++s)
         if (r != s && mayExchange(patches[r], patches[s])) work_.push_back({r, s});
+    }
   }
 }
 
@@ -279,7 +302,8 @@ void RefinementPass::reweighLinks() {
   const std::vector<double> bound =
       state_.clusterLinks.empty() ? std::vector<double>() : clusters_.normalizationBound(state_);
   resolve(state_.links, nullptr, false, work_);
-  if (state_.clusterLinks.empty()) return;
+  // Cancelled while deciding: every link kept, and the cluster links as they are
+  if (state_.clusterLinks.empty() || state_.stats.cancelled) return;
   // Cluster links re-weighed with the new radiosities: kept, or split into their children
   const std::vector<double> radiosity = clusters_.patchRadiosity(state_, false);
   const std::vector<double> power = clusters_.nodePower(radiosity);
@@ -296,8 +320,13 @@ void RefinementPass::reweighLinks() {
   // Cluster links go to `next`, element-link candidates after the resolved ones in work_
   linkAndEstimate(std::move(refined), radiosity, &bound, next);
   // Again the visibility of links whose sources' radiosities moved out of proportion with
-  // those their visibility was drawn by (the first pass draws by a guess)
-  state_.stats.clusterVisibilityDraws += clusters_.estimateVisibility(next, radiosity, visibility_);
+  // those their visibility was drawn by (the first pass draws by a guess). Cancelled, the
+  // links not reached keep the visibility they had: consistent, only drawn by older radiosities
+  CancelPoll poll(options_.cancel);
+  progress_.restart(label_ + ": " + std::to_string(next.size()) + " cluster links", next.size());
+  state_.stats.clusterVisibilityDraws +=
+      clusters_.estimateVisibility(next, radiosity, visibility_, &poll, &progress_);
+  if (poll.stopped()) state_.stats.cancelled = true;
   state_.clusterLinks.swap(next);
 }
 
@@ -314,10 +343,16 @@ std::vector<Link> RefinementPass::estimateRound(RoundOccluders &occ, const Round
   std::vector<uint8_t> clear(work_.size(), 0);
   arrives.assign(work_.size(), 0);
   const size_t chunks = (work_.size() + RoundOccluders::kChunk - 1) / RoundOccluders::kChunk;
+  CancelPoll poll(options_.cancel);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks), [&](const auto &range) {
     OracleScratch &s = scratch.local();
     const size_t end = std::min(work_.size(), range.end() * RoundOccluders::kChunk);
     for (size_t i = range.begin() * RoundOccluders::kChunk; i < end; ++i) {
+      // Polled, and counted, once per chunk (a range can hold many chunks)
+      if (i % RoundOccluders::kChunk == 0) {
+        if (poll.stop()) return;
+        progress_.update(std::min(RoundOccluders::kChunk, end - i));
+      }
       const Candidate &c = work_[i];
       // The decision rule, so the oracle can stop once a link is certain to be split
       const SplitTest test = [&](const LinkEstimate &e) {
@@ -339,6 +374,8 @@ std::vector<Link> RefinementPass::estimateRound(RoundOccluders &occ, const Round
               handDown ? std::span<const uint32_t>(s.occluders) : std::span<const uint32_t>());
     }
   });
+  // Stopped with candidates left: no consistent set of links can be made of this round
+  poll.throwIfStopped();
   state_.stats.linkEstimates += work_.size();
   state_.stats.clearEstimates += uint64_t(std::count(clear.begin(), clear.end(), uint8_t(1)));
   return estimated;
@@ -352,7 +389,6 @@ size_t RefinementPass::run() {
   clusters_.index(state_.clusterLinks);
 
   Scratch scratch;
-  Progress progress(initial_ ? "linking" : "refining", 0);
   // Each round's occluders, kept while the pairs split from its estimates are estimated
   RoundOccluders occluders[2];
   std::vector<uint32_t> origin;  // per estimated link: its candidate's index in the round
@@ -361,6 +397,9 @@ size_t RefinementPass::run() {
     HRAD_CHECK(work_.size() < Candidate::kNoParent);
     RoundOccluders &occ = occluders[round & 1];
     occ.reset(work_.size());
+    progress_.restart(label_ + ", round " + std::to_string(round + 1) + ": " +
+                          std::to_string(work_.size()) + " pairs",
+                      work_.size());
     std::vector<Link> estimated = estimateRound(occ, occluders[(round + 1) & 1], scratch, arrives);
 
     // Decide in order, so element ids are assigned the same way on every run; the decisions
@@ -386,6 +425,7 @@ size_t RefinementPass::run() {
     added_.push_back(std::move(estimated));
     work_.swap(next);
   }
+  progress_.done();
   mergeLinks();
   return splits_;
 }

@@ -8,8 +8,17 @@
 // round by round, all of a round in parallel (an estimate depends only on the two ids), then
 // decided in order, so element ids are assigned identically on every run: a kept link joins the
 // round's links, a split one puts its children's pairs into the next round.
+//
+// Cancellation (SolverOptions::cancel) is polled between every few estimates. Set at the end of
+// a round, or while its decisions are made, every estimate of the round is kept as it is: a
+// coarser but consistent set of links, and stats.cancelled. Set while the estimates of a round
+// (or of cluster links) are under way, the pass throws Interrupted within a second: the links
+// are then incomplete and the solver's state is not to be used.
+// Progress: one stage per round of estimates ("linking, round 3: 5120 pairs"; "refining pass 2,
+// ..." for later passes), and one per batch of cluster links whose visibility is drawn.
 #pragma once
 
+#include "core/log.h"
 #include "radiosity/solver.h"
 
 #include <tbb/enumerable_thread_specific.h>
@@ -72,11 +81,14 @@ class RefinementPass {
   // Decides `links` in order, as if one by one: kept links stay in `links`, in their order,
   // split ones put their children's candidates into `out`. `origin` (if given): per link, its
   // index among the candidates of the round that estimated it. `keepAll`: no decisions (a
-  // cancelled pass keeps every estimate)
+  // cancelled pass keeps every estimate; so does a pass cancelled while deciding, which sets
+  // stats.cancelled)
   void resolve(std::vector<Link> &links, const std::vector<uint32_t> *origin, bool keepAll,
                std::vector<Candidate> &out);
-  // Plans the subdivisions that `actions` ask for, in parallel (planOf_, plans_)
-  void planSplits(const std::vector<Link> &links, const std::vector<Action> &actions);
+  // Plans the subdivisions that `actions` ask for, in parallel (planOf_, plans_); stops early
+  // once `poll` says stop
+  void planSplits(const std::vector<Link> &links, const std::vector<Action> &actions,
+                  CancelPoll &poll);
   // Splits the end of `l` that `a` names (false if it cannot be split) and adds the children's
   // pairs to `out`
   bool split(const Link &l, uint32_t parent, Action a, RefineReason why,
@@ -95,6 +107,8 @@ class RefinementPass {
   EnclosureWeights &enclosure_;
   const bool initial_;
   const double threshold_;  // of one link, W (Solver::linkThreshold())
+  const std::string label_;  // "linking" or "refining pass k"
+  Progress progress_;
   // The pass's new links, round by round (state.links keeps its own in place)
   std::vector<std::vector<Link>> added_;
   std::vector<Candidate> work_;  // the candidates of the round being estimated

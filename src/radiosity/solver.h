@@ -81,7 +81,10 @@ struct SolverOptions {
   bool clusters = true;
   int maxRefinePasses = 6;
   int maxIterations = 100000;
-  // Set to true from another thread (or a signal handler) to stop at the next iteration.
+  // Set to true from another thread (or a signal handler) to stop within a second: iterations
+  // stop at the next one (stats.cancelled, every array consistent with the links); a refinement
+  // pass keeps the links estimated so far when it is set between two rounds of estimates, and
+  // throws Interrupted when it is set during one (refine.h).
   std::atomic<bool> *cancel = nullptr;
 };
 
@@ -183,7 +186,9 @@ class Solver {
   Solver(const Solver &) = delete;
   Solver &operator=(const Solver &) = delete;
 
-  // Links, refines and iterates with the Jacobi gather, or with `method`.
+  // Links, refines and iterates with the Jacobi gather, or with `method`. Throws Interrupted
+  // when cancelled in the middle of linking (SolverOptions::cancel): the solver is then only to
+  // be destroyed.
   void solve();
   void solve(IterationMethod &method);
 
