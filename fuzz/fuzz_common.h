@@ -1,5 +1,6 @@
-// Shared by the libFuzzer targets: a private temp directory holding a fixed OBJ/MTL pair, and
-// loadScene on the fuzzed bytes written to a file there. Only hrad::Error may escape loadScene;
+// Shared by the scene readers' libFuzzer targets: a private temp directory holding a fixed
+// OBJ/MTL pair and an OBJ naming fuzz.mtl, and loadScene on the fuzzed bytes written to a file
+// there. Only hrad::Error may escape loadScene;
 // anything else (another exception, a crash, a sanitizer report) is a finding.
 #pragma once
 
@@ -25,6 +26,11 @@ struct FixtureDir {
                                       "newmtl light\nKd 0.5\nKe 10 10 10\n";
     std::ofstream(path + "/a.obj") << "mtllib a.mtl\nusemtl light\nv 0 0 0\nv 1 0 0\nv 1 1 0\n"
                                       "v 0 1 0.5\nf 1 2 3 4\nusemtl white\nf -1 -2 -3\n";
+    // The OBJ whose MTL is fuzzed (fuzz_mtl): the materials of the bundled scenes' MTL files
+    std::ofstream(path + "/m.obj")
+        << "mtllib fuzz.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\n"
+           "usemtl light\nf 1 2 3 4\nusemtl white\nf 1 5 6 2\nusemtl red\nf 4 3 6 5\n"
+           "usemtl green\nf 1 4 5\nusemtl emitter\nf 2 3 6\nusemtl floor\nf 1 3 5\n";
   }
   ~FixtureDir() {
     std::error_code ec;
@@ -37,14 +43,17 @@ inline const std::string &fixtureDir() {
   return dir.path;
 }
 
-inline void loadBytes(const uint8_t *data, size_t size, const char *name) {
+// The fuzzed bytes as file `name` of the fixture, then the scene `scene` (by default that file)
+// loaded
+inline void loadBytes(const uint8_t *data, size_t size, const char *name,
+                      const char *scene = nullptr) {
   const std::string path = fixtureDir() + "/" + name;
   {
     std::ofstream out(path, std::ios::binary | std::ios::trunc);
     out.write(reinterpret_cast<const char *>(data), static_cast<std::streamsize>(size));
   }
   try {
-    hrad::Scene scene = hrad::loadScene(path);
+    hrad::Scene scene = hrad::loadScene(scene ? fixtureDir() + "/" + scene : path);
     (void)scene.totalArea();
     (void)scene.emittedPower();
   } catch (const hrad::Error &) {

@@ -33,12 +33,15 @@ if [ "$ci" = 1 ]; then
     CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRAD_FUZZ=ON \
           -DHRAD_TESTS=OFF -DHRAD_BENCH=OFF
     cmake --build build-fuzz -j "$jobs" --target hrad_fuzz_targets
+    # Seeds: stored ones (fuzz/corpus/T) and those the build made from the bundled scenes
+    # (build-fuzz/seeds/T); fuzz_solution starts from the solutions it makes itself
     for t in build-fuzz/fuzz_*; do
       [ -x "$t" ] || continue
-      corpus="fuzz/corpus/$(basename "$t")"
-      mkdir -p "build-fuzz/corpus-$(basename "$t")"
-      "$t" -max_total_time=30 -rss_limit_mb=2048 "build-fuzz/corpus-$(basename "$t")" \
-           $( [ -d "$corpus" ] && echo "$corpus" )
+      name=$(basename "$t")
+      mkdir -p "build-fuzz/corpus-$name"
+      seeds=()
+      for d in "fuzz/corpus/$name" "build-fuzz/seeds/$name"; do [ -d "$d" ] && seeds+=("$d"); done
+      "$t" -max_total_time=30 -rss_limit_mb=2048 -timeout=10 "build-fuzz/corpus-$name" "${seeds[@]}"
     done
   fi
 fi

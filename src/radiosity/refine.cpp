@@ -263,7 +263,8 @@ void RefinementPass::linkAndEstimate(std::vector<ClusterLinks::NodePair> refined
     clusters_.link(refined, power, threshold_, fresh, roots, &poll, &progress_);
     refined.clear();
     // Links without visibility cannot be kept
-    progress_.restart(label_ + ": " + std::to_string(fresh.size()) + " cluster links", fresh.size());
+    progress_.restart(label_ + ": " + std::to_string(fresh.size()) + " cluster links",
+                      fresh.size());
     state_.stats.clusterVisibilityDraws +=
         clusters_.estimateVisibility(fresh, radiosity, visibility_, &poll, &progress_);
     poll.throwIfStopped();

@@ -106,7 +106,7 @@ class RefinementPass {
   ClusterLinks &clusters_;
   EnclosureWeights &enclosure_;
   const bool initial_;
-  const double threshold_;  // of one link, W (Solver::linkThreshold())
+  const double threshold_;   // of one link, W (Solver::linkThreshold())
   const std::string label_;  // "linking" or "refining pass k"
   Progress progress_;
   // The pass's new links, round by round (state.links keeps its own in place)

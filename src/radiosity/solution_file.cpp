@@ -199,13 +199,7 @@ size_t recordBytes(Visit &&visit) {
   return c.bytes;
 }
 
-// What a file holds besides the solver state: the scene it was solved on, and the options
-struct SolutionHeader {
-  std::string scenePath;
-  uint64_t sceneHash = 0;
-  uint32_t patchCount = 0, materialCount = 0;
-  uint32_t clusterNodes = 0;  // the size of the tree the cluster links index (rebuilt on load)
-};
+using SolutionHeader = SolutionFile::Header;
 
 // The field lists, one per section, each serving Writer, Reader and Counter alike. O is
 // SolverOptions, S SolverState and so on, const when writing.
@@ -295,15 +289,35 @@ void regionSection(Ar &ar, V &regions) {
               [&](auto &r) { regionFields(ar, r); });
 }
 
-}  // namespace
+// The sections of a file, each framed with its size and checksum, after the file's header
+std::string encodeFields(const SolutionHeader &header, const SolverOptions &o,
+                         const std::vector<Element> &elements,
+                         const std::vector<mesh::Region> &regions, const SolverState &s,
+                         uint32_t version) {
+  HRAD_CHECK(version >= SolutionFile::kOldestVersion && version <= SolutionFile::kVersion);
+  if (version < 3 && !s.clusterLinks.empty())
+    throw Error("solution file format version " + std::to_string(version) +
+                " cannot hold cluster links");
+  std::vector<Writer> sec(kSectionCount, Writer(version));
+  metaFields(sec[0], header, o, s);
+  elementSection(sec[1], elements);
+  regionSection(sec[2], regions);
+  linkSection(sec[3], header, o, s);
+  radiosityFields(sec[4], s);
 
-struct SolutionFile::Contents {
-  SolutionHeader header;
-  SolverOptions options;
-  std::vector<Element> elements;
-  std::vector<mesh::Region> regions;
-  SolverState state;
-};
+  Writer out;
+  out.bytes(std::string(kMagic, 8));
+  out(version, uint32_t(0), kSectionCount, uint32_t(0));
+  for (uint32_t k = 0; k < kSectionCount; ++k) {
+    const std::string &payload = sec[k].data();
+    out.bytes(std::string(kSections[k], 4));
+    out(uint32_t(0), uint64_t(payload.size()), fnv1a(payload.data(), payload.size()));
+    out.bytes(payload);
+  }
+  return std::move(out.data());
+}
+
+}  // namespace
 
 uint64_t scenePatchHash(const Scene &scene) {
   Writer w;
@@ -318,14 +332,8 @@ uint64_t scenePatchHash(const Scene &scene) {
 }
 
 std::string SolutionFile::encode(const Solver &solver, uint32_t version) {
-  HRAD_CHECK(version >= kOldestVersion && version <= kVersion);
   const Hierarchy &h = solver.hierarchy();
   const Scene &scene = solver.scene();
-  const SolverState &s = solver.state();
-  const SolverOptions &o = solver.options();
-  if (version < 3 && !s.clusterLinks.empty())
-    throw Error("solution file format version " + std::to_string(version) +
-                " cannot hold cluster links");
   SolutionHeader header;
   header.scenePath = scene.path.empty()
                          ? std::string()
@@ -334,24 +342,16 @@ std::string SolutionFile::encode(const Solver &solver, uint32_t version) {
   header.patchCount = uint32_t(scene.patches.size());
   header.materialCount = uint32_t(scene.materials.size());
   header.clusterNodes = uint32_t(solver.clusters().size());
-  std::vector<Writer> sec(kSectionCount, Writer(version));
-  metaFields(sec[0], header, o, s);
-  elementSection(sec[1], h.elements());
-  regionSection(sec[2], h.regions());
-  linkSection(sec[3], header, o, s);
-  radiosityFields(sec[4], s);
+  return encodeFields(header, solver.options(), h.elements(), h.regions(), solver.state(), version);
+}
 
-  // Header, then each section framed with its size and checksum
-  Writer out;
-  out.bytes(std::string(kMagic, 8));
-  out(version, uint32_t(0), kSectionCount, uint32_t(0));
-  for (uint32_t k = 0; k < kSectionCount; ++k) {
-    const std::string &payload = sec[k].data();
-    out.bytes(std::string(kSections[k], 4));
-    out(uint32_t(0), uint64_t(payload.size()), fnv1a(payload.data(), payload.size()));
-    out.bytes(payload);
-  }
-  return std::move(out.data());
+std::string SolutionFile::encode(const Contents &c, uint32_t version) {
+  const SolverState &s = c.state;
+  const size_t n = s.B.size();
+  HRAD_CHECK(s.H.size() == n && s.Hleaf.size() == n && s.FleafSum.size() == n &&
+             s.spread.size() == n && s.enclosed.size() == n &&
+             s.emission.size() == s.reflectance.size());
+  return encodeFields(c.header, c.options, c.elements, c.regions, s, version);
 }
 namespace {
 bool finite(const Vec2 &v) {

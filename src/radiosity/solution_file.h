@@ -64,10 +64,28 @@ class SolutionFile {
   static constexpr uint32_t kVersion = 5;
   // 2: the links' transfer slopes (version 1 is refused)
   static constexpr uint32_t kOldestVersion = 2;
+  // What a file holds besides the solver state: the scene it was solved on
+  struct Header {
+    std::string scenePath;
+    uint64_t sceneHash = 0;
+    uint32_t patchCount = 0, materialCount = 0;
+    uint32_t clusterNodes = 0;  // the size of the tree the cluster links index (rebuilt on load)
+  };
+  // A file's fields as decoded (and checked) or as a tool edits them
+  struct Contents {
+    Header header;
+    SolverOptions options;
+    std::vector<Element> elements;
+    std::vector<mesh::Region> regions;
+    SolverState state;
+  };
   // The solver's file in format `version` (kOldestVersion .. kVersion)
   static std::string encode(const Solver &solver, uint32_t version = kVersion);
+  // `c` as a file with valid checksums, whatever its fields hold (for tools and tests that edit
+  // files: decode() then checks them). The per-element arrays of c.state must all have the size
+  // of B, emission that of reflectance.
+  static std::string encode(const Contents &c, uint32_t version = kVersion);
   // Checks the whole file; throws hrad::Error naming `path` on any problem.
-  struct Contents;
   static std::unique_ptr<Contents> decode(const std::string &bytes, const std::string &path);
   static std::string scenePath(const Contents &c);
   static std::unique_ptr<Solver> restore(Contents &&c, const Scene &scene,
