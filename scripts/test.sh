@@ -30,8 +30,9 @@ if [ "$ci" = 1 ]; then
 
   if command -v clang++ >/dev/null 2>&1 && [ -f fuzz/CMakeLists.txt ]; then
     echo "== fuzz targets (short run)"
+    # -O1 with line tables, as the sanitizer build: the solution target instruments the CGAL code
     CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHRAD_FUZZ=ON \
-          -DHRAD_TESTS=OFF -DHRAD_BENCH=OFF
+          -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DHRAD_TESTS=OFF -DHRAD_BENCH=OFF
     cmake --build build-fuzz -j "$jobs" --target hrad_fuzz_targets
     # Seeds: stored ones (fuzz/corpus/T) and those the build made from the bundled scenes
     # (build-fuzz/seeds/T); fuzz_solution starts from the solutions it makes itself
