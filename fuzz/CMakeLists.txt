@@ -13,7 +13,9 @@ if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "HRAD_FUZZ=ON needs clang: configure with CXX=clang++")
 endif()
 
-set(HRAD_FUZZ_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined
+# No vptr checks: CGAL's arrangement iterators (clipping, in the solution target) downcast list
+# nodes to the faces that derive from them, which clang's check reports at every use
+set(HRAD_FUZZ_FLAGS -fsanitize=address,undefined -fno-sanitize=vptr -fno-sanitize-recover=undefined
                     -fno-omit-frame-pointer -g)
 foreach(lib hrad_core hrad_light hrad_mesh hrad_scene hrad_hierarchy hrad_visibility
             hrad_radiosity hrad_image hrad_render)

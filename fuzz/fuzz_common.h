@@ -43,17 +43,17 @@ inline const std::string &fixtureDir() {
   return dir.path;
 }
 
-// The fuzzed bytes as file `name` of the fixture, then the scene `scene` (by default that file)
-// loaded
+// The fuzzed bytes as file `name` of the fixture, then the scene file `sceneFile` of the fixture
+// (by default that file) loaded
 inline void loadBytes(const uint8_t *data, size_t size, const char *name,
-                      const char *scene = nullptr) {
+                      const char *sceneFile = nullptr) {
   const std::string path = fixtureDir() + "/" + name;
   {
     std::ofstream out(path, std::ios::binary | std::ios::trunc);
     out.write(reinterpret_cast<const char *>(data), static_cast<std::streamsize>(size));
   }
   try {
-    hrad::Scene scene = hrad::loadScene(scene ? fixtureDir() + "/" + scene : path);
+    hrad::Scene scene = hrad::loadScene(sceneFile ? fixtureDir() + "/" + sceneFile : path);
     (void)scene.totalArea();
     (void)scene.emittedPower();
   } catch (const hrad::Error &) {

@@ -123,8 +123,22 @@ Fixture &fixture() {
 // Values an edit writes: special ones, the old value nudged, or raw bits
 double editDouble(FuzzedDataProvider &in, double old) {
   constexpr double inf = std::numeric_limits<double>::infinity();
-  static const double special[] = {0.0, -0.0, 1.0, -1.0,   0.5,     2.0,   1e-300, 1e300,
-                                   inf, -inf, NAN, 5e-324, 1.8e308, 1e-12, 1e-6,   4.0};
+  static const double special[] = {0.0,
+                                   -0.0,
+                                   1.0,
+                                   -1.0,
+                                   0.5,
+                                   2.0,
+                                   1e-300,
+                                   1e300,
+                                   inf,
+                                   -inf,
+                                   NAN,
+                                   5e-324,
+                                   1.7976931348623157e308,
+                                   1e-12,
+                                   1e-6,
+                                   4.0};
   switch (in.ConsumeIntegralInRange(0, 3)) {
     case 0:
       return special[in.ConsumeIntegralInRange<size_t>(0, std::size(special) - 1)];

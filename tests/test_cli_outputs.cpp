@@ -534,6 +534,37 @@ TEST_CASE("Ctrl-C stops a gather render and a gather bake within a second, writi
   }
 }
 
+TEST_CASE("Ctrl-C during a solve's linking stops it within a second, writing nothing") {
+  // A closed room of 24 x 24 quads per face: seconds of linking (cluster links)
+  const std::string dir = tmp("cli-link");
+  fs::create_directories(dir);
+  hrad::test::ObjBuilder b;
+  b.material("white", glm::dvec3(0.7));
+  b.material("light", glm::dvec3(0.0), glm::dvec3(10.0));
+  b.rect("light", glm::dvec3(0.4, 0.95, 0.4), glm::dvec3(0.2, 0, 0), glm::dvec3(0, 0, 0.2));
+  hrad::test::addClosedBox(b, "white", 1.0, 24);
+  const std::string obj = b.write("cli_link_room");
+  const std::string log = dir + "/solve.log", stats = dir + "/stats.json",
+                    saved = dir + "/sol.hrad";
+  pid_t pid = spawnHrad({"solve", obj, "--stats", stats, "--save", saved}, log);
+  // Loading takes a small fraction of a second; linking then goes on for seconds
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  auto sent = std::chrono::steady_clock::now();
+  kill(pid, SIGINT);
+  int status = waitFor(pid, 10.0);
+  double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+  REQUIRE(status != -1);
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 130);
+  CHECK(seconds < 2.0);
+  const std::string text = readAll(log);
+  CHECK_MESSAGE(text.find("nothing written") != std::string::npos, text);
+  CHECK_MESSAGE(text.find("solved:") == std::string::npos, text);
+  CHECK_FALSE(fs::exists(stats));
+  CHECK_FALSE(fs::exists(saved));
+  CHECK(temporaries(dir) == 0);
+}
+
 TEST_CASE("SIGTERM ends a run at once and leaves no temporary file") {
   const std::string obj = scene("cli-term");
   const std::string dir = tmp("cli-term");
