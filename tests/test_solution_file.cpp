@@ -242,6 +242,12 @@ TEST_CASE("solution file: edits with valid checksums are refused by structure an
     put<uint32_t>(b, elem + 83 * child + 68, parent == 0 ? 1u : 0u);   // its parent
     CHECK(refusedWith(b, "inconsistent solution file"));
   }
+  {  // a child's cell reaching far outside its parent's (point location then found no child)
+    std::string b = good;
+    const uint32_t child = get<uint32_t>(b, elem + 83 * parent + 72);
+    put<double>(b, elem + 83 * child + 16, 1e300);  // cell.hi.x
+    CHECK(refusedWith(b, "not inside its parent's cell"));
+  }
   {  // a NaN area
     std::string b = good;
     put<double>(b, elem + 83 * parent + 56, std::nan(""));

@@ -520,6 +520,11 @@ void checkStructure(const SolutionFile::Contents &c, const std::string &path) {
       if (p.childCount == 0 || id < p.firstChild || id >= p.firstChild + p.childCount ||
           e.depth != p.depth + 1)
         bad(which + " is not among its parent's children");
+      // Within the parent's, so every cell lies in its patch's (a root's cell is checked
+      // against the scene): point location descends through them
+      if (!(e.cell.lo.x >= p.cell.lo.x && e.cell.lo.y >= p.cell.lo.y &&
+            e.cell.hi.x <= p.cell.hi.x && e.cell.hi.y <= p.cell.hi.y))
+        bad(which + "'s cell is not inside its parent's cell");
     }
     if (e.childCount > 0) {
       if (e.firstChild <= id || e.firstChild >= n || size_t(e.firstChild) + e.childCount > n)
