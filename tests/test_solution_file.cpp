@@ -120,14 +120,28 @@ TEST_CASE("solution file: corrupt, truncated, foreign and newer files are refuse
   }
 }
 
+namespace {
+// Jacobi iterations cancelled as they start, after the initial linking
+struct CancelledIteration : JacobiIteration {
+  std::atomic<bool> *cancel;
+  explicit CancelledIteration(std::atomic<bool> *c) : cancel(c) {}
+  void start(Solver &solver) override {
+    cancel->store(true);
+    JacobiIteration::start(solver);
+  }
+};
+}  // namespace
+
 TEST_CASE("an interrupted gather solve saved after makeConsistent reloads consistently") {
   Scene scene = loadScene(roomScene());
-  std::atomic<bool> cancel{true};
+  std::atomic<bool> cancel{false};
   SolverOptions o = testOptions();
   o.cancel = &cancel;
   Solver s(scene, o);
-  s.solve();
+  CancelledIteration method(&cancel);
+  s.solve(method);
   CHECK(s.stats().cancelled);
+  CHECK(s.stats().iterations == 0);
   makeConsistent(s);
   const std::string path = tempPath("toolbox_interrupted.hrad");
   saveSolution(s, path);
@@ -227,6 +241,12 @@ TEST_CASE("solution file: edits with valid checksums are refused by structure an
     const uint32_t child = get<uint32_t>(b, elem + 83 * parent + 72);  // firstChild
     put<uint32_t>(b, elem + 83 * child + 68, parent == 0 ? 1u : 0u);   // its parent
     CHECK(refusedWith(b, "inconsistent solution file"));
+  }
+  {  // a child's cell reaching far outside its parent's (point location then found no child)
+    std::string b = good;
+    const uint32_t child = get<uint32_t>(b, elem + 83 * parent + 72);
+    put<double>(b, elem + 83 * child + 16, 1e300);  // cell.hi.x
+    CHECK(refusedWith(b, "not inside its parent's cell"));
   }
   {  // a NaN area
     std::string b = good;
