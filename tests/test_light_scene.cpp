@@ -1,6 +1,6 @@
 // The JSON scene syntax of light sources (docs/scene-format.md, docs/lighting.md): "site",
 // "sky", "sun", "luminaires" and material "transmittance" are read, validated and stored; a
-// scene lit only by them is refused until the solver handles them.
+// scene lit only by them solves (tests/test_direct.cpp checks the light it gets).
 #include <doctest/doctest.h>
 
 #include "test_util.h"
@@ -136,8 +136,7 @@ TEST_CASE("scene lights: site, sun by date, clear sky, file / point / spot lumin
     if (m.name == "glass") glass = &m;
   REQUIRE(glass);
   CHECK(glass->transmittance == RGB(0.8, 0.85, 0.9));
-  CHECK(hasDiagnostic(s, "transmittance-not-solved"));
-  CHECK(hasDiagnostic(s, "lights-not-solved"));
+  CHECK(!hasDiagnostic(s, "lights-not-solved"));
 }
 
 TEST_CASE("scene lights: sun by direction, overcast and uniform skies, a z-up site") {
@@ -174,30 +173,26 @@ TEST_CASE("scene lights: sun by direction, overcast and uniform skies, a z-up si
   CHECK(e.nonPolygonLights() == "sky (environment map)");
 }
 
-TEST_CASE("scene lights: no emitting polygon is an error saying the lights are not yet solved") {
+TEST_CASE("scene lights: a scene lit only by them solves; without any light it is refused") {
   TempDir t;
   writeRoom(t, false);
   const std::string path = t.write("scene.json", scene(R"(,
     "sky": {"type": "overcast", "zenith_luminance": 4000},
     "luminaires": [{"type": "point", "position": [1, 1, -1], "intensity": 100}])"));
-  const std::string what = loadError(path);
-  CHECK(what == path +
-                    ": this scene's light sources (sky (overcast), 1 luminaire) are parsed but "
-                    "not yet solved: hrad solves emitting polygons only, and no face emits, so "
-                    "the result would be black (give a material an \"emission\" to solve the "
-                    "scene)");
-  // the same through the command line: a non-zero exit and the message, no output written
-  const std::string cmd = std::string(HRAD_BINARY_DIR) + "/hrad solve " + path + " --quiet 2>&1";
-  FILE *p = popen(cmd.c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  const int status = pclose(p);
-  CHECK(WIFEXITED(status));
-  CHECK(WEXITSTATUS(status) != 0);
-  CHECK(out.find("are parsed but not yet solved") != std::string::npos);
+  CHECK(loadError(path).empty());
+  // through the command line: it solves and writes its elements
+  const std::string csv = t.path("elements.csv");
+  const std::string cmd =
+      std::string(HRAD_BINARY_DIR) + "/hrad solve " + path + " --quiet --export-elements " + csv;
+  CHECK(std::system(cmd.c_str()) == 0);
+  CHECK(fs::file_size(csv) > 0);
+  // no emitting face and no other light: black, refused
+  const std::string dark = t.write("dark.json", scene(""));
+  const std::string what = loadError(dark);
+  CHECK(what == dark +
+                    ": no emitter: no face uses a material with emission (MTL 'Ke' or JSON "
+                    "\"emission\" > 0), and the scene has no sky, sun or luminaire, so it would "
+                    "be black");
 }
 
 TEST_CASE("scene lights error: unknown keys, wrong types, bad values") {

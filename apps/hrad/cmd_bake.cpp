@@ -47,7 +47,7 @@ void runBake(const BakeCommand &c, int &exitCode) {
     throw Error(FileLoc{c.view}, "--view writes .png or .exr, got '" + viewExt + "'");
 
   SolveEnvironment env(c.solve);
-  Scene scene = loadScene(c.scene, LoadOptions{env.cancel()});
+  Scene scene = loadLitScene(c.scene, LoadOptions{env.cancel()});
   guardOutputs(scene, {{"--view", c.view}});
   checkLightMapDirectory(c.output);
   if (!c.view.empty()) {

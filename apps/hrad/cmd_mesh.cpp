@@ -60,7 +60,7 @@ void runMesh(const MeshCommand &c, int &exitCode) {
     throw Error(FileLoc{c.image}, "--image writes PNG: expected a .png path");
 
   SolveEnvironment env(c.solve);
-  Scene scene = loadScene(c.scene, LoadOptions{env.cancel()});
+  Scene scene = loadLitScene(c.scene, LoadOptions{env.cancel()});
   std::vector<NamedOutput> outputs{{"--links-export", c.linksExport}, {"--image", c.image}};
   for (const std::string &e : c.exports) outputs.push_back({"--export", e});
   guardOutputs(scene, outputs);

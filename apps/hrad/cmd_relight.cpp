@@ -42,6 +42,10 @@ void addSolverChoiceOptions(CLI::App *cmd, SolverChoice &c) {
 void runSolverChoice(Solver &solver, const SolverChoice &c, const std::string &elementsCsv) {
   if (c.snapshotEvery > 0 && (c.kind != "shoot" || elementsCsv.empty()))
     throw Error("--snapshot-every needs --solver shoot and --export-elements");
+  // Before solving: these solve emitting polygons only
+  if (c.kind == "shoot") solver.requirePatchLightsOnly("shooting (--solver shoot)");
+  if (c.kind == "exact") solver.requirePatchLightsOnly("the exact solve (--solver exact)");
+  if (!c.savePath.empty()) solver.requirePatchLightsOnly("a saved solution (--save)");
   if (c.kind == "shoot") {
     ShootOptions so;
     so.tolerance = c.shootTolerance;

@@ -109,7 +109,7 @@ void runRender(const RenderCommand &c, int &exitCode) {
   if (savedSolution)
     loaded = loadSolution(c.scene, "", env.cancel());
   else
-    loaded.scene = std::make_unique<Scene>(loadScene(c.scene));
+    loaded.scene = std::make_unique<Scene>(loadLitScene(c.scene));
   Scene &scene = *loaded.scene;
   double secondsLoad = loadTimer.seconds();
   std::vector<NamedOutput> outputs{{"--stats", c.statsJson}};

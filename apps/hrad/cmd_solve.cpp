@@ -96,7 +96,7 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
   solve->callback([solveCmd, &exitCode]() {
     SolveEnvironment env(solveCmd->solve);
     Timer loadTimer;
-    Scene scene = loadScene(solveCmd->scene, LoadOptions{env.cancel()});
+    Scene scene = loadLitScene(solveCmd->scene, LoadOptions{env.cancel()});
     double loadSeconds = loadTimer.seconds();
     guardOutputs(scene, {{"--export-elements", solveCmd->elementsCsv},
                          {"--stats", solveCmd->statsJson},
@@ -128,7 +128,7 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
   probe->callback([probeCmd, &exitCode]() {
     SolveEnvironment env(probeCmd->solve);
     std::vector<ProbePoint> points = readProbePoints(probeCmd->points);
-    Scene scene = loadScene(probeCmd->scene, LoadOptions{env.cancel()});
+    Scene scene = loadLitScene(probeCmd->scene, LoadOptions{env.cancel()});
     guardOutputs(scene, {{"--output", probeCmd->output}}, {probeCmd->points});
     noteLoaderWarnings(scene);
     std::unique_ptr<Solver> solved = solveScene(probeCmd->solve, scene, env);

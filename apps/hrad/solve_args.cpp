@@ -4,6 +4,7 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "core/stats.h"
+#include "image/exr.h"
 
 #include <tbb/global_control.h>
 
@@ -193,6 +194,24 @@ SolveEnvironment::~SolveEnvironment() = default;
 
 std::atomic<bool> *SolveEnvironment::cancel() {
   return cancelFlag();
+}
+
+Scene loadLitScene(const std::string &path, const LoadOptions &options) {
+  Scene scene = loadScene(path, options);
+  if (!scene.environmentMap) return scene;
+  const EnvironmentMapSettings &env = *scene.environmentMap;
+  Image map = readEXR(env.file);
+  try {
+    auto sky = std::make_shared<light::EnvironmentSky>(map.width, map.height, std::move(map.rgb),
+                                                       env.rotationDeg);
+    if (env.zenithLuminance) sky->setZenithLuminance(*env.zenithLuminance);
+    if (env.horizontalIlluminance) sky->setHorizontalIlluminance(*env.horizontalIlluminance);
+    scene.daylight.sky = std::move(sky);
+  } catch (const Error &e) {
+    throw Error(env.loc, "environment map " + env.file + ": " + e.message());
+  }
+  scene.inputFiles.push_back(env.file);
+  return scene;
 }
 
 void printSolveSummary(const Solver &s) {

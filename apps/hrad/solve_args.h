@@ -21,6 +21,10 @@ struct SolveArgs {
 
 void addSolveOptions(CLI::App *cmd, SolveArgs &args);
 
+// loadScene, then the pixels of an environment-map sky (Scene::environmentMap, read here:
+// OpenEXR is not for the scene layer) into Scene::daylight.sky.
+Scene loadLitScene(const std::string &path, const LoadOptions &options = {});
+
 // "%g" of v, for help texts that show the code's defaults.
 std::string numberText(double v);
 

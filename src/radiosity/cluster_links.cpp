@@ -48,9 +48,10 @@ void ClusterLinks::index(std::vector<ClusterLink> &links) {
 }
 
 std::vector<double> ClusterLinks::patchRadiosity(const SolverState &state, bool initial) const {
-  // Luminance of each patch's radiosity. Before the first gather only emission is known: each
-  // patch is given E + rho * (emitted power / area) / (1 - mean rho), the radiosity of a closed
-  // room of that mean reflectance lit uniformly.
+  // Luminance of each patch's radiosity. Before the first gather only emission and the direct
+  // light of luminaires, sun and sky are known (B = E + rho H_direct): each patch is given
+  // B + rho * (emitted power / area) / (1 - mean rho), the radiosity of a closed room of that
+  // mean reflectance lit uniformly.
   const auto &patches = scene_->patches;
   std::vector<double> B(patches.size());
   if (!initial) {
@@ -65,7 +66,7 @@ std::vector<double> ClusterLinks::patchRadiosity(const SolverState &state, bool 
   rhoMean = area > 0.0 ? std::min(rhoMean / area, 0.999) : 0.0;
   const double ambient = area > 0.0 ? state.emittedLuminance / area / (1.0 - rhoMean) : 0.0;
   for (uint32_t p = 0; p < patches.size(); ++p)
-    B[p] = std::max(0.0, luminance(state.emission[p]) + luminance(state.reflectance[p]) * ambient);
+    B[p] = std::max(0.0, luminance(state.B[p]) + luminance(state.reflectance[p]) * ambient);
   return B;
 }
 

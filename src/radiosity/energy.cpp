@@ -22,7 +22,10 @@ void Solver::normalizationWeights() {
     const Element &e = hierarchy_[id];
     if (e.isLeaf() && state_.enclosed[id] == 1) {
       area[id] = e.area;
-      H[id] = e.area * std::max(0.0, luminance(state_.Hleaf[id]));
+      // What the leaf gathers (the direct light is not normalised)
+      const RGB gathered =
+          direct_->empty() ? state_.Hleaf[id] : state_.Hleaf[id] - state_.Hdirect[id];
+      H[id] = e.area * std::max(0.0, luminance(gathered));
     }
     enclosure_.share[id] = float(std::min(1.0, area[id] / e.area));
     enclosure_.H[id] = area[id] > 0.0 ? float(H[id] / area[id]) : 0.0f;
@@ -113,11 +116,28 @@ void Solver::computeEnergy() {
     if (!el.isLeaf()) continue;
     RGB E = state_.emission[el.patch], rho = state_.reflectance[el.patch];
     e.emitted += el.area * E;
+    if (!direct_->empty()) e.emitted += el.area * state_.HdirectDaylight[id];
+    const RGB tau = glm::clamp(scene_->materialOf(scene_->patches[el.patch]).transmittance,
+                               RGB(0.0), RGB(1.0) - rho);
+    if (maxComponent(tau) > 0.0) {
+      // Thin glass passes tau of what it receives. Its direct light goes on to the surfaces
+      // behind it, whose direct light has it already (the daylight is counted as emitted once);
+      // the light it gathers from the surfaces leaves the model (links see glass as opaque)
+      e.emitted -= el.area * tau * state_.HdirectDaylight[id];
+      e.escaped += el.area * tau * (state_.Hleaf[id] - state_.Hdirect[id]);
+      rho += tau;
+    }
     e.absorbed += el.area * (RGB(1.0) - rho) * state_.Hleaf[id];
     // Nothing escapes from an enclosed leaf (its whole hemisphere is covered by front faces)
     if (state_.enclosed[id] != 1) e.escaped += el.area * state_.B[id] * (1.0 - carried[id]);
   }
   e.escaped = glm::max(e.escaped, RGB(0.0));
+  if (!direct_->scene().luminaires.empty()) {
+    // The luminaires' power, and their light that meets no front face
+    if (!luminaireEscaped_) luminaireEscaped_ = direct_->luminaireEscaped();
+    e.emitted += direct_->luminairePower();
+    e.escaped += *luminaireEscaped_;
+  }
   state_.energy = e;
 }
 

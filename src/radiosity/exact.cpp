@@ -245,6 +245,7 @@ double residual(const LeafSystem &sys, const Eigen::MatrixXd &X) {
 }  // namespace
 
 ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
+  s.requirePatchLightsOnly("the exact solve (--solver exact)");
   Timer timer;
   ExactStats st = estimate(s, o);
   auto need = [&]() {

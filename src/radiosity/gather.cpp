@@ -53,6 +53,7 @@ RGB Solver::pushPullElement(uint32_t id, const PushedLight &down,
       Htot /= Ftot;
       Ftot = 1.0;
     }
+    if (!direct_->empty()) Htot += state_.Hdirect[id];  // (not normalised: it is not gathered)
     state_.Hleaf[id] = Htot;
     state_.FleafSum[id] = Ftot;
     state_.B[id] = state_.emission[e.patch] + state_.reflectance[e.patch] * Htot;

@@ -87,6 +87,7 @@ RGB probeDirect(const Solver &solver, const Vec3 &x, const Vec3 &n, const ProbeO
     if (!(maxComponent(E) > 0.0)) continue;
     sum += E * visibleKernel(solver, p, x, n, o.directSamples, seed, s);
   }
+  if (!solver.directLight().empty()) sum += solver.directLight().at(x, n, o.direct, seed).total();
   return sum;
 }
 

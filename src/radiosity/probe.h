@@ -1,6 +1,7 @@
 // Irradiance at arbitrary points from a solved hierarchy ("hrad probe", validation, final gather).
 //
 // H(x, n) = sum over emitting patches of E * F(x -> patch) * V   (direct, many rays per patch)
+//         + the direct light of luminaires, sun and sky (direct.h)
 //         + sum over leaves of (B - E) * F(x -> leaf) * V        (indirect, a few rays per leaf)
 // with F the closed-form point-to-polygon kernel and V the visible fraction of stratified points
 // on the patch or leaf (seeded by the element and the point, so repeated calls agree).
@@ -13,6 +14,8 @@ namespace hrad {
 struct ProbeOptions {
   int directSamples = 256;  // shadow rays per emitting patch. Higher: smoother penumbrae.
   int indirectSamples = 4;  // rays per leaf for reflected light.
+  // Rays to the sky and to the sun's disc (luminaires, point sources, take one each).
+  DirectSampling direct{4096, 64};
 };
 
 // Irradiance (W/m^2) on a small sensor at x facing unit normal n.

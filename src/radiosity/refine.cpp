@@ -74,6 +74,7 @@ Link makeLink(const C &c, const LinkEstimate &e) {
 void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enclosure) {
   size_t old = s.B.size(), n = h.size();
   s.B.resize(n), s.H.resize(n, RGB(0.0)), s.Hleaf.resize(n, RGB(0.0));
+  s.Hdirect.resize(n, RGB(0.0)), s.HdirectDaylight.resize(n, RGB(0.0)), s.directDone.resize(n, 0);
   s.FleafSum.resize(n, 0.0), s.spread.resize(n, 0.0);
   s.enclosed.resize(n, 0);
   enclosure.raysClosed.resize(n, -1);
@@ -84,6 +85,7 @@ void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enc
     if (parent == kInvalidId) continue;
     s.B[id] = s.B[parent];
     s.Hleaf[id] = s.Hleaf[parent];
+    s.Hdirect[id] = s.Hdirect[parent], s.HdirectDaylight[id] = s.HdirectDaylight[parent];
     enclosure.share[id] = enclosure.share[parent], enclosure.H[id] = enclosure.H[parent];
   }
 }

@@ -257,6 +257,7 @@ void ShootingSolver::finish(Solver &s) {
 }
 
 ShootStats ShootingSolver::solve(Solver &s, const ShootOptions &o) {
+  s.requirePatchLightsOnly("shooting (--solver shoot)");
   if (!(o.tolerance > 0.0 && o.tolerance < 1.0))
     throw Error("the shooting tolerance must be in (0, 1), got " + std::to_string(o.tolerance));
   ShootingSolver shooting(o);

@@ -644,6 +644,7 @@ std::string readWholeFile(const std::string &path) {
 }  // namespace
 
 void saveSolution(const Solver &solver, const std::string &path) {
+  solver.requirePatchLightsOnly("a saved solution (--save)");
   std::string bytes = SolutionFile::encode(solver);
   writeFileAtomically(
       path, [&](std::ostream &out) { out.write(bytes.data(), std::streamsize(bytes.size())); },

@@ -29,13 +29,21 @@ Solver::Solver(const Scene &scene, const SolverOptions &options)
     throw Error("visibility samples must be in 1..256, got " +
                 std::to_string(options_.visibilitySamples));
   visibility_ = std::make_unique<Visibility>(scene);
+  direct_ = std::make_unique<DirectLight>(scene, *visibility_);
+  if (options_.direct.skyRays < 0 || options_.direct.skyRays > 65536 ||
+      options_.direct.sunRays < 0 || options_.direct.sunRays > 65536)
+    throw Error("sky and sun rays must be in 0..65536, got " +
+                std::to_string(options_.direct.skyRays) + " and " +
+                std::to_string(options_.direct.sunRays));
   for (const Patch &p : scene.patches) {
     const Material &m = scene.materials[p.material];
     state_.emission.push_back(m.emittedRadiosity());
     state_.reflectance.push_back(glm::clamp(m.reflectance, RGB(0.0), RGB(1.0)));
   }
-  state_.emittedLuminance = luminance(scene.emittedPower());
-  state_.minArea = options_.minArea * scene.totalArea();
+  state_.directLuminance = luminance(direct_->luminairePower());
+  state_.emittedLuminance = luminance(scene.emittedPower()) + state_.directLuminance;
+  totalArea_ = scene.totalArea();
+  state_.minArea = options_.minArea * totalArea_;
   clusterLinks_ = ClusterLinks(scene, hierarchy_);
   growElementArrays(hierarchy_, state_, enclosure_);
   for (uint32_t id = 0; id < hierarchy_.size(); ++id) state_.B[id] = emission(id);
@@ -68,6 +76,7 @@ size_t Solver::refinePass(bool initial) {
   RefinementPass pass(*scene_, options_, *visibility_, hierarchy_, state_, clusterLinks_,
                       enclosure_, linkThreshold(), initial);
   const size_t splits = pass.run();
+  if (!direct_->empty()) updateDirect();
   Timer enclosure;
   classifyEnclosedLeaves();
   state_.stats.secondsEnclosure += enclosure.seconds();
@@ -84,6 +93,7 @@ void Solver::solve(IterationMethod &method) {
   Timer total;
   const uint64_t rays0 = visibility_->raysCast();
   SolveStats &stats = state_.stats;
+  if (!direct_->empty()) refineDirect();
   refinePass(true);
   stats.refinePasses = 1;
   method.start(*this);
@@ -113,14 +123,21 @@ void Solver::iterateOnly() {
 void Solver::setMaterialEmission(uint32_t material, const RGB &radiance) {
   for (uint32_t p = 0; p < scene_->patches.size(); ++p)
     if (scene_->patches[p].material == material) state_.emission[p] = kPi * radiance;
-  state_.emittedLuminance = 0.0;
+  state_.emittedLuminance = state_.directLuminance;
   for (uint32_t p = 0; p < scene_->patches.size(); ++p)
     state_.emittedLuminance += scene_->patches[p].area * luminance(state_.emission[p]);
 }
 
+void Solver::requirePatchLightsOnly(const std::string &what) const {
+  if (direct_->empty()) return;
+  throw Error(FileLoc{scene_->path},
+              what + " solves emitting polygons only, and this scene is lit by its " +
+                  scene_->nonPolygonLights() + " (the default gather solve takes them)");
+}
+
 size_t Solver::memoryBytes() const {
-  size_t perElement = 3 * sizeof(RGB) + 2 * sizeof(double) + sizeof(uint32_t) + 2 * sizeof(int8_t) +
-                      2 * sizeof(float);  // enclosure_.share, enclosure_.H
+  size_t perElement = 5 * sizeof(RGB) + 1 + 2 * sizeof(double) + sizeof(uint32_t) +
+                      2 * sizeof(int8_t) + 2 * sizeof(float);  // enclosure_.share, enclosure_.H
   return hierarchy_.memoryBytes() + state_.links.capacity() * sizeof(Link) +
          state_.clusterLinks.capacity() * sizeof(ClusterLink) + clusterLinks_.memoryBytes() +
          hierarchy_.size() * perElement;

@@ -26,12 +26,14 @@
 #include "core/error.h"
 #include "hierarchy/hierarchy.h"
 #include "radiosity/cluster_links.h"
+#include "radiosity/direct.h"
 #include "radiosity/link.h"
 #include "radiosity/oracle.h"
 #include "visibility/visibility.h"
 
 #include <atomic>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -79,6 +81,9 @@ struct SolverOptions {
   // whose patches all exchange more than that (the Cornell box) form no cluster link and get
   // the same mesh and links either way.
   bool clusters = true;
+  // Shadow rays of the direct light of luminaires, sun and sky at each sample point of an
+  // element (direct.h); the points are 8 to 64 per element, more on larger ones.
+  DirectSampling direct;
   int maxRefinePasses = 6;
   int maxIterations = 100000;
   // Set to true from another thread (or a signal handler) to stop at the next iteration.
@@ -86,10 +91,13 @@ struct SolverOptions {
 };
 
 struct EnergyBalance {
-  RGB emitted{0.0};   // sum E A, W
+  // sum E A, W, plus the luminaires' power and the daylight arriving directly on the surfaces
+  // (the sun's and the sky's light that enters the model, direct.h)
+  RGB emitted{0.0};
   RGB absorbed{0.0};  // sum (1 - rho) H A over leaves
   // Light leaving through openings or onto back faces: sum over leaves that are not enclosed of
-  // B A (1 - the fraction of their light the links carry to receivers)
+  // B A (1 - the fraction of their light the links carry to receivers), plus the luminaires'
+  // light that meets no front face
   RGB escaped{0.0};
   RGB unconverged{0.0};  // estimated power still to be added by further iterations
 };
@@ -121,16 +129,23 @@ struct SolverState {
   std::vector<Link> links;  // sorted by receiver
   std::vector<uint32_t>
       linkOffset;  // per element + 1: links of id are [offset[id], offset[id + 1])
-  std::vector<ClusterLink> clusterLinks;   // sorted by receiver node (cluster_links.h)
-  std::vector<RGB> B;                      // radiosity (interior: area average of the leaves)
-  std::vector<RGB> H;                      // irradiance gathered by the element's own links
-  std::vector<RGB> Hleaf;                  // leaves: total irradiance (own links and ancestors')
+  std::vector<ClusterLink> clusterLinks;  // sorted by receiver node (cluster_links.h)
+  std::vector<RGB> B;                     // radiosity (interior: area average of the leaves)
+  std::vector<RGB> H;                     // irradiance gathered by the element's own links
+  std::vector<RGB> Hleaf;  // leaves: total irradiance (own links and ancestors', and direct)
+  // Direct irradiance from luminaires, sun and sky (DirectLight::element), and its daylight
+  // part; directDone: 2 once computed for the leaf from its own samples (1: from those the
+  // refinement decided on)
+  std::vector<RGB> Hdirect, HdirectDaylight;
+  std::vector<uint8_t> directDone;
   std::vector<double> FleafSum;            // leaves: form-factor sum (own links and ancestors')
   std::vector<double> spread;              // radiosity spread (luminance) over the leaves below
   std::vector<int8_t> enclosed;            // leaves: 1 if enclosed by front faces (normalised)
   std::vector<RGB> emission, reflectance;  // per patch: E = pi L_e, and rho clamped to [0, 1]
   double emittedLuminance = 0.0;           // luminance of the emitted power, W
-  double minArea = 0.0;                    // smallest element area, scene units^2
+  // Its part from the luminaires and the daylight (as estimated at the root patches)
+  double directLuminance = 0.0;
+  double minArea = 0.0;  // smallest element area, scene units^2
   EnergyBalance energy;
   SolveStats stats;
 };
@@ -216,6 +231,11 @@ class Solver {
   const Scene &scene() const { return *scene_; }
   const Hierarchy &hierarchy() const { return hierarchy_; }
   const Visibility &visibility() const { return *visibility_; }
+  // Luminaires, sun and sky (empty() when the scene has none)
+  const DirectLight &directLight() const { return *direct_; }
+  // Throws hrad::Error naming `what` if the scene has such lights: for the parts of hrad that
+  // solve emitting patches only (shooting, the exact solve, saved solutions, relighting)
+  void requirePatchLightsOnly(const std::string &what) const;
   const SolverOptions &options() const { return options_; }
   const SolverState &state() const { return state_; }
   // For the iteration methods: they move light on the links (B, Hleaf, energy, stats)
@@ -274,6 +294,11 @@ class Solver {
   size_t memoryBytes() const;
 
  private:
+  // The direct light of luminaires, sun and sky: refines the patches where it varies (before
+  // the first linking, direct_solve.cpp), and computes it on leaves made since
+  void refineDirect();
+  void updateDirect();
+  int directPoints(uint32_t id, double threshold) const;
   // One refinement pass: the initial one links root pairs; later ones re-weigh existing links.
   // Returns the number of links split.
   size_t refinePass(bool initial);
@@ -288,6 +313,9 @@ class Solver {
   SolverOptions options_;
   Hierarchy hierarchy_;
   std::unique_ptr<Visibility> visibility_;
+  std::unique_ptr<DirectLight> direct_;
+  double totalArea_ = 0.0;               // of the scene's patches
+  std::optional<RGB> luminaireEscaped_;  // DirectLight::luminaireEscaped(), once computed
   SolverState state_;
   ClusterLinks clusterLinks_;
   EnclosureWeights enclosure_;

@@ -127,7 +127,7 @@ RGB Renderer::surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance,
   return solver_->radiosity(id);
 }
 
-RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir) const {
+RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir, int depth) const {
   const Visibility &vis = solver_->visibility();
   // Near contact: a hit closer than the ray epsilon (a wall meeting this one at a corner) is
   // used as it is; only hits on a patch whose plane holds the origin are self-intersections.
@@ -140,12 +140,20 @@ RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir) const {
   RayHit hit = vis.intersect(origin, dir, 0.0);
   for (int retry = 0; retry < 4 && hit.hit && selfHit(hit); ++retry)
     hit = vis.intersect(origin, dir, std::max(hit.t * 1.0001, 1e-3 * eps));
-  if (!hit.hit || !hit.frontFace) return RGB(0.0);
+  // A ray that leaves the model sees the sky or the ground (black without daylight)
+  const DirectLight &direct = solver_->directLight();
+  if (!hit.hit) return direct.hasDaylight() ? direct.skyRadiance(glm::normalize(dir)) : RGB(0.0);
+  // Thin glass passes its transmittance of what lies beyond (up to 4 panes deep)
+  const RGB tau = scene.materialOf(scene.patches[hit.patch]).transmittance;
+  RGB beyond(0.0);
+  if (maxComponent(tau) > 0.0 && depth < 4)
+    beyond = tau * reflectedRadiance(hit.point + eps * glm::normalize(dir), dir, depth + 1);
+  if (!hit.frontFace) return beyond;
   // The smooth field when there is one (gather, smooth), else the leaf's value
   Vec2 q = solver_->scene().patches[hit.patch].to2D(hit.point);
   RGB B = smooth_ ? smooth_->lookup(hit.patch, q).radiosity
                   : solver_->radiosity(solver_->hierarchy().findLeaf(hit.patch, q));
-  return glm::max(B - solver_->emission(hit.patch), RGB(0.0)) * kInvPi;
+  return glm::max(B - solver_->emission(hit.patch), RGB(0.0)) * kInvPi + beyond;
 }
 
 struct Renderer::Hit {
@@ -202,6 +210,8 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, ShadeScratch &sc
   scratch.kernel.resize(size_t(count));
   for (size_t e = 0; e < emitters_.size(); ++e)
     directLight(hits, count, seed, e, scratch, radiance, irradiance);
+  if (!solver_->directLight().empty())
+    pointAndSunLight(hits, count, seed, scratch, radiance, irradiance);
   indirectLight(hits, count, seed, scratch, radiance, irradiance, parts);
 }
 
@@ -270,6 +280,24 @@ void Renderer::directLight(const Hit *hits, int count, uint64_t seed, size_t e,
     double W = sumW[scratch.group[size_t(k)]];
     double R = W > 0.0 ? sumWV[scratch.group[size_t(k)]] / W : pixelR;
     RGB H = em.E * (F * R * invCount);
+    irradiance += H;
+    radiance += scratch.rho[size_t(k)] * H * kInvPi;
+  }
+}
+
+void Renderer::pointAndSunLight(const Hit *hits, int count, uint64_t seed, ShadeScratch &scratch,
+                                RGB &radiance, RGB &irradiance) const {
+  // Per hit: one shadow ray to each luminaire and the pixel's shadow rays, shared out among the
+  // hits, to the sun's disc. The sky comes with the gather rays that leave the model.
+  DirectSampling sampling;
+  sampling.skyRays = 0;
+  sampling.sunRays = std::max(1, options_.shadowRays / count);
+  const double invCount = 1.0 / count;
+  for (int k = 0; k < count; ++k) {
+    if (!hits[k].front) continue;
+    const DirectSample s =
+        solver_->directLight().at(hits[k].p, hits[k].n, sampling, hashIds(seed, uint64_t(k), 7));
+    const RGB H = (s.luminaires + s.sun) * invCount;
     irradiance += H;
     radiance += scratch.rho[size_t(k)] * H * kInvPi;
   }

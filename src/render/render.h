@@ -14,8 +14,12 @@
 //                      stratified points on the emitter (crisp soft shadows, independent of the
 //                      mesh; exact where the emitter is fully visible), with more rays where the
 //                      first ones find a penumbra (penumbraRays),
+//                      plus the luminaires' I cos / d^2 and the sun's disc, with shadow rays
+//                      (radiosity/direct.h),
 //           indirect = pi * mean radiance of cosine-weighted gather rays, each seeing the smooth
-//                      radiosity minus emission (B - E) / pi at its hit (black on back faces).
+//                      radiosity minus emission (B - E) / pi at its hit (black on back faces),
+//                      or the sky and the ground where it leaves the model, and through thin
+//                      glass its transmittance of what lies beyond.
 //           An emitter seen directly thus shows its full B = E + rho H.
 // The indirect term is the noisy one: by default it is averaged over a small window of pixels on
 // the same patch (filterRadius), which removes most of the grain without touching shadows. A
@@ -127,6 +131,9 @@ class Renderer {
                    RGB &radiance, RGB &irradiance) const;
   void indirectLight(const Hit *hits, int count, uint64_t seed, ShadeScratch &scratch,
                      RGB &radiance, RGB &irradiance, IndirectParts *parts) const;
+  // Gather mode: the direct light of the luminaires and the sun at each hit, with shadow rays
+  void pointAndSunLight(const Hit *hits, int count, uint64_t seed, ShadeScratch &scratch,
+                        RGB &radiance, RGB &irradiance) const;
   // Adds share * rho * (window average of the part's patch's indirect irradiance) / pi for each
   // part of each pixel (the average over the window's parts on that patch, by share).
   void filterIndirect(Image &img, const std::vector<IndirectParts> &parts) const;
@@ -143,8 +150,10 @@ class Renderer {
                    std::vector<Hit> &hits, ShadeScratch &scratch) const;
   // Radiosity (and irradiance) of the surface at point p of a patch, by the mode's field.
   RGB surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance, uint32_t *leaf) const;
-  // Radiance (B - E) / pi seen by a gather ray leaving a surface; 0 on a miss or a back face.
-  RGB reflectedRadiance(const Vec3 &origin, const Vec3 &dir) const;
+  // Radiance (B - E) / pi seen by a gather ray leaving a surface; 0 on a back face; the sky's
+  // and the ground's radiance on a miss (0 without daylight); through thin glass, its
+  // transmittance times what lies beyond (`depth`: the panes crossed so far).
+  RGB reflectedRadiance(const Vec3 &origin, const Vec3 &dir, int depth = 0) const;
 
   const Solver *solver_;
   RenderOptions options_;

@@ -334,6 +334,18 @@ Vec3 direction(const Walker &w, const JVal &v, const std::string &path) {
   return glm::normalize(d);
 }
 
+// "unit": the length of one scene unit in metres, a number or a name.
+double readUnit(const Walker &w, const JVal &v) {
+  static const std::pair<const char *, double> kNames[] = {
+      {"m", 1.0}, {"cm", 0.01}, {"mm", 0.001}, {"km", 1000.0}, {"in", 0.0254}, {"ft", 0.3048}};
+  if (v.kind == JVal::Kind::String) {
+    for (const auto &[name, metres] : kNames)
+      if (v.string == name) return metres;
+    w.oneOf(v, "unit", {"m", "cm", "mm", "km", "in", "ft"});
+  }
+  return w.positive(v, "unit");
+}
+
 // "site": the frame of sky, sun and compass directions, and the ground.
 void readSite(Scene &scene, const Walker &w, const JVal &v) {
   const std::string path = "site";
@@ -955,6 +967,7 @@ struct TopLevel {
   const JVal *version = nullptr, *geometry = nullptr, *materials = nullptr, *cameras = nullptr,
              *solver = nullptr, *render = nullptr;
   const JVal *site = nullptr, *sky = nullptr, *sun = nullptr, *luminaires = nullptr;
+  const JVal *unit = nullptr;
 };
 
 TopLevel topLevelMembers(const Walker &w, const JVal &root) {
@@ -981,10 +994,12 @@ TopLevel topLevelMembers(const Walker &w, const JVal &root) {
       top.sun = &m;
     else if (m.key == "luminaires")
       top.luminaires = &m;
+    else if (m.key == "unit")
+      top.unit = &m;
     else
       w.unknownKey(m, "(top level)",
                    {"hrad_scene", "geometry", "materials", "cameras", "solver", "render", "site",
-                    "sky", "sun", "luminaires"});
+                    "sky", "sun", "luminaires", "unit"});
   }
   return top;
 }
@@ -1039,6 +1054,7 @@ void readJsonScene(Loader &loader, const std::string &path) {
   if (top.cameras) readCameras(loader.scene, w, *top.cameras);
   if (top.solver) readSolver(loader.scene, w, *top.solver);
   if (top.render) readRender(loader.scene, w, *top.render);
+  if (top.unit) loader.scene.metresPerUnit = readUnit(w, *top.unit);
   const fs::path dir = fs::path(path).parent_path();
   if (top.site) readSite(loader.scene, w, *top.site);
   if (top.sun) readSun(loader.scene, w, *top.sun);

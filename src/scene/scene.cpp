@@ -158,12 +158,6 @@ void Loader::applyTransmittance(Material &m, const RGB &t, const FileLoc &loc) {
                          fmtNumber(sum.r) + ", " + fmtNumber(sum.g) + ", " + fmtNumber(sum.b) +
                          "), more than 1: the glass would create light");
   m.transmittance = t;
-  if (maxComponent(t) > 0.0)
-    diagnose(Severity::Warning, "transmittance-not-solved",
-             "material " + inQuotes(m.name) +
-                 ": transmittance is read but not yet solved; the solver treats the surface as "
-                 "opaque",
-             loc, m.name, -1, maxComponent(t));
 }
 
 void checkReflectance(Loader &loader, RGB &reflectance, const std::string &material,
@@ -233,21 +227,11 @@ void finishScene(Loader &loader) {
 
   bool emits = std::any_of(scene.patches.begin(), scene.patches.end(),
                            [&](const Patch &p) { return scene.materialOf(p).isEmitter(); });
-  const std::string lights = scene.nonPolygonLights();
-  if (!emits && !lights.empty())
-    throw Error(whole, "this scene's light sources (" + lights +
-                           ") are parsed but not yet solved: hrad solves emitting polygons only, "
-                           "and no face emits, so the result would be black (give a material an "
-                           "\"emission\" to solve the scene)");
-  if (!lights.empty())
-    loader.diagnose(Severity::Warning, "lights-not-solved",
-                    "the scene's " + lights +
-                        " are parsed but not yet solved: only the emitting polygons light it",
-                    whole);
-  if (!emits)
+  if (!emits && scene.nonPolygonLights().empty())
     throw Error(whole,
                 "no emitter: no face uses a material with emission (MTL 'Ke' or JSON "
-                "\"emission\" > 0), so the scene would be black");
+                "\"emission\" > 0), and the scene has no sky, sun or luminaire, so it would be "
+                "black");
   checkEmittedPower(loader);
   loader.finishDiagnostics();
 }

@@ -142,8 +142,12 @@ struct Scene {
   InputMesh input;
   std::vector<Diagnostic> diagnostics;  // found while loading (dropped faces, splits, ignored keys)
   Bounds3 bounds;
-  // Light sources other than emitting polygons (docs/lighting.md): read and validated, not yet
-  // solved. daylight.frame is the site's (JSON "site"; default y up, north -z).
+  // The length of one scene unit in metres (JSON "unit"; default 1). Only point sources need it:
+  // their irradiance I cos / d^2 takes d in metres.
+  double metresPerUnit = 1.0;
+  // Light sources other than emitting polygons (docs/lighting.md), solved beside them (the
+  // radiosity layer's DirectLight). daylight.frame is the site's (JSON "site"; default y up,
+  // north -z).
   light::Daylight daylight;
   std::optional<EnvironmentMapSettings> environmentMap;
   std::vector<light::Luminaire> luminaires;

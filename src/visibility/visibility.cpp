@@ -31,6 +31,8 @@ struct Visibility::Impl {
   std::vector<uint32_t> triPatch;  // Embree primitive id -> patch index
   std::vector<Vec3> patchNormal;
   std::vector<uint32_t> backPatch;  // patch seen from behind: its reversed copy, or itself
+  std::vector<RGB> patchTransmittance;
+  bool glass = false;  // some patch transmits: the scene takes context filter functions
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -50,7 +52,14 @@ Visibility::Visibility(const Scene &scene) : impl_(std::make_unique<Impl>()), sh
   if (!impl_->device) throw Error("cannot create an Embree device");
   rtcSetDeviceErrorFunction(impl_->device, embreeError, nullptr);
   impl_->scene = rtcNewScene(impl_->device);
-  rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST);
+  for (const Patch &p : scene.patches) {
+    const RGB t = glm::clamp(scene.materialOf(p).transmittance, RGB(0.0), RGB(1.0));
+    impl_->patchTransmittance.push_back(t);
+    if (maxComponent(t) > 0.0) impl_->glass = true;
+  }
+  rtcSetSceneFlags(impl_->scene,
+                   impl_->glass ? RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION
+                                : RTC_SCENE_FLAG_ROBUST);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
 
   // Reversed copies of two-sided faces: a hit on the back of a patch belongs to its copy
@@ -160,6 +169,81 @@ bool Visibility::visible(const Vec3 &from, const Vec3 &to) const {
   uint8_t v = 0;
   visible(std::span<const Segment>(&s, 1), std::span<uint8_t>(&v, 1));
   return v != 0;
+}
+
+namespace {
+// An occlusion query that looks through glass: the context filter multiplies the transmittance
+// of each transmitting patch it meets (once per patch: a ray may meet two triangles of one
+// patch on their shared edge, and Embree may report a hit more than once) and rejects the hit,
+// so traversal goes on; an opaque hit is accepted and ends the query.
+struct GlassContext {
+  RTCIntersectContext context;  // first: Embree hands this pointer to the filter
+  const std::vector<uint32_t> *triPatch;
+  const std::vector<RGB> *patchTransmittance;
+  RGB T{1.0};
+  static constexpr int kSeen = 16;
+  uint32_t seen[kSeen];
+  int seenCount = 0;
+};
+
+void glassFilter(const RTCFilterFunctionNArguments *args) {
+  auto *g = reinterpret_cast<GlassContext *>(args->context);
+  for (unsigned i = 0; i < args->N; ++i) {
+    if (args->valid[i] != -1) continue;
+    const uint32_t patch = (*g->triPatch)[RTCHitN_primID(args->hit, args->N, i)];
+    const RGB &t = (*g->patchTransmittance)[patch];
+    if (!(maxComponent(t) > 0.0)) continue;  // opaque: the ray is blocked
+    args->valid[i] = 0;
+    bool seen = false;
+    for (int k = 0; k < g->seenCount; ++k) seen = seen || g->seen[k] == patch;
+    if (seen) continue;
+    if (g->seenCount < GlassContext::kSeen) g->seen[g->seenCount++] = patch;
+    g->T *= t;
+  }
+}
+}  // namespace
+
+bool Visibility::hasGlass() const {
+  return impl_->glass;
+}
+
+RGB Visibility::transmittance(const Vec3 &from, const Vec3 &to) const {
+  if (!impl_->glass) return RGB(visible(from, to) ? 1.0 : 0.0);
+  const Vec3 a = (from - center_) * scale_;
+  const Vec3 d = (to - from) * scale_;
+  const double len = glm::length(d);
+  if (len <= 2.0 * kRelativeEpsilon) return RGB(1.0);
+  RTCRay r;
+  r.org_x = float(a.x), r.org_y = float(a.y), r.org_z = float(a.z);
+  r.dir_x = float(d.x), r.dir_y = float(d.y), r.dir_z = float(d.z);
+  r.tnear = float(kRelativeEpsilon / len), r.tfar = float(1.0 - kRelativeEpsilon / len);
+  r.time = 0.f, r.mask = 0xffffffffu, r.id = 0, r.flags = 0;
+  GlassContext g;
+  rtcInitIntersectContext(&g.context);
+  g.context.filter = glassFilter;
+  g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
+  rtcOccluded1(impl_->scene, &g.context, &r);
+  rays_.fetch_add(1, std::memory_order_relaxed);
+  return r.tfar == -std::numeric_limits<float>::infinity() ? RGB(0.0) : g.T;
+}
+
+RGB Visibility::transmittanceToInfinity(const Vec3 &origin, const Vec3 &dir) const {
+  const double dirLen = glm::length(dir);
+  if (!(dirLen > 0.0)) return RGB(0.0);
+  const Vec3 u = dir / dirLen;
+  const Vec3 a = (origin - center_) * scale_;
+  RTCRay r;
+  r.org_x = float(a.x), r.org_y = float(a.y), r.org_z = float(a.z);
+  r.dir_x = float(u.x), r.dir_y = float(u.y), r.dir_z = float(u.z);
+  r.tnear = float(kRelativeEpsilon), r.tfar = std::numeric_limits<float>::infinity();
+  r.time = 0.f, r.mask = 0xffffffffu, r.id = 0, r.flags = 0;
+  GlassContext g;
+  rtcInitIntersectContext(&g.context);
+  if (impl_->glass) g.context.filter = glassFilter;
+  g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
+  rtcOccluded1(impl_->scene, &g.context, &r);
+  rays_.fetch_add(1, std::memory_order_relaxed);
+  return r.tfar == -std::numeric_limits<float>::infinity() ? RGB(0.0) : g.T;
 }
 
 RayHit Visibility::intersect(const Vec3 &origin, const Vec3 &dir, double tmin, double tmax) const {

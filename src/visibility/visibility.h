@@ -57,6 +57,16 @@ class Visibility {
     rays_.fetch_add(rays, std::memory_order_relaxed);
   }
 
+  // The light passing along a segment (shrunk at both ends, as visible()) or along a ray from
+  // `origin` to infinity in direction `dir` (need not be unit; the ray starts epsilon() out):
+  // 0 where an opaque patch is crossed, else the product of the transmittances of the thin-glass
+  // patches crossed (Material::transmittance, each patch counted once), 1 where none is. Only
+  // these queries see through glass: visible() and intersect() take every patch as opaque.
+  RGB transmittance(const Vec3 &from, const Vec3 &to) const;
+  RGB transmittanceToInfinity(const Vec3 &origin, const Vec3 &dir) const;
+  // Whether any patch transmits light (transmittance() can return other than 0 or 1).
+  bool hasGlass() const;
+
   // The closest surface along the ray from origin in direction dir (need not be unit), with the
   // distance t in (tmin, tmax) measured in scene units. A hit on the back of a two-sided face
   // reports its reversed copy, seen from the front.

@@ -1,0 +1,101 @@
+// Direct light from sources that are not patches (docs/lighting.md): luminaires as point
+// sources, the sun's disc, and the sky with the ground below the horizon, arriving at surface
+// points through shadow rays (Visibility::transmittance: glass passes its transmittance).
+//
+// At a point x with unit normal n (irradiance in W/m^2):
+//   luminaire l:  I_l(-w) cos / d^2, w the unit direction from x to the luminaire, d in metres
+//                 (Scene::metresPerUnit), times the transmittance of the segment;
+//   sun:          E_n max(0, n . s) times the mean transmittance of rays toward `sunRays`
+//                 stratified directions on its disc (a penumbra is a fraction of them);
+//   sky:          H_u(n) times the radiance-weighted transmittance of `skyRays` stratified
+//                 cosine-weighted directions about n, sum L T / sum L per channel, with H_u(n) the
+//                 unobstructed irradiance of the sky and the ground on a plane facing n (a product
+//                 quadrature, exact where the sky is a polynomial in cos theta, and pi L_g
+//                 (1 - n . up) / 2 for the ground). The ratio estimator is exact where the whole
+//                 hemisphere is clear or blocked, whatever the sample count.
+// Every direction and point is drawn from a seed, so repeated calls agree.
+#pragma once
+
+#include "core/color.h"
+#include "core/math.h"
+#include "hierarchy/hierarchy.h"
+#include "scene/scene.h"
+#include "visibility/visibility.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace hrad {
+
+struct DirectSampling {
+  // Cosine-weighted sky directions per point. Typical 32..256; higher: less noise where part of
+  // the sky is hidden (openings, their edges), slower.
+  int skyRays = 32;
+  // Directions on the sun's disc per point. Typical 4..64; higher: smoother penumbrae.
+  int sunRays = 4;
+};
+
+struct DirectSample {
+  RGB luminaires{0.0}, sun{0.0}, sky{0.0};  // W/m^2
+  // Of the luminaires' and the sun's rays: some passed unhindered, some did not
+  bool someClear = false, someBlocked = false;
+
+  RGB total() const { return luminaires + sun + sky; }
+  RGB daylight() const { return sun + sky; }
+};
+
+// What an element receives, as the mean over its sample points, and how it varies over them.
+struct ElementDirect {
+  RGB H{0.0};           // mean direct irradiance, W/m^2
+  RGB daylight{0.0};    // its part from the sun and the sky
+  double spread = 0.0;  // max - min over the points of the luminance of the direct irradiance
+  bool shadow = false;  // a shadow boundary of a luminaire or the sun crosses the element
+};
+
+class DirectLight {
+ public:
+  DirectLight(const Scene &scene, const Visibility &visibility);
+
+  // No luminaire, sun or sky: the scene is lit by emitting patches alone.
+  bool empty() const { return scene_->luminaires.empty() && !hasDaylight(); }
+  bool hasDaylight() const { return bool(scene_->daylight.sky) || bool(scene_->daylight.sun); }
+  const Scene &scene() const { return *scene_; }
+
+  // Direct irradiance at x (on patch `patch`, or kInvalidId for any point) facing unit n.
+  DirectSample at(const Vec3 &x, const Vec3 &n, const DirectSampling &sampling, uint64_t seed,
+                  uint32_t patch = kInvalidId) const;
+  // The mean over `points` stratified points of element `id`, all with the same directions (so
+  // that the spread between them is the light's variation, not the sampling's); `salt` selects
+  // independent points and directions.
+  ElementDirect element(const Hierarchy &h, uint32_t id, int points, const DirectSampling &sampling,
+                        uint64_t salt = 0) const;
+
+  // The luminance of the direct irradiance at x facing n if nothing blocked it.
+  double unoccludedLuminance(const Vec3 &x, const Vec3 &n, uint32_t patch = kInvalidId) const;
+  // The sky's and the ground's irradiance on an unobstructed plane facing unit n, W/m^2.
+  RGB unoccludedSky(const Vec3 &n) const;
+  // What a ray leaving the model in scene direction dir (unit) sees: the sky above the
+  // horizon, the ground below (the sun's disc excluded).
+  RGB skyRadiance(const Vec3 &dir) const;
+  // The luminaires' emitted power in the energy report's unit: their flux in watts
+  // (683 lm/W x Y) divided by metresPerUnit^2, so that it adds to sums of W/m^2 x scene areas.
+  RGB luminairePower() const;
+  // The part of it that meets no front face (leaves the model or lands on a back face), from a
+  // grid of directions around each luminaire weighted by its intensity.
+  RGB luminaireEscaped() const;
+
+  // Rays of the luminaires' escape estimate: kEscapeZ x kEscapePhi per luminaire.
+  static constexpr int kEscapeZ = 128, kEscapePhi = 256;
+
+ private:
+  RGB skyQuadrature(const Vec3 &n) const;
+
+  const Scene *scene_;
+  const Visibility *visibility_;
+  std::vector<RGB> patchSky_;  // unoccludedSky of each patch's normal
+  Vec3 sunDir_{0.0};           // scene frame
+  Vec3 up_{0.0, 1.0, 0.0};
+  double inverseMetres2_ = 1.0;  // 1 / metresPerUnit^2
+};
+
+}  // namespace hrad

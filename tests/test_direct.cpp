@@ -1,0 +1,407 @@
+// Luminaires, sun and sky in the solve (radiosity/direct.h, docs/lighting.md): point sources
+// against I cos / d^2, the skies against their closed forms, the sun through a window, the
+// energy balance, a scaled scene, and the renderer's direct light.
+#include <doctest/doctest.h>
+
+#include "test_util.h"
+
+#include "radiosity/formfactor.h"
+#include "radiosity/probe.h"
+#include "radiosity/solver.h"
+#include "render/render.h"
+#include "scene/scene.h"
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+namespace fs = std::filesystem;
+using namespace hrad;
+using test::ObjBuilder;
+using test::relDiff;
+using V = glm::dvec3;
+
+namespace {
+
+Scene loadJson(const std::string &name, const std::string &obj, const std::string &extra) {
+  return loadScene(test::writeFile(
+      name + ".json",
+      "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"" + obj + ".obj\"}]" + extra + "}"));
+}
+
+void copyData(const std::string &file) {
+  const fs::path to = test::tempDir() / file;
+  if (!fs::exists(to)) fs::copy_file(fs::path(test::sourceDir()) / "tests" / "data" / file, to);
+}
+
+SolverOptions fastOptions() {
+  SolverOptions o;
+  o.eps = 1e-3;
+  o.minArea = 1e-4;
+  return o;
+}
+
+double lux(const RGB &E) {
+  return light::photometricFromRadiometric(E);
+}
+
+// Solid angle of the rectangle [x1, x2] x [z1, z2] at height h, seen from the origin above it
+double rectangleSolidAngle(double x1, double x2, double z1, double z2, double h) {
+  auto f = [h](double x, double z) {
+    return std::atan(x * z / (h * std::sqrt(x * x + z * z + h * h)));
+  };
+  return f(x2, z2) - f(x1, z2) - f(x2, z1) + f(x1, z1);
+}
+
+// Sum of A H_direct over the leaves of the patches made of `material`
+RGB directPower(const Solver &s, const std::string &material) {
+  RGB sum(0.0);
+  const Scene &scene = s.scene();
+  for (uint32_t id : s.hierarchy().leaves())
+    if (scene.materialOf(s.hierarchy().patchOf(id)).name == material)
+      sum += s.hierarchy()[id].area * s.state().Hdirect[id];
+  return sum;
+}
+
+// A grey floor [-4, 4]^2 (y = 0, facing up) and a black square at height 1 facing down
+void writeFloorWithOccluder(const std::string &name, double scale) {
+  ObjBuilder b;
+  b.setScale(scale);
+  b.material("floor", V(0.5));
+  b.material("black", V(0.0));
+  b.rect("floor", V(-4, 0, -4), V(0, 0, 8), V(8, 0, 0));
+  b.rect("black", V(1, 1, -0.2), V(1, 0, 0), V(0, 0, 1));
+  b.write(name);
+}
+
+}  // namespace
+
+TEST_CASE("direct: an isotropic 1000 cd IES source gives E = I cos / d^2, shadows and balance") {
+  copyData("isotropic_1000cd.ies");
+  writeFloorWithOccluder("iso_floor", 1.0);
+  const Scene scene = loadJson("iso", "iso_floor", R"(,
+    "luminaires": [{"file": "isotropic_1000cd.ies", "position": [0.5, 2, 0.3]}])");
+  Solver solver(scene, fastOptions());
+  solver.solve();
+  const ProbeOptions po;
+  // Probes: 1000 cd x cos / d^2 = 1000 h / d^3 lux, h = 2
+  for (const V x : {V(0.5, 0, 0.3), V(-2, 0, 1), V(3.9, 0, -3.9), V(1.2, 0, 2.0)}) {
+    const double d = glm::length(V(0.5, 2, 0.3) - x);
+    CAPTURE(x.x);
+    CHECK(relDiff(lux(probeDirect(solver, x, V(0, 1, 0), po)), 1000.0 * 2.0 / (d * d * d)) < 1e-12);
+  }
+  // A tilted sensor: the cosine is the sensor's
+  {
+    const V x(-1, 0.5, 0.3), n = glm::normalize(V(1, 1, 0));
+    const V w = V(0.5, 2, 0.3) - x;
+    const double d = glm::length(w);
+    CHECK(relDiff(lux(probeDirect(solver, x, n, po)), 1000.0 * glm::dot(n, w) / d / (d * d)) <
+          1e-12);
+  }
+  // In the occluder's shadow (floor x in [1.5, 3.5], z in [-0.7, 1.3]): nothing
+  CHECK(lux(probeDirect(solver, V(2.5, 0, 0.3), V(0, 1, 0), po)) == 0.0);
+  // The leaves' direct light over the floor: I times the solid angle the floor shows the
+  // source, less the occluder's shadow
+  const double I = 1000.0 / light::kLumensPerWatt;  // W/sr
+  const double onFloor = I * (rectangleSolidAngle(-4.5, 3.5, -4.3, 3.7, 2.0) -
+                              rectangleSolidAngle(0.5, 1.5, -0.5, 0.5, 1.0));
+  CHECK(relDiff(directPower(solver, "floor").g, onFloor) < 2e-3);
+  // The energy report: the luminaire's 4 pi I emitted; its light that meets no front face (the
+  // upper hemisphere, the occluder's back) escapes
+  const EnergyBalance &e = solver.energy();
+  CHECK(relDiff(e.emitted.g, 4.0 * kPi * I) < 1e-12);
+  const double balance = (e.emitted.g - e.absorbed.g - e.escaped.g) / e.emitted.g;
+  CHECK(std::abs(balance) < 2e-3);
+  // Direct escape alone: emitted - what reaches the floor (the floor absorbs half and sends
+  // half up, some of it to the occluder's black front)
+  CHECK(e.escaped.g > 4.0 * kPi * I - onFloor);
+  CHECK(e.escaped.g < 4.0 * kPi * I - 0.5 * onFloor);
+}
+
+TEST_CASE("direct: an asymmetric IES file against its interpolated intensity, aimed and spun") {
+  copyData("asymmetric_tilt.ies");
+  writeFloorWithOccluder("asym_floor", 1.0);
+  const Scene scene = loadJson("asym", "asym_floor", R"(,
+    "luminaires": [{"file": "asymmetric_tilt.ies", "position": [-1, 2.5, -1],
+                    "aim": {"tilt": 20, "azimuth": 60}, "spin": 15, "multiplier": 1.5}])");
+  REQUIRE(scene.luminaires.size() == 1);
+  const light::Luminaire &l = scene.luminaires[0];
+  Solver solver(scene, fastOptions());
+  solver.solve();
+  const ProbeOptions po;
+  int lit = 0;
+  for (int i = 0; i < 7; ++i)
+    for (int j = 0; j < 7; ++j) {
+      const V x(-3.8 + 1.2 * i, 0.0, -3.7 + 1.2 * j);
+      if (x.x > 0.9 && x.x < 3.8 && x.z > -1.2 && x.z < 1.8) continue;  // near the shadow
+      const V w = l.position - x;
+      const double d = glm::length(w);
+      const double expected = l.intensityToward(-w / d) * (w.y / d) / (d * d);
+      CAPTURE(x.x);
+      CAPTURE(x.z);
+      CHECK(relDiff(lux(probeDirect(solver, x, V(0, 1, 0), po)), expected) < 1e-12);
+      lit += expected > 0.0;
+    }
+  CHECK(lit > 30);
+  // The file's planes differ (100, 300, 200, 400 cd at C 0, 90, 180, 270): the light is not
+  // rotationally symmetric about the aim
+  CHECK(l.intensityToward(l.frame.toScene(light::directionOf(0.0, 40.0))) !=
+        doctest::Approx(l.intensityToward(l.frame.toScene(light::directionOf(90.0, 40.0)))));
+  const EnergyBalance &e = solver.energy();
+  CHECK(relDiff(e.emitted.g, l.flux() / light::kLumensPerWatt) < 1e-12);
+  CHECK(std::abs((e.emitted.g - e.absorbed.g - e.escaped.g) / e.emitted.g) < 2e-3);
+}
+
+TEST_CASE("direct: a scene scaled by 1000 in millimetres gives the same mesh and lux") {
+  copyData("isotropic_1000cd.ies");
+  writeFloorWithOccluder("m_floor", 1.0);
+  writeFloorWithOccluder("mm_floor", 1000.0);
+  const Scene m = loadJson("m", "m_floor", R"(,
+    "luminaires": [{"file": "isotropic_1000cd.ies", "position": [0.5, 2, 0.3]}])");
+  const Scene mm = loadJson("mm", "mm_floor", R"(, "unit": "mm",
+    "luminaires": [{"file": "isotropic_1000cd.ies", "position": [500, 2000, 300]}])");
+  Solver a(m, fastOptions()), b(mm, fastOptions());
+  a.solve();
+  b.solve();
+  CHECK(a.hierarchy().size() == b.hierarchy().size());
+  CHECK(a.hierarchy().leafCount() == b.hierarchy().leafCount());
+  CHECK(a.links().size() == b.links().size());
+  // Irradiance in W/m^2 is the same; powers in the report are per m^2 of the scene unit
+  CHECK(relDiff(lux(probeIrradiance(a, V(-1, 0, 1), V(0, 1, 0), ProbeOptions{})),
+                lux(probeIrradiance(b, V(-1000, 0, 1000), V(0, 1, 0), ProbeOptions{}))) < 1e-6);
+  CHECK(relDiff(a.energy().absorbed.g * 1e6, b.energy().absorbed.g) < 1e-6);
+}
+
+TEST_CASE("direct: uniform and overcast skies on unobstructed planes, closed forms") {
+  ObjBuilder b;
+  b.material("black", V(0.0));
+  b.rect("black", V(-5, 0, -5), V(0, 0, 10), V(10, 0, 0));
+  b.write("sky_floor");
+  const Scene uniform = loadJson("uniform", "sky_floor", R"(,
+    "site": {"ground_reflectance": 0.2},
+    "sky": {"type": "uniform", "zenith_luminance": 1000})");
+  const Scene overcast = loadJson("overcast", "sky_floor", R"(,
+    "sky": {"type": "overcast", "zenith_luminance": 1000})");
+  Solver su(uniform, fastOptions()), so(overcast, fastOptions());
+  su.solve();
+  so.solve();
+  const ProbeOptions po;
+  const V up(0, 1, 0);
+  // Horizontal: pi L and 7 pi Lz / 9
+  CHECK(relDiff(lux(probeDirect(su, V(0.3, 0, 0.2), up, po)), kPi * 1000.0) < 1e-12);
+  CHECK(relDiff(lux(probeDirect(so, V(0.3, 0, 0.2), up, po)), 7.0 * kPi * 1000.0 / 9.0) < 1e-12);
+  // Every leaf of the floor gets the same; nothing is refined
+  for (uint32_t id : so.hierarchy().leaves())
+    CHECK(relDiff(lux(so.state().Hdirect[id]), 7.0 * kPi * 1000.0 / 9.0) < 1e-12);
+  CHECK(so.hierarchy().size() == 1);
+  // Vertical, far from the floor: half the sky and half the ground; uniform pi L (1 + rho) / 2,
+  // overcast Lz (pi / 2 + 4 / 3) / 3 (black ground)
+  const V x(100, 1, 0), east(1, 0, 0);
+  CHECK(relDiff(lux(probeDirect(su, x, east, po)), kPi * 1000.0 * 1.2 / 2.0) < 1e-12);
+  CHECK(relDiff(lux(probeDirect(so, x, east, po)), 1000.0 * (kPi / 2.0 + 4.0 / 3.0) / 3.0) < 1e-12);
+  // Energy: what arrives is absorbed by the black floor
+  const EnergyBalance &e = so.energy();
+  CHECK(relDiff(e.emitted.g, 100.0 * 7.0 * kPi * 1000.0 / 9.0 / light::kLumensPerWatt) < 1e-12);
+  CHECK(relDiff(e.absorbed.g, e.emitted.g) < 1e-12);
+}
+
+namespace {
+// A closed black box [0, 4] x [0, 3] x [0, 4] facing in, with a 1 x 1 skylight at the centre
+// of its roof
+void writeSkylightBox(const std::string &name) {
+  ObjBuilder b;
+  b.material("black", V(0.0));
+  const double s = 4.0, h = 3.0;
+  b.rect("black", V(0, 0, 0), V(0, 0, s), V(s, 0, 0));  // floor, up
+  b.rect("black", V(0, 0, 0), V(s, 0, 0), V(0, h, 0));  // z = 0, +z
+  b.rect("black", V(0, 0, s), V(0, h, 0), V(s, 0, 0));  // z = s, -z
+  b.rect("black", V(0, 0, 0), V(0, h, 0), V(0, 0, s));  // x = 0, +x
+  b.rect("black", V(s, 0, 0), V(0, 0, s), V(0, h, 0));  // x = s, -x
+  // The roof (facing down) around the opening [1.5, 2.5]^2
+  b.rect("black", V(0, h, 0), V(s, 0, 0), V(0, 0, 1.5));
+  b.rect("black", V(0, h, 2.5), V(s, 0, 0), V(0, 0, 1.5));
+  b.rect("black", V(0, h, 1.5), V(1.5, 0, 0), V(0, 0, 1));
+  b.rect("black", V(2.5, h, 1.5), V(1.5, 0, 0), V(0, 0, 1));
+  b.write(name);
+}
+}  // namespace
+
+TEST_CASE("direct: a point under a skylight in a closed black roof, both skies") {
+  writeSkylightBox("skylight");
+  const Scene uniform = loadJson("sl_uniform", "skylight", R"(,
+    "sky": {"type": "uniform", "zenith_luminance": 1000})");
+  const Scene overcast = loadJson("sl_overcast", "skylight", R"(,
+    "sky": {"type": "overcast", "zenith_luminance": 1000})");
+  Solver su(uniform, fastOptions()), so(overcast, fastOptions());
+  const V x(2, 0, 2), up(0, 1, 0);
+  ProbeOptions po;
+  // (1024 rays: 9% off, the few that pass the opening; 4096: 1.6%; 16384: 0.4%)
+  po.direct.skyRays = 16384;
+  // Uniform: pi L times the configuration factor of the opening
+  const std::vector<V> opening = {V(1.5, 3, 1.5), V(2.5, 3, 1.5), V(2.5, 3, 2.5), V(1.5, 3, 2.5)};
+  const double F = pointToPolygon(x, up, opening, V(0, -1, 0));
+  CHECK(F == doctest::Approx(0.0339).epsilon(0.01));
+  const double Eu = lux(probeDirect(su, x, up, po));
+  CHECK(relDiff(Eu, kPi * 1000.0 * F) < 0.01);
+  // Overcast: the integral of L(theta) cos^2 / r^2 over the opening, by the midpoint rule
+  double Eo = 0.0;
+  const int n = 400;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const V y(1.5 + (i + 0.5) / n, 3.0, 1.5 + (j + 0.5) / n);
+      const V d = y - x;
+      const double r2 = glm::dot(d, d), c = d.y / std::sqrt(r2);
+      Eo += 1000.0 * (1.0 + 2.0 * c) / 3.0 * c * c / r2 / (n * n);
+    }
+  CHECK(relDiff(lux(probeDirect(so, x, up, po)), Eo) < 0.01);
+}
+
+namespace {
+// A closed box room [0, 4] x [0, 3] x [0, 4] facing in, with a window x in [1.5, 2.5], y in
+// [1, 2] in the wall z = 0; the sky is on the side z < 0
+void writeWindowRoom(const std::string &name, double rho) {
+  ObjBuilder b;
+  b.material("floor", V(rho));
+  b.material("wall", V(rho));
+  const double s = 4.0, h = 3.0;
+  b.rect("floor", V(0, 0, 0), V(0, 0, s), V(s, 0, 0));
+  b.rect("wall", V(0, h, 0), V(s, 0, 0), V(0, 0, s));  // ceiling, down
+  b.rect("wall", V(0, 0, s), V(0, h, 0), V(s, 0, 0));  // z = s, -z
+  b.rect("wall", V(0, 0, 0), V(0, h, 0), V(0, 0, s));  // x = 0, +x
+  b.rect("wall", V(s, 0, 0), V(0, 0, s), V(0, h, 0));  // x = s, -x
+  // The wall z = 0 (facing +z) around the window
+  b.rect("wall", V(0, 0, 0), V(s, 0, 0), V(0, 1, 0));
+  b.rect("wall", V(0, 2, 0), V(s, 0, 0), V(0, 1, 0));
+  b.rect("wall", V(0, 1, 0), V(1.5, 0, 0), V(0, 1, 0));
+  b.rect("wall", V(2.5, 1, 0), V(1.5, 0, 0), V(0, 1, 0));
+  b.write(name);
+}
+}  // namespace
+
+TEST_CASE("direct: the sun through a window onto a floor, E_sun cos inside, edges in place") {
+  writeWindowRoom("sun_room", 0.0);
+  // Toward the sun: (0.3, 0.6, -1); light goes along (-0.3, -0.6, 1): a window point
+  // (xw, yw, 0) lands on the floor at (xw - 0.5 yw, 0, yw / 0.6)
+  const Scene scene = loadJson("sun", "sun_room", R"(,
+    "sun": {"direction": [0.3, 0.6, -1], "illuminance": 80000})");
+  SolverOptions o = fastOptions();
+  o.eps = 2e-4;
+  Solver solver(scene, o);
+  solver.solve();
+  const V s = glm::normalize(V(0.3, 0.6, -1)), up(0, 1, 0);
+  const double inside = 80000.0 * s.y;
+  ProbeOptions po;
+  auto E = [&](double x, double z) { return lux(probeDirect(solver, V(x, 0, z), up, po)); };
+  // The centre of the window's patch, and points well inside it
+  CHECK(relDiff(E(2.0 - 0.75, 1.5 / 0.6), inside) < 1e-12);
+  CHECK(relDiff(E(1.9 - 0.55, 1.1 / 0.6), inside) < 1e-12);
+  CHECK(relDiff(E(2.4 - 0.95, 1.9 / 0.6), inside) < 1e-12);
+  // Outside it
+  CHECK(E(3.0, 2.5) == 0.0);
+  CHECK(E(1.0, 1.0) == 0.0);
+  // The near edge (the window's sill, yw = 1) at z = 1/0.6: half lit on the line, fully lit or
+  // dark a few penumbra widths away (the disc's 0.53 degrees over the 1.95 m the light travels
+  // from the sill: 18 mm on the floor along z, spread by 1 / sin(elevation))
+  const double zEdge = 1.0 / 0.6, x = 2.0 - 0.5;
+  const double penumbra = 1.95 * std::tan(0.53 * kPi / 180.0) / s.y;
+  CHECK(E(x, zEdge) == doctest::Approx(0.5 * inside).epsilon(0.05));
+  CHECK(relDiff(E(x, zEdge + penumbra), inside) < 1e-12);
+  CHECK(E(x, zEdge - penumbra) == 0.0);
+  CHECK(E(x, zEdge + 0.25 * penumbra) > 0.5 * inside);
+  CHECK(E(x, zEdge - 0.25 * penumbra) < 0.5 * inside);
+  // The solve: the floor's direct power is the sun's through the window, E_n A |s . z|
+  const double power = 80000.0 / light::kLumensPerWatt * 1.0 * std::abs(s.z);
+  CHECK(relDiff(directPower(solver, "floor").g, power) < 5e-3);
+  // ... and the floor is refined along the patch's edges, not elsewhere
+  const Hierarchy &h = solver.hierarchy();
+  double smallest = 1e300;
+  for (uint32_t id : h.leaves())
+    if (h.patchOf(id).normal.y > 0.5) smallest = std::min(smallest, h[id].area);
+  CHECK(smallest < 16.0 / 256.0);
+}
+
+TEST_CASE("direct: energy balance with sky and sun through a window, emitted = what enters") {
+  writeWindowRoom("day_room", 0.5);
+  const Scene scene = loadJson("day", "day_room", R"(,
+    "sun": {"direction": [0.3, 0.6, -1], "illuminance": 80000},
+    "sky": {"type": "uniform", "zenith_luminance": 5000})");
+  Solver solver(scene, fastOptions());
+  solver.solve();
+  const EnergyBalance &e = solver.energy();
+  // What enters: the sun's E_n A |s . z| and the sky's half hemisphere pi L / 2 over the
+  // window's 1 m^2 (black ground)
+  const V s = glm::normalize(V(0.3, 0.6, -1));
+  const double sun = 80000.0 * std::abs(s.z), sky = kPi * 5000.0 / 2.0;
+  CHECK(relDiff(solver.directLight().unoccludedSky(V(0, 0, -1)).g * light::kLumensPerWatt, sky) <
+        1e-12);
+  CHECK(relDiff(lux(e.emitted), sun + sky) < 0.01);
+  // Every watt is absorbed or leaves through the window
+  CHECK(std::abs(luminance(e.emitted - e.absorbed - e.escaped)) < 0.005 * luminance(e.emitted));
+  CHECK(luminance(e.escaped) > 0.005 * luminance(e.emitted));
+}
+
+TEST_CASE("direct: renders show the point source's direct light in every mode") {
+  copyData("isotropic_1000cd.ies");
+  ObjBuilder b;
+  b.material("floor", V(0.5));
+  b.rect("floor", V(-4, 0, -4), V(0, 0, 8), V(8, 0, 0));
+  b.write("render_floor");
+  const Scene scene = loadJson("render", "render_floor", R"(,
+    "luminaires": [{"file": "isotropic_1000cd.ies", "position": [0.5, 2, 0.3]}])");
+  SolverOptions o = fastOptions();
+  o.eps = 2e-5;
+  Solver solver(scene, o);
+  solver.solve();
+  for (const V x : {V(0.5, 0, 0.3), V(-2, 0, 1), V(2.5, 0, -1.5)}) {
+    const double d = glm::length(V(0.5, 2, 0.3) - x);
+    const double expected = 1000.0 * 2.0 / (d * d * d);
+    const Ray ray{x + V(0.1, 1, 0.05), -glm::normalize(V(0.1, 1, 0.05))};
+    for (RenderMode mode : {RenderMode::Gather, RenderMode::Smooth, RenderMode::Flat}) {
+      RenderOptions ro;
+      ro.mode = mode;
+      ro.progress = false;
+      Renderer r(solver, ro);
+      const Renderer::Sample s = r.trace(ray);
+      CAPTURE(renderModeName(mode));
+      CAPTURE(x.x);
+      // Gather: exact but for the single-precision hit point; the mesh modes show the leaves'
+      // values (flat) or their interpolation (smooth), within 6% of the point's at this eps
+      const double tolerance = mode == RenderMode::Gather ? 1e-6 : 0.08;
+      CHECK(relDiff(lux(s.irradiance), expected) < tolerance);
+      CHECK(relDiff(lux(s.radiance) * kPi, 0.5 * expected) < tolerance);
+    }
+  }
+}
+
+TEST_CASE("direct: thin glass over the skylight passes its transmittance of the sky") {
+  writeSkylightBox("glass_box");
+  // The pane closes the opening (facing up, to the sky); its material is made by the scene file
+  {
+    ObjBuilder b;
+    b.material("pane", V(0.0));
+    b.rect("pane", V(1.5, 3, 1.5), V(0, 0, 1), V(1, 0, 0));
+    b.write("glass_pane");
+  }
+  const std::string path = test::writeFile("glass.json", R"({"hrad_scene": 1,
+    "geometry": [{"file": "glass_box.obj"}, {"file": "glass_pane.obj"}],
+    "materials": {"pane": {"reflectance": 0.08, "transmittance": [0.8, 0.7, 0.6]}},
+    "sky": {"type": "uniform", "zenith_luminance": 1000}})");
+  const Scene scene = loadScene(path);
+  Solver solver(scene, fastOptions());
+  solver.solve();
+  CHECK(solver.visibility().hasGlass());
+  const V x(2, 0, 2), up(0, 1, 0);
+  ProbeOptions po;
+  po.direct.skyRays = 16384;
+  const std::vector<V> opening = {V(1.5, 3, 1.5), V(2.5, 3, 1.5), V(2.5, 3, 2.5), V(1.5, 3, 2.5)};
+  const double F = pointToPolygon(x, up, opening, V(0, -1, 0));
+  const RGB E = probeDirect(solver, x, up, po) * light::kLumensPerWatt;
+  CHECK(relDiff(E.r, 0.8 * kPi * 1000.0 * F) < 0.01);
+  CHECK(relDiff(E.b, 0.6 * kPi * 1000.0 * F) < 0.01);
+  // Energy: the sky's pi L over the pane's 1 m^2 is counted once (on the pane, and what it
+  // passes on where it lands); the black box absorbs that, what the pane reflects goes back
+  const EnergyBalance &e = solver.energy();
+  CHECK(relDiff(e.emitted.g, kPi * 1000.0 / light::kLumensPerWatt) < 0.01);
+  CHECK(relDiff(e.escaped.g, 0.08 * e.emitted.g) < 0.01);
+  CHECK(std::abs(e.emitted.g - e.absorbed.g - e.escaped.g) < 0.01 * e.emitted.g);
+}
