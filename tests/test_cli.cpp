@@ -154,7 +154,7 @@ TEST_CASE("probe reads points and writes irradiance; bad point files name the li
   Run r = runHrad("probe " + obj + " --quiet --points " + pts + " -o " + out);
   REQUIRE(r.exitCode == 0);
   std::string text = readAll(out);
-  CHECK(text.rfind("x,y,z,nx,ny,nz,irr_r,irr_g,irr_b\n", 0) == 0);
+  CHECK(text.rfind("x,y,z,nx,ny,nz,irr_r,irr_g,irr_b,lux\n", 0) == 0);
 
   std::string bad =
       hrad::test::writeFile("cli/bad.csv", "x,y,z,nx,ny,nz\n0.5,0,0.5,0,1,0\n1,2,oops,0,1,0\n");

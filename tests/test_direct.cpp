@@ -12,7 +12,11 @@
 #include "scene/scene.h"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 namespace fs = std::filesystem;
@@ -404,4 +408,49 @@ TEST_CASE("direct: thin glass over the skylight passes its transmittance of the 
   CHECK(relDiff(e.emitted.g, kPi * 1000.0 / light::kLumensPerWatt) < 0.01);
   CHECK(relDiff(e.escaped.g, 0.08 * e.emitted.g) < 0.01);
   CHECK(std::abs(e.emitted.g - e.absorbed.g - e.escaped.g) < 0.01 * e.emitted.g);
+}
+
+TEST_CASE("direct: hrad probe --grid writes lux, the daylight factor and a summary") {
+  writeFloorWithOccluder("grid_floor", 1.0);
+  const std::string scene = test::writeFile("grid.json", R"({"hrad_scene": 1,
+    "geometry": [{"file": "grid_floor.obj"}],
+    "sky": {"type": "overcast", "zenith_luminance": 1000}})");
+  const std::string csv = (test::tempDir() / "grid.csv").string();
+  const std::string summary = (test::tempDir() / "grid.txt").string();
+  const std::string cmd = std::string(HRAD_BINARY_DIR) + "/hrad probe " + scene +
+                          " --grid -3,-3,3,3 --height 0.5 --spacing 1 --quiet -o " + csv + " > " +
+                          summary;
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  CHECK(line == "x,y,z,nx,ny,nz,irr_r,irr_g,irr_b,lux,df");
+  const double Eh = 7.0 * kPi * 1000.0 / 9.0;
+  int n = 0, shaded = 0;
+  double minLux = 1e300, sum = 0.0;
+  while (std::getline(in, line)) {
+    double v[11];
+    REQUIRE(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", &v[0], &v[1],
+                        &v[2], &v[3], &v[4], &v[5], &v[6], &v[7], &v[8], &v[9], &v[10]) == 11);
+    CHECK(v[1] == 0.5);  // the height, facing up
+    CHECK(v[4] == 1.0);
+    CHECK(relDiff(v[9], light::photometricFromRadiometric(RGB(v[6], v[7], v[8]))) < 1e-8);
+    CHECK(relDiff(v[10], 100.0 * v[9] / Eh) < 1e-8);
+    ++n;
+    sum += v[9], minLux = std::min(minLux, v[9]);
+    // The unobstructed sky gives 7 pi Lz / 9, a daylight factor of 100%; away from the
+    // occluder (x in [1, 2], z in [-0.2, 0.8], 0.5 above the plane) it hides little of it
+    CHECK(v[10] <= 100.0 * (1.0 + 1e-12));
+    if (v[0] < 0.0) CHECK(v[10] > 99.5);
+    shaded += v[9] < Eh * (1.0 - 1e-9);
+  }
+  CHECK(n == 36);
+  CHECK(shaded > 0);
+  std::ifstream s(summary);
+  std::string text((std::istreambuf_iterator<char>(s)), std::istreambuf_iterator<char>());
+  char expected[200];
+  std::snprintf(expected, sizeof expected, "U0 = Emin/Emean %.3f", minLux / (sum / n));
+  CHECK(text.find("grid: 36 points") != std::string::npos);
+  CHECK(text.find(expected) != std::string::npos);
+  CHECK(text.find("daylight factor (overcast sky") != std::string::npos);
 }

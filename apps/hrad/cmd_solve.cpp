@@ -1,6 +1,7 @@
 // hrad solve, hrad probe.
 #include "commands.h"
 #include "outputs.h"
+#include "probe_grid.h"
 #include "solve_args.h"
 
 #include "core/atomic_file.h"
@@ -8,6 +9,7 @@
 #include "core/csv.h"
 #include "core/error.h"
 #include "core/stats.h"
+#include "light/photometry.h"
 #include "radiosity/probe.h"
 #include "scene/scene.h"
 
@@ -31,6 +33,7 @@ struct ProbeCommand {
   std::string scene, points, output;
   SolveArgs solve;
   int directSamples = 256;
+  GridSpec grid;
 };
 
 struct ProbePoint {
@@ -115,9 +118,26 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
   auto probeCmd = std::make_shared<ProbeCommand>();
   CLI::App *probe = app.add_subcommand("probe", "irradiance at given points of a solved scene");
   probe->add_option("scene", probeCmd->scene, "scene (.obj or .json)")->required();
-  probe->add_option("--points", probeCmd->points, "CSV with header x,y,z,nx,ny,nz")->required();
+  CLI::Option *pointsOpt =
+      probe->add_option("--points", probeCmd->points, "CSV with header x,y,z,nx,ny,nz");
+  CLI::Option *gridOpt =
+      probe
+          ->add_option("--grid", probeCmd->grid.outline,
+                       "a calculation plane: u1,v1,u2,v2 (a rectangle's corners) or the vertices "
+                       "of a polygon, in the horizontal scene coordinates (x,z for y up)")
+          ->delimiter(',')
+          ->check(finiteNumber());
+  pointsOpt->excludes(gridOpt);
+  probe->add_option("--height", probeCmd->grid.height, "--grid: its height along up (default 0)")
+      ->check(finiteNumber());
   probe
-      ->add_option("-o,--output", probeCmd->output, "CSV: the input columns plus irr_r,irr_g,irr_b")
+      ->add_option("--spacing", probeCmd->grid.spacing,
+                   "--grid: the distance between its points, scene units")
+      ->check(positiveNumber());
+  probe
+      ->add_option("-o,--output", probeCmd->output,
+                   "CSV: the points, irr_r,irr_g,irr_b (W/m^2), lux (and df, %, under an "
+                   "overcast sky alone)")
       ->required();
   probe
       ->add_option(
@@ -127,9 +147,18 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
   addSolveOptions(probe, probeCmd->solve);
   probe->callback([probeCmd, &exitCode]() {
     SolveEnvironment env(probeCmd->solve);
-    std::vector<ProbePoint> points = readProbePoints(probeCmd->points);
+    const bool grid = !probeCmd->grid.outline.empty();
+    if (!grid && probeCmd->points.empty()) throw Error("give --points or --grid");
+    if (grid && !(probeCmd->grid.spacing > 0.0)) throw Error("--grid needs --spacing");
+    std::vector<ProbePoint> points;
+    if (!grid) points = readProbePoints(probeCmd->points);
     Scene scene = loadLitScene(probeCmd->scene, LoadOptions{env.cancel()});
-    guardOutputs(scene, {{"--output", probeCmd->output}}, {probeCmd->points});
+    if (grid) {
+      Vec3 n;
+      for (const Vec3 &x : gridPoints(probeCmd->grid, scene, n)) points.push_back({x, n});
+    }
+    guardOutputs(scene, {{"--output", probeCmd->output}},
+                 grid ? std::vector<std::string>{} : std::vector<std::string>{probeCmd->points});
     noteLoaderWarnings(scene);
     std::unique_ptr<Solver> solved = solveScene(probeCmd->solve, scene, env);
     if (!solved) {
@@ -144,16 +173,34 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
       if (!cancelRequested()) irr[i] = probeIrradiance(solver, points[i].x, points[i].n, po);
     });
     throwIfCancelled();
+    std::vector<double> lux(points.size());
+    for (size_t i = 0; i < points.size(); ++i) lux[i] = light::photometricFromRadiometric(irr[i]);
+    const GridSummary sum = summarizeGrid(lux, scene);
+    const double Eh = sum.daylightFactor ? scene.daylight.sky->horizontalIlluminance() : 0.0;
     writeFileAtomically(probeCmd->output, [&](std::ostream &out) {
-      out << "x,y,z,nx,ny,nz,irr_r,irr_g,irr_b\n";
-      char buf[256];
+      out << "x,y,z,nx,ny,nz,irr_r,irr_g,irr_b,lux" << (sum.daylightFactor ? ",df\n" : "\n");
+      char buf[320];
       for (size_t i = 0; i < points.size(); ++i) {
         const ProbePoint &p = points[i];
-        std::snprintf(buf, sizeof buf, "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", p.x.x,
-                      p.x.y, p.x.z, p.n.x, p.n.y, p.n.z, irr[i].r, irr[i].g, irr[i].b);
+        std::snprintf(buf, sizeof buf, "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g", p.x.x,
+                      p.x.y, p.x.z, p.n.x, p.n.y, p.n.z, irr[i].r, irr[i].g, irr[i].b, lux[i]);
         out << buf;
+        if (sum.daylightFactor) {
+          std::snprintf(buf, sizeof buf, ",%.9g", 100.0 * lux[i] / Eh);
+          out << buf;
+        }
+        out << '\n';
       }
     });
+    if (grid) {
+      std::printf(
+          "grid: %zu points, illuminance min %.4g lx, mean %.4g lx, max %.4g lx, "
+          "U0 = Emin/Emean %.3f\n",
+          points.size(), sum.minLux, sum.meanLux, sum.maxLux, sum.uniformity);
+      if (sum.daylightFactor)
+        std::printf("daylight factor (overcast sky, E_h %.4g lx): mean %.3g %%, min %.3g %%\n", Eh,
+                    sum.meanDf, sum.minDf);
+    }
     exitCode = 0;
   });
 }
