@@ -157,7 +157,8 @@ template <class T>
 T editInt(FuzzedDataProvider &in, T old, uint64_t n) {
   switch (in.ConsumeIntegralInRange(0, 3)) {
     case 0:
-      return T(old + T(in.ConsumeIntegralInRange<int>(-2, 2)));
+      // Wrapping (as unsigned: a signed option at its maximum plus one is no overflow)
+      return T(uint64_t(old) + uint64_t(int64_t(in.ConsumeIntegralInRange<int>(-2, 2))));
     case 1:
       return T(n > 0 ? in.ConsumeIntegralInRange<uint64_t>(0, n) : 0);  // n itself too
     case 2:

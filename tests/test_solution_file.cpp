@@ -273,6 +273,35 @@ TEST_CASE("solution file: edits with valid checksums are refused by structure an
     put<double>(b, sec[4].payload + 8, std::nan(""));
     CHECK(refusedWith(b, "not finite"));
   }
+  // Finite values so large that the smooth render's vertex averages (sums of area x value)
+  // overflowed: an irradiance of 7e307 (found by fuzz_solution), a radiosity of -DBL_MAX
+  const size_t radi = sec[4].payload + 8, record = 3 * 24 + 2 * 8 + 1;
+  const uint64_t values = get<uint64_t>(good, sec[4].payload);
+  REQUIRE(values == elements);
+  {
+    std::string b = good;
+    put<double>(b, radi + record * (values - 1) + 48 + 16, 6.9793652946847598e307);  // Hleaf.b
+    CHECK(refusedWith(b, "irradiance of 6.97937e+307 W/m^2, beyond 1e+300"));
+  }
+  {
+    std::string b = good;
+    put<double>(b, radi + record * 4, -std::numeric_limits<double>::max());  // B.r
+    CHECK(refusedWith(b, "element 4 has a radiosity or irradiance"));
+  }
+  {  // each value in range, the power they carry over the scene (over 20 m^2) not
+    std::string b = good;
+    for (uint64_t id = 0; id < values; ++id) put<double>(b, radi + record * id, 1e300);
+    CHECK(refusedWith(b, "the power the elements' radiosities or irradiances carry"));
+  }
+  {  // a root element whose area is not its patch's (1 / area overflowed in the smooth render)
+    std::string b = good;
+    uint32_t leafRoot = 0;
+    while (leafRoot < scene.patches.size() && get<uint8_t>(good, elem + 83 * leafRoot + 80) != 0)
+      ++leafRoot;
+    REQUIRE(leafRoot < scene.patches.size());
+    put<double>(b, elem + 83 * leafRoot + 56, 5e-324);
+    CHECK(refusedWith(b, "is not the patch's cell and area"));
+  }
   // LINK: u64 count, then 36 bytes per link; F at byte 8
   REQUIRE(get<uint64_t>(good, sec[3].payload) > 0);
   {

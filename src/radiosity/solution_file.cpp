@@ -3,8 +3,10 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -556,6 +558,46 @@ void checkStructure(const SolutionFile::Contents &c, const std::string &path) {
   if (s.B.size() != n) bad("radiosity arrays do not match the elements");
   if (s.emission.size() != P) bad("per-patch arrays do not match the patches");
 }
+
+// Finite is not enough: rendering and relighting sum and average these values over many
+// elements (the smooth render's vertex averages sum area x value), and values near the largest
+// double overflow there. Every radiosity, irradiance and emission must be at most kMaxValue W/m^2,
+// far above any light (sunlight gives 1e3 W/m^2, the sun's surface emits 6e7 W/m^2), and the power
+// they carry (area x value, summed over the elements) at most kMaxValue W.
+void checkMagnitudes(const SolutionFile::Contents &c, const std::string &path) {
+  constexpr double kMaxValue = 1e300;
+  const SolverState &s = c.state;
+  auto num = [](double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    return std::string(buf);
+  };
+  auto bad = [&](const std::string &what) {
+    throw Error(FileLoc{path}, "implausible solution file: " + what + " beyond " + num(kMaxValue));
+  };
+  auto largest = [](const RGB &v) {
+    return std::max({std::abs(v.r), std::abs(v.g), std::abs(v.b)});
+  };
+  double B = 0.0, H = 0.0, Hleaf = 0.0;  // sum of area x |value|
+  for (size_t id = 0; id < c.elements.size(); ++id) {
+    const double m = std::max({largest(s.B[id]), largest(s.H[id]), largest(s.Hleaf[id])});
+    if (!(m <= kMaxValue))
+      bad("element " + std::to_string(id) + " has a radiosity or irradiance of " + num(m) +
+          " W/m^2,");
+    const double a = c.elements[id].area;
+    B += a * largest(s.B[id]), H += a * largest(s.H[id]), Hleaf += a * largest(s.Hleaf[id]);
+  }
+  double E = 0.0;
+  for (size_t p = 0; p < s.emission.size(); ++p) {
+    if (!(largest(s.emission[p]) <= kMaxValue))
+      bad("patch " + std::to_string(p) + " has an emitted radiosity of " +
+          num(largest(s.emission[p])) + " W/m^2,");
+    E += c.elements[p].area * largest(s.emission[p]);
+  }
+  if (!(std::max({B, H, Hleaf, E}) <= kMaxValue))
+    bad("the power the elements' radiosities or irradiances carry (area x value, summed) is " +
+        num(std::max({B, H, Hleaf, E})) + " W,");
+}
 }  // namespace
 
 std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &bytes,
@@ -588,6 +630,7 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
   section(
       4, [&](Reader &r) { radiosityFields(r, c->state); }, checkRadiosity);
   checkStructure(*c, path);
+  checkMagnitudes(*c, path);
   return c;
 }
 
@@ -607,12 +650,14 @@ std::unique_ptr<Solver> SolutionFile::restore(Contents &&c, const Scene &scene,
                     std::to_string(scene.patches.size()) + " patches hashing to " + buf + ", " +
                     std::to_string(c.header.patchCount) + " patches): solve it again");
   }
-  // The elements must be the cells of the scene's patches: a root's cell is its patch's box
+  // The elements must be the cells of the scene's patches: a root's cell is its patch's box, its
+  // area the patch's
   Hierarchy fresh(scene);
   for (uint32_t p = 0; p < scene.patches.size(); ++p)
-    if (c.elements[p].cell.lo != fresh[p].cell.lo || c.elements[p].cell.hi != fresh[p].cell.hi)
+    if (c.elements[p].cell.lo != fresh[p].cell.lo || c.elements[p].cell.hi != fresh[p].cell.hi ||
+        c.elements[p].area != fresh[p].area)
       throw Error(FileLoc{path}, "inconsistent solution file: the root element of patch " +
-                                     std::to_string(p) + " is not the patch's cell");
+                                     std::to_string(p) + " is not the patch's cell and area");
   if (!c.state.clusterLinks.empty()) {
     const ClusterTree tree(scene, fresh);
     if (c.header.clusterNodes != tree.size())
