@@ -2,10 +2,13 @@
 
 #include "core/box_tree.h"
 
+#include <CGAL/Arr_segment_traits_2.h>
 #include <CGAL/Box_intersection_d/Box_with_info_d.h>
 #include <CGAL/Constrained_Delaunay_triangulation_2.h>
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Surface_sweep_2.h>
+#include <CGAL/Surface_sweep_2/Default_visitor.h>
 #include <CGAL/Triangulation_face_base_with_info_2.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
 #include <CGAL/box_intersection_d.h>
@@ -47,10 +50,47 @@ using CdtFb = CGAL::Constrained_triangulation_face_base_2<Epick, CdtFbb>;
 using CdtTds = CGAL::Triangulation_data_structure_2<CdtVb, CdtFb>;
 using Cdt = CGAL::Constrained_Delaunay_triangulation_2<Epick, CdtTds, CGAL::Exact_predicates_tag>;
 
-// Faces with more vertices than this are triangulated by the CDT (O(n log n), well-shaped
-// triangles whose boxes overlap only their neighbours'); smaller ones by ear clipping, whose
-// fans of a convex n-gon would all overlap at the fan's apex.
-constexpr size_t kMaxEarClipVertices = 64;
+// A surface sweep over segments that stops at the first point lying inside two of them that is
+// no segment's end (a crossing). The sweep reports a point inside two segments through the
+// four-argument update_event, as a new event when no segment ends there (every segment end is an
+// event from the start); a segment's end on another segment (update_event with one curve) and
+// overlaps (found_overlap) are touching, not crossing. Two segments crossing at a third one's end
+// are not counted either: whether the sweep meets that as their crossing or as two touchings
+// depends on the order it finds them in.
+using SweepTraits = CGAL::Arr_segment_traits_2<Epeck>;
+class CrossingVisitor
+    : public CGAL::Surface_sweep_2::Default_visitor<CrossingVisitor, SweepTraits> {
+  using Base = CGAL::Surface_sweep_2::Default_visitor<CrossingVisitor, SweepTraits>;
+
+ public:
+  using Event = Base::Event;
+  using Subcurve = Base::Subcurve;
+  using Status_line_iterator = Subcurve::Status_line_iterator;
+  using X_monotone_curve_2 = SweepTraits::X_monotone_curve_2;
+  using Point_2 = SweepTraits::Point_2;
+
+  template <typename Iterator>
+  void sweep(Iterator begin, Iterator end) {
+    this->surface_sweep()->sweep(begin, end);
+  }
+  void update_event(Event *, Subcurve *, Subcurve *, bool isNew) {
+    if (isNew) crossed_ = true;
+  }
+  void update_event(Event *, Subcurve *) {}
+  void update_event(Event *, const Point_2 &, const X_monotone_curve_2 &, CGAL::Arr_curve_end,
+                    bool) {}
+  void update_event(Event *, const X_monotone_curve_2 &, CGAL::Arr_curve_end, bool) {}
+  void update_event(Event *, const Point_2 &, bool) {}
+  void found_overlap(Subcurve *, Subcurve *, Subcurve *) {}
+  bool after_handle_event(Event *, Status_line_iterator, bool) {
+    if (crossed_) this->surface_sweep()->stop_sweep();
+    return true;
+  }
+  bool crossed() const { return crossed_; }
+
+ private:
+  bool crossed_ = false;
+};
 
 Box toBox(const Bounds3 &b, uint32_t index) {
   return Box(CGAL::Bbox_3(b.lo.x, b.lo.y, b.lo.z, b.hi.x, b.hi.y, b.hi.z), index);
@@ -339,6 +379,29 @@ Vec3 newellNormal(const std::vector<Vec3> &polygon) {
   return len > 0.0 && std::isfinite(len) ? n / len : Vec3(0.0);
 }
 
+bool outlineCrossesItself(const std::vector<Vec3> &polygon) {
+  const size_t n = polygon.size();
+  if (n < 4) return false;
+  Vec3 normal = newellNormal(polygon), u, w;
+  if (normal == Vec3(0.0)) normal = Vec3(0, 0, 1);
+  planeBasis(normal, u, w);
+  std::vector<Epeck::Point_2> p2;
+  p2.reserve(n);
+  for (const Vec3 &p : polygon) {
+    if (!isFinite(p)) return false;
+    p2.emplace_back(glm::dot(p, u), glm::dot(p, w));
+  }
+  std::vector<SweepTraits::X_monotone_curve_2> edges;
+  edges.reserve(n);
+  for (size_t i = 0; i < n; ++i)
+    if (p2[i] != p2[(i + 1) % n]) edges.emplace_back(p2[i], p2[(i + 1) % n]);
+  SweepTraits traits;
+  CrossingVisitor visitor;
+  CGAL::Surface_sweep_2::Surface_sweep_2<CrossingVisitor> sweep(&traits, &visitor);
+  visitor.sweep(edges.begin(), edges.end());
+  return visitor.crossed();
+}
+
 std::vector<FaceTriangle> triangulateFace(const std::vector<Vec3> &polygon, uint32_t face) {
   std::vector<FaceTriangle> tris;
   const size_t n = polygon.size();
@@ -363,7 +426,7 @@ std::vector<FaceTriangle> triangulateFace(const std::vector<Vec3> &polygon, uint
   planeBasis(normal, u, w);
   std::vector<Vec2> p2(n);
   for (size_t i = 0; i < n; ++i) p2[i] = {glm::dot(polygon[i], u), glm::dot(polygon[i], w)};
-  if (n > kMaxEarClipVertices) {
+  if (n > kMaxEarClipFaceVertices) {
     triangulateLarge(polygon, p2, normal, u, w, face, tris);
     return tris;
   }

@@ -11,6 +11,7 @@
 #include "core/math.h"
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -36,6 +37,11 @@ std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &boxes);
 std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &a,
                                         const std::vector<Bounds3> &b);
 
+// Faces with more vertices than this are triangulated by the CDT (O(n log n), well-shaped
+// triangles whose boxes overlap only their neighbours'); smaller ones by ear clipping, whose
+// fans of a convex n-gon would all overlap at the fan's apex.
+inline constexpr size_t kMaxEarClipFaceVertices = 64;
+
 // Triangles covering a polygon (3D, any number of vertices >= 3) in the plane of its Newell
 // normal: by ear clipping up to 64 vertices, falling back to a fan where no ear is found
 // (self-intersecting input); above, by a constrained Delaunay triangulation of the outline
@@ -43,6 +49,15 @@ std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &a,
 // mean plane, and the even-odd rule decides inside). Every returned triangle carries `face`.
 // Triangles of zero area are kept: callers may skip them.
 std::vector<FaceTriangle> triangulateFace(const std::vector<Vec3> &polygon, uint32_t face);
+
+// True if two edges of the polygon (3D, seen in the plane of its Newell normal as
+// triangulateFace sees it) cross at a point that is none of the polygon's vertices: where a
+// triangulation of the outline must add a vertex. Touching is not crossing: a vertex used twice,
+// a vertex on another edge, edges overlapping along a line (nor are two edges crossing at a
+// third edge's end). Exact predicates and constructions on the projected points;
+// a sweep line (CGAL's surface sweep) stopped at the first crossing, so O(n log n) time and O(n)
+// memory however many crossings there are (a star polygon of n vertices has n^2 / 8).
+bool outlineCrossesItself(const std::vector<Vec3> &polygon);
 
 // Two faces whose interiors cross, with the pieces of their intersection that do (segments, or
 // points with p[0] == p[1], rounded to doubles).

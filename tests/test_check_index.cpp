@@ -197,23 +197,175 @@ TEST_CASE("index: a large face is triangulated in near-linear time and covers it
                     .epsilon(1e-3));
 }
 
-TEST_CASE("check: a self-intersecting face of 5000 vertices is triangulated and checked") {
-  // Goes round twice; its crossing edges get CDT vertices, nothing loops or explodes
+namespace {
+
+double orient(const Vec3 &a, const Vec3 &b, const Vec3 &c) {
+  return (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+}
+
+// v inside segment ab (collinear, strictly between), exact for small integers
+bool insideSegment(const Vec3 &v, const Vec3 &a, const Vec3 &b) {
+  return orient(a, b, v) == 0.0 && glm::dot(v - a, b - a) > 0.0 && glm::dot(v - b, a - b) > 0.0;
+}
+
+// The definition outlineCrossesItself implements, pair by pair: two edges meeting at one point
+// inside both that is none of the polygon's vertices
+bool bruteForceCrossing(const std::vector<Vec3> &p) {
+  const size_t n = p.size();
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j) {
+      const Vec3 &a = p[i], &b = p[(i + 1) % n], &c = p[j], &d = p[(j + 1) % n];
+      if (!(orient(a, b, c) * orient(a, b, d) < 0.0 && orient(c, d, a) * orient(c, d, b) < 0.0))
+        continue;
+      bool atVertex = false;
+      for (const Vec3 &v : p)
+        atVertex = atVertex || (insideSegment(v, a, b) && insideSegment(v, c, d));
+      if (!atVertex) return true;
+    }
+  return false;
+}
+
+// Face scenes built in code (no loader): each polygon a face of its own
+Scene faceScene(const std::vector<std::vector<Vec3>> &polygons) {
   Scene scene;
-  scene.path = "spiral.obj";
-  scene.objects = {"spiral"};
+  scene.path = "generated.obj";
+  scene.objects = {"generated"};
   scene.materials.push_back({});
-  InputFace face;
+  for (const auto &polygon : polygons) {
+    InputFace face;
+    for (const Vec3 &p : polygon) {
+      face.vertices.push_back(uint32_t(scene.input.positions.size()));
+      scene.input.positions.push_back(p);
+    }
+    face.loc = FileLoc{"generated.obj", int(scene.input.faces.size()) + 1};
+    scene.input.faces.push_back(face);
+  }
+  return scene;
+}
+
+size_t countCode(const CheckReport &r, const std::string &code) {
+  return size_t(std::count_if(r.findings.begin(), r.findings.end(),
+                              [&](const Diagnostic &d) { return d.code == code; }));
+}
+
+// The star polygon {n/2} in the XY plane: every second point of a regular n-gon, round twice;
+// each edge crosses nearly every other
+std::vector<Vec3> star(size_t n) {
+  std::vector<Vec3> p;
+  for (size_t i = 0; i < n; ++i) {
+    const double t = 2.0 * kPi * double(2 * i % n) / double(n);
+    p.push_back({std::cos(t), std::sin(t), 0.0});
+  }
+  return p;
+}
+
+// A square ring of 4 x k vertices around a square hole, joined by a cut walked both ways: it
+// uses two vertices twice and two edges overlap, but no edges cross
+std::vector<Vec3> keyhole(size_t k) {
+  auto square = [&](double r, bool ccw) {
+    std::vector<Vec3> ring;
+    for (size_t side = 0; side < 4; ++side)
+      for (size_t i = 0; i < k; ++i) {
+        const double s = -r + 2.0 * r * double(i) / double(k);
+        const Vec3 q[4] = {{s, -r, 0}, {r, s, 0}, {-s, r, 0}, {-r, -s, 0}};
+        ring.push_back(q[side]);
+      }
+    if (!ccw) std::reverse(ring.begin() + 1, ring.end());
+    return ring;
+  };
+  std::vector<Vec3> outer = square(1.0, true), inner = square(0.5, false), p = outer;
+  p.push_back(outer[0]);  // back at the outer ring's first corner, (-1, -1)
+  p.insert(p.end(), inner.begin(), inner.end());
+  p.push_back(inner[0]);  // the hole's first corner again, (-0.5, -0.5), then the cut back
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("mesh: outlineCrossesItself agrees with the pairwise definition") {
+  std::mt19937 rng(11);
+  size_t crossing = 0, touching = 0, clean = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    // Small integer coordinates: repeated vertices, vertices on edges, collinear overlaps and
+    // crossings through vertices abound, and the orientations are exact
+    const int n = 4 + int(rng() % 9), range = 3 + int(rng() % 5);
+    std::vector<Vec3> p;
+    for (int i = 0; i < n; ++i) p.push_back({double(rng() % range), double(rng() % range), 0.0});
+    if (trial % 2 == 0) {
+      Vec3 c(0.0);
+      for (const Vec3 &q : p) c += q / double(n);
+      std::sort(p.begin(), p.end(), [&](const Vec3 &a, const Vec3 &b) {
+        return std::atan2(a.y - c.y, a.x - c.x) < std::atan2(b.y - c.y, b.x - c.x);
+      });
+    }
+    const bool expected = bruteForceCrossing(p);
+    CAPTURE(trial);
+    REQUIRE(mesh::outlineCrossesItself(p) == expected);
+    std::reverse(p.begin(), p.end());
+    REQUIRE(mesh::outlineCrossesItself(p) == expected);
+    bool touches = false;
+    for (size_t i = 0; i < p.size(); ++i)
+      for (size_t j = i + 1; j < p.size(); ++j) touches = touches || p[i] == p[j];
+    (expected ? crossing : touches ? touching : clean)++;
+  }
+  CHECK(crossing > 300);
+  CHECK(touching > 300);  // vertices used twice, without a crossing
+  CHECK(clean > 100);
+  // Large ones
+  CHECK(mesh::outlineCrossesItself(star(4097)));
+  CHECK_FALSE(mesh::outlineCrossesItself(keyhole(50)));
+  std::vector<Vec3> eight;  // two circles meeting at a vertex both use
+  for (int loop = 0; loop < 2; ++loop)
+    for (int i = 0; i < 100; ++i) {
+      const double t = 2.0 * kPi * i / 100.0;
+      eight.push_back({(loop ? 1.0 : -1.0) * (1.0 - std::cos(t)), std::sin(t), 0.0});
+    }
+  CHECK_FALSE(mesh::outlineCrossesItself(eight));
+  eight[150].x = -0.5;  // a vertex of the second circle pushed into the first
+  CHECK(mesh::outlineCrossesItself(eight));
+}
+
+TEST_CASE("check: a large face crossing itself is reported and not triangulated") {
+  // A 4097-vertex star: triangulating it adds a vertex at each of its ~2 million crossings
+  // (minutes and gigabytes). It is reported and left out; the emitter above it is checked
+  std::vector<Vec3> light = {{-0.1, -0.1, 2}, {0.1, -0.1, 2}, {0.1, 0.1, 2}, {-0.1, 0.1, 2}};
+  CheckReport report = checkScene(faceScene({light, star(4097)}));
+  REQUIRE(countCode(report, "self-intersecting-face") == 1);
+  const Diagnostic &d =
+      *std::find_if(report.findings.begin(), report.findings.end(),
+                    [](const Diagnostic &x) { return x.code == "self-intersecting-face"; });
+  CHECK(d.face == 1);
+  CHECK(d.loc.line == 2);
+  CHECK(d.message.find("crosses itself") != std::string::npos);
+  CHECK(report.triangles == 2);  // the emitter's: none of the star's
+
+  // A spiral going round twice crosses itself once: the same
+  std::vector<Vec3> spiral;
   for (uint32_t i = 0; i < 5000; ++i) {
     double t = 4.0 * kPi * i / 5000.0, r = 1.0 + t / (4.0 * kPi);
-    scene.input.positions.push_back({r * std::cos(t), r * std::sin(t), 0.0});
-    face.vertices.push_back(i);
+    spiral.push_back({r * std::cos(t), r * std::sin(t), 0.0});
   }
-  face.loc = FileLoc{"spiral.obj", 2};
-  scene.input.faces.push_back(face);
-  CheckReport report = checkScene(scene);
-  CHECK(report.faces == 1);
-  auto tris = mesh::triangulateFace(scene.input.positions, 0);
+  report = checkScene(faceScene({spiral}));
+  CHECK(countCode(report, "self-intersecting-face") == 1);
+  CHECK(report.triangles == 0);
+  // triangulateFace itself still covers such a face: its crossings get CDT vertices
+  auto tris = mesh::triangulateFace(spiral, 0);
   CHECK(tris.size() > 1000);
   CHECK(tris.size() < 3 * 5000);
+}
+
+TEST_CASE("check: a large face that uses a vertex twice is still triangulated and checked") {
+  // The keyhole touches itself (two vertices used twice along its cut) but does not cross
+  // itself: it is triangulated as before, and a quad piercing its ring is found
+  const std::vector<Vec3> ring = keyhole(50);
+  const std::vector<Vec3> pierce = {{0.75, 0, -1}, {0.75, 0, 1}, {0.8, 0.1, 1}, {0.8, 0.1, -1}};
+  CheckReport report = checkScene(faceScene({ring, pierce}));
+  CHECK(countCode(report, "self-intersecting-face") == 0);
+  CHECK(countCode(report, "repeated-vertex") == 1);
+  CHECK(countCode(report, "intersecting-faces") == 1);
+  CHECK(report.triangles == 400 + 2);  // V + 2 holes - 2 for the keyhole, 2 for the quad
+  // A quad through the hole crosses nothing
+  const std::vector<Vec3> hole = {{0, 0, -1}, {0, 0, 1}, {0.1, 0.1, 1}, {0.1, 0.1, -1}};
+  report = checkScene(faceScene({ring, hole}));
+  CHECK(countCode(report, "intersecting-faces") == 0);
 }

@@ -23,11 +23,12 @@ namespace hrad {
 namespace {
 
 // Finding codes in report order; codes of the loader that are not listed sort after them.
-const char *const kCodeOrder[] = {"degenerate-face",     "repeated-vertex", "non-planar",
-                                  "sliver-face",         "duplicate-face",  "coincident-face",
-                                  "intersecting-faces",  "t-junction",      "open-boundary",
-                                  "emitter-facing-away", "emitter-gap",     "reflectance-range",
-                                  "specular-material",   "ignored-key"};
+const char *const kCodeOrder[] = {
+    "degenerate-face",   "repeated-vertex",     "self-intersecting-face",
+    "non-planar",        "sliver-face",         "duplicate-face",
+    "coincident-face",   "intersecting-faces",  "t-junction",
+    "open-boundary",     "emitter-facing-away", "emitter-gap",
+    "reflectance-range", "specular-material",   "ignored-key"};
 
 int codeRank(const std::string &code) {
   for (size_t i = 0; i < std::size(kCodeOrder); ++i)
@@ -60,6 +61,7 @@ struct Face {
   double area = 0.0, size = 0.0, deviation = 0.0;
   bool valid = false;      // finite, in range, >= 3 distinct vertices, area > 0
   bool duplicate = false;  // same vertices as an earlier face: left out of later checks
+  bool crossing = false;   // a large face whose edges cross: not triangulated, left out likewise
   bool emitter = false, twoSided = false;
   std::vector<mesh::FaceTriangle> tris;
 };
@@ -211,7 +213,18 @@ class Checker {
     for (const Vec3 &p : face.pts)
       face.deviation = std::max(face.deviation, std::abs(glm::dot(p - face.centroid, face.normal)));
     face.valid = true;
+    // The triangulation of a large face adds a vertex where its edges cross, and a face can
+    // cross itself at every pair of edges (a star polygon): O(n^2) vertices and triangles. Such
+    // a face is reported and left out instead (the loader drops it)
+    if (face.pts.size() > mesh::kMaxEarClipFaceVertices && mesh::outlineCrossesItself(face.pts)) {
+      face.crossing = true;
+      add(Severity::Warning, "self-intersecting-face", f, 0.0,
+          describe(f) + " crosses itself: two of its " + std::to_string(face.pts.size()) +
+              " edges cross; it is left out of the checks between faces (the loader drops it)");
+      return;
+    }
     face.tris = mesh::triangulateFace(face.pts, f);
+    triangles_ += face.tris.size();
   }
 
   // Non-planar and sliver faces
@@ -604,7 +617,9 @@ class Checker {
     return side * glm::dot(p - em.centroid, em.normal) > tol_ + em.deviation;
   }
 
-  bool usable(uint32_t f) const { return faces_[f].valid && !faces_[f].duplicate; }
+  bool usable(uint32_t f) const {
+    return faces_[f].valid && !faces_[f].duplicate && !faces_[f].crossing;
+  }
 
   std::string objectName(uint32_t f) const {
     uint32_t o = scene_.input.faces[f].object;
@@ -652,6 +667,7 @@ class Checker {
     report.objects = scene_.objects.size();
     report.materials = scene_.materials.size();
     report.extent = extent_;
+    report.triangles = triangles_;
 
     // A loader finding is known when a check finding of its code names the same face (or, for
     // one about no face, the same file line). The loader's findings are few (capped per code)
@@ -703,6 +719,7 @@ class Checker {
   const Scene &scene_;
   const CheckOptions &opt_;
   double extent_ = 0.0, tol_ = 0.0;
+  size_t triangles_ = 0;
   std::vector<uint32_t> welded_;  // input position -> welded id
   std::vector<Vec3> weldedPos_;
   std::vector<Face> faces_;

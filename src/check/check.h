@@ -43,6 +43,8 @@ struct CheckReport {
   std::vector<Diagnostic> findings;  // grouped by code, then by file position
   size_t faces = 0, vertices = 0, objects = 0, materials = 0;
   double extent = 0.0;  // E, scene units
+  // Triangles the faces were cut into for the checks between faces (their work grows with it)
+  size_t triangles = 0;
   size_t errors = 0, warnings = 0, infos = 0;
 
   // 0 when clean (infos only), 1 with warnings only, 2 with errors.
