@@ -146,6 +146,45 @@ TEST_CASE("solve warns, even when quiet, when the energy balance is far off") {
   CHECK(cb.output.find("energy balance") == std::string::npos);
 }
 
+TEST_CASE("a solution absorbing more than is emitted is an error naming the duplicates") {
+  // 200 copies of one floor quad facing the light: each receives the light, so the solve
+  // absorbs it 35 times over. Refused (exit 2) with the count, an example and hrad check; no
+  // output written
+  hrad::test::writeFile("cli/s.mtl", kMtl);
+  std::string floor =
+      "mtllib s.mtl\nusemtl light\nv 0.25 1 0.25\nv 0.75 1 0.25\nv 0.75 1 0.75\n"
+      "v 0.25 1 0.75\nf 1 2 3 4\nusemtl white\nv -1 0 -1\nv -1 0 1\nv 1 0 1\n"
+      "v 1 0 -1\n";
+  const std::string single = hrad::test::writeFile("cli/floor1.obj", floor + "f 5 6 7 8\n");
+  for (int i = 0; i < 200; ++i) floor += "f 5 6 7 8\n";
+  const std::string obj = hrad::test::writeFile("cli/floor200.obj", floor);
+  const std::string dir = (hrad::test::tempDir() / "cli").string();
+  const std::string stats = dir + "/floor200.json", saved = dir + "/floor200.hrad";
+  std::filesystem::remove(stats);
+  std::filesystem::remove(saved);
+  for (const char *solver : {"gather", "shoot"}) {
+    CAPTURE(solver);
+    Run r = runHrad("solve " + obj + " --quiet --quality draft --solver " + solver + " --stats " +
+                    stats + " --save " + saved);
+    CHECK(r.exitCode == 2);
+    CHECK_MESSAGE(r.output.find("more than is emitted") != std::string::npos, r.output);
+    CHECK(r.output.find("199 faces repeat another face's vertices") != std::string::npos);
+    CHECK(r.output.find("floor200.obj:14 repeats " + obj + ":13") != std::string::npos);
+    CHECK(r.output.find("hrad check") != std::string::npos);
+    CHECK(r.output.find("warning: the energy balance") == std::string::npos);  // said once
+    CHECK_FALSE(exists(stats));
+    CHECK_FALSE(exists(saved));
+  }
+  Run render = runHrad("render " + obj + " --quiet --quality draft -o " + dir + "/floor200.png");
+  CHECK(render.exitCode == 2);
+  CHECK_FALSE(exists(dir + "/floor200.png"));
+  // One floor balances
+  Run one = runHrad("solve " + single + " --quiet --quality draft --stats " + stats);
+  CHECK(one.exitCode == 0);
+  CHECK(one.output.empty());
+  CHECK(exists(stats));
+}
+
 TEST_CASE("probe reads points and writes irradiance; bad point files name the line") {
   hrad::test::writeFile("cli/s.mtl", kMtl);
   std::string obj = hrad::test::writeFile("cli/s.obj", kScene);

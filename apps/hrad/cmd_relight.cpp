@@ -77,6 +77,8 @@ void runSolverChoice(Solver &solver, const SolverChoice &c, const std::string &e
       }
     }
   }
+  printSolveSummary(solver);
+  refuseImpossibleBalance(solver);
   if (!c.savePath.empty()) {
     // An interrupted gather may stop between a refinement and its gather
     if (solver.stats().cancelled) makeConsistent(solver);
@@ -233,6 +235,7 @@ void addRelightCommand(CLI::App &app, int &exitCode) {
     solver.iterateOnly();
     const double relightSeconds = relightTimer.seconds();
     printSolveSummary(solver);
+    refuseImpossibleBalance(solver);
     if (!quiet()) {
       std::fprintf(stderr,
                    "relit in %.3f s (loading %.3f s); the original solve took %.3f s: %.1fx "

@@ -145,6 +145,7 @@ void runRender(const RenderCommand &c, int &exitCode) {
   Timer solveTimer;
   if (savedSolution) {
     printSolveSummary(*loaded.solver);
+    refuseImpossibleBalance(*loaded.solver);
   } else {
     loaded.solver = solveScene(c.solve, scene, env);
     if (!loaded.solver) {

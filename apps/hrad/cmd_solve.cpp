@@ -106,7 +106,6 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
     options.cancel = env.cancel();
     Solver solver(scene, options);
     runSolverChoice(solver, solveCmd->choice, solveCmd->elementsCsv);
-    printSolveSummary(solver);
     if (!solveCmd->elementsCsv.empty()) writeElementsCSV(solver, solveCmd->elementsCsv);
     if (!solveCmd->statsJson.empty()) writeStatsJSON(solver, solveCmd->statsJson, loadSeconds);
     exitCode = solver.stats().cancelled ? 130 : 0;

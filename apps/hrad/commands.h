@@ -30,7 +30,8 @@ struct SolverChoice {
   std::string savePath;
 };
 void addSolverChoiceOptions(CLI::App *cmd, SolverChoice &choice);
-// Solves with the chosen solver (shoot snapshots go next to `elementsCsv`), then saves if asked.
+// Solves with the chosen solver (shoot snapshots go next to `elementsCsv`), prints the summary,
+// refuses an impossible energy balance (refuseImpossibleBalance), then saves if asked.
 void runSolverChoice(Solver &solver, const SolverChoice &choice, const std::string &elementsCsv);
 
 }  // namespace hrad::cli

@@ -12,6 +12,9 @@
 #include <cstdio>
 #include <string>
 #include <thread>
+#include <tuple>
+#include <unordered_map>
+#include <vector>
 
 namespace hrad::cli {
 
@@ -195,6 +198,80 @@ std::atomic<bool> *SolveEnvironment::cancel() {
   return cancelFlag();
 }
 
+namespace {
+
+// Patches that repeat an earlier patch's vertices facing the same way (a face given twice): each
+// receives the light the other does, so the scene absorbs it once per copy. Back-to-back copies
+// (a two-sided sheet) are not counted.
+struct Duplicates {
+  size_t count = 0;
+  const Patch *first = nullptr, *copy = nullptr;  // an example
+};
+
+Duplicates coincidentDuplicates(const Scene &scene) {
+  Duplicates out;
+  std::unordered_map<uint64_t, std::vector<uint32_t>> byVertices;
+  std::vector<std::vector<Vec3>> sorted(scene.patches.size());
+  auto less = [](const Vec3 &a, const Vec3 &b) {
+    return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
+  };
+  for (uint32_t p = 0; p < scene.patches.size(); ++p) {
+    const Patch &P = scene.patches[p];
+    sorted[p] = P.vertices;
+    std::sort(sorted[p].begin(), sorted[p].end(), less);
+    uint64_t h = 0xcbf29ce484222325ull;
+    for (const Vec3 &v : sorted[p])
+      for (double c : {v.x, v.y, v.z}) h = (h ^ std::hash<double>{}(c)) * 0x100000001b3ull;
+    std::vector<uint32_t> &same = byVertices[h];
+    for (uint32_t q : same)
+      if (sorted[q] == sorted[p] && glm::dot(scene.patches[q].normal, P.normal) > 0.0) {
+        if (out.count++ == 0) out.first = &scene.patches[q], out.copy = &P;
+        break;
+      }
+    same.push_back(p);
+  }
+  return out;
+}
+
+// Why the solution is refused (see refuseImpossibleBalance), or empty
+std::string impossibleBalance(const Solver &s) {
+  const SolveStats &st = s.stats();
+  const EnergyBalance &e = s.energy();
+  const double emitted = luminance(e.emitted);
+  if (st.cancelled || !(emitted > 0.0)) return {};
+  // More power absorbed and escaped than emitted (some of it is the discretisation's error)
+  const double excess = luminance(e.absorbed + e.escaped) / emitted - 1.0;
+  if (!(excess > kBalanceWarning)) return {};
+  const Duplicates d = coincidentDuplicates(s.scene());
+  if (d.count == 0 && excess <= kBalanceError) return {};  // printSolveSummary warns
+  auto fixed = [](const char *format, double v) {
+    char text[32];
+    std::snprintf(text, sizeof text, format, v);
+    return std::string(text);
+  };
+  const std::string measured =
+      "the solution absorbs " + fixed("%.0f", 100.0 * luminance(e.absorbed) / emitted) +
+      "% and lets escape " + fixed("%.0f", 100.0 * luminance(e.escaped) / emitted) +
+      "% of the emitted power, more than is emitted: it is wrong";
+  if (d.count > 0)
+    return measured + ". " + std::to_string(d.count) + " face" + (d.count == 1 ? "" : "s") +
+           " repeat another face's vertices facing the same way (e.g. " + d.copy->loc.str() +
+           " repeats " + d.first->loc.str() +
+           "), so each copy receives the same light again; remove the duplicates "
+           "(hrad check lists them as duplicate-face)";
+  return measured +
+         ". Faces that coincide or overlap in one plane each receive the same "
+         "light (hrad check lists them as coincident-face and duplicate-face); "
+         "reflectances near 1 multiply the form factors' errors";
+}
+
+}  // namespace
+
+void refuseImpossibleBalance(const Solver &s) {
+  const std::string why = impossibleBalance(s);
+  if (!why.empty()) throw Error(FileLoc{s.scene().path}, why);
+}
+
 void printSolveSummary(const Solver &s) {
   const SolveStats &st = s.stats();
   const EnergyBalance &e = s.energy();
@@ -202,7 +279,8 @@ void printSolveSummary(const Solver &s) {
   // Emitted = absorbed + escaped holds up to the discretisation; far off, the answer is too
   // (a warning even when quiet: the result files do not show it)
   const double off = emitted > 0.0 ? luminance(e.emitted - e.absorbed - e.escaped) / emitted : 0.0;
-  if (st.converged && std::abs(off) > kBalanceWarning) {
+  // (not when the solution is refused for it: refuseImpossibleBalance says why)
+  if (st.converged && std::abs(off) > kBalanceWarning && impossibleBalance(s).empty()) {
     double rho = 0.0;
     for (uint32_t p = 0; p < s.hierarchy().patchCount(); ++p)
       rho = std::max(rho, maxComponent(s.reflectance(p)));
@@ -245,6 +323,7 @@ std::unique_ptr<Solver> solveScene(const SolveArgs &args, const Scene &scene,
   auto solver = std::make_unique<Solver>(scene, options);
   solver->solve();
   printSolveSummary(*solver);
+  refuseImpossibleBalance(*solver);
   if (solver->stats().cancelled) {
     logWarning("interrupted: nothing written");
     return nullptr;

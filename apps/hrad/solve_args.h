@@ -52,6 +52,13 @@ class SolveEnvironment {
 void printSolveSummary(const Solver &solver);
 constexpr double kBalanceWarning = 0.01;
 
+// Throws (an Error naming the measured cause) when a solution absorbs and lets escape more power
+// than is emitted: by more than kBalanceWarning when faces repeat others facing the same way
+// (each copy receives the light again: the count and an example are named), by more than
+// kBalanceError whatever the cause. Called after the summary, before any output is written.
+void refuseImpossibleBalance(const Solver &solver);
+constexpr double kBalanceError = 1.0;
+
 // Resolves the options, solves `scene` (Ctrl-C routed through env) and prints the summary.
 // Returns null after an "interrupted" warning when the solve was interrupted: the caller then
 // writes nothing and exits with 130.
