@@ -6,7 +6,9 @@
 #   build-fuzz/fuzz_obj -max_total_time=20 build-fuzz/corpus-fuzz_obj fuzz/corpus/fuzz_obj
 # Seeds for target T live in fuzz/corpus/T and, made at build time from the bundled scenes, in
 # build-fuzz/seeds/T (what scripts/test.sh --ci passes). fuzz_solution needs no seed: it solves
-# bundled and generated scenes at start-up and its inputs are edits of their solutions.
+# bundled and generated scenes at start-up and its inputs are edits of their solutions; its
+# stored seeds are past findings (replayed at every run), and it finds more with long inputs from
+# the start: -len_control=0 -max_len=512 (as scripts/test.sh runs it).
 # Every hrad library the targets reach gets coverage instrumentation and ASan/UBSan; the targets
 # link libFuzzer's main.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

@@ -35,14 +35,19 @@ if [ "$ci" = 1 ]; then
           -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DHRAD_TESTS=OFF -DHRAD_BENCH=OFF
     cmake --build build-fuzz -j "$jobs" --target hrad_fuzz_targets
     # Seeds: stored ones (fuzz/corpus/T) and those the build made from the bundled scenes
-    # (build-fuzz/seeds/T); fuzz_solution starts from the solutions it makes itself
+    # (build-fuzz/seeds/T); fuzz_solution's stored ones are its past findings, replayed first
     for t in build-fuzz/fuzz_*; do
       [ -x "$t" ] || continue
       name=$(basename "$t")
       mkdir -p "build-fuzz/corpus-$name"
       seeds=()
       for d in "fuzz/corpus/$name" "build-fuzz/seeds/$name"; do [ -d "$d" ] && seeds+=("$d"); done
-      "$t" -max_total_time=30 -rss_limit_mb=2048 -timeout=10 "build-fuzz/corpus-$name" "${seeds[@]}"
+      # fuzz_solution's inputs are lists of edits: long ones from the start (the default grows
+      # the length slowly, and 30 s of its ~30 runs a second stay at a few edits)
+      extra=()
+      [ "$name" = fuzz_solution ] && extra=(-len_control=0 -max_len=512)
+      "$t" -max_total_time=30 -rss_limit_mb=2048 -timeout=10 "${extra[@]}" \
+        "build-fuzz/corpus-$name" "${seeds[@]}"
     done
   fi
 fi
