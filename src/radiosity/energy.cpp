@@ -209,10 +209,16 @@ void Solver::balanceEnclosures() {
   std::vector<uint8_t> sends(hierarchy_.patchCount());
   for (uint32_t p = 0; p < sends.size(); ++p)
     sends[p] = maxComponent(state_.emission[p]) > 0.0 || maxComponent(state_.reflectance[p]) > 0.0;
+  // Each sweep costs about two gathers. The worst delivery falls from a few 10^-1 to a few
+  // 10^-3 in the first two or three sweeps and then by only about 4% a sweep on a subdivided
+  // room (3457 quads: 100 sweeps per pass made linking 40x slower), so a pass takes at most
+  // kBalanceSweepsPerPass of them; small enclosures (the integrating cube) converge within them
+  constexpr int kBalanceSweepsPerPass = 8;
+  const int sweeps = std::min(kBalanceSweeps, kBalanceSweepsPerPass);
   for (int it = 0;; ++it) {
     const std::vector<double> F = gatheredFractions(h);
     for (uint32_t id : enclosed) g[id] = inRange(F[id]) ? 1.0 / F[id] : 1.0;
-    if (it == kBalanceSweeps) break;
+    if (it == sweeps) break;
     const std::vector<double> C = deliveredFractions(&g, true);
     double worst = 0.0;
     for (uint32_t id : enclosed) {
