@@ -142,10 +142,12 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
       out.sun = day.sun->normalIrradiance() * T * (c / sampling.sunRays);
     }
   }
-  if (day.sky || maxComponent(day.groundReflectance) > 0.0) {
+  // (The unobstructed sky only when rays are to be cast: its quadrature costs thousands of
+  // radiance evaluations where no patch has it ready)
+  if ((day.sky || maxComponent(day.groundReflectance) > 0.0) && sampling.skyRays > 0) {
     const RGB Hu =
         patch != kInvalidId && patch < patchSky_.size() ? patchSky_[patch] : skyQuadrature(n);
-    if (maxComponent(Hu) > 0.0 && sampling.skyRays > 0) {
+    if (maxComponent(Hu) > 0.0) {
       Vec3 t, b;
       basisAround(n, t, b);
       const uint64_t h = hashIds(seed, kSkySeed);

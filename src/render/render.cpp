@@ -295,8 +295,8 @@ void Renderer::pointAndSunLight(const Hit *hits, int count, uint64_t seed, Shade
   const double invCount = 1.0 / count;
   for (int k = 0; k < count; ++k) {
     if (!hits[k].front) continue;
-    const DirectSample s =
-        solver_->directLight().at(hits[k].p, hits[k].n, sampling, hashIds(seed, uint64_t(k), 7));
+    const DirectSample s = solver_->directLight().at(hits[k].p, hits[k].n, sampling,
+                                                     hashIds(seed, uint64_t(k), 7), hits[k].patch);
     const RGB H = (s.luminaires + s.sun) * invCount;
     irradiance += H;
     radiance += scratch.rho[size_t(k)] * H * kInvPi;
