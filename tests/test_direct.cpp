@@ -3,8 +3,11 @@
 // energy balance, a scaled scene, and the renderer's direct light.
 #include <doctest/doctest.h>
 
+#include "cli_util.h"
 #include "test_util.h"
 
+#include "image/falsecolor.h"
+#include "image/png.h"
 #include "radiosity/formfactor.h"
 #include "radiosity/probe.h"
 #include "radiosity/solver.h"
@@ -374,6 +377,75 @@ TEST_CASE("direct: renders show the point source's direct light in every mode") 
       CHECK(relDiff(lux(s.irradiance), expected) < tolerance);
       CHECK(relDiff(lux(s.radiance) * kPi, 0.5 * expected) < tolerance);
     }
+  }
+}
+
+TEST_CASE("direct: the camera sees the sky past the model and through thin glass") {
+  // A black floor and, at height 2 over x in [-1, 1], a black pane passing (0.5, 0.4, 0.3)
+  ObjBuilder b;
+  b.material("floor", V(0.0));
+  b.material("pane", V(0.0));
+  b.rect("floor", V(-4, 0, -4), V(0, 0, 8), V(8, 0, 0));
+  b.rect("pane", V(-1, 2, -4), V(2, 0, 0), V(0, 0, 8));
+  b.write("sky_view");
+  const Scene scene = loadJson("sky_view", "sky_view", R"(,
+    "materials": {"pane": {"transmittance": [0.5, 0.4, 0.3]}},
+    "sky": {"type": "uniform", "zenith_luminance": 1000})");
+  Solver solver(scene, fastOptions());
+  solver.solve();
+  const double L = 1000.0 / light::kLumensPerWatt;  // the sky's radiance, W/sr/m^2 per channel
+  // Looking straight up from under the pane (its back: black, but it passes the sky) and from
+  // beside it, in every mode: a narrow view that sees nothing else
+  for (const double x : {0.0, 3.0}) {
+    Camera cam;
+    cam.eye = V(x, 1, 0);
+    cam.target = V(x, 5, 0);
+    cam.up = V(0, 0, 1);
+    cam.vfovDeg = 5.0;
+    const PinholeCamera camera(cam, 4, 4);
+    for (RenderMode mode : {RenderMode::Gather, RenderMode::Smooth, RenderMode::Flat}) {
+      RenderOptions ro;
+      ro.mode = mode;
+      ro.progress = false;
+      const Image img = Renderer(solver, ro).render(camera);
+      const RGB tau = x == 0.0 ? RGB(0.5, 0.4, 0.3) : RGB(1.0);
+      CAPTURE(x);
+      CAPTURE(renderModeName(mode));
+      for (int c = 0; c < 3; ++c) CHECK(relDiff(img.mean()[c], tau[c] * L) < 1e-6);
+    }
+  }
+}
+
+TEST_CASE("direct: hrad render --false-color illuminance shows lux on its scale") {
+  // A grey floor alone under an isotropic 1000 cd source 2 m above: E = 250 lx below it, and
+  // nothing else lights it (a plane does not see itself). A narrow view straight down.
+  copyData("isotropic_1000cd.ies");
+  ObjBuilder b;
+  b.material("floor", V(0.5));
+  b.rect("floor", V(-4, 0, -4), V(0, 0, 8), V(8, 0, 0));
+  b.write("lux_floor");
+  const std::string scene = test::writeFile("lux_view.json", R"({"hrad_scene": 1,
+    "geometry": [{"file": "lux_floor.obj"}],
+    "luminaires": [{"file": "isotropic_1000cd.ies", "position": [0, 2, 0]}]})");
+  const std::string png = (test::tempDir() / "lux_view.png").string();
+  const std::string view = " --eye 0,1,0 --target 0,0,0 --up 0,0,-1 --fov 2 --width 4 --height 4 ";
+  const test::Run run = test::runHrad("render " + scene + view + "-q --false-color illuminance " +
+                                      "--false-color-range 10,1000 -o " + png);
+  REQUIRE(run.exitCode == 0);
+  const Image img = readPNG(png);
+  const RGB c = img.pixel(1, 1);
+  // log scale from 10 to 1000 lx: 250 lx sits at log(25) / log(100) of it
+  CHECK(viridisInverse(RGB(srgbEncode(c.r), srgbEncode(c.g), srgbEncode(c.b))) ==
+        doctest::Approx(std::log(25.0) / std::log(100.0)).epsilon(0.01));
+  // The range needs the false colours and 0 < LO < HI
+  for (const std::string bad : {"--false-color-range 10,1000",
+                                "--false-color illuminance "
+                                "--false-color-range 1000,10",
+                                "--false-color illuminance --false-color-range 0,10"}) {
+    const test::Run r = test::runHrad("render " + scene + view + bad + " -o " + png);
+    CAPTURE(bad);
+    CHECK(r.exitCode == 2);
+    CHECK(r.output.find("--false-color") != std::string::npos);
   }
 }
 

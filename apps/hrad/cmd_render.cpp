@@ -12,6 +12,7 @@
 #include "image/exr.h"
 #include "image/falsecolor.h"
 #include "image/png.h"
+#include "light/photometry.h"
 #include "render/render.h"
 #include "scene/scene.h"
 
@@ -30,6 +31,7 @@ namespace {
 struct RenderCommand {
   std::string scene, mode, falseColor, statsJson;
   std::vector<std::string> outputs, layers;
+  std::vector<double> falseColorRange;  // empty: the image's own range
   std::optional<int> spp;
   std::optional<double> exposure;
   CameraArgs camera;
@@ -101,6 +103,11 @@ void runRender(const RenderCommand &c, int &exitCode) {
       throw Error(FileLoc{}, "unknown layer '" + l + "' (expected irradiance, id, depth, normal)");
   }
 
+  if (!c.falseColorRange.empty() && c.falseColor.empty())
+    throw Error(FileLoc{}, "--false-color-range needs --false-color");
+  if (!c.falseColorRange.empty() && !(c.falseColorRange.size() == 2 && c.falseColorRange[0] > 0.0 &&
+                                      c.falseColorRange[1] > c.falseColorRange[0]))
+    throw Error(FileLoc{}, "--false-color-range takes LO,HI with 0 < LO < HI");
   SolveEnvironment env(c.solve);
   Timer loadTimer;
   // A saved solution (hrad solve --save) renders without solving again
@@ -169,15 +176,21 @@ void runRender(const RenderCommand &c, int &exitCode) {
   });
   Image png = img;
   if (falseColour) {
+    // irradiance: its luminance Y in W/m^2; illuminance: lux, 683 lm/W x Y (docs/lighting.md)
+    const bool lux = c.falseColor == "illuminance";
+    const double scale = lux ? light::kLumensPerWatt : 1.0;
     const Layer &irr = *img.findLayer("irradiance");
     const Layer &id = *img.findLayer("element");
     std::vector<float> values(img.pixelCount());
     for (size_t i = 0; i < values.size(); ++i)
-      values[i] =
-          id.data[i] < 0.0f
-              ? std::numeric_limits<float>::quiet_NaN()
-              : float(luminance(RGB(irr.data[3 * i], irr.data[3 * i + 1], irr.data[3 * i + 2])));
-    png = falseColor(values, img.width, img.height, 0.0, 0.0, true, "irradiance W/m^2");
+      values[i] = id.data[i] < 0.0f
+                      ? std::numeric_limits<float>::quiet_NaN()
+                      : float(scale * luminance(RGB(irr.data[3 * i], irr.data[3 * i + 1],
+                                                    irr.data[3 * i + 2])));
+    const double lo = c.falseColorRange.empty() ? 0.0 : c.falseColorRange[0];
+    const double hi = c.falseColorRange.empty() ? 0.0 : c.falseColorRange[1];
+    png = falseColor(values, img.width, img.height, lo, hi, true,
+                     lux ? "illuminance lx" : "irradiance W/m^2");
   }
   ToneMap tm;
   tm.exposureEV = c.exposure ? *c.exposure : scene.render.exposure.value_or(0.0);
@@ -332,8 +345,16 @@ void addRenderCommand(CLI::App &app, int &exitCode) {
       ->excludes(exposure);
   render
       ->add_option("--false-color", rc->falseColor,
-                   "PNG outputs show this quantity in false colour (log scale, with a legend)")
-      ->check(CLI::IsMember({"irradiance"}));
+                   "PNG outputs show this quantity in false colour (log scale, with a legend): "
+                   "irradiance (W/m^2, its luminance) or illuminance (lux)")
+      ->check(CLI::IsMember({"irradiance", "illuminance"}));
+  render
+      ->add_option("--false-color-range", rc->falseColorRange,
+                   "LO,HI: the values at the ends of the false-colour scale, in its unit "
+                   "(default: the image's range)")
+      ->delimiter(',')
+      ->expected(2)
+      ->check(finiteNumber());
   render->add_option("--layers", rc->layers, "extra EXR layers: irradiance,id,depth,normal")
       ->delimiter(',');
   render->add_flag("--half", rc->half, "EXR in 16-bit half floats (ids and depth stay 32-bit)");

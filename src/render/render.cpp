@@ -406,10 +406,21 @@ void Renderer::renderPixel(const PinholeCamera &camera, int x, int y, const Pixe
   // Primary rays through a scrambled (0,2)-sequence over the pixel footprint
   uint64_t seed = hashIds(uint64_t(y) * uint64_t(W) + uint64_t(x), 0x5eed);
   uint32_t s0 = uint32_t(seed), s1 = uint32_t(seed >> 32);
+  // What the camera sees past its hits: the sky where a ray leaves the model, the
+  // transmittance of what lies beyond where it meets thin glass
+  const bool daylight = solver_->directLight().hasDaylight();
+  RGB through(0.0);
   for (int k = 0; k < spp; ++k) {
     Ray ray = camera.generateRay(x + radicalInverse2(uint32_t(k), s0), y + sobol2(uint32_t(k), s1));
     RayHit rh = vis.intersect(ray.origin, ray.dir);
     Hit &hit = hits[size_t(k)];
+    if (!rh.hit && daylight) through += solver_->directLight().skyRadiance(glm::normalize(ray.dir));
+    if (rh.hit && vis.hasGlass()) {
+      const RGB tau = scene.materialOf(scene.patches[rh.patch]).transmittance;
+      if (maxComponent(tau) > 0.0)
+        through +=
+            tau * reflectedRadiance(rh.point + vis.epsilon() * glm::normalize(ray.dir), ray.dir, 1);
+    }
     hit.front = rh.hit && rh.frontFace;
     if (!hit.front) continue;
     hit.patch = rh.patch;
@@ -419,6 +430,7 @@ void Renderer::renderPixel(const PinholeCamera &camera, int x, int y, const Pixe
   RGB L, H;
   size_t i = out.img->index(x, y);
   shade(hits.data(), spp, seed, scratch, L, H, out.parts ? &(*out.parts)[i] : nullptr);
+  if (maxComponent(through) > 0.0) L += through / double(spp);
   out.img->setPixel(x, y, L);
   if (out.irradiance)
     for (int c = 0; c < 3; ++c) out.irradiance->at(x, y, W, c) = float(H[c]);
