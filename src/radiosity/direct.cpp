@@ -166,15 +166,16 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
   return out;
 }
 
-double DirectLight::unoccludedLuminance(const Vec3 &x, const Vec3 &n, uint32_t patch) const {
+double DirectLight::unoccludedBound(const Vec3 &x, const Vec3 &n, uint32_t patch) const {
   RGB sum(0.0);
   for (const light::Luminaire &l : scene_->luminaires) {
     const Vec3 d = l.position - x;
     const double r2 = glm::dot(d, d);
     if (!(r2 > 0.0)) continue;
-    const Vec3 w = d / std::sqrt(r2);
-    const double c = glm::dot(n, w);
-    if (c > 0.0) sum += l.radiantIntensityToward(-w) * (c / r2 * inverseMetres2_);
+    const double c = glm::dot(n, d / std::sqrt(r2));
+    const RGB I =
+        light::radiometricIntensity(l.multiplier * l.distribution->maxIntensity(), l.color);
+    if (c > 0.0) sum += I * (c / r2 * inverseMetres2_);
   }
   const light::Daylight &day = scene_->daylight;
   if (day.sun) sum += day.sun->normalIrradiance() * std::max(0.0, glm::dot(n, sunDir_));

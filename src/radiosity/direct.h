@@ -70,8 +70,11 @@ class DirectLight {
   ElementDirect element(const Hierarchy &h, uint32_t id, int points, const DirectSampling &sampling,
                         uint64_t salt = 0) const;
 
-  // The luminance of the direct irradiance at x facing n if nothing blocked it.
-  double unoccludedLuminance(const Vec3 &x, const Vec3 &n, uint32_t patch = kInvalidId) const;
+  // The luminance of the direct irradiance at x facing n if nothing blocked it and every
+  // luminaire sent its largest intensity toward x: the scale of the light an element around x
+  // may receive somewhere on it (a spot's beam may light a corner of an element whose centre it
+  // misses), for the number of points to look for it with.
+  double unoccludedBound(const Vec3 &x, const Vec3 &n, uint32_t patch = kInvalidId) const;
   // The sky's and the ground's irradiance on an unobstructed plane facing unit n, W/m^2.
   RGB unoccludedSky(const Vec3 &n) const;
   // What a ray leaving the model in scene direction dir (unit) sees: the sky above the

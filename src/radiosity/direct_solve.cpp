@@ -18,13 +18,14 @@ int Solver::directPoints(uint32_t id, double threshold) const {
   // A lit spot (the sun through a window) or a shadow on an element is found when one of its
   // points falls in it. Before the threshold is known (the root patches' first estimate): a
   // share of 16384 points by area, 16 to 256 per element. Then 4 m points, m = rho A U /
-  // threshold with U the unoccluded direct light: a spot worth the threshold (a share 1/m of
-  // the element) is missed with probability (1 - 1/m)^(4m) < 2%; 8 to 256, and no more than
-  // the share by area
+  // threshold with U the unoccluded direct light (the luminaires at their largest intensity,
+  // so that a beam that misses the centroid counts): a spot worth the threshold (a share 1/m
+  // of the element) is missed with probability (1 - 1/m)^(4m) < 2%; 8 to 256, and no more
+  // than the share by area
   const Element &e = hierarchy_[id];
   const double byArea = std::max(16.0, std::ceil(16384.0 * e.area / totalArea_));
   if (!(threshold > 0.0)) return int(std::min(256.0, byArea));
-  const double U = direct_->unoccludedLuminance(e.centroid, hierarchy_.patchOf(id).normal, e.patch);
+  const double U = direct_->unoccludedBound(e.centroid, hierarchy_.patchOf(id).normal, e.patch);
   const double m = errorReflectance(id) * e.area * U / threshold;
   return int(std::clamp(std::ceil(4.0 * m), 8.0, std::min(256.0, byArea)));
 }
