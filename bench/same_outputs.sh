@@ -6,6 +6,10 @@
 #   bench/same_outputs.sh OLD_HRAD NEW_HRAD [WORKDIR]
 # Exits 0 when every output of NEW equals OLD's and each binary's solution renders as its solve;
 # prints each difference otherwise. Used to check refactorings that must not change any result.
+# A scene OLD cannot solve (one with light sources or keys older binaries do not know) is listed
+# as skipped and compared no further; every other scene is compared in full, NEW included. Where a
+# binary refuses an output (shooting, the exact solve or a saved solution of a scene lit by sky,
+# sun or luminaires), "refused" stands in its place and is compared like any output.
 set -euo pipefail
 old=$(realpath "$1") new=$(realpath "$2")
 work=${3:-$(mktemp -d)}
@@ -32,7 +36,14 @@ run() {  # binary tag scene
   name=$(basename "${scene%.*}")
   out="$work/$tag/$name"
   mkdir -p "$out"
-  "$bin" solve "$scene" -q --threads 2 --export-elements "$out/elements.csv" --save "$out/sol.hrad"
+  if "$bin" solve "$scene" -q --threads 2 --export-elements "$out/elements.csv" \
+    --save "$out/sol.hrad" >/dev/null 2>&1; then
+    echo "saved" >"$out/saved.txt"
+  else  # a solution it cannot save: the solve alone, which must succeed
+    echo "refused" >"$out/saved.txt"
+    rm -f "$out/sol.hrad"
+    "$bin" solve "$scene" -q --threads 2 --export-elements "$out/elements.csv"
+  fi
   for solver in shoot exact; do
     "$bin" solve "$scene" -q --threads 2 --solver "$solver" --export-elements "$out/$solver.csv" \
       >/dev/null 2>&1 || echo "refused" >"$out/$solver.csv"
@@ -40,6 +51,7 @@ run() {  # binary tag scene
   for mode in flat smooth gather; do
     "$bin" render "$scene" -q --threads 2 --mode "$mode" --width 48 --height 48 --spp 2 \
       -o "$out/$mode.exr"
+    [ -f "$out/sol.hrad" ] || continue
     "$bin" render "$out/sol.hrad" -q --threads 2 --mode "$mode" --width 48 --height 48 --spp 2 \
       -o "$out/$mode-from-solution.exr"
     if ! cmp -s "$out/$mode.exr" "$out/$mode-from-solution.exr"; then
@@ -50,9 +62,24 @@ run() {  # binary tag scene
 }
 for scene in "${scenes[@]}"; do
   name=$(basename "${scene%.*}")
+  # OLD refuses a scene it cannot read with exit code 2 and an error naming the scene file; any
+  # other failure (a crash, an error elsewhere) is a failure of the comparison
+  mkdir -p "$work/old/$name"
+  rc=0
+  "$old" solve "$scene" -q --threads 2 --export-elements "$work/old/$name/elements.csv" \
+    >/dev/null 2>"$work/old/$name/solve.log" || rc=$?
+  if [ "$rc" -ne 0 ]; then
+    if [ "$rc" -eq 2 ] && grep -qF "hrad: error: $scene" "$work/old/$name/solve.log"; then
+      echo "skipped: $name: OLD cannot solve it: $(head -n 1 "$work/old/$name/solve.log")"
+    else
+      echo "FAILED: $name: OLD exits with $rc: $(head -n 3 "$work/old/$name/solve.log")"
+      status=1
+    fi
+    continue
+  fi
   run "$old" old "$scene"
   run "$new" new "$scene"
-  for f in elements.csv shoot.csv exact.csv flat.exr smooth.exr gather.exr; do
+  for f in elements.csv saved.txt shoot.csv exact.csv flat.exr smooth.exr gather.exr; do
     if cmp -s "$work/old/$name/$f" "$work/new/$name/$f"; then
       echo "same: $name $f"
     else
