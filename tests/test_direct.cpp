@@ -21,6 +21,7 @@
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <vector>
 
 namespace fs = std::filesystem;
 using namespace hrad;
@@ -437,11 +438,23 @@ TEST_CASE("direct: hrad render --false-color illuminance shows lux on its scale"
   // log scale from 10 to 1000 lx: 250 lx sits at log(25) / log(100) of it
   CHECK(viridisInverse(RGB(srgbEncode(c.r), srgbEncode(c.g), srgbEncode(c.b))) ==
         doctest::Approx(std::log(25.0) / std::log(100.0)).epsilon(0.01));
+  // --false-color-output: the same false colours to that file, the -o PNG a tone-mapped still
+  // (the floor's radiance 0.5 E / pi, grey, not a viridis colour), from one solve
+  const std::string lux = (test::tempDir() / "lux_only.png").string();
+  const std::string still = (test::tempDir() / "lux_still.png").string();
+  REQUIRE(test::runHrad("render " + scene + view + "-q --false-color illuminance " +
+                        "--false-color-range 10,1000 --false-color-output " + lux + " -o " + still)
+              .exitCode == 0);
+  CHECK(readPNG(lux).rgb == img.rgb);
+  const Image grey = readPNG(still);
+  CHECK(grey.width == 4);
+  CHECK(grey.pixel(1, 1).r == grey.pixel(1, 1).b);
   // The range needs the false colours and 0 < LO < HI
-  for (const std::string bad : {"--false-color-range 10,1000",
-                                "--false-color illuminance "
-                                "--false-color-range 1000,10",
-                                "--false-color illuminance --false-color-range 0,10"}) {
+  for (const std::string &bad : std::vector<std::string>{
+           "--false-color-range 10,1000",
+           "--false-color illuminance "
+           "--false-color-range 1000,10",
+           "--false-color illuminance --false-color-range 0,10", "--false-color-output " + lux}) {
     const test::Run r = test::runHrad("render " + scene + view + bad + " -o " + png);
     CAPTURE(bad);
     CHECK(r.exitCode == 2);

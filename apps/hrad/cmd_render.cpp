@@ -32,6 +32,7 @@ struct RenderCommand {
   std::string scene, mode, falseColor, statsJson;
   std::vector<std::string> outputs, layers;
   std::vector<double> falseColorRange;  // empty: the image's own range
+  std::string falseColorOutput;         // the false colours to this PNG alone; empty: every PNG
   std::optional<int> spp;
   std::optional<double> exposure;
   CameraArgs camera;
@@ -105,6 +106,10 @@ void runRender(const RenderCommand &c, int &exitCode) {
 
   if (!c.falseColorRange.empty() && c.falseColor.empty())
     throw Error(FileLoc{}, "--false-color-range needs --false-color");
+  if (!c.falseColorOutput.empty() && c.falseColor.empty())
+    throw Error(FileLoc{}, "--false-color-output needs --false-color");
+  if (!c.falseColorOutput.empty() && formatOf(c.falseColorOutput) != Format::PNG)
+    throw Error(FileLoc{c.falseColorOutput}, "--false-color-output must be a .png file");
   if (!c.falseColorRange.empty() && !(c.falseColorRange.size() == 2 && c.falseColorRange[0] > 0.0 &&
                                       c.falseColorRange[1] > c.falseColorRange[0]))
     throw Error(FileLoc{}, "--false-color-range takes LO,HI with 0 < LO < HI");
@@ -119,7 +124,8 @@ void runRender(const RenderCommand &c, int &exitCode) {
     loaded.scene = std::make_unique<Scene>(loadLitScene(c.scene));
   Scene &scene = *loaded.scene;
   double secondsLoad = loadTimer.seconds();
-  std::vector<NamedOutput> outputs{{"--stats", c.statsJson}};
+  std::vector<NamedOutput> outputs{{"--stats", c.statsJson},
+                                   {"--false-color-output", c.falseColorOutput}};
   for (const std::string &o : c.outputs) outputs.push_back({"--output", o});
   guardOutputs(scene, outputs, {c.scene});
   noteLoaderWarnings(scene);
@@ -174,7 +180,7 @@ void runRender(const RenderCommand &c, int &exitCode) {
   std::erase_if(exr.layers, [&](const Layer &l) {
     return (l.name == "irradiance" && !wantIrr) || (l.name == "element" && !wantId);
   });
-  Image png = img;
+  Image png = img, falseImage;
   if (falseColour) {
     // irradiance: its luminance Y in W/m^2; illuminance: lux, 683 lm/W x Y (docs/lighting.md)
     const bool lux = c.falseColor == "illuminance";
@@ -189,13 +195,18 @@ void runRender(const RenderCommand &c, int &exitCode) {
                                                     irr.data[3 * i + 2])));
     const double lo = c.falseColorRange.empty() ? 0.0 : c.falseColorRange[0];
     const double hi = c.falseColorRange.empty() ? 0.0 : c.falseColorRange[1];
-    png = falseColor(values, img.width, img.height, lo, hi, true,
-                     lux ? "illuminance lx" : "irradiance W/m^2");
+    falseImage = falseColor(values, img.width, img.height, lo, hi, true,
+                            lux ? "illuminance lx" : "irradiance W/m^2");
+    if (c.falseColorOutput.empty())
+      png = falseImage;
+    else
+      writePNG(c.falseColorOutput, falseImage, ToneMap{});
   }
+  // The -o PNGs: the still, tone-mapped, unless they show the false colours
   ToneMap tm;
   tm.exposureEV = c.exposure ? *c.exposure : scene.render.exposure.value_or(0.0);
   tm.autoExposure = c.autoExposure;
-  if (falseColour) tm = ToneMap{};
+  if (falseColour && c.falseColorOutput.empty()) tm = ToneMap{};
   for (size_t i = 0; i < c.outputs.size(); ++i) {
     if (formats[i] == Format::EXR)
       writeEXR(c.outputs[i], exr, c.half);
@@ -355,6 +366,9 @@ void addRenderCommand(CLI::App &app, int &exitCode) {
       ->delimiter(',')
       ->expected(2)
       ->check(finiteNumber());
+  render->add_option("--false-color-output", rc->falseColorOutput,
+                     "write the false colours to this PNG and keep the -o PNGs tone-mapped "
+                     "(one solve for both)");
   render->add_option("--layers", rc->layers, "extra EXR layers: irradiance,id,depth,normal")
       ->delimiter(',');
   render->add_flag("--half", rc->half, "EXR in 16-bit half floats (ids and depth stay 32-bit)");
