@@ -294,3 +294,28 @@ TEST_CASE("direct sources: an environment map sky, pi L on a horizontal plane, i
     }
   }
 }
+
+TEST_CASE("direct sources: hrad reports a file's flux beside its lumens, and the sun's position") {
+  // downlight_1000lm.ies: 1000 lm from its table and 1000 lm of lamps (tests/data/README.md);
+  // the sun of the SPA example (docs/lighting.md): zenith 50.11162 degrees (elevation 39.888,
+  // refraction included), azimuth 194.34024
+  const fs::path to = test::tempDir() / "downlight_1000lm.ies";
+  if (!fs::exists(to))
+    fs::copy_file(fs::path(test::sourceDir()) / "tests" / "data" / "downlight_1000lm.ies", to);
+  writeBlackFloor("report_floor");
+  const std::string scene = test::writeFile("report.json", R"({"hrad_scene": 1,
+    "geometry": [{"file": "report_floor.obj"}],
+    "sun": {"date": "2003-10-17", "time": "12:30:30", "timezone": -7, "latitude": 39.742476,
+            "longitude": -105.1786, "illuminance": 1000},
+    "luminaires": [{"file": "downlight_1000lm.ies", "position": [0, 2, 0]},
+                   {"file": "downlight_1000lm.ies", "position": [1, 2, 0]}]})");
+  const test::Run run = test::runHrad("solve " + scene + " --quality draft");
+  REQUIRE(run.exitCode == 0);
+  CHECK(run.output.find("(IESNA:LM-63-1995, 2 in the scene): 1000 lm from its table; the file "
+                        "states 1000 lm of lamps (the table 100.0% of it)") != std::string::npos);
+  CHECK(run.output.find("sun: azimuth 194.34 deg (clockwise from north), elevation 39.89 deg") !=
+        std::string::npos);
+  // Quiet runs print neither
+  const test::Run quiet = test::runHrad("solve " + scene + " --quality draft -q");
+  CHECK(quiet.output.find("lm from its table") == std::string::npos);
+}

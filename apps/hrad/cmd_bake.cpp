@@ -61,6 +61,7 @@ void runBake(const BakeCommand &c, int &exitCode) {
                                        ", which a bake replaces as a whole: write it elsewhere");
   }
   noteLoaderWarnings(scene);
+  noteLightSources(scene);
   std::optional<PinholeCamera> camera;
   if (!c.view.empty()) {
     camera = resolveCamera(c.camera, scene);

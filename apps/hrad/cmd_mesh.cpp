@@ -65,6 +65,7 @@ void runMesh(const MeshCommand &c, int &exitCode) {
   for (const std::string &e : c.exports) outputs.push_back({"--export", e});
   guardOutputs(scene, outputs);
   noteLoaderWarnings(scene);
+  noteLightSources(scene);
   // The view's RGB floats, element ids and edge mask (the size does not depend on the framing)
   if (!c.image.empty())
     checkImageFits(resolveCamera(c.camera, scene), 3 * sizeof(float) + sizeof(uint32_t) + 1);

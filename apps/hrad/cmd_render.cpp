@@ -129,6 +129,7 @@ void runRender(const RenderCommand &c, int &exitCode) {
   for (const std::string &o : c.outputs) outputs.push_back({"--output", o});
   guardOutputs(scene, outputs, {c.scene});
   noteLoaderWarnings(scene);
+  noteLightSources(scene);
 
   // Render settings: command line over the scene file over the defaults
   RenderOptions ro;

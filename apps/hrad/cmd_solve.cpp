@@ -105,6 +105,7 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
                          {"--stats", solveCmd->statsJson},
                          {"--save", solveCmd->choice.savePath}});
     noteLoaderWarnings(scene);
+    noteLightSources(scene);
     SolverOptions options = resolveSolverOptions(solveCmd->solve, scene);
     options.cancel = env.cancel();
     Solver solver(scene, options);
@@ -160,6 +161,7 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
     guardOutputs(scene, {{"--output", probeCmd->output}},
                  grid ? std::vector<std::string>{} : std::vector<std::string>{probeCmd->points});
     noteLoaderWarnings(scene);
+    noteLightSources(scene);
     std::unique_ptr<Solver> solved = solveScene(probeCmd->solve, scene, env);
     if (!solved) {
       exitCode = 130;

@@ -4,11 +4,14 @@
 #include "core/csv.h"
 #include "core/log.h"
 #include "core/stats.h"
+#include "light/photometric_file.h"
 
 #include <nlohmann/json.hpp>
 
 #include <sys/stat.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -99,6 +102,42 @@ void noteLoaderWarnings(const Scene &scene) {
   if (warnings == 0 || quiet()) return;
   std::fprintf(stderr, "%zu warning%s while loading %s; `hrad check %s` lists them\n", warnings,
                warnings == 1 ? "" : "s", scene.path.c_str(), scene.path.c_str());
+}
+
+void noteLightSources(const Scene &scene) {
+  if (quiet()) return;
+  // Each photometric file once: the flux of its table beside the lumens the file states
+  std::map<std::string, int> count;
+  std::vector<const light::PhotometricData *> files;
+  for (const light::Luminaire &l : scene.luminaires) {
+    if (!l.photometry) continue;
+    if (count[l.photometry->file]++ == 0) files.push_back(l.photometry.get());
+  }
+  for (const light::PhotometricData *f : files) {
+    std::string stated;
+    char part[160];
+    if (f->ratedLumens) {
+      std::snprintf(part, sizeof part,
+                    "; the file states %.6g lm of lamps (the table %.1f%% of it)", *f->ratedLumens,
+                    100.0 * f->flux() / *f->ratedLumens);
+      stated += part;
+    }
+    if (f->statedLuminaireLumens) {
+      std::snprintf(part, sizeof part, "; %.6g lm from the luminaire", *f->statedLuminaireLumens);
+      stated += part;
+    }
+    if (!f->ratedLumens && !f->statedLuminaireLumens) stated = "; absolute photometry";
+    std::fprintf(stderr, "luminaire %s (%s, %d in the scene): %.6g lm from its table%s\n",
+                 f->file.c_str(), f->format.c_str(), count[f->file], f->flux(), stated.c_str());
+  }
+  // The sun where the scene gives a date, time and place
+  if (scene.daylight.sun) {
+    const Vec3 &d = scene.daylight.sun->direction;  // local: x east, y north, z up
+    double azimuth = std::atan2(d.x, d.y) * 180.0 / kPi;
+    if (azimuth < 0.0) azimuth += 360.0;
+    std::fprintf(stderr, "sun: azimuth %.2f deg (clockwise from north), elevation %.2f deg\n",
+                 azimuth, std::asin(std::clamp(d.z, -1.0, 1.0)) * 180.0 / kPi);
+  }
 }
 
 void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoading) {

@@ -28,5 +28,8 @@ void guardOutputs(const Scene &scene, const std::vector<NamedOutput> &outputs,
 
 // "N warnings; `hrad check` lists them" on stderr (unless quiet) when loading found warnings.
 void noteLoaderWarnings(const Scene &scene);
+// On stderr (unless quiet): each photometric file's flux, integrated from its table, beside the
+// lumens it states, and the sun's azimuth and elevation.
+void noteLightSources(const Scene &scene);
 
 }  // namespace hrad::cli
