@@ -12,6 +12,7 @@
 #include "image/exr.h"
 #include "image/falsecolor.h"
 #include "image/png.h"
+#include "light/photometry.h"
 #include "render/render.h"
 #include "scene/scene.h"
 
@@ -30,6 +31,8 @@ namespace {
 struct RenderCommand {
   std::string scene, mode, falseColor, statsJson;
   std::vector<std::string> outputs, layers;
+  std::vector<double> falseColorRange;  // empty: the image's own range
+  std::string falseColorOutput;         // the false colours to this PNG alone; empty: every PNG
   std::optional<int> spp;
   std::optional<double> exposure;
   CameraArgs camera;
@@ -101,6 +104,15 @@ void runRender(const RenderCommand &c, int &exitCode) {
       throw Error(FileLoc{}, "unknown layer '" + l + "' (expected irradiance, id, depth, normal)");
   }
 
+  if (!c.falseColorRange.empty() && c.falseColor.empty())
+    throw Error(FileLoc{}, "--false-color-range needs --false-color");
+  if (!c.falseColorOutput.empty() && c.falseColor.empty())
+    throw Error(FileLoc{}, "--false-color-output needs --false-color");
+  if (!c.falseColorOutput.empty() && formatOf(c.falseColorOutput) != Format::PNG)
+    throw Error(FileLoc{c.falseColorOutput}, "--false-color-output must be a .png file");
+  if (!c.falseColorRange.empty() && !(c.falseColorRange.size() == 2 && c.falseColorRange[0] > 0.0 &&
+                                      c.falseColorRange[1] > c.falseColorRange[0]))
+    throw Error(FileLoc{}, "--false-color-range takes LO,HI with 0 < LO < HI");
   SolveEnvironment env(c.solve);
   Timer loadTimer;
   // A saved solution (hrad solve --save) renders without solving again
@@ -112,10 +124,12 @@ void runRender(const RenderCommand &c, int &exitCode) {
     loaded.scene = std::make_unique<Scene>(loadLitScene(c.scene));
   Scene &scene = *loaded.scene;
   double secondsLoad = loadTimer.seconds();
-  std::vector<NamedOutput> outputs{{"--stats", c.statsJson}};
+  std::vector<NamedOutput> outputs{{"--stats", c.statsJson},
+                                   {"--false-color-output", c.falseColorOutput}};
   for (const std::string &o : c.outputs) outputs.push_back({"--output", o});
   guardOutputs(scene, outputs, {c.scene});
   noteLoaderWarnings(scene);
+  noteLightSources(scene);
 
   // Render settings: command line over the scene file over the defaults
   RenderOptions ro;
@@ -168,22 +182,33 @@ void runRender(const RenderCommand &c, int &exitCode) {
   std::erase_if(exr.layers, [&](const Layer &l) {
     return (l.name == "irradiance" && !wantIrr) || (l.name == "element" && !wantId);
   });
-  Image png = img;
+  Image png = img, falseImage;
   if (falseColour) {
+    // irradiance: its luminance Y in W/m^2; illuminance: lux, 683 lm/W x Y (docs/lighting.md)
+    const bool lux = c.falseColor == "illuminance";
+    const double scale = lux ? light::kLumensPerWatt : 1.0;
     const Layer &irr = *img.findLayer("irradiance");
     const Layer &id = *img.findLayer("element");
     std::vector<float> values(img.pixelCount());
     for (size_t i = 0; i < values.size(); ++i)
-      values[i] =
-          id.data[i] < 0.0f
-              ? std::numeric_limits<float>::quiet_NaN()
-              : float(luminance(RGB(irr.data[3 * i], irr.data[3 * i + 1], irr.data[3 * i + 2])));
-    png = falseColor(values, img.width, img.height, 0.0, 0.0, true, "irradiance W/m^2");
+      values[i] = id.data[i] < 0.0f
+                      ? std::numeric_limits<float>::quiet_NaN()
+                      : float(scale * luminance(RGB(irr.data[3 * i], irr.data[3 * i + 1],
+                                                    irr.data[3 * i + 2])));
+    const double lo = c.falseColorRange.empty() ? 0.0 : c.falseColorRange[0];
+    const double hi = c.falseColorRange.empty() ? 0.0 : c.falseColorRange[1];
+    falseImage = falseColor(values, img.width, img.height, lo, hi, true,
+                            lux ? "illuminance lx" : "irradiance W/m^2");
+    if (c.falseColorOutput.empty())
+      png = falseImage;
+    else
+      writePNG(c.falseColorOutput, falseImage, ToneMap{});
   }
+  // The -o PNGs: the still, tone-mapped, unless they show the false colours
   ToneMap tm;
   tm.exposureEV = c.exposure ? *c.exposure : scene.render.exposure.value_or(0.0);
   tm.autoExposure = c.autoExposure;
-  if (falseColour) tm = ToneMap{};
+  if (falseColour && c.falseColorOutput.empty()) tm = ToneMap{};
   for (size_t i = 0; i < c.outputs.size(); ++i) {
     if (formats[i] == Format::EXR)
       writeEXR(c.outputs[i], exr, c.half);
@@ -333,8 +358,19 @@ void addRenderCommand(CLI::App &app, int &exitCode) {
       ->excludes(exposure);
   render
       ->add_option("--false-color", rc->falseColor,
-                   "PNG outputs show this quantity in false colour (log scale, with a legend)")
-      ->check(CLI::IsMember({"irradiance"}));
+                   "PNG outputs show this quantity in false colour (log scale, with a legend): "
+                   "irradiance (W/m^2, its luminance) or illuminance (lux)")
+      ->check(CLI::IsMember({"irradiance", "illuminance"}));
+  render
+      ->add_option("--false-color-range", rc->falseColorRange,
+                   "LO,HI: the values at the ends of the false-colour scale, in its unit "
+                   "(default: the image's range)")
+      ->delimiter(',')
+      ->expected(2)
+      ->check(finiteNumber());
+  render->add_option("--false-color-output", rc->falseColorOutput,
+                     "write the false colours to this PNG and keep the -o PNGs tone-mapped "
+                     "(one solve for both)");
   render->add_option("--layers", rc->layers, "extra EXR layers: irradiance,id,depth,normal")
       ->delimiter(',');
   render->add_flag("--half", rc->half, "EXR in 16-bit half floats (ids and depth stay 32-bit)");
