@@ -374,15 +374,26 @@ TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
   MESSAGE("patch irradiance difference " << diff);
   CHECK(diff < 5e-3);
   CHECK(std::abs(balanceError(clustered)) < 5e-3);
-  // Every cluster link lands on one patch and comes from a group
+  // Every cluster link comes from a group and lands on one patch or on a group whose every
+  // patch faces the source's center
+  const ClusterTree &tree = clustered.clusters();
+  size_t groups = 0;
   for (const ClusterLink &l : clustered.clusterLinks()) {
-    CHECK(clustered.clusters()[l.receiver].isLeaf());
-    CHECK(!clustered.clusters()[l.source].isLeaf());
+    CHECK(!tree[l.source].isLeaf());
+    if (!tree[l.receiver].isLeaf()) {
+      ++groups;
+      for (uint32_t p : tree.patches(l.receiver))
+        CHECK(glm::dot(scene.patches[p].normal,
+                       tree[l.source].center - clustered.hierarchy()[p].centroid) > 0.0);
+    }
     CHECK(l.visibility >= 0.0f);
     CHECK(l.visibility <= 1.0f);
     CHECK(l.geometricVisibility >= 0.0f);
     CHECK(l.geometricVisibility <= 1.0f);
   }
+  MESSAGE(groups << " cluster links land on groups");
+  CHECK(groups > 0);
+  CHECK(groups == clustered.clusterLinkData().groupLinkCount(clustered.clusterLinks()));
 }
 
 TEST_CASE("clusters: a lamp facing the ceiling 1 mm below it lights the room as without them") {
@@ -460,6 +471,7 @@ TEST_CASE("clusters: the exact solve and shooting solve the same operator as the
   Solver gather(scene, roomOptions(true));
   gather.solve();
   REQUIRE(!gather.clusterLinks().empty());
+  REQUIRE(gather.clusterLinkData().groupLinkCount(gather.clusterLinks()) > 0);
   const std::vector<double> reference = patchPower(gather);
 
   Solver exact(scene, roomOptions(true));
@@ -516,6 +528,8 @@ TEST_CASE("clusters: a furnace stays exact") {
   Solver s(scene, roomOptions(true));
   s.solve();
   REQUIRE(!s.clusterLinks().empty());
+  // Groups of receivers too: their form-factor sums and light come through the same fields
+  REQUIRE(s.clusterLinkData().groupLinkCount(s.clusterLinks()) > 0);
   const double expected = 2.0 * kPi;  // E = pi * Ke
   double worst = 0.0;
   const Hierarchy &h = s.hierarchy();
@@ -554,6 +568,7 @@ TEST_CASE("clusters: identical across thread counts and at any scale") {
   };
   auto one = solveWith(scene, 1), two = solveWith(scene, 2);
   REQUIRE(!one->clusterLinks().empty());
+  REQUIRE(one->clusterLinkData().groupLinkCount(one->clusterLinks()) > 0);
   REQUIRE(one->clusterLinks().size() == two->clusterLinks().size());
   for (size_t k = 0; k < one->clusterLinks().size(); ++k) {
     const ClusterLink &a = one->clusterLinks()[k], &b2 = two->clusterLinks()[k];

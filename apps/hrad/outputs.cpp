@@ -115,6 +115,7 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
                  {"leaves", h.leafCount()},
                  {"links", s.links().size()},
                  {"cluster_links", s.clusterLinks().size()},
+                 {"cluster_links_to_groups", s.clusterLinkData().groupLinkCount(s.clusterLinks())},
                  {"max_depth", h.maxDepth()},
                  {"elements_per_depth", depth}};
   j["time_seconds"] = {{"load", secondsLoading},

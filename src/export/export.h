@@ -33,11 +33,12 @@ void writeGLTF(const Diagnostics &d, const std::string &path);
 
 // The links selected by spec: "ID" (an element id: the links it gathers itself) or "patch:P"
 // (every link gathered by an element of patch P's quadtree). `links` indexes solver.links(),
-// `clusterLinks` solver.clusterLinks() (the cluster links land on a patch's root element, so
-// they are selected with it), both in order. Throws hrad::Error for a malformed spec or an id
-// out of range.
+// `clusterLinks` solver.clusterLinks() (the cluster links that reach a patch land on its root
+// element, so they are selected with it: its own, then its groups'), both in order, with
+// `clusterPatches` the patch each cluster link is drawn to. Throws hrad::Error for a malformed
+// spec or an id out of range.
 struct LinkSelection {
-  std::vector<uint32_t> links, clusterLinks;
+  std::vector<uint32_t> links, clusterLinks, clusterPatches;
   size_t size() const { return links.size() + clusterLinks.size(); }
 };
 LinkSelection selectLinks(const Solver &solver, const std::string &spec);

@@ -60,8 +60,8 @@ LinkSelection selectLinks(const Solver &s, const std::string &spec) {
   for (uint32_t id : elements) {
     for (uint32_t k = s.linkBegin(id); k < s.linkEnd(id); ++k) sel.links.push_back(k);
     if (h[id].parent == kInvalidId)
-      for (uint32_t k = s.clusterLinkBegin(id); k < s.clusterLinkEnd(id); ++k)
-        sel.clusterLinks.push_back(k);
+      for (uint32_t k : s.clusterLinkData().linksReaching(id))
+        sel.clusterLinks.push_back(k), sel.clusterPatches.push_back(id);
   }
   return sel;
 }
@@ -91,13 +91,14 @@ void writeLinks(const Diagnostics &d, const LinkSelection &links, const std::str
       ++n;
     }
     const ClusterTree &tree = s.clusters();
-    for (uint32_t k : links.clusterLinks) {
-      const ClusterLink &l = s.clusterLinks()[k];
-      const uint32_t r = tree.patches(l.receiver)[0];
+    for (size_t i = 0; i < links.clusterLinks.size(); ++i) {
+      const ClusterLink &l = s.clusterLinks()[links.clusterLinks[i]];
+      const uint32_t r = links.clusterPatches[i];
       const Vec3 &a = h[r].centroid, &b = tree[l.source].center;
-      std::snprintf(
-          buf, sizeof buf, "# cluster_link %u %u %.9g %u\nv %.9g %.9g %.9g\nv %.9g %.9g %.9g\n", r,
-          l.source, s.clusterFormFactor(l), tree[l.source].count, a.x, a.y, a.z, b.x, b.y, b.z);
+      std::snprintf(buf, sizeof buf,
+                    "# cluster_link %u %u %.9g %u\nv %.9g %.9g %.9g\nv %.9g %.9g %.9g\n", r,
+                    l.source, s.clusterLinkData().formFactor(l, r), tree[l.source].count, a.x, a.y,
+                    a.z, b.x, b.y, b.z);
       out << buf << "l " << 2 * n + 1 << ' ' << 2 * n + 2 << '\n';
       ++n;
     }

@@ -129,9 +129,9 @@ void writeLinksPLY(const Diagnostics &d, const LinkSelection &links, const std::
     const Link &l = s.links()[k];
     point(h[l.receiver].centroid), point(h[l.source].centroid);
   }
-  for (uint32_t k : links.clusterLinks) {
-    const ClusterLink &l = s.clusterLinks()[k];
-    point(h[tree.patches(l.receiver)[0]].centroid), point(tree[l.source].center);
+  for (size_t i = 0; i < links.clusterLinks.size(); ++i) {
+    const ClusterLink &l = s.clusterLinks()[links.clusterLinks[i]];
+    point(h[links.clusterPatches[i]].centroid), point(tree[l.source].center);
   }
   size_t i = 0;
   auto edge = [&](double F, int rl, int sl, uint32_t r, uint32_t src, bool cluster,
@@ -152,10 +152,10 @@ void writeLinksPLY(const Diagnostics &d, const LinkSelection &links, const std::
     const Link &l = s.links()[k];
     edge(l.F, h[l.receiver].depth, h[l.source].depth, l.receiver, l.source, false, 1);
   }
-  for (uint32_t k : links.clusterLinks) {
-    const ClusterLink &l = s.clusterLinks()[k];
-    edge(s.clusterFormFactor(l), 0, 0, tree.patches(l.receiver)[0], l.source, true,
-         tree[l.source].count);
+  for (size_t j = 0; j < links.clusterLinks.size(); ++j) {
+    const ClusterLink &l = s.clusterLinks()[links.clusterLinks[j]];
+    const uint32_t r = links.clusterPatches[j];
+    edge(s.clusterLinkData().formFactor(l, r), 0, 0, r, l.source, true, tree[l.source].count);
   }
   writeFileAtomically(
       path, [&](std::ostream &out) { out << header << rec.data(); }, true);

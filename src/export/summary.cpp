@@ -170,6 +170,7 @@ std::string summaryJSON(const Diagnostics &d) {
   j["leaves"] = h.leafCount();
   j["links"] = s.links().size();
   j["cluster_links"] = s.clusterLinks().size();
+  j["cluster_links_to_groups"] = s.clusterLinkData().groupLinkCount(s.clusterLinks());
   j["max_depth"] = h.maxDepth();
   addDepthCounts(j, h);
   j["links_per_level"] = linksPerLevel(s);

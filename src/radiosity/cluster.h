@@ -152,6 +152,7 @@ struct PieceKernel {
   double cosr;  // -n_r . u
   Vec3 b;       // -n_r - 4 cosr u
   double g;     // 1 / (pi d^3)
+  double e;     // 1 / (pi d^2)
   // J delta = -g (cosr delta + u (-n_r . delta) - 4 cosr u (u . delta)), so n . J delta is
   // -g (cosr n . delta + (n . u)(b . delta)).
   // f_s of a patch of area A, normal n, at delta from the piece's center
@@ -171,7 +172,61 @@ struct PieceKernel {
   // sum(m, N) = k u . m + tr(L^T N) with L = gradient(): a patch at delta gets
   // A n . (k u + L delta)
   glm::dmat3 gradient() const { return -g * (cosr * glm::dmat3(1.0) + glm::outerProduct(u, b)); }
+  // The same piece seen from the same point by a receiver of another normal n
+  PieceKernel withNormal(const Vec3 &n) const {
+    const double c = -glm::dot(n, u);
+    return PieceKernel{u, c * e, c, -n - 4.0 * c * u, g, e};
+  }
+  // k, cosr and b are linear in the receiver's normal n_r, and so is everything a piece sends:
+  // sum(m, N) = n_r . normalWeight(m, N) for the kernel of any normal at this point, so that a
+  // group of receivers facing the piece gathers one vector and each member takes its normal's
+  // share (ClusterLinks::gather)
+  Vec3 normalWeight(const Vec3 &m, const glm::dmat3 &N) const {
+    const double tr = N[0][0] + N[1][1] + N[2][2];
+    const Vec3 Ntu = glm::transpose(N) * u;
+    return -e * glm::dot(u, m) * u + g * ((tr - 4.0 * glm::dot(u, Ntu)) * u + Ntu);
+  }
+  // normalWeight for patches of one normal n: m = n S, N = n D^T
+  Vec3 flatNormalWeight(const Vec3 &n, double S, const Vec3 &D) const {
+    const double nu = glm::dot(n, u);
+    return -e * nu * S * u + g * ((glm::dot(n, D) - 4.0 * nu * glm::dot(u, D)) * u + nu * D);
+  }
 };
+
+// The kernel of a piece of center c seen from the point x, for what does not depend on the
+// receiver's normal (u, e, g: normalWeight, flatNormalWeight; withNormal() gives the rest)
+inline PieceKernel pointKernel(const Vec3 &x, const Vec3 &c) {
+  const Vec3 d = x - c;
+  const double rd = 1.0 / glm::length(d);
+  PieceKernel K{d * rd, 0.0, 0.0, Vec3(0.0), 0.0, rd * rd * (1.0 / kPi)};
+  K.g = K.e * rd;
+  return K;
+}
+
+// normalWeight(m, N) of the piece of center c seen from x, and its derivative in x (J: column j
+// the derivative along axis j), for a group of receivers to first order in the receiving point.
+// With u = (x - c) / d, e = 1 / (pi d^2), g = 1 / (pi d^3), P = (I - u u^T) / d = du/dx:
+//   W = -e (u . m) u + g (a u + N^T u),  a = tr N - 4 u . N^T u,
+//   de/dx = -2 e u / d,  dg/dx = -3 g u / d,  d(u . m)/dx = (P m)^T,  d(N^T u)/dx = N^T P,
+//   da/dx = -4 (P (N + N^T) u)^T.
+inline Vec3 normalWeightAndDerivative(const Vec3 &x, const Vec3 &c, const Vec3 &m,
+                                      const glm::dmat3 &N, glm::dmat3 &J) {
+  const Vec3 dv = x - c;
+  const double d = glm::length(dv), rd = 1.0 / d;
+  const Vec3 u = dv * rd;
+  const double e = rd * rd * (1.0 / kPi), g = e * rd;
+  const glm::dmat3 P = (glm::dmat3(1.0) - glm::outerProduct(u, u)) * rd;
+  const glm::dmat3 Nt = glm::transpose(N);
+  const Vec3 Ntu = Nt * u;
+  const double um = glm::dot(u, m);
+  const double a = N[0][0] + N[1][1] + N[2][2] - 4.0 * glm::dot(u, Ntu);
+  const Vec3 W2 = a * u + Ntu;
+  J = -(glm::outerProduct(um * u, -2.0 * e * rd * u) + e * glm::outerProduct(u, P * m) +
+        (e * um) * P) +
+      glm::outerProduct(W2, -3.0 * g * rd * u) +
+      g * (glm::outerProduct(u, -4.0 * (P * ((N + Nt) * u))) + a * P + Nt * P);
+  return -e * um * u + g * W2;
+}
 
 // What forEachSourcePiece does with node q seen from (c_r, n_r): nothing of it faces c_r
 // (Skip), a piece (K set), or its children instead (Split). A node is split where its normal
@@ -206,8 +261,12 @@ inline PieceStep pieceStep(const ClusterTree &tree, uint32_t q, const Vec3 &cr, 
     }
   }
   const double rd2 = rdist * rdist;
-  K = PieceKernel{u, cosr * rd2 * (1.0 / kPi), cosr, -nr - 4.0 * cosr * u,
-                  rd2 * rdist * (1.0 / kPi)};
+  K = PieceKernel{u,
+                  cosr * rd2 * (1.0 / kPi),
+                  cosr,
+                  -nr - 4.0 * cosr * u,
+                  rd2 * rdist * (1.0 / kPi),
+                  rd2 * (1.0 / kPi)};
   return PieceStep::Piece;
 }
 
@@ -270,16 +329,17 @@ void forEachSourcePatch(const ClusterTree &tree, const Scene &scene, uint32_t so
   });
 }
 
-// The far-field factor f_s that forEachSourcePatch gives one patch s of the source node (0 if
-// it gives it none), found by following the pieces' descent along the path to s alone: what a
-// shooting patch sends along a cluster link, without listing the link's other patches.
-inline double sourcePatchFactor(const ClusterTree &tree, const Scene &scene, uint32_t source,
-                                uint32_t s, const Vec3 &cr, const Vec3 &nr) {
+// The piece of forEachSourcePiece that holds patch s of the source node, with its kernel K
+// (kInvalidId if the descent skips s), found by following the pieces' descent along the path to
+// s alone: what a shooting patch sends along a cluster link, without listing the link's other
+// patches.
+inline uint32_t sourcePatchPiece(const ClusterTree &tree, uint32_t source, uint32_t s,
+                                 const Vec3 &cr, const Vec3 &nr, PieceKernel &K) {
   // The path from the source down to s's node
   uint32_t path[128];
   int depth = 0;
   for (uint32_t q = tree.leafOf(s); q != source; q = tree[q].parent) {
-    if (q == kInvalidId || depth == 127) return 0.0;  // s is not in the source
+    if (q == kInvalidId || depth == 127) return kInvalidId;  // s is not in the source
     path[depth++] = q;
   }
   path[depth++] = source;
@@ -288,18 +348,25 @@ inline double sourcePatchFactor(const ClusterTree &tree, const Scene &scene, uin
   // replaced by theirs
   int at = 0;
   if (!tree[source].isLeaf()) at = tree[path[1]].isLeaf() ? 1 : 2;
-  PieceKernel K;
   for (; at < depth; ++at) {
     const uint32_t q = path[at];
     const PieceStep step = pieceStep(tree, q, cr, nr, K);
-    if (step == PieceStep::Skip) return 0.0;
-    if (step == PieceStep::Piece) {
-      const Patch &P = scene.patches[s];
-      const double f = K.patch(P.area, P.normal, tree[tree.leafOf(s)].center - tree[q].center);
-      return f > 0.0 ? f : 0.0;
-    }
+    if (step == PieceStep::Skip) return kInvalidId;
+    if (step == PieceStep::Piece) return q;
   }
-  return 0.0;
+  return kInvalidId;
+}
+
+// The far-field factor f_s that forEachSourcePatch gives one patch s of the source node (0 if
+// it gives it none), through sourcePatchPiece.
+inline double sourcePatchFactor(const ClusterTree &tree, const Scene &scene, uint32_t source,
+                                uint32_t s, const Vec3 &cr, const Vec3 &nr) {
+  PieceKernel K;
+  const uint32_t q = sourcePatchPiece(tree, source, s, cr, nr, K);
+  if (q == kInvalidId) return 0.0;
+  const Patch &P = scene.patches[s];
+  const double f = K.patch(P.area, P.normal, tree[tree.leafOf(s)].center - tree[q].center);
+  return f > 0.0 ? f : 0.0;
 }
 
 // The sum of the far-field factors f_s of a piece's patches (K.sum of its area moments; the
@@ -309,6 +376,14 @@ inline double pieceFormFactor(const ClusterTree &tree, uint32_t q, const PieceKe
   const double f =
       Q.oneNormal() ? K.k * glm::dot(Q.areaNormal, K.u) : K.sum(Q.areaNormal, tree.firstMoment(q));
   return std::max(0.0, f);
+}
+
+// pieceFormFactor as a linear function of the receiver's normal (PieceKernel::normalWeight),
+// unclamped: what a group of receivers sums
+inline Vec3 pieceFormFactorWeight(const ClusterTree &tree, uint32_t q, const PieceKernel &K) {
+  const ClusterNode &Q = tree[q];
+  return Q.oneNormal() ? K.flatNormalWeight(Q.coneAxis, Q.area, Vec3(0.0))
+                       : K.normalWeight(Q.areaNormal, tree.firstMoment(q));
 }
 
 // Sum of the far-field factors f_s of forEachSourcePatch over the whole source, from its

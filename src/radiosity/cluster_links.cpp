@@ -6,12 +6,15 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <unordered_map>
 
 namespace hrad {
 
@@ -30,306 +33,11 @@ void sortByReceiver(std::vector<L> &links, size_t n, std::vector<uint32_t> &offs
 }
 }  // namespace
 
-ClusterLinks::ClusterLinks(const Scene &scene, const Hierarchy &hierarchy)
-    : scene_(&scene), hierarchy_(&hierarchy), tree_(scene, hierarchy) {
-  offset_.assign(tree_.size() + 1, 0);
-}
-
-size_t ClusterLinks::memoryBytes() const {
-  return tree_.size() * (sizeof(ClusterNode) + 2 * sizeof(glm::dmat3) + sizeof(double) +
-                         2 * sizeof(uint32_t)) +
-         F_.capacity() * sizeof(double);
-}
-
-void ClusterLinks::index(std::vector<ClusterLink> &links) {
-  sortByReceiver(links, tree_.size(), offset_);
-  // The patches' form-factor sums over their cluster links, to be found by the next gather
-  F_.clear();
-}
-
-std::vector<double> ClusterLinks::patchRadiosity(const SolverState &state, bool initial) const {
-  // Luminance of each patch's radiosity. Before the first gather only emission is known: each
-  // patch is given E + rho * (emitted power / area) / (1 - mean rho), the radiosity of a closed
-  // room of that mean reflectance lit uniformly.
-  const auto &patches = scene_->patches;
-  std::vector<double> B(patches.size());
-  if (!initial) {
-    for (uint32_t p = 0; p < patches.size(); ++p) B[p] = std::max(0.0, luminance(state.B[p]));
-    return B;
-  }
-  double rhoMean = 0.0, area = 0.0;
-  for (uint32_t p = 0; p < patches.size(); ++p) {
-    rhoMean += patches[p].area * luminance(state.reflectance[p]);
-    area += patches[p].area;
-  }
-  rhoMean = area > 0.0 ? std::min(rhoMean / area, 0.999) : 0.0;
-  const double ambient = area > 0.0 ? state.emittedLuminance / area / (1.0 - rhoMean) : 0.0;
-  for (uint32_t p = 0; p < patches.size(); ++p)
-    B[p] = std::max(0.0, luminance(state.emission[p]) + luminance(state.reflectance[p]) * ambient);
-  return B;
-}
-
-std::vector<double> ClusterLinks::nodePower(const std::vector<double> &radiosity) const {
-  // Luminance of the power leaving each node's patches
-  std::vector<double> power(tree_.size(), 0.0);
-  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children after their parents
-    const ClusterNode &n = tree_[id];
-    if (n.isLeaf()) {
-      const uint32_t p = tree_.patches(id)[0];
-      power[id] = scene_->patches[p].area * radiosity[p];
-    } else {
-      power[id] = power[n.child[0]] + power[n.child[1]];
-    }
-  }
-  return power;
-}
-
-bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> &power,
-                              double threshold) const {
-  const ClusterNode &R = tree_[r], &S = tree_[s];
-  if (r == s) return false;
-  constexpr double kTie = Solver::kTie;
-  const double dc = glm::length(R.center - S.center);
-  if (!(R.radius + S.radius <= ClusterTree::kFarField * dc * (1.0 - kTie))) return false;
-  const double dmin = tree_.boxDistance(r, s);
-  if (!(dmin > kTie / hierarchy_->inverseExtent())) return false;
-  // The power that can arrive, not only what is reflected: a black receiver's irradiance (a
-  // sensor plane) is an output too
-  return R.area * power[s] / (kPi * dmin * dmin) <= threshold * (1.0 - kTie);
-}
-
-void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<double> &power,
-                        double threshold, std::vector<ClusterLink> &out,
-                        std::vector<NodePair> &rootPairs) const {
-  const auto &patches = scene_->patches;
-  std::vector<NodePair> roots;
-  // The pairs given are split (the caller decided so); the pairs that produces are tested
-  std::vector<NodePair> stack;
-  // Receivers are split down to single patches first: a cluster link always lands on one
-  // patch, with its own visibility and kernel (a group of receivers would share a visibility
-  // that can be wrong for a patch hidden from the source, such as a ceiling just above a lamp)
-  auto splitPair = [&](uint32_t r, uint32_t s) {
-    const ClusterNode &R = tree_[r], &S = tree_[s];
-    if (!R.isLeaf()) {
-      stack.push_back({R.child[1], s}), stack.push_back({R.child[0], s});
-    } else if (!S.isLeaf()) {
-      stack.push_back({r, S.child[1]}), stack.push_back({r, S.child[0]});
-    } else {
-      const uint32_t pr = tree_.patches(r)[0], ps = tree_.patches(s)[0];
-      if (pr != ps && mayExchange(patches[pr], patches[ps])) roots.push_back({pr, ps});
-    }
-  };
-  for (auto it = pairs.rbegin(); it != pairs.rend(); ++it) splitPair(it->first, it->second);
-  while (!stack.empty()) {
-    const auto [r, s] = stack.back();
-    stack.pop_back();
-    if (tree_[r].isLeaf() && !tree_[s].isLeaf() && acceptable(r, s, power, threshold)) {
-      // Far apart and negligible: one link, unless nothing of the source faces the receiver
-      const uint32_t pr = tree_.patches(r)[0];
-      if (farFieldSum(tree_, s, (*hierarchy_)[pr].centroid, patches[pr].normal) > 0.0)
-        out.push_back(ClusterLink{r, s});
-      continue;
-    }
-    splitPair(r, s);
-  }
-  // Root pairs in the order of the pairwise loop, so element ids do not depend on the tree
-  std::sort(roots.begin(), roots.end());
-  rootPairs.insert(rootPairs.end(), roots.begin(), roots.end());
-}
-
-float ClusterLinks::visibleFraction(uint32_t pr, bool byPower, uint64_t seed,
-                                    const std::vector<Vec3> &moment, const Visibility &visibility,
-                                    DrawScratch &d) const {
-  constexpr int kPairs = 16;
-  const auto &patches = scene_->patches;
-  d.segments.clear(), d.weights.clear();
-  const Patch &R = patches[pr];
-  auto upTo = [&](size_t j) { return byPower ? d.pieces[j].power : d.pieces[j].geometry; };
-  hierarchy_->stratified(pr, 0, kPairs, seed, d.origins);  // the k-th is the k-th alone
-  // The draws rise with k (one per stratum), so the piece holding each is found by one scan of
-  // the cumulative weights for all of them
-  size_t j = 0;
-  for (int k = 0; k < kPairs; ++k) {
-    const double v =
-        (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs * upTo(d.pieces.size() - 1);
-    while (j + 1 < d.pieces.size() && upTo(j) <= v) ++j;
-    const double below = j > 0 ? upTo(j - 1) : 0.0, w = upTo(j) - below;
-    const double vj = w > 0.0 ? std::clamp((v - below) / w, 0.0, 1.0 - 0x1.0p-53) : 0.0;
-    const Vec3 &u = d.pieces[j].u;
-    const uint32_t ps = drawPatch(tree_, d.pieces[j].node, vj, [&](uint32_t c) {
-      return glm::dot(byPower ? moment[c] : tree_[c].areaNormal, u);
-    });
-    hierarchy_->stratified(ps, k, 1, seed ^ 0x5eedu, d.pt);
-    appendWeightedSegments(d.origins[size_t(k)], R.normal, d.pt, patches[ps].normal,
-                           visibility.epsilon(), d.segments, d.weights);
-  }
-  if (d.segments.empty()) return 1.0f;
-  d.visible.resize(d.segments.size());
-  visibility.visible(d.segments, d.visible);
-  double wv = 0.0, wsum = 0.0;
-  for (size_t k = 0; k < d.segments.size(); ++k) {
-    wsum += d.weights[k];
-    if (d.visible[k]) wv += d.weights[k];
-  }
-  return wsum > 0.0 ? float(wv / wsum) : 1.0f;
-}
-
-uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
-                                          const std::vector<double> &radiosity,
-                                          const Visibility &visibility) {
-  // Kernel-weighted visible fractions of 16 pairs of points each: the source's patches drawn in
-  // proportion to the light they send to the receiver (f B_s, cluster.h) for the transfer, whose
-  // bright parts may be hidden or not unlike the rest (a lit spot of ceiling just above a lamp
-  // is hidden from the floor by the lamp), and in proportion to f for the form-factor sum. The
-  // draws go through the source's pieces and then down the tree (drawPatch), so a link costs
-  // its pieces and the tree's depth, not one term per patch.
-  const auto &patches = scene_->patches;
-  // sum A_s B_s n_s (luminance) of every node and its first moment about the node's center: a
-  // piece's light toward a point is K.sum of those (PieceKernel)
-  std::vector<Vec3> moment(tree_.size(), Vec3(0.0));
-  std::vector<glm::dmat3> first(tree_.size(), glm::dmat3(0.0));
-  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {
-    const ClusterNode &n = tree_[id];
-    if (n.isLeaf()) {
-      const uint32_t p = tree_.patches(id)[0];
-      moment[id] = patches[p].area * radiosity[p] * patches[p].normal;
-    } else {
-      moment[id] = moment[n.child[0]] + moment[n.child[1]];
-      for (uint32_t c : n.child)
-        first[id] += first[c] + glm::outerProduct(moment[c], tree_[c].center - n.center);
-    }
-  }
-  // Links drawn by earlier radiosities keep their visibility where the source's radiosities
-  // have stayed in proportion to those (a visible fraction drawn by weights within a factor
-  // 1 + kReweigh of each other moves by at most kReweigh / 2, far below the noise of 16 pairs);
-  // a source of uniform radiosity takes the geometric fraction
-  uint8_t generation = ClusterLink::kWeightsUnknown;
-  if (!weights_.empty() && weights_.back() == radiosity) {
-    generation = uint8_t(weights_.size() - 1);
-  } else if (weights_.size() < ClusterLink::kWeightsGeometric) {
-    generation = uint8_t(weights_.size());
-    weights_.push_back(radiosity);
-  }
-  std::vector<std::vector<uint8_t>> proportional(weights_.size());
-  for (const ClusterLink &l : links)
-    if (l.weights < weights_.size() && l.weights != generation && proportional[l.weights].empty())
-      proportional[l.weights] = proportionalNodes(radiosity, &weights_[l.weights]);
-  const std::vector<uint8_t> uniform = proportionalNodes(radiosity, nullptr);
-  std::atomic<uint64_t> visibilityDraws{0};
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
-    DrawScratch d;
-    uint64_t draws = 0;
-    for (size_t i = range.begin(); i != range.end(); ++i) {
-      ClusterLink &l = links[i];
-      const uint32_t pr = tree_.patches(l.receiver)[0];
-      const Patch &R = patches[pr];
-      d.pieces.clear();
-      double power = 0.0, geometry = 0.0;
-      forEachSourcePiece(tree_, l.source, (*hierarchy_)[pr].centroid, R.normal,
-                         [&](uint32_t q, const PieceKernel &K) {
-                           power += std::max(0.0, K.sum(moment[q], first[q]));
-                           geometry += pieceFormFactor(tree_, q, K);
-                           d.pieces.push_back({q, K.u, power, geometry});
-                         });
-      if (!(geometry > 0.0)) {
-        l.visibility = l.geometricVisibility = 1.0f;
-        continue;
-      }
-      const uint64_t seed = hashIds(l.receiver, l.source, 0xc1u);
-      // Geometry does not change: once, when the link is made
-      if (l.geometricVisibility < 0.0f) {
-        l.geometricVisibility = visibleFraction(pr, false, seed, moment, visibility, d);
-        ++draws;
-        // 2x2 points over the receiver, as element links, unless it is small against the
-        // distance (the centroid is then within (radius / distance)^2 < 1e-3 of their mean)
-        const ClusterNode &Rn = tree_[l.receiver];
-        const double dc = glm::length(tree_[l.source].center - (*hierarchy_)[pr].centroid);
-        hierarchy_->quadrature(pr, Rn.radius > 0.03 * dc ? 4 : 1, d.quad);
-        double exact = 0.0;
-        for (const Vec3 &x : d.quad) exact += closedFormSum(tree_, *scene_, l.source, x, R.normal);
-        l.scale = float(exact / double(d.quad.size()) / geometry);
-      }
-      if (!(power > 0.0)) {
-        l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsUnknown;
-      } else if (l.weights < proportional.size() &&
-                 (l.weights == generation ||
-                  (!proportional[l.weights].empty() && proportional[l.weights][l.source]))) {
-        // drawn by these radiosities, or by radiosities in proportion to these: kept
-      } else if (uniform[l.source]) {
-        l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsGeometric;
-      } else {
-        l.visibility = visibleFraction(pr, true, seed, moment, visibility, d),
-        l.weights = generation;
-        ++draws;
-      }
-    }
-    visibilityDraws += draws;
-  });
-  return visibilityDraws.load();
-}
-
-std::vector<double> ClusterLinks::normalizationBound(const SolverState &state) const {
-  // A_r H_r (luminance) of each root patch with a leaf whose gathered light is normalised by its
-  // form-factor sum (Solver::classifyEnclosedLeaves), else 0
-  const Hierarchy &h = *hierarchy_;
-  const uint32_t P = uint32_t(h.patchCount());
-  std::vector<double> out(P, 0.0);
-  std::vector<uint8_t> normalised(P, 0);
-  for (uint32_t id = 0; id < h.size(); ++id) {
-    const Element &e = h[id];
-    if (!e.isLeaf()) continue;
-    out[e.patch] += e.area * std::max(0.0, luminance(state.Hleaf[id]));
-    if (state.enclosed[id] == 1) normalised[e.patch] = 1;
-  }
-  for (uint32_t p = 0; p < P; ++p)
-    if (!normalised[p]) out[p] = 0.0;
-  return out;
-}
-
-bool ClusterLinks::normalizationMatters(const ClusterLink &l, const std::vector<double> &bound,
-                                        double threshold) const {
-  // A cluster link's form factor reaches every leaf of its receiver alike, but with partial
-  // visibility some leaves see the source and others do not, and a normalised leaf's whole
-  // irradiance moves with the error of its form-factor sum: up to A_r H_r F_unoccluded watts
-  if (!(l.geometricVisibility > 0.0f && l.geometricVisibility < 1.0f)) return false;
-  const uint32_t r = tree_.patches(l.receiver)[0];
-  if (!(bound[r] > 0.0)) return false;
-  const Patch &R = scene_->patches[r];
-  const double unoccluded =
-      double(l.scale) * farFieldSum(tree_, l.source, (*hierarchy_)[r].centroid, R.normal);
-  return bound[r] * unoccluded > threshold;
-}
-
-std::vector<uint8_t> ClusterLinks::proportionalNodes(const std::vector<double> &radiosity,
-                                                     const std::vector<double> *reference) const {
-  // Per node the range of radiosity / reference over its patches; a patch dark in one and not
-  // in the other makes the node not proportional, one dark in both counts for nothing
-  const uint32_t nodes = uint32_t(tree_.size());
-  std::vector<double> lo(nodes, std::numeric_limits<double>::infinity()), hi(nodes, 0.0);
-  std::vector<uint8_t> out(nodes, 1);
-  for (uint32_t id = nodes; id-- > 0;) {  // children after their parents
-    const ClusterNode &n = tree_[id];
-    if (n.isLeaf()) {
-      const uint32_t p = tree_.patches(id)[0];
-      const double b = radiosity[p], ref = reference ? (*reference)[p] : 1.0;
-      if (b > 0.0 && ref > 0.0)
-        lo[id] = hi[id] = b / ref;
-      else if (b > 0.0 || ref > 0.0)
-        out[id] = 0;
-      continue;
-    }
-    const uint32_t a = n.child[0], b = n.child[1];
-    lo[id] = std::min(lo[a], lo[b]), hi[id] = std::max(hi[a], hi[b]);
-    out[id] = out[a] && out[b] && hi[id] <= lo[id] * (1.0 + kReweigh);
-  }
-  return out;
-}
-
-namespace {
-// Per node the sums m = A_s B_s n_s (columns R, G, B) and, per channel, the first moment
-// N = sum A_s B_s n_s delta_s^T about the node's center: a whole piece sends K.sum(m, N) toward
-// a receiver (PieceKernel). For a node of one normal n, m = n S^T and N = n D^T with
-// S = sum A_s B_s and D = sum A_s B_s delta_s, which is all such a node keeps
+// What the gathers read of the patches' light, per node (not in an unnamed namespace:
+// ClusterLinks::gatherGroups takes it) Per node the sums m = A_s B_s n_s (columns R, G, B) and, per
+// channel, the first moment N = sum A_s B_s n_s delta_s^T about the node's center: a whole piece
+// sends K.sum(m, N) toward a receiver (PieceKernel). For a node of one normal n, m = n S^T and N =
+// n D^T with S = sum A_s B_s and D = sum A_s B_s delta_s, which is all such a node keeps
 struct NodeLight {
   struct Flat {
     RGB S{0.0};
@@ -394,25 +102,525 @@ struct NodeLight {
     return RGB(std::max(0.0, K.sum(L.m[0], L.N[0])), std::max(0.0, K.sum(L.m[1], L.N[1])),
                std::max(0.0, K.sum(L.m[2], L.N[2])));
   }
+  // What piece q sends toward a group of receivers at K's point, per channel, as a linear
+  // function of the receiver's normal (PieceKernel::normalWeight; unclamped)
+  // Piece q's sums in channel ch as m and N (a node of one normal keeps S and D alone)
+  void sums(const ClusterTree &tree, uint32_t q, int ch, Vec3 &m, glm::dmat3 &N) const {
+    if (tree[q].oneNormal()) {
+      const Vec3 &n = tree[q].coneAxis;
+      m = n * flat[q].S[ch], N = glm::outerProduct(n, flat[q].D[size_t(ch)]);
+    } else {
+      m = mixed[q].m[ch], N = mixed[q].N[size_t(ch)];
+    }
+  }
+  std::array<Vec3, 3> sentWeight(const ClusterTree &tree, uint32_t q, const PieceKernel &K) const {
+    std::array<Vec3, 3> w;
+    if (tree[q].oneNormal()) {
+      const Vec3 &n = tree[q].coneAxis;
+      const Flat &L = flat[q];
+      for (int ch = 0; ch < 3; ++ch) w[size_t(ch)] = K.flatNormalWeight(n, L.S[ch], L.D[ch]);
+    } else {
+      const Mixed &L = mixed[q];
+      for (int ch = 0; ch < 3; ++ch) w[size_t(ch)] = K.normalWeight(L.m[ch], L.N[ch]);
+    }
+    return w;
+  }
 };
-}  // namespace
+
+// What a group of receivers gathers, as linear functions of a member's normal n (n . W), to
+// first order in the member's position x about the group's center c: W(x) = W + G (x - c).
+// Index 3 is the form-factor sum, 0-2 the light per channel.
+struct GroupField {
+  std::array<Vec3, 4> W{Vec3(0.0), Vec3(0.0), Vec3(0.0), Vec3(0.0)};
+  std::array<glm::dmat3, 4> G{glm::dmat3(0.0), glm::dmat3(0.0), glm::dmat3(0.0), glm::dmat3(0.0)};
+  // Adds o, taken about a point at offset delta from this field's own
+  void addShifted(const GroupField &o, const Vec3 &delta) {
+    for (size_t i = 0; i < 4; ++i) W[i] += o.W[i] + o.G[i] * delta, G[i] += o.G[i];
+  }
+};
+
+ClusterLinks::ClusterLinks(const Scene &scene, const Hierarchy &hierarchy)
+    : scene_(&scene), hierarchy_(&hierarchy), tree_(scene, hierarchy) {
+  offset_.assign(tree_.size() + 1, 0);
+}
+
+size_t ClusterLinks::memoryBytes() const {
+  return tree_.size() * (sizeof(ClusterNode) + 2 * sizeof(glm::dmat3) + sizeof(double) +
+                         2 * sizeof(uint32_t)) +
+         F_.capacity() * sizeof(double);
+}
+
+void ClusterLinks::index(std::vector<ClusterLink> &links) {
+  sortByReceiver(links, tree_.size(), offset_);
+  // Which nodes hold a group's link, at them or below (the gather visits those)
+  groupBelow_.assign(tree_.size(), 0);
+  groupReceivers_ = false;
+  for (const ClusterLink &l : links)
+    if (!tree_[l.receiver].isLeaf()) groupBelow_[l.receiver] = 1, groupReceivers_ = true;
+  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;)  // children before their parents
+    if (groupBelow_[id] && tree_[id].parent != kInvalidId) groupBelow_[tree_[id].parent] = 1;
+  // The patches' form-factor sums over their cluster links, to be found by the next gather
+  F_.clear();
+}
+
+std::vector<double> ClusterLinks::patchRadiosity(const SolverState &state, bool initial) const {
+  // Luminance of each patch's radiosity. Before the first gather only emission is known: each
+  // patch is given E + rho * (emitted power / area) / (1 - mean rho), the radiosity of a closed
+  // room of that mean reflectance lit uniformly.
+  const auto &patches = scene_->patches;
+  std::vector<double> B(patches.size());
+  if (!initial) {
+    for (uint32_t p = 0; p < patches.size(); ++p) B[p] = std::max(0.0, luminance(state.B[p]));
+    return B;
+  }
+  double rhoMean = 0.0, area = 0.0;
+  for (uint32_t p = 0; p < patches.size(); ++p) {
+    rhoMean += patches[p].area * luminance(state.reflectance[p]);
+    area += patches[p].area;
+  }
+  rhoMean = area > 0.0 ? std::min(rhoMean / area, 0.999) : 0.0;
+  const double ambient = area > 0.0 ? state.emittedLuminance / area / (1.0 - rhoMean) : 0.0;
+  for (uint32_t p = 0; p < patches.size(); ++p)
+    B[p] = std::max(0.0, luminance(state.emission[p]) + luminance(state.reflectance[p]) * ambient);
+  return B;
+}
+
+std::vector<double> ClusterLinks::nodePower(const std::vector<double> &radiosity) const {
+  // Luminance of the power leaving each node's patches
+  std::vector<double> power(tree_.size(), 0.0);
+  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children after their parents
+    const ClusterNode &n = tree_[id];
+    if (n.isLeaf()) {
+      const uint32_t p = tree_.patches(id)[0];
+      power[id] = scene_->patches[p].area * radiosity[p];
+    } else {
+      power[id] = power[n.child[0]] + power[n.child[1]];
+    }
+  }
+  return power;
+}
+
+bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> &power,
+                              double threshold) const {
+  const ClusterNode &R = tree_[r], &S = tree_[s];
+  if (r == s || !receives(r, s)) return false;
+  constexpr double kTie = Solver::kTie;
+  const double dc = glm::length(R.center - S.center);
+  if (!(R.radius + S.radius <= ClusterTree::kFarField * dc * (1.0 - kTie))) return false;
+  const double dmin = tree_.boxDistance(r, s);
+  if (!(dmin > kTie / hierarchy_->inverseExtent())) return false;
+  // The power that can arrive, not only what is reflected (a black receiver's irradiance, a
+  // sensor plane, is an output too), weighed by the relative error of the far field where the
+  // visibility is all or nothing; visibleEnough() holds partly occluded links to the power alone
+  return transferBound(r, s, power) * farFieldError(r, s) <= threshold * (1.0 - kTie);
+}
+
+ClusterLinks::Frame ClusterLinks::frame(uint32_t node) const {
+  const ClusterNode &n = tree_[node];
+  if (!n.isLeaf()) return {n.center, n.coneAxis};
+  const uint32_t p = tree_.patches(node)[0];
+  return {(*hierarchy_)[p].centroid, scene_->patches[p].normal};
+}
+
+bool ClusterLinks::receives(uint32_t r, uint32_t s) const {
+  // A group receives as a whole only where every normal of it faces every point of the source:
+  // the angle between its cone's axis and the direction to the source's center, plus the
+  // cone's half-angle, plus the angle under which both nodes' reaches are seen, below 90
+  // degrees (each member's light is then linear in its normal, PieceKernel::normalWeight)
+  const ClusterNode &R = tree_[r], &S = tree_[s];
+  if (R.isLeaf()) return true;
+  if (!(R.coneCos > 0.0)) return false;
+  const Vec3 d = S.center - R.center;
+  const double dc = glm::length(d);
+  if (!(dc > 0.0)) return false;
+  const double seen = (tree_.reach(r) + tree_.reach(s)) / dc;
+  if (!(seen < 1.0)) return false;
+  const double axis = std::acos(std::clamp(glm::dot(R.coneAxis, d) / dc, -1.0, 1.0));
+  const double half = std::acos(std::min(1.0, R.coneCos));
+  return axis + half + std::asin(seen) < 0.5 * kPi * (1.0 - 1e-6);
+}
+
+double ClusterLinks::transferBound(uint32_t r, uint32_t s, const std::vector<double> &power) const {
+  const double dmin = tree_.boxDistance(r, s);
+  return tree_[r].area * power[s] / (kPi * dmin * dmin);
+}
+
+double ClusterLinks::farFieldError(uint32_t r, uint32_t s) const {
+  // The receiver takes one kernel for all of it (1 / d^2 and its cosine vary across it by
+  // about 4 radius / d from end to end); the source's pieces are exact to first order, and their
+  // second-order term is about (radius / d)^2 of the transfer, four times over for the kernel's
+  // terms
+  const ClusterNode &R = tree_[r], &S = tree_[s];
+  const double dc = glm::length(R.center - S.center);
+  const double a = R.radius / dc, b = S.radius / dc;
+  return std::min(1.0, (R.isLeaf() ? 4.0 * a : 4.0 * a * a) + 4.0 * b * b);
+}
+
+bool ClusterLinks::visibleEnough(const ClusterLink &l, const std::vector<double> &power,
+                                 double threshold) const {
+  // A partly occluded link shares one visible fraction over its receiver, wrong by up to the
+  // whole transfer where a shadow edge crosses it, and that fraction is itself drawn from 16
+  // pairs: such a link must be negligible as a whole, as an element link across a shadow
+  // boundary must be
+  auto partial = [](float v) { return v > 0.0f && v < 1.0f; };
+  if (!partial(l.visibility) && !partial(l.geometricVisibility)) return true;
+  return transferBound(l.receiver, l.source, power) <= threshold * (1.0 - Solver::kTie);
+}
+
+void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<double> &power,
+                        double threshold, std::vector<ClusterLink> &out,
+                        std::vector<NodePair> &rootPairs) const {
+  const auto &patches = scene_->patches;
+  std::vector<NodePair> roots;
+  // The pairs given are split (the caller decided so); the pairs that produces are tested. The
+  // receiver is split first, down to single patches, so that each patch links to the largest
+  // groups of sources it may; `ceiling` is the receiver of the given pair a pair comes from
+  struct Pending {
+    uint32_t r, s, ceiling;
+  };
+  std::vector<Pending> stack;
+  std::vector<uint32_t> ceilings;  // per link made, as `out` past `first`
+  const size_t first = out.size();
+  auto splitPair = [&](uint32_t r, uint32_t s, uint32_t ceiling) {
+    const ClusterNode &R = tree_[r], &S = tree_[s];
+    if (!R.isLeaf()) {
+      stack.push_back({R.child[1], s, ceiling}), stack.push_back({R.child[0], s, ceiling});
+    } else if (!S.isLeaf()) {
+      stack.push_back({r, S.child[1], ceiling}), stack.push_back({r, S.child[0], ceiling});
+    } else {
+      const uint32_t pr = tree_.patches(r)[0], ps = tree_.patches(s)[0];
+      if (pr != ps && mayExchange(patches[pr], patches[ps])) roots.push_back({pr, ps});
+    }
+  };
+  for (auto it = pairs.rbegin(); it != pairs.rend(); ++it)
+    splitPair(it->first, it->second, it->first);
+  while (!stack.empty()) {
+    const Pending p = stack.back();
+    stack.pop_back();
+    if (!tree_[p.s].isLeaf() && acceptable(p.r, p.s, power, threshold)) {
+      // Far apart and negligible: one link, unless nothing of the source faces the receiver
+      const Frame f = frame(p.r);
+      if (farFieldSum(tree_, p.s, f.c, f.n) > 0.0)
+        out.push_back(ClusterLink{p.r, p.s}), ceilings.push_back(p.ceiling);
+      continue;
+    }
+    splitPair(p.r, p.s, p.ceiling);
+  }
+  mergeReceivers(out, first, ceilings, power, threshold);
+  // Root pairs in the order of the pairwise loop, so element ids do not depend on the tree
+  std::sort(roots.begin(), roots.end());
+  rootPairs.insert(rootPairs.end(), roots.begin(), roots.end());
+}
+
+void ClusterLinks::mergeReceivers(std::vector<ClusterLink> &out, size_t first,
+                                  const std::vector<uint32_t> &ceilings,
+                                  const std::vector<double> &power, double threshold) const {
+  // Two sibling receivers linked to the same source become one link from their parent, where
+  // the parent may take that source as a group (acceptable()), up the tree as far as it holds.
+  // Never up to a pair's ceiling (the receiver of the pair it was split from): a group that was
+  // split is not made again. The merges are local (a node merges only with its sibling), so
+  // the result does not depend on their order.
+  auto key = [](uint32_t r, uint32_t s) { return (uint64_t(s) << 32) | r; };
+  std::unordered_map<uint64_t, uint32_t> live;  // (receiver, source) -> ceiling
+  for (size_t i = first; i < out.size(); ++i)
+    live.emplace(key(out[i].receiver, out[i].source), ceilings[i - first]);
+  std::vector<uint64_t> work;
+  work.reserve(live.size());
+  for (size_t i = first; i < out.size(); ++i) work.push_back(key(out[i].receiver, out[i].source));
+  std::vector<uint64_t> made;
+  auto below = [&](uint32_t a, uint32_t ceiling) {  // a strictly inside ceiling
+    const ClusterNode &A = tree_[a], &C = tree_[ceiling];
+    return a != ceiling && A.first >= C.first && A.first + A.count <= C.first + C.count;
+  };
+  while (!work.empty()) {
+    const uint64_t k = work.back();
+    work.pop_back();
+    const auto it = live.find(k);
+    if (it == live.end()) continue;
+    const uint32_t r = uint32_t(k), s = uint32_t(k >> 32), P = tree_[r].parent;
+    if (P == kInvalidId) continue;
+    const uint32_t sibling = tree_[P].child[0] == r ? tree_[P].child[1] : tree_[P].child[0];
+    const auto other = live.find(key(sibling, s));
+    if (other == live.end()) continue;
+    const uint32_t c0 = it->second, c1 = other->second;
+    if (!below(P, c0) || !below(P, c1) || live.count(key(P, s))) continue;
+    if (!acceptable(P, s, power, threshold)) continue;
+    const Frame f = frame(P);
+    if (!(farFieldSum(tree_, s, f.c, f.n) > 0.0)) continue;
+    live.erase(it), live.erase(other);
+    // The deeper of the two ceilings (both hold P) bounds further merges
+    live.emplace(key(P, s), tree_[c0].count <= tree_[c1].count ? c0 : c1);
+    made.push_back(key(P, s));
+    work.push_back(key(P, s));
+  }
+  if (made.empty()) return;
+  // The links that stayed, in their order, then the merged ones that stayed, in key order
+  size_t w = first;
+  for (size_t i = first; i < out.size(); ++i)
+    if (live.count(key(out[i].receiver, out[i].source))) out[w++] = out[i];
+  out.resize(w);
+  std::sort(made.begin(), made.end());
+  for (uint64_t k : made)
+    if (live.count(k)) out.push_back(ClusterLink{uint32_t(k), uint32_t(k >> 32)});
+}
+
+float ClusterLinks::visibleFraction(uint32_t r, bool byPower, uint64_t seed,
+                                    const std::vector<Vec3> &moment, const Visibility &visibility,
+                                    DrawScratch &d) const {
+  constexpr int kPairs = 16;
+  const auto &patches = scene_->patches;
+  d.segments.clear(), d.weights.clear();
+  auto upTo = [&](size_t j) { return byPower ? d.pieces[j].power : d.pieces[j].geometry; };
+  // The receiver's points: stratified over a single patch (the k-th is the k-th alone), or over
+  // a group one patch per stratum, drawn by area down the tree
+  d.receivers.assign(kPairs, 0);
+  if (tree_[r].isLeaf()) {
+    d.receivers.assign(kPairs, tree_.patches(r)[0]);
+    hierarchy_->stratified(d.receivers[0], 0, kPairs, seed, d.origins);
+  } else {
+    d.origins.resize(kPairs);
+    for (int k = 0; k < kPairs; ++k) {
+      const double v = (double(k) + hashToUnit(hashIds(seed, k, 2))) / kPairs;
+      const uint32_t p = drawPatch(tree_, r, v, [&](uint32_t c) { return tree_[c].area; });
+      hierarchy_->stratified(p, k, 1, seed ^ 0x7eceu, d.pt);
+      d.receivers[size_t(k)] = p, d.origins[size_t(k)] = d.pt[0];
+    }
+  }
+  // The draws rise with k (one per stratum), so the piece holding each is found by one scan of
+  // the cumulative weights for all of them
+  size_t j = 0;
+  for (int k = 0; k < kPairs; ++k) {
+    const double v =
+        (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs * upTo(d.pieces.size() - 1);
+    while (j + 1 < d.pieces.size() && upTo(j) <= v) ++j;
+    const double below = j > 0 ? upTo(j - 1) : 0.0, w = upTo(j) - below;
+    const double vj = w > 0.0 ? std::clamp((v - below) / w, 0.0, 1.0 - 0x1.0p-53) : 0.0;
+    const Vec3 &u = d.pieces[j].u;
+    const uint32_t ps = drawPatch(tree_, d.pieces[j].node, vj, [&](uint32_t c) {
+      return glm::dot(byPower ? moment[c] : tree_[c].areaNormal, u);
+    });
+    hierarchy_->stratified(ps, k, 1, seed ^ 0x5eedu, d.pt);
+    appendWeightedSegments(d.origins[size_t(k)], patches[d.receivers[size_t(k)]].normal, d.pt,
+                           patches[ps].normal, visibility.epsilon(), d.segments, d.weights);
+  }
+  if (d.segments.empty()) return 1.0f;
+  d.visible.resize(d.segments.size());
+  visibility.visible(d.segments, d.visible);
+  double wv = 0.0, wsum = 0.0;
+  for (size_t k = 0; k < d.segments.size(); ++k) {
+    wsum += d.weights[k];
+    if (d.visible[k]) wv += d.weights[k];
+  }
+  return wsum > 0.0 ? float(wv / wsum) : 1.0f;
+}
+
+uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
+                                          const std::vector<double> &radiosity,
+                                          const Visibility &visibility) {
+  // Kernel-weighted visible fractions of 16 pairs of points each: the source's patches drawn in
+  // proportion to the light they send to the receiver (f B_s, cluster.h) for the transfer, whose
+  // bright parts may be hidden or not unlike the rest (a lit spot of ceiling just above a lamp
+  // is hidden from the floor by the lamp), and in proportion to f for the form-factor sum. The
+  // draws go through the source's pieces and then down the tree (drawPatch), so a link costs
+  // its pieces and the tree's depth, not one term per patch.
+  const auto &patches = scene_->patches;
+  // sum A_s B_s n_s (luminance) of every node and its first moment about the node's center: a
+  // piece's light toward a point is K.sum of those (PieceKernel)
+  std::vector<Vec3> moment(tree_.size(), Vec3(0.0));
+  std::vector<glm::dmat3> first(tree_.size(), glm::dmat3(0.0));
+  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {
+    const ClusterNode &n = tree_[id];
+    if (n.isLeaf()) {
+      const uint32_t p = tree_.patches(id)[0];
+      moment[id] = patches[p].area * radiosity[p] * patches[p].normal;
+    } else {
+      moment[id] = moment[n.child[0]] + moment[n.child[1]];
+      for (uint32_t c : n.child)
+        first[id] += first[c] + glm::outerProduct(moment[c], tree_[c].center - n.center);
+    }
+  }
+  // Links drawn by earlier radiosities keep their visibility where the source's radiosities
+  // have stayed in proportion to those (a visible fraction drawn by weights within a factor
+  // 1 + kReweigh of each other moves by at most kReweigh / 2, far below the noise of 16 pairs);
+  // a source of uniform radiosity takes the geometric fraction
+  uint8_t generation = ClusterLink::kWeightsUnknown;
+  if (!weights_.empty() && weights_.back() == radiosity) {
+    generation = uint8_t(weights_.size() - 1);
+  } else if (weights_.size() < ClusterLink::kWeightsGeometric) {
+    generation = uint8_t(weights_.size());
+    weights_.push_back(radiosity);
+  }
+  std::vector<std::vector<uint8_t>> proportional(weights_.size());
+  for (const ClusterLink &l : links)
+    if (l.weights < weights_.size() && l.weights != generation && proportional[l.weights].empty())
+      proportional[l.weights] = proportionalNodes(radiosity, &weights_[l.weights]);
+  const std::vector<uint8_t> uniform = proportionalNodes(radiosity, nullptr);
+  std::atomic<uint64_t> visibilityDraws{0};
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
+    DrawScratch d;
+    uint64_t draws = 0;
+    for (size_t i = range.begin(); i != range.end(); ++i) {
+      ClusterLink &l = links[i];
+      const Frame rf = frame(l.receiver);
+      d.pieces.clear();
+      double power = 0.0, geometry = 0.0;
+      forEachSourcePiece(tree_, l.source, rf.c, rf.n, [&](uint32_t q, const PieceKernel &K) {
+        power += std::max(0.0, K.sum(moment[q], first[q]));
+        geometry += pieceFormFactor(tree_, q, K);
+        d.pieces.push_back({q, K.u, power, geometry});
+      });
+      if (!(geometry > 0.0)) {
+        l.visibility = l.geometricVisibility = 1.0f;
+        continue;
+      }
+      const uint64_t seed = hashIds(l.receiver, l.source, 0xc1u);
+      // Geometry does not change: once, when the link is made
+      if (l.geometricVisibility < 0.0f) {
+        l.geometricVisibility = visibleFraction(l.receiver, false, seed, moment, visibility, d);
+        ++draws;
+        l.scale = float(kernelScale(l, geometry, seed, d));
+      }
+      if (!(power > 0.0)) {
+        l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsUnknown;
+      } else if (l.weights < proportional.size() &&
+                 (l.weights == generation ||
+                  (!proportional[l.weights].empty() && proportional[l.weights][l.source]))) {
+        // drawn by these radiosities, or by radiosities in proportion to these: kept
+      } else if (uniform[l.source]) {
+        l.visibility = l.geometricVisibility, l.weights = ClusterLink::kWeightsGeometric;
+      } else {
+        l.visibility = visibleFraction(l.receiver, true, seed, moment, visibility, d),
+        l.weights = generation;
+        ++draws;
+      }
+    }
+    visibilityDraws += draws;
+  });
+  return visibilityDraws.load();
+}
+
+double ClusterLinks::kernelScale(const ClusterLink &l, double farField, uint64_t seed,
+                                 DrawScratch &d) const {
+  const ClusterNode &Rn = tree_[l.receiver];
+  const auto &patches = scene_->patches;
+  if (Rn.isLeaf()) {
+    // 2x2 points over the receiver, as element links, unless it is small against the
+    // distance (the centroid is then within (radius / distance)^2 < 1e-3 of their mean)
+    const uint32_t pr = tree_.patches(l.receiver)[0];
+    const double dc = glm::length(tree_[l.source].center - (*hierarchy_)[pr].centroid);
+    hierarchy_->quadrature(pr, Rn.radius > 0.03 * dc ? 4 : 1, d.quad);
+    double exact = 0.0;
+    for (const Vec3 &x : d.quad)
+      exact += closedFormSum(tree_, *scene_, l.source, x, patches[pr].normal);
+    return exact / double(d.quad.size()) / farField;
+  }
+  // A group: the closed form against what the gather gives (its first-order field) at the
+  // centroids of four of its patches, drawn by area one per stratum. Both vary alike across the
+  // group to first order, so their ratio, which the group shares, varies only at second order
+  // and sets the mean the field misses there (the curvature of 1 / d^2 over the group)
+  constexpr int kDraws = 4;
+  const GroupField field = groupField(l, nullptr, true);
+  const Vec3 &c = tree_[l.receiver].center;
+  double exact = 0.0, gathered = 0.0;
+  for (int k = 0; k < kDraws; ++k) {
+    const double v = (double(k) + hashToUnit(hashIds(seed, k, 3))) / kDraws;
+    const uint32_t p = drawPatch(tree_, l.receiver, v, [&](uint32_t n) { return tree_[n].area; });
+    // Over the patch's 2x2 quadrature points (the field's mean over a patch is its value at
+    // the centroid; the closed form's is not)
+    const Vec3 &n = patches[p].normal;
+    hierarchy_->quadrature(p, 4, d.quad);
+    for (const Vec3 &x : d.quad) exact += closedFormSum(tree_, *scene_, l.source, x, n);
+    gathered +=
+        double(d.quad.size()) *
+        std::max(0.0, glm::dot(n, field.W[3] + field.G[3] * ((*hierarchy_)[p].centroid - c)));
+  }
+  return gathered > 0.0 ? exact / gathered : 1.0;
+}
+
+std::vector<double> ClusterLinks::normalizationBound(const SolverState &state) const {
+  // A_r H_r (luminance) of each root patch with a leaf whose gathered light is normalised by its
+  // form-factor sum (Solver::classifyEnclosedLeaves), else 0
+  const Hierarchy &h = *hierarchy_;
+  const uint32_t P = uint32_t(h.patchCount());
+  std::vector<double> out(P, 0.0);
+  std::vector<uint8_t> normalised(P, 0);
+  for (uint32_t id = 0; id < h.size(); ++id) {
+    const Element &e = h[id];
+    if (!e.isLeaf()) continue;
+    out[e.patch] += e.area * std::max(0.0, luminance(state.Hleaf[id]));
+    if (state.enclosed[id] == 1) normalised[e.patch] = 1;
+  }
+  for (uint32_t p = 0; p < P; ++p)
+    if (!normalised[p]) out[p] = 0.0;
+  // Per node, the sum over its patches
+  std::vector<double> node(tree_.size(), 0.0);
+  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children before their parents
+    const ClusterNode &n = tree_[id];
+    node[id] = n.isLeaf() ? out[tree_.patches(id)[0]] : node[n.child[0]] + node[n.child[1]];
+  }
+  return node;
+}
+
+bool ClusterLinks::normalizationMatters(const ClusterLink &l, const std::vector<double> &bound,
+                                        double threshold) const {
+  // A cluster link's form factor reaches every leaf of its receiver alike, but with partial
+  // visibility some leaves see the source and others do not, and a normalised leaf's whole
+  // irradiance moves with the error of its form-factor sum: up to A_r H_r F_unoccluded watts
+  if (!(l.geometricVisibility > 0.0f && l.geometricVisibility < 1.0f)) return false;
+  if (!(bound[l.receiver] > 0.0)) return false;
+  const double unoccluded = double(l.scale) * meanFarField(l.receiver, l.source);
+  return bound[l.receiver] * unoccluded > threshold;
+}
+
+std::vector<uint8_t> ClusterLinks::proportionalNodes(const std::vector<double> &radiosity,
+                                                     const std::vector<double> *reference) const {
+  // Per node the range of radiosity / reference over its patches; a patch dark in one and not
+  // in the other makes the node not proportional, one dark in both counts for nothing
+  const uint32_t nodes = uint32_t(tree_.size());
+  std::vector<double> lo(nodes, std::numeric_limits<double>::infinity()), hi(nodes, 0.0);
+  std::vector<uint8_t> out(nodes, 1);
+  for (uint32_t id = nodes; id-- > 0;) {  // children after their parents
+    const ClusterNode &n = tree_[id];
+    if (n.isLeaf()) {
+      const uint32_t p = tree_.patches(id)[0];
+      const double b = radiosity[p], ref = reference ? (*reference)[p] : 1.0;
+      if (b > 0.0 && ref > 0.0)
+        lo[id] = hi[id] = b / ref;
+      else if (b > 0.0 || ref > 0.0)
+        out[id] = 0;
+      continue;
+    }
+    const uint32_t a = n.child[0], b = n.child[1];
+    lo[id] = std::min(lo[a], lo[b]), hi[id] = std::max(hi[a], hi[b]);
+    out[id] = out[a] && out[b] && hi[id] <= lo[id] * (1.0 + kReweigh);
+  }
+  return out;
+}
 
 void ClusterLinks::gather(const std::vector<ClusterLink> &links, SolverState &state,
                           std::vector<PushedLight> &gathered) {
   if (links.empty()) return;
   const auto &patches = scene_->patches;
   const NodeLight light(tree_, *scene_, state.B);
-  // Each root patch gathers on the cluster links of its single-patch node, and sums their
-  // form factors once after they change (formFactor(), through the same pieces)
   const bool formFactors = F_.empty();
   if (formFactors) F_.assign(patches.size(), 0.0);
+  // What groups of receivers gather, shared out to their members
+  std::vector<RGB> groupH;
+  std::vector<double> groupF;
+  if (groupReceivers_) gatherGroups(links, light, formFactors, groupH, groupF);
+  // Each root patch gathers on the cluster links of its single-patch node, and sums their
+  // form factors once after they change (formFactor(), through the same pieces)
   tbb::parallel_for(
       tbb::blocked_range<uint32_t>(0, uint32_t(patches.size()), 16), [&](const auto &range) {
         for (uint32_t p = range.begin(); p != range.end(); ++p) {
           const uint32_t a = tree_.leafOf(p);
-          if (offset_[a] == offset_[a + 1]) continue;
           RGB H(0.0);
           double F = 0.0;
+          if (groupReceivers_) {
+            H = groupH[p], F = groupF[p];
+          } else if (offset_[a] == offset_[a + 1]) {
+            continue;
+          }
           for (uint32_t k = offset_[a]; k < offset_[a + 1]; ++k) {
             const ClusterLink &l = links[k];
             RGB h(0.0);
@@ -431,29 +639,174 @@ void ClusterLinks::gather(const std::vector<ClusterLink> &links, SolverState &st
       });
 }
 
+double ClusterLinks::meanFarField(uint32_t r, uint32_t s) const {
+  const Frame rf = frame(r);
+  if (tree_[r].isLeaf()) return farFieldSum(tree_, s, rf.c, rf.n);
+  // The area-weighted mean over the group: its area normal's share of the form-factor weight
+  Vec3 w(0.0);
+  forEachSourcePiece(tree_, s, rf.c, rf.n, [&](uint32_t q, const PieceKernel &K) {
+    w += pieceFormFactorWeight(tree_, q, K);
+  });
+  return std::max(0.0, glm::dot(tree_[r].areaNormal, w)) / tree_[r].area;
+}
+
+GroupField ClusterLinks::groupField(const ClusterLink &l, const NodeLight *light,
+                                    bool formFactors) const {
+  // The pieces found from the group's frame, each piece's weights at the center and their
+  // derivatives in the receiving point (normalWeightAndDerivative; the weights are smooth
+  // there: the group lies wholly in front of the pieces)
+  const Frame rf = frame(l.receiver);
+  GroupField g;
+  forEachSourcePiece(tree_, l.source, rf.c, rf.n, [&](uint32_t q, const PieceKernel &) {
+    const Vec3 &c = tree_[q].center;
+    Vec3 m;
+    glm::dmat3 N, J;
+    if (light) {
+      for (int ch = 0; ch < 3; ++ch) {
+        light->sums(tree_, q, ch, m, N);
+        g.W[size_t(ch)] += normalWeightAndDerivative(rf.c, c, m, N, J);
+        g.G[size_t(ch)] += J;
+      }
+    }
+    if (formFactors) {
+      const ClusterNode &Q = tree_[q];
+      const glm::dmat3 first = Q.oneNormal() ? glm::dmat3(0.0) : tree_.firstMoment(q);
+      g.W[3] += normalWeightAndDerivative(rf.c, c, Q.areaNormal, first, J);
+      g.G[3] += J;
+    }
+  });
+  return g;
+}
+
+void ClusterLinks::gatherGroups(const std::vector<ClusterLink> &links, const NodeLight &light,
+                                bool formFactors, std::vector<RGB> &H,
+                                std::vector<double> &F) const {
+  // Each group's links give it a field about its center: the pieces found from its frame, each
+  // piece's weights at the center and their derivatives in the receiving point by central
+  // differences (the weights are smooth there: the group lies wholly in front of the pieces).
+  // The fields are handed down the tree, shifted to each child's center, and a member patch
+  // takes its normal's share at its centroid.
+  const auto &patches = scene_->patches;
+  H.assign(patches.size(), RGB(0.0));
+  F.assign(patches.size(), 0.0);
+  auto own = [&](uint32_t a, GroupField &field) {
+    for (uint32_t k = offset_[a]; k < offset_[a + 1]; ++k) {
+      const ClusterLink &l = links[k];
+      const GroupField g = groupField(l, &light, formFactors);
+      const double factor = l.factor(), geometric = l.geometricFactor();
+      for (size_t i = 0; i < 4; ++i) {
+        const double f = i < 3 ? factor : geometric;
+        field.W[i] += f * g.W[i], field.G[i] += f * g.G[i];
+      }
+    }
+  };
+  // Depth first from the root, skipping subtrees that neither hold a group's link nor inherit
+  // one; large subtrees in parallel (each node's sum depends on its path alone)
+  std::function<void(uint32_t, const GroupField &, bool)> visit =
+      [&](uint32_t a, const GroupField &inherited, bool any) {
+        if (!any && !groupBelow_[a]) return;
+        const ClusterNode &n = tree_[a];
+        GroupField total = inherited;
+        if (!n.isLeaf() && offset_[a] != offset_[a + 1]) own(a, total), any = true;
+        if (n.isLeaf()) {
+          const uint32_t p = tree_.patches(a)[0];
+          const Vec3 &nr = patches[p].normal;
+          const Vec3 delta = (*hierarchy_)[p].centroid - n.center;
+          double v[4];
+          for (size_t i = 0; i < 4; ++i)
+            v[i] = std::max(0.0, glm::dot(nr, total.W[i] + total.G[i] * delta));
+          H[p] = RGB(v[0], v[1], v[2]), F[p] = v[3];
+          return;
+        }
+        GroupField child[2];
+        for (int c = 0; c < 2; ++c) child[c].addShifted(total, tree_[n.child[c]].center - n.center);
+        if (n.count > 4096)
+          tbb::parallel_invoke([&] { visit(n.child[0], child[0], any); },
+                               [&] { visit(n.child[1], child[1], any); });
+        else
+          visit(n.child[0], child[0], any), visit(n.child[1], child[1], any);
+      };
+  visit(ClusterTree::root(), GroupField{}, false);
+}
+
+double ClusterLinks::formFactor(const ClusterLink &l, uint32_t patch) const {
+  if (tree_[l.receiver].isLeaf()) return formFactor(l);
+  const Frame rf = frame(l.receiver);
+  Vec3 w(0.0);
+  forEachSourcePiece(tree_, l.source, rf.c, rf.n, [&](uint32_t q, const PieceKernel &K) {
+    w += pieceFormFactorWeight(tree_, q, K);
+  });
+  return l.geometricFactor() * std::max(0.0, glm::dot(scene_->patches[patch].normal, w));
+}
+
+std::vector<uint32_t> ClusterLinks::linksReaching(uint32_t patch) const {
+  std::vector<uint32_t> out;
+  if (offset_.empty()) return out;
+  for (uint32_t a = tree_.leafOf(patch); a != kInvalidId; a = tree_[a].parent)
+    for (uint32_t k = offset_[a]; k < offset_[a + 1]; ++k) out.push_back(k);
+  return out;
+}
+
+uint32_t ClusterLinks::countReaching(uint32_t patch) const {
+  uint32_t n = 0;
+  if (offset_.empty()) return n;
+  for (uint32_t a = tree_.leafOf(patch); a != kInvalidId; a = tree_[a].parent)
+    n += offset_[a + 1] - offset_[a];
+  return n;
+}
+
 double ClusterLinks::formFactor(const ClusterLink &l) const {
-  const uint32_t r = tree_.patches(l.receiver)[0];
-  const double f =
-      farFieldSum(tree_, l.source, (*hierarchy_)[r].centroid, scene_->patches[r].normal);
-  return l.geometricFactor() * f;
+  return l.geometricFactor() * meanFarField(l.receiver, l.source);
 }
 
 double ClusterLinks::addFormFactors(const std::vector<ClusterLink> &links, uint32_t patch,
                                     double f) const {
   if (!F_.empty()) return f + F_[patch];
-  for (uint32_t k = begin(patch); k < end(patch); ++k) f += formFactor(links[k]);
-  return f;
+  if (offset_.empty()) return f;
+  // The links of the patch's own node, then its groups' (each reaching this patch by its
+  // normal's share of their summed weight, as gather() shares them out)
+  Vec3 w(0.0);
+  for (uint32_t a = tree_.leafOf(patch); a != kInvalidId; a = tree_[a].parent) {
+    for (uint32_t k = offset_[a]; k < offset_[a + 1]; ++k) {
+      const ClusterLink &l = links[k];
+      if (tree_[a].isLeaf()) {
+        f += formFactor(l);
+        continue;
+      }
+      const Frame rf = frame(a);
+      forEachSourcePiece(tree_, l.source, rf.c, rf.n, [&](uint32_t q, const PieceKernel &K) {
+        w += l.geometricFactor() * pieceFormFactorWeight(tree_, q, K);
+      });
+    }
+  }
+  return f + std::max(0.0, glm::dot(scene_->patches[patch].normal, w));
 }
 
 std::vector<Link> ClusterLinks::expand(const std::vector<ClusterLink> &links) const {
   std::vector<Link> out;
   const auto &patches = scene_->patches;
   for (const ClusterLink &l : links) {
-    const uint32_t r = tree_.patches(l.receiver)[0];
-    forEachSourcePatch(tree_, *scene_, l.source, (*hierarchy_)[r].centroid, patches[r].normal,
-                       [&](uint32_t s, double f) {
-                         out.push_back(Link{r, s, float(l.factor() * f), 0.0f, 0.0f});
-                       });
+    const Frame rf = frame(l.receiver);
+    if (tree_[l.receiver].isLeaf()) {
+      const uint32_t r = tree_.patches(l.receiver)[0];
+      forEachSourcePatch(tree_, *scene_, l.source, rf.c, rf.n, [&](uint32_t s, double f) {
+        out.push_back(Link{r, s, float(l.factor() * f), 0.0f, 0.0f});
+      });
+      continue;
+    }
+    // A group: each member seen with its own normal from the group's frame, as gather() shares
+    // the light out
+    forEachSourcePiece(tree_, l.source, rf.c, rf.n, [&](uint32_t q, const PieceKernel &K) {
+      for (uint32_t r : tree_.patches(l.receiver)) {
+        const PieceKernel Kr = K.withNormal(patches[r].normal);
+        for (uint32_t s : tree_.patches(q)) {
+          const Patch &P = patches[s];
+          const double f =
+              Kr.patch(P.area, P.normal, tree_[tree_.leafOf(s)].center - tree_[q].center);
+          if (f > 0.0) out.push_back(Link{r, s, float(l.factor() * f), 0.0f, 0.0f});
+        }
+      }
+    });
   }
   return out;
 }
@@ -469,14 +822,19 @@ void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
   std::vector<Vec3> collected(tree_.size(), Vec3(0.0));
   std::vector<glm::dmat3> slope(tree_.size(), glm::dmat3(0.0));
   for (const ClusterLink &l : links) {
-    const uint32_t r = tree_.patches(l.receiver)[0];
-    const Patch &R = scene_->patches[r];
-    const double scale = R.area * l.factor();
-    forEachSourcePiece(tree_, l.source, (*hierarchy_)[r].centroid, R.normal,
-                       [&](uint32_t q, const PieceKernel &K) {
-                         collected[q] += scale * K.k * K.u;
-                         slope[q] += scale * K.gradient();
-                       });
+    // A group receives what its members' normals take, sum A_r n_r . w = areaNormal . w: the
+    // kernel of its area normal's direction, scaled by that normal's length
+    const Frame rf = frame(l.receiver);
+    const ClusterNode &R = tree_[l.receiver];
+    const double an = glm::length(R.areaNormal);
+    const Vec3 n = R.isLeaf() || !(an > 0.0) ? rf.n : R.areaNormal / an;
+    const double scale =
+        (R.isLeaf() ? scene_->patches[tree_.patches(l.receiver)[0]].area : an) * l.factor();
+    forEachSourcePiece(tree_, l.source, rf.c, rf.n, [&](uint32_t q, const PieceKernel &K0) {
+      const PieceKernel K = R.isLeaf() ? K0 : K0.withNormal(n);
+      collected[q] += scale * K.k * K.u;
+      slope[q] += scale * K.gradient();
+    });
   }
   for (uint32_t q = 0; q < tree_.size(); ++q) {  // parents before their children
     const ClusterNode &node = tree_[q];

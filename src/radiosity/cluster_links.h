@@ -20,6 +20,7 @@
 #include "radiosity/link.h"
 #include "visibility/visibility.h"
 
+#include <algorithm>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -27,6 +28,8 @@
 namespace hrad {
 
 struct SolverState;
+struct NodeLight;
+struct GroupField;
 
 class ClusterLinks {
  public:
@@ -40,18 +43,23 @@ class ClusterLinks {
   // Sorts `links` by receiver node and indexes them; forgets the patches' form-factor sums (the
   // next gather finds them again).
   void index(std::vector<ClusterLink> &links);
-  // Cluster links gathered by root patch `patch`: [begin(patch), end(patch)) of the indexed links
-  uint32_t begin(uint32_t patch) const {
-    return offset_.empty() ? 0 : offset_[tree_.leafOf(patch)];
-  }
-  uint32_t end(uint32_t patch) const {
-    return offset_.empty() ? 0 : offset_[tree_.leafOf(patch) + 1];
-  }
   // Forgets the radiosities earlier visibilities were drawn by (a new initial linking)
   void clearHistory() { weights_.clear(); }
 
-  // The form factor a link gives its receiving patch (geometric visibility x scale x sum f_s)
+  // The form factor a link gives its receiving patch (geometric visibility x scale x sum f_s;
+  // for a group of receivers, the area-weighted mean over its patches)
   double formFactor(const ClusterLink &l) const;
+  // The form factor link l gives patch `patch` of its receiver, alone (a group's share is its
+  // normal's; the gather clamps a group's summed light instead)
+  double formFactor(const ClusterLink &l, uint32_t patch) const;
+  // The indexed links that reach root patch `patch`: its own node's, then its groups', upwards
+  std::vector<uint32_t> linksReaching(uint32_t patch) const;
+  uint32_t countReaching(uint32_t patch) const;
+  // How many of `links` land on a group of patches
+  size_t groupLinkCount(const std::vector<ClusterLink> &links) const {
+    return size_t(std::count_if(links.begin(), links.end(),
+                                [&](const ClusterLink &l) { return !tree_[l.receiver].isLeaf(); }));
+  }
   // f plus the form factors of the patch's indexed links, as gather() counts them (found there
   // once per change of the links; before that gather, link by link)
   double addFormFactors(const std::vector<ClusterLink> &links, uint32_t patch, double f) const;
@@ -65,6 +73,23 @@ class ClusterLinks {
   std::vector<double> nodePower(const std::vector<double> &radiosity) const;
   // Far apart and negligible against `threshold` (W): a pair that one link may join
   bool acceptable(uint32_t r, uint32_t s, const std::vector<double> &power, double threshold) const;
+  // Where a receiving node gathers from: a patch's centroid and normal, or a group's center and
+  // the axis of its normal cone
+  struct Frame {
+    Vec3 c, n;
+  };
+  Frame frame(uint32_t node) const;
+  // Whether node r may receive from node s along one link: a single patch, or a group whose
+  // every normal faces every point of s
+  bool receives(uint32_t r, uint32_t s) const;
+  // Whether a link's estimated visibility lets it stand: all or nothing, or the whole transfer
+  // negligible (a partly occluded link is split otherwise)
+  bool visibleEnough(const ClusterLink &l, const std::vector<double> &power,
+                     double threshold) const;
+  // The most power (luminance, W) node s can bring to node r: A_r P_s / (pi d_min^2)
+  double transferBound(uint32_t r, uint32_t s, const std::vector<double> &power) const;
+  // The relative error of the far field between nodes r and s, at most 1
+  double farFieldError(uint32_t r, uint32_t s) const;
   // From the node pairs in `pairs` (which are split), links the pairs acceptable() takes
   // (appended to `out`, without visibility yet) and splits the others down to pairs of single
   // patches, appended to `rootPairs` in the order of the pairwise loop (receiver, then source).
@@ -95,6 +120,9 @@ class ClusterLinks {
   // receivers (the energy report's source side)
   void addCarried(const std::vector<ClusterLink> &links, std::vector<double> &carried) const;
 
+  // The unoccluded far-field form factor from node s to node r, area-weighted over r's patches
+  double meanFarField(uint32_t r, uint32_t s) const;
+
   // What the tree and the per-node and per-patch arrays take
   size_t memoryBytes() const;
 
@@ -120,15 +148,31 @@ class ClusterLinks {
     std::vector<Segment> segments;
     std::vector<double> weights;
     std::vector<uint8_t> visible;
+    std::vector<uint32_t> receivers;  // the patch of each receiving point
   };
-  float visibleFraction(uint32_t pr, bool byPower, uint64_t seed, const std::vector<Vec3> &moment,
+  // What the indexed links of groups of patches bring each patch (light, form factor), from
+  // the patches' light per node
+  void gatherGroups(const std::vector<ClusterLink> &links, const NodeLight &light, bool formFactors,
+                    std::vector<RGB> &H, std::vector<double> &F) const;
+  // Merges the links out[first..] of sibling receivers into links of their parents (link())
+  void mergeReceivers(std::vector<ClusterLink> &out, size_t first,
+                      const std::vector<uint32_t> &ceilings, const std::vector<double> &power,
+                      double threshold) const;
+  // The field of one group's link (light from `light` if given, and the form factor if
+  // `formFactors`), unscaled by the link's factors
+  GroupField groupField(const ClusterLink &l, const NodeLight *light, bool formFactors) const;
+  // ClusterLink::scale: the closed form over the far field `farField` (at the receiver's frame)
+  double kernelScale(const ClusterLink &l, double farField, uint64_t seed, DrawScratch &d) const;
+  float visibleFraction(uint32_t r, bool byPower, uint64_t seed, const std::vector<Vec3> &moment,
                         const Visibility &visibility, DrawScratch &scratch) const;
 
   const Scene *scene_ = nullptr;
   const Hierarchy *hierarchy_ = nullptr;
   ClusterTree tree_;
-  std::vector<uint32_t> offset_;  // per node + 1, into the indexed links
-  std::vector<double> F_;         // per patch, its cluster links' form factors (empty: to find)
+  bool groupReceivers_ = false;      // some indexed link lands on a group of patches
+  std::vector<uint8_t> groupBelow_;  // per node: a group's link at it or below
+  std::vector<uint32_t> offset_;     // per node + 1, into the indexed links
+  std::vector<double> F_;            // per patch, its cluster links' form factors (empty: to find)
   // Patch radiosities (luminance) visibilities were drawn by, by generation
   // (ClusterLink::weights)
   std::vector<std::vector<double>> weights_;

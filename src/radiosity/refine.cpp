@@ -248,7 +248,7 @@ void RefinementPass::linkAndEstimate(std::vector<ClusterLinks::NodePair> refined
     state_.stats.clusterVisibilityDraws +=
         clusters_.estimateVisibility(fresh, radiosity, visibility_);
     for (const ClusterLink &l : fresh) {
-      if (!ClusterLinks::farFieldHolds(l) ||
+      if (!ClusterLinks::farFieldHolds(l) || !clusters_.visibleEnough(l, power, threshold_) ||
           (bound && clusters_.normalizationMatters(l, *bound, threshold_)))
         refined.push_back({l.receiver, l.source});
       else
@@ -287,6 +287,7 @@ void RefinementPass::reweighLinks() {
   std::vector<ClusterLinks::NodePair> refined;
   for (const ClusterLink &l : state_.clusterLinks) {
     if (clusters_.acceptable(l.receiver, l.source, power, threshold_) &&
+        clusters_.visibleEnough(l, power, threshold_) &&
         !clusters_.normalizationMatters(l, bound, threshold_))
       next.push_back(l);
     else

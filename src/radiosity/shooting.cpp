@@ -163,15 +163,29 @@ void ShootingSolver::shoot(Solver &s, uint32_t shooter) {
     for (uint32_t k = st.clusterBySourceOffset[a]; k < st.clusterBySourceOffset[a + 1]; ++k)
       st.clusterShot.push_back(st.clusterBySource[k]);
   std::sort(st.clusterShot.begin(), st.clusterShot.end());
-  for (uint32_t k : st.clusterShot) {
-    const ClusterLink &cl = s.clusterLinks()[k];
-    const uint32_t r = tree.patches(cl.receiver)[0];
-    const double f = sourcePatchFactor(tree, s.scene(), cl.source, shooter, h[r].centroid,
-                                       s.scene().patches[r].normal);
-    if (!(f > 0.0)) continue;
+  const auto &patches = s.scene().patches;
+  auto shootTo = [&](uint32_t r, double f, const ClusterLink &cl) {
+    if (!(f > 0.0)) return;
     const Link l{r, shooter, float(cl.factor() * f), 0.0f, 0.0f};
     st.dH[r].add(l, st.Ubar[shooter]);
     if (!st.isTouched[r]) st.isTouched[r] = 1, st.touched.push_back(r);
+  };
+  for (uint32_t k : st.clusterShot) {
+    const ClusterLink &cl = s.clusterLinks()[k];
+    const ClusterLinks::Frame rf = s.clusterLinkData().frame(cl.receiver);
+    if (tree[cl.receiver].isLeaf()) {
+      shootTo(tree.patches(cl.receiver)[0],
+              sourcePatchFactor(tree, s.scene(), cl.source, shooter, rf.c, rf.n), cl);
+      continue;
+    }
+    // A group: every member takes its normal's share of the shooter's piece (as it gathers)
+    PieceKernel K;
+    const uint32_t q = sourcePatchPiece(tree, cl.source, shooter, rf.c, rf.n, K);
+    if (q == kInvalidId) continue;
+    const Patch &P = patches[shooter];
+    const Vec3 delta = tree[tree.leafOf(shooter)].center - tree[q].center;
+    for (uint32_t r : tree.patches(cl.receiver))
+      shootTo(r, K.withNormal(patches[r].normal).patch(P.area, P.normal, delta), cl);
   }
   std::sort(st.touched.begin(), st.touched.end());
   for (uint32_t q : st.touched) {

@@ -615,7 +615,7 @@ std::unique_ptr<Solver> SolutionFile::restore(Contents &&c, const Scene &scene,
                   "inconsistent solution file: " + std::to_string(c.header.clusterNodes) +
                       " cluster nodes saved, the scene builds " + std::to_string(tree.size()));
     for (const ClusterLink &l : c.state.clusterLinks)
-      if (l.receiver >= tree.size() || l.source >= tree.size() || !tree[l.receiver].isLeaf())
+      if (l.receiver >= tree.size() || l.source >= tree.size())
         throw Error(FileLoc{path},
                     "inconsistent solution file: a cluster link refers to a missing node");
   }

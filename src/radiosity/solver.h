@@ -225,16 +225,9 @@ class Solver {
   const ClusterTree &clusters() const { return clusterLinks_.tree(); }
   const ClusterLinks &clusterLinkData() const { return clusterLinks_; }
   const std::vector<ClusterLink> &clusterLinks() const { return state_.clusterLinks; }
-  // Cluster links gathered by root patch `patch` (they land on its root element):
-  // clusterLinks()[clusterLinkBegin(patch) .. clusterLinkEnd(patch)).
-  uint32_t clusterLinkBegin(uint32_t patch) const { return clusterLinks_.begin(patch); }
-  uint32_t clusterLinkEnd(uint32_t patch) const { return clusterLinks_.end(patch); }
-  uint32_t clusterLinkCount(uint32_t patch) const {
-    return clusterLinkEnd(patch) - clusterLinkBegin(patch);
-  }
-  // The form factor a cluster link gives its receiving patch: the sum over the source's patches
-  // of its factor for each (the geometric visibility times the kernel scale times f_s).
-  double clusterFormFactor(const ClusterLink &l) const { return clusterLinks_.formFactor(l); }
+  // The number of cluster links that reach root patch `patch` (they land on its root element):
+  // its own and those of the groups of patches that hold it (ClusterLinks::linksReaching)
+  uint32_t clusterLinkCount(uint32_t patch) const { return clusterLinks_.countReaching(patch); }
   // The cluster links as links between root patches (one per pair of patches, F the far-field
   // factor, no slopes): the same transfer, for the exact solve (shooting finds each shooting
   // patch's share as it shoots, sourcePatchFactor in cluster.h).
