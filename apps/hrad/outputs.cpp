@@ -156,7 +156,8 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
                   {"oracle", o.oracle == OracleKind::Error ? "error" : "bfa"},
                   {"visibility_samples", o.visibilitySamples},
                   {"tolerance", o.tolerance},
-                  {"clusters", o.clusters}};
+                  {"clusters", o.clusters},
+                  {"cluster_groups", o.clusterGroups}};
   writeFileAtomically(path, [&](std::ostream &out) { out << j.dump(2) << '\n'; });
 }
 

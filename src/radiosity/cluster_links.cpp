@@ -139,8 +139,8 @@ struct GroupField {
   }
 };
 
-ClusterLinks::ClusterLinks(const Scene &scene, const Hierarchy &hierarchy)
-    : scene_(&scene), hierarchy_(&hierarchy), tree_(scene, hierarchy) {
+ClusterLinks::ClusterLinks(const Scene &scene, const Hierarchy &hierarchy, bool groups)
+    : scene_(&scene), hierarchy_(&hierarchy), tree_(scene, hierarchy), groups_(groups) {
   offset_.assign(tree_.size() + 1, 0);
 }
 
@@ -212,6 +212,8 @@ bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> 
   // The power that can arrive, not only what is reflected (a black receiver's irradiance, a
   // sensor plane, is an output too), weighed by the relative error of the far field where the
   // visibility is all or nothing; visibleEnough() holds partly occluded links to the power alone
+  // Without groups of receivers, the transfer alone must be negligible
+  if (!groups_) return transferBound(r, s, power) <= threshold * (1.0 - kTie);
   return transferBound(r, s, power) * farFieldError(r, s) <= threshold * (1.0 - kTie);
 }
 
@@ -229,6 +231,7 @@ bool ClusterLinks::receives(uint32_t r, uint32_t s) const {
   // degrees (each member's light is then linear in its normal, PieceKernel::normalWeight)
   const ClusterNode &R = tree_[r], &S = tree_[s];
   if (R.isLeaf()) return true;
+  if (!groups_) return false;
   if (!(R.coneCos > 0.0)) return false;
   const Vec3 d = S.center - R.center;
   const double dc = glm::length(d);
@@ -258,6 +261,7 @@ double ClusterLinks::farFieldError(uint32_t r, uint32_t s) const {
 
 bool ClusterLinks::visibleEnough(const ClusterLink &l, const std::vector<double> &power,
                                  double threshold) const {
+  if (!groups_) return true;  // such links are negligible as a whole already (acceptable())
   // A partly occluded link shares one visible fraction over its receiver, wrong by up to the
   // whole transfer where a shadow edge crosses it, and that fraction is itself drawn from 16
   // pairs: such a link must be negligible as a whole, as an element link across a shadow
@@ -306,7 +310,7 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
     }
     splitPair(p.r, p.s, p.ceiling);
   }
-  mergeReceivers(out, first, ceilings, power, threshold);
+  if (groups_) mergeReceivers(out, first, ceilings, power, threshold);
   // Root pairs in the order of the pairwise loop, so element ids do not depend on the tree
   std::sort(roots.begin(), roots.end());
   rootPairs.insert(rootPairs.end(), roots.begin(), roots.end());
@@ -597,27 +601,27 @@ std::vector<uint8_t> ClusterLinks::proportionalNodes(const std::vector<double> &
   return out;
 }
 
-void ClusterLinks::gather(const std::vector<ClusterLink> &links, SolverState &state,
-                          std::vector<PushedLight> &gathered) {
+void ClusterLinks::gather(const std::vector<ClusterLink> &links, const std::vector<RGB> &B,
+                          std::vector<RGB> *H, std::vector<PushedLight> &gathered, bool geometric) {
   if (links.empty()) return;
   const auto &patches = scene_->patches;
-  const NodeLight light(tree_, *scene_, state.B);
+  const NodeLight light(tree_, *scene_, B);
   const bool formFactors = F_.empty();
   if (formFactors) F_.assign(patches.size(), 0.0);
   // What groups of receivers gather, shared out to their members
   std::vector<RGB> groupH;
   std::vector<double> groupF;
-  if (groupReceivers_) gatherGroups(links, light, formFactors, groupH, groupF);
+  if (groupReceivers_) gatherGroups(links, light, formFactors, geometric, groupH, groupF);
   // Each root patch gathers on the cluster links of its single-patch node, and sums their
   // form factors once after they change (formFactor(), through the same pieces)
   tbb::parallel_for(
       tbb::blocked_range<uint32_t>(0, uint32_t(patches.size()), 16), [&](const auto &range) {
         for (uint32_t p = range.begin(); p != range.end(); ++p) {
           const uint32_t a = tree_.leafOf(p);
-          RGB H(0.0);
+          RGB Hp(0.0);
           double F = 0.0;
           if (groupReceivers_) {
-            H = groupH[p], F = groupF[p];
+            Hp = groupH[p], F = groupF[p];
           } else if (offset_[a] == offset_[a + 1]) {
             continue;
           }
@@ -630,11 +634,12 @@ void ClusterLinks::gather(const std::vector<ClusterLink> &links, SolverState &st
                                  if (formFactors) f += pieceFormFactor(tree_, q, K);
                                  h += light.sent(tree_, q, K);
                                });
-            H += l.factor() * h, F += l.geometricFactor() * f;
+            Hp += (geometric ? l.geometricFactor() : l.factor()) * h;
+            F += l.geometricFactor() * f;
           }
           if (formFactors) F_[p] = F;
-          gathered[p].H += H, gathered[p].F += F_[p];
-          state.H[p] += H;
+          gathered[p].H += Hp, gathered[p].F += F_[p];
+          if (H) (*H)[p] += Hp;
         }
       });
 }
@@ -679,7 +684,7 @@ GroupField ClusterLinks::groupField(const ClusterLink &l, const NodeLight *light
 }
 
 void ClusterLinks::gatherGroups(const std::vector<ClusterLink> &links, const NodeLight &light,
-                                bool formFactors, std::vector<RGB> &H,
+                                bool formFactors, bool geometric, std::vector<RGB> &H,
                                 std::vector<double> &F) const {
   // Each group's links give it a field about its center: the pieces found from its frame, each
   // piece's weights at the center and their derivatives in the receiving point by central
@@ -693,9 +698,10 @@ void ClusterLinks::gatherGroups(const std::vector<ClusterLink> &links, const Nod
     for (uint32_t k = offset_[a]; k < offset_[a + 1]; ++k) {
       const ClusterLink &l = links[k];
       const GroupField g = groupField(l, &light, formFactors);
-      const double factor = l.factor(), geometric = l.geometricFactor();
+      const double factor = geometric ? l.geometricFactor() : l.factor(),
+                   formFactor = l.geometricFactor();
       for (size_t i = 0; i < 4; ++i) {
-        const double f = i < 3 ? factor : geometric;
+        const double f = i < 3 ? factor : formFactor;
         field.W[i] += f * g.W[i], field.G[i] += f * g.G[i];
       }
     }
@@ -812,7 +818,8 @@ std::vector<Link> ClusterLinks::expand(const std::vector<ClusterLink> &links) co
 }
 
 void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
-                              std::vector<double> &carried) const {
+                              const std::vector<double> *receiverScale,
+                              std::vector<double> &carried, bool geometric) const {
   // A cluster link carries A_r F(r <- s) / A_s of each source patch's light (cluster.h): with
   // the transfer's factor, so that what the sources send adds up to what the receivers gather.
   // Patch s at delta from the center of a piece q gets A_r V k n_s . (k_q u_q + L_q delta)
@@ -821,17 +828,44 @@ void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
   if (links.empty()) return;
   std::vector<Vec3> collected(tree_.size(), Vec3(0.0));
   std::vector<glm::dmat3> slope(tree_.size(), glm::dmat3(0.0));
+  // Per node, sum A_r s_r n_r over its patches (for the links of groups)
+  std::vector<Vec3> scaledNormal;
+  if (groupReceivers_) {
+    scaledNormal.assign(tree_.size(), Vec3(0.0));
+    for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children before their parents
+      const ClusterNode &n = tree_[id];
+      if (n.isLeaf()) {
+        const uint32_t r = tree_.patches(id)[0];
+        const Patch &P = scene_->patches[r];
+        scaledNormal[id] = P.area * (receiverScale ? (*receiverScale)[r] : 1.0) * P.normal;
+      } else {
+        scaledNormal[id] = scaledNormal[n.child[0]] + scaledNormal[n.child[1]];
+      }
+    }
+  }
   for (const ClusterLink &l : links) {
-    // A group receives what its members' normals take, sum A_r n_r . w = areaNormal . w: the
-    // kernel of its area normal's direction, scaled by that normal's length
+    // A group receives what its members' normals take, sum A_r s_r n_r . w (s_r the
+    // receiving patch's scale): the kernel of that vector's direction, scaled by its length
     const Frame rf = frame(l.receiver);
     const ClusterNode &R = tree_[l.receiver];
-    const double an = glm::length(R.areaNormal);
-    const Vec3 n = R.isLeaf() || !(an > 0.0) ? rf.n : R.areaNormal / an;
-    const double scale =
-        (R.isLeaf() ? scene_->patches[tree_.patches(l.receiver)[0]].area : an) * l.factor();
+    const double f = geometric ? l.geometricFactor() : l.factor();
+    if (R.isLeaf()) {
+      const uint32_t r = tree_.patches(l.receiver)[0];
+      const double scale =
+          scene_->patches[r].area * f * (receiverScale ? (*receiverScale)[r] : 1.0);
+      forEachSourcePiece(tree_, l.source, rf.c, rf.n, [&](uint32_t q, const PieceKernel &K) {
+        collected[q] += scale * K.k * K.u;
+        slope[q] += scale * K.gradient();
+      });
+      continue;
+    }
+    const Vec3 &sn = scaledNormal[l.receiver];
+    const double an = glm::length(sn);
+    if (!(an > 0.0)) continue;
+    const Vec3 n = sn / an;
+    const double scale = an * f;
     forEachSourcePiece(tree_, l.source, rf.c, rf.n, [&](uint32_t q, const PieceKernel &K0) {
-      const PieceKernel K = R.isLeaf() ? K0 : K0.withNormal(n);
+      const PieceKernel K = K0.withNormal(n);
       collected[q] += scale * K.k * K.u;
       slope[q] += scale * K.gradient();
     });

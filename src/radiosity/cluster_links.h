@@ -36,7 +36,8 @@ class ClusterLinks {
   using NodePair = std::pair<uint32_t, uint32_t>;  // (receiver node, source node)
 
   ClusterLinks() = default;
-  ClusterLinks(const Scene &scene, const Hierarchy &hierarchy);
+  // `groups`: links may land on groups of patches (SolverOptions::clusterGroups)
+  ClusterLinks(const Scene &scene, const Hierarchy &hierarchy, bool groups = false);
 
   const ClusterTree &tree() const { return tree_; }
 
@@ -113,12 +114,17 @@ class ClusterLinks {
                             double threshold) const;
 
   // Adds the indexed links' irradiance to the root patches' `gathered` (and their form-factor
-  // sums) and to state.H, from the patches' radiosities state.B
-  void gather(const std::vector<ClusterLink> &links, SolverState &state,
-              std::vector<PushedLight> &gathered);
+  // sums) and to H (if given), from the patches' radiosities B (per element: the root patches'
+  // entries are read). `geometric`: with each link's geometric visibility instead of the
+  // transfer's (what a form-factor sum weighted by B is made of)
+  void gather(const std::vector<ClusterLink> &links, const std::vector<RGB> &B, std::vector<RGB> *H,
+              std::vector<PushedLight> &gathered, bool geometric = false);
   // Adds to carried[patch] the fraction of each source patch's light the links carry to their
-  // receivers (the energy report's source side)
-  void addCarried(const std::vector<ClusterLink> &links, std::vector<double> &carried) const;
+  // receivers (the energy report's source side), each receiving patch's share weighted by
+  // receiverScale[patch] (the mean gather scale of its leaves; null: 1); `geometric`: with the
+  // links' geometric visibility instead of the transfer's
+  void addCarried(const std::vector<ClusterLink> &links, const std::vector<double> *receiverScale,
+                  std::vector<double> &carried, bool geometric = false) const;
 
   // The unoccluded far-field form factor from node s to node r, area-weighted over r's patches
   double meanFarField(uint32_t r, uint32_t s) const;
@@ -153,7 +159,7 @@ class ClusterLinks {
   // What the indexed links of groups of patches bring each patch (light, form factor), from
   // the patches' light per node
   void gatherGroups(const std::vector<ClusterLink> &links, const NodeLight &light, bool formFactors,
-                    std::vector<RGB> &H, std::vector<double> &F) const;
+                    bool geometric, std::vector<RGB> &H, std::vector<double> &F) const;
   // Merges the links out[first..] of sibling receivers into links of their parents (link())
   void mergeReceivers(std::vector<ClusterLink> &out, size_t first,
                       const std::vector<uint32_t> &ceilings, const std::vector<double> &power,
@@ -169,6 +175,7 @@ class ClusterLinks {
   const Scene *scene_ = nullptr;
   const Hierarchy *hierarchy_ = nullptr;
   ClusterTree tree_;
+  bool groups_ = false;              // links may land on groups of patches
   bool groupReceivers_ = false;      // some indexed link lands on a group of patches
   std::vector<uint8_t> groupBelow_;  // per node: a group's link at it or below
   std::vector<uint32_t> offset_;     // per node + 1, into the indexed links

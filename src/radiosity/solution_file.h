@@ -61,7 +61,7 @@ class SolutionFile {
  public:
   // 4: cluster links' kernel scales over the far field to first order over each piece
   // 5: every option that changes the links (inheritVisibility, shaftCulling, listedRays)
-  static constexpr uint32_t kVersion = 5;
+  static constexpr uint32_t kVersion = 6;
   // 2: the links' transfer slopes (version 1 is refused)
   static constexpr uint32_t kOldestVersion = 2;
   // The solver's file in format `version` (kOldestVersion .. kVersion)
