@@ -42,6 +42,10 @@ void addSolverChoiceOptions(CLI::App *cmd, SolverChoice &c) {
 void runSolverChoice(Solver &solver, const SolverChoice &c, const std::string &elementsCsv) {
   if (c.snapshotEvery > 0 && (c.kind != "shoot" || elementsCsv.empty()))
     throw Error("--snapshot-every needs --solver shoot and --export-elements");
+  // Before solving: these solve emitting polygons only
+  if (c.kind == "shoot") solver.requirePatchLightsOnly("shooting (--solver shoot)");
+  if (c.kind == "exact") solver.requirePatchLightsOnly("the exact solve (--solver exact)");
+  if (!c.savePath.empty()) solver.requirePatchLightsOnly("a saved solution (--save)");
   if (c.kind == "shoot") {
     ShootOptions so;
     so.tolerance = c.shootTolerance;
@@ -77,6 +81,8 @@ void runSolverChoice(Solver &solver, const SolverChoice &c, const std::string &e
       }
     }
   }
+  printSolveSummary(solver);
+  refuseImpossibleBalance(solver);
   if (!c.savePath.empty()) {
     // An interrupted gather may stop between a refinement and its gather
     if (solver.stats().cancelled) makeConsistent(solver);
@@ -233,6 +239,7 @@ void addRelightCommand(CLI::App &app, int &exitCode) {
     solver.iterateOnly();
     const double relightSeconds = relightTimer.seconds();
     printSolveSummary(solver);
+    refuseImpossibleBalance(solver);
     if (!quiet()) {
       std::fprintf(stderr,
                    "relit in %.3f s (loading %.3f s); the original solve took %.3f s: %.1fx "

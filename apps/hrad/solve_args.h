@@ -22,6 +22,10 @@ struct SolveArgs {
 
 void addSolveOptions(CLI::App *cmd, SolveArgs &args);
 
+// loadScene, then the pixels of an environment-map sky (Scene::environmentMap, read here:
+// OpenEXR is not for the scene layer) into Scene::daylight.sky.
+Scene loadLitScene(const std::string &path, const LoadOptions &options = {});
+
 // "%g" of v, for help texts that show the code's defaults.
 std::string numberText(double v);
 
@@ -52,6 +56,13 @@ class SolveEnvironment {
 // kBalanceWarning of the emitted power.
 void printSolveSummary(const Solver &solver);
 constexpr double kBalanceWarning = 0.01;
+
+// Throws (an Error naming the measured cause) when a solution absorbs and lets escape more power
+// than is emitted: by more than kBalanceWarning when faces repeat others facing the same way
+// (each copy receives the light again: the count and an example are named), by more than
+// kBalanceError whatever the cause. Called after the summary, before any output is written.
+void refuseImpossibleBalance(const Solver &solver);
+constexpr double kBalanceError = 1.0;
 
 // Resolves the options, solves `scene` (Ctrl-C routed through env) and prints the summary.
 // Returns null after an "interrupted" warning when the solve was interrupted: the caller then

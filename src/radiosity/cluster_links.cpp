@@ -164,9 +164,10 @@ void ClusterLinks::index(std::vector<ClusterLink> &links) {
 }
 
 std::vector<double> ClusterLinks::patchRadiosity(const SolverState &state, bool initial) const {
-  // Luminance of each patch's radiosity. Before the first gather only emission is known: each
-  // patch is given E + rho * (emitted power / area) / (1 - mean rho), the radiosity of a closed
-  // room of that mean reflectance lit uniformly.
+  // Luminance of each patch's radiosity. Before the first gather only emission and the direct
+  // light of luminaires, sun and sky are known (B = E + rho H_direct): each patch is given
+  // B + rho * (emitted power / area) / (1 - mean rho), the radiosity of a closed room of that
+  // mean reflectance lit uniformly.
   const auto &patches = scene_->patches;
   std::vector<double> B(patches.size());
   if (!initial) {
@@ -181,7 +182,7 @@ std::vector<double> ClusterLinks::patchRadiosity(const SolverState &state, bool 
   rhoMean = area > 0.0 ? std::min(rhoMean / area, 0.999) : 0.0;
   const double ambient = area > 0.0 ? state.emittedLuminance / area / (1.0 - rhoMean) : 0.0;
   for (uint32_t p = 0; p < patches.size(); ++p)
-    B[p] = std::max(0.0, luminance(state.emission[p]) + luminance(state.reflectance[p]) * ambient);
+    B[p] = std::max(0.0, luminance(state.B[p]) + luminance(state.reflectance[p]) * ambient);
   return B;
 }
 
@@ -273,7 +274,8 @@ bool ClusterLinks::visibleEnough(const ClusterLink &l, const std::vector<double>
 
 void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<double> &power,
                         double threshold, std::vector<ClusterLink> &out,
-                        std::vector<NodePair> &rootPairs) const {
+                        std::vector<NodePair> &rootPairs, CancelPoll *poll,
+                        Progress *progress) const {
   const auto &patches = scene_->patches;
   std::vector<NodePair> roots;
   // The pairs given are split (the caller decided so); the pairs that produces are tested. The
@@ -298,7 +300,11 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
   };
   for (auto it = pairs.rbegin(); it != pairs.rend(); ++it)
     splitPair(it->first, it->second, it->first);
-  while (!stack.empty()) {
+  for (uint64_t pops = 0; !stack.empty(); ++pops) {
+    if (pops % 4096 == 0) {
+      if (poll && poll->stop()) throw Interrupted();
+      if (progress) progress->update(4096);
+    }
     const Pending p = stack.back();
     stack.pop_back();
     if (!tree_[p.s].isLeaf() && acceptable(p.r, p.s, power, threshold)) {
@@ -420,7 +426,8 @@ float ClusterLinks::visibleFraction(uint32_t r, bool byPower, uint64_t seed,
 
 uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
                                           const std::vector<double> &radiosity,
-                                          const Visibility &visibility) {
+                                          const Visibility &visibility, CancelPoll *poll,
+                                          Progress *progress) {
   // Kernel-weighted visible fractions of 16 pairs of points each: the source's patches drawn in
   // proportion to the light they send to the receiver (f B_s, cluster.h) for the transfer, whose
   // bright parts may be hidden or not unlike the rest (a lit spot of ceiling just above a lamp
@@ -462,8 +469,11 @@ uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
   std::atomic<uint64_t> visibilityDraws{0};
   tbb::parallel_for(tbb::blocked_range<size_t>(0, links.size(), 16), [&](const auto &range) {
     DrawScratch d;
-    uint64_t draws = 0;
+    uint64_t draws = 0, counted = 0;
+    // (a range can be much larger than the grain size: polled per link, counted per 64)
     for (size_t i = range.begin(); i != range.end(); ++i) {
+      if (poll && poll->stop()) break;
+      if (progress && ++counted == 64) progress->update(counted), counted = 0;
       ClusterLink &l = links[i];
       const Frame rf = frame(l.receiver);
       d.pieces.clear();
@@ -499,6 +509,7 @@ uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
       }
     }
     visibilityDraws += draws;
+    if (progress && counted > 0) progress->update(counted);
   });
   return visibilityDraws.load();
 }

@@ -3,8 +3,10 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -199,13 +201,7 @@ size_t recordBytes(Visit &&visit) {
   return c.bytes;
 }
 
-// What a file holds besides the solver state: the scene it was solved on, and the options
-struct SolutionHeader {
-  std::string scenePath;
-  uint64_t sceneHash = 0;
-  uint32_t patchCount = 0, materialCount = 0;
-  uint32_t clusterNodes = 0;  // the size of the tree the cluster links index (rebuilt on load)
-};
+using SolutionHeader = SolutionFile::Header;
 
 // The field lists, one per section, each serving Writer, Reader and Counter alike. O is
 // SolverOptions, S SolverState and so on, const when writing.
@@ -297,15 +293,35 @@ void regionSection(Ar &ar, V &regions) {
               [&](auto &r) { regionFields(ar, r); });
 }
 
-}  // namespace
+// The sections of a file, each framed with its size and checksum, after the file's header
+std::string encodeFields(const SolutionHeader &header, const SolverOptions &o,
+                         const std::vector<Element> &elements,
+                         const std::vector<mesh::Region> &regions, const SolverState &s,
+                         uint32_t version) {
+  HRAD_CHECK(version >= SolutionFile::kOldestVersion && version <= SolutionFile::kVersion);
+  if (version < 3 && !s.clusterLinks.empty())
+    throw Error("solution file format version " + std::to_string(version) +
+                " cannot hold cluster links");
+  std::vector<Writer> sec(kSectionCount, Writer(version));
+  metaFields(sec[0], header, o, s);
+  elementSection(sec[1], elements);
+  regionSection(sec[2], regions);
+  linkSection(sec[3], header, o, s);
+  radiosityFields(sec[4], s);
 
-struct SolutionFile::Contents {
-  SolutionHeader header;
-  SolverOptions options;
-  std::vector<Element> elements;
-  std::vector<mesh::Region> regions;
-  SolverState state;
-};
+  Writer out;
+  out.bytes(std::string(kMagic, 8));
+  out(version, uint32_t(0), kSectionCount, uint32_t(0));
+  for (uint32_t k = 0; k < kSectionCount; ++k) {
+    const std::string &payload = sec[k].data();
+    out.bytes(std::string(kSections[k], 4));
+    out(uint32_t(0), uint64_t(payload.size()), fnv1a(payload.data(), payload.size()));
+    out.bytes(payload);
+  }
+  return std::move(out.data());
+}
+
+}  // namespace
 
 uint64_t scenePatchHash(const Scene &scene) {
   Writer w;
@@ -320,14 +336,8 @@ uint64_t scenePatchHash(const Scene &scene) {
 }
 
 std::string SolutionFile::encode(const Solver &solver, uint32_t version) {
-  HRAD_CHECK(version >= kOldestVersion && version <= kVersion);
   const Hierarchy &h = solver.hierarchy();
   const Scene &scene = solver.scene();
-  const SolverState &s = solver.state();
-  const SolverOptions &o = solver.options();
-  if (version < 3 && !s.clusterLinks.empty())
-    throw Error("solution file format version " + std::to_string(version) +
-                " cannot hold cluster links");
   SolutionHeader header;
   header.scenePath = scene.path.empty()
                          ? std::string()
@@ -336,24 +346,16 @@ std::string SolutionFile::encode(const Solver &solver, uint32_t version) {
   header.patchCount = uint32_t(scene.patches.size());
   header.materialCount = uint32_t(scene.materials.size());
   header.clusterNodes = uint32_t(solver.clusters().size());
-  std::vector<Writer> sec(kSectionCount, Writer(version));
-  metaFields(sec[0], header, o, s);
-  elementSection(sec[1], h.elements());
-  regionSection(sec[2], h.regions());
-  linkSection(sec[3], header, o, s);
-  radiosityFields(sec[4], s);
+  return encodeFields(header, solver.options(), h.elements(), h.regions(), solver.state(), version);
+}
 
-  // Header, then each section framed with its size and checksum
-  Writer out;
-  out.bytes(std::string(kMagic, 8));
-  out(version, uint32_t(0), kSectionCount, uint32_t(0));
-  for (uint32_t k = 0; k < kSectionCount; ++k) {
-    const std::string &payload = sec[k].data();
-    out.bytes(std::string(kSections[k], 4));
-    out(uint32_t(0), uint64_t(payload.size()), fnv1a(payload.data(), payload.size()));
-    out.bytes(payload);
-  }
-  return std::move(out.data());
+std::string SolutionFile::encode(const Contents &c, uint32_t version) {
+  const SolverState &s = c.state;
+  const size_t n = s.B.size();
+  HRAD_CHECK(s.H.size() == n && s.Hleaf.size() == n && s.FleafSum.size() == n &&
+             s.spread.size() == n && s.enclosed.size() == n &&
+             s.emission.size() == s.reflectance.size());
+  return encodeFields(c.header, c.options, c.elements, c.regions, s, version);
 }
 namespace {
 bool finite(const Vec2 &v) {
@@ -522,6 +524,11 @@ void checkStructure(const SolutionFile::Contents &c, const std::string &path) {
       if (p.childCount == 0 || id < p.firstChild || id >= p.firstChild + p.childCount ||
           e.depth != p.depth + 1)
         bad(which + " is not among its parent's children");
+      // Within the parent's, so every cell lies in its patch's (a root's cell is checked
+      // against the scene): point location descends through them
+      if (!(e.cell.lo.x >= p.cell.lo.x && e.cell.lo.y >= p.cell.lo.y &&
+            e.cell.hi.x <= p.cell.hi.x && e.cell.hi.y <= p.cell.hi.y))
+        bad(which + "'s cell is not inside its parent's cell");
     }
     if (e.childCount > 0) {
       if (e.firstChild <= id || e.firstChild >= n || size_t(e.firstChild) + e.childCount > n)
@@ -552,6 +559,46 @@ void checkStructure(const SolutionFile::Contents &c, const std::string &path) {
   }
   if (s.B.size() != n) bad("radiosity arrays do not match the elements");
   if (s.emission.size() != P) bad("per-patch arrays do not match the patches");
+}
+
+// Finite is not enough: rendering and relighting sum and average these values over many
+// elements (the smooth render's vertex averages sum area x value), and values near the largest
+// double overflow there. Every radiosity, irradiance and emission must be at most kMaxValue W/m^2,
+// far above any light (sunlight gives 1e3 W/m^2, the sun's surface emits 6e7 W/m^2), and the power
+// they carry (area x value, summed over the elements) at most kMaxValue W.
+void checkMagnitudes(const SolutionFile::Contents &c, const std::string &path) {
+  constexpr double kMaxValue = 1e300;
+  const SolverState &s = c.state;
+  auto num = [](double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    return std::string(buf);
+  };
+  auto bad = [&](const std::string &what) {
+    throw Error(FileLoc{path}, "implausible solution file: " + what + " beyond " + num(kMaxValue));
+  };
+  auto largest = [](const RGB &v) {
+    return std::max({std::abs(v.r), std::abs(v.g), std::abs(v.b)});
+  };
+  double B = 0.0, H = 0.0, Hleaf = 0.0;  // sum of area x |value|
+  for (size_t id = 0; id < c.elements.size(); ++id) {
+    const double m = std::max({largest(s.B[id]), largest(s.H[id]), largest(s.Hleaf[id])});
+    if (!(m <= kMaxValue))
+      bad("element " + std::to_string(id) + " has a radiosity or irradiance of " + num(m) +
+          " W/m^2,");
+    const double a = c.elements[id].area;
+    B += a * largest(s.B[id]), H += a * largest(s.H[id]), Hleaf += a * largest(s.Hleaf[id]);
+  }
+  double E = 0.0;
+  for (size_t p = 0; p < s.emission.size(); ++p) {
+    if (!(largest(s.emission[p]) <= kMaxValue))
+      bad("patch " + std::to_string(p) + " has an emitted radiosity of " +
+          num(largest(s.emission[p])) + " W/m^2,");
+    E += c.elements[p].area * largest(s.emission[p]);
+  }
+  if (!(std::max({B, H, Hleaf, E}) <= kMaxValue))
+    bad("the power the elements' radiosities or irradiances carry (area x value, summed) is " +
+        num(std::max({B, H, Hleaf, E})) + " W,");
 }
 }  // namespace
 
@@ -585,6 +632,7 @@ std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &
   section(
       4, [&](Reader &r) { radiosityFields(r, c->state); }, checkRadiosity);
   checkStructure(*c, path);
+  checkMagnitudes(*c, path);
   return c;
 }
 
@@ -604,12 +652,14 @@ std::unique_ptr<Solver> SolutionFile::restore(Contents &&c, const Scene &scene,
                     std::to_string(scene.patches.size()) + " patches hashing to " + buf + ", " +
                     std::to_string(c.header.patchCount) + " patches): solve it again");
   }
-  // The elements must be the cells of the scene's patches: a root's cell is its patch's box
+  // The elements must be the cells of the scene's patches: a root's cell is its patch's box, its
+  // area the patch's
   Hierarchy fresh(scene);
   for (uint32_t p = 0; p < scene.patches.size(); ++p)
-    if (c.elements[p].cell.lo != fresh[p].cell.lo || c.elements[p].cell.hi != fresh[p].cell.hi)
+    if (c.elements[p].cell.lo != fresh[p].cell.lo || c.elements[p].cell.hi != fresh[p].cell.hi ||
+        c.elements[p].area != fresh[p].area)
       throw Error(FileLoc{path}, "inconsistent solution file: the root element of patch " +
-                                     std::to_string(p) + " is not the patch's cell");
+                                     std::to_string(p) + " is not the patch's cell and area");
   if (!c.state.clusterLinks.empty()) {
     const ClusterTree tree(scene, fresh);
     if (c.header.clusterNodes != tree.size())
@@ -651,6 +701,7 @@ std::string readWholeFile(const std::string &path) {
 }  // namespace
 
 void saveSolution(const Solver &solver, const std::string &path) {
+  solver.requirePatchLightsOnly("a saved solution (--save)");
   std::string bytes = SolutionFile::encode(solver);
   writeFileAtomically(
       path, [&](std::ostream &out) { out.write(bytes.data(), std::streamsize(bytes.size())); },

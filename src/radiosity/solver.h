@@ -26,12 +26,14 @@
 #include "core/error.h"
 #include "hierarchy/hierarchy.h"
 #include "radiosity/cluster_links.h"
+#include "radiosity/direct.h"
 #include "radiosity/link.h"
 #include "radiosity/oracle.h"
 #include "visibility/visibility.h"
 
 #include <atomic>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -84,17 +86,26 @@ struct SolverOptions {
   // field's error, not only the transfer, decides a clear link (docs/algorithms.md, clusters).
   // Fewer links and less memory, for a slower gather: off by default
   bool clusterGroups = false;
+  // Shadow rays of the direct light of luminaires, sun and sky at each sample point of an
+  // element (direct.h); the points are 8 to 64 per element, more on larger ones.
+  DirectSampling direct;
   int maxRefinePasses = 6;
   int maxIterations = 100000;
-  // Set to true from another thread (or a signal handler) to stop at the next iteration.
+  // Set to true from another thread (or a signal handler) to stop within a second: iterations
+  // stop at the next one (stats.cancelled, every array consistent with the links); a refinement
+  // pass keeps the links estimated so far when it is set between two rounds of estimates, and
+  // throws Interrupted when it is set during one (refine.h).
   std::atomic<bool> *cancel = nullptr;
 };
 
 struct EnergyBalance {
-  RGB emitted{0.0};   // sum E A, W
+  // sum E A, W, plus the luminaires' power and the daylight arriving directly on the surfaces
+  // (the sun's and the sky's light that enters the model, direct.h)
+  RGB emitted{0.0};
   RGB absorbed{0.0};  // sum (1 - rho) H A over leaves
   // Light leaving through openings or onto back faces: sum over leaves that are not enclosed of
-  // B A (1 - the fraction of their light the links carry to receivers)
+  // B A (1 - the fraction of their light the links carry to receivers), plus the luminaires'
+  // light that meets no front face
   RGB escaped{0.0};
   RGB unconverged{0.0};  // estimated power still to be added by further iterations
 };
@@ -129,17 +140,24 @@ struct SolverState {
   std::vector<ClusterLink> clusterLinks;  // sorted by receiver node (cluster_links.h)
   std::vector<RGB> B;                     // radiosity (interior: area average of the leaves)
   std::vector<RGB> H;                     // irradiance gathered by the element's own links
-  std::vector<RGB> Hleaf;                 // leaves: total irradiance (own links and ancestors')
-  std::vector<double> FleafSum;           // leaves: form-factor sum (own links and ancestors')
-  std::vector<double> spread;             // radiosity spread (luminance) over the leaves below
-  std::vector<int8_t> enclosed;           // leaves: 1 if enclosed by front faces (normalised)
+  std::vector<RGB> Hleaf;  // leaves: total irradiance (own links and ancestors', and direct)
+  // Direct irradiance from luminaires, sun and sky (DirectLight::element), and its daylight
+  // part; directDone: 2 once computed for the leaf from its own samples (1: from those the
+  // refinement decided on)
+  std::vector<RGB> Hdirect, HdirectDaylight;
+  std::vector<uint8_t> directDone;
+  std::vector<double> FleafSum;  // leaves: form-factor sum (own links and ancestors')
+  std::vector<double> spread;    // radiosity spread (luminance) over the leaves below
+  std::vector<int8_t> enclosed;  // leaves: 1 if enclosed by front faces (normalised)
   // Leaves: the balanced enclosure normalisation (Solver::balanceEnclosures): an enclosed leaf's
   // gathered light is multiplied by receiveScale, the light it sends by sendScale; 1 elsewhere.
   // Derived from the links and `enclosed` (not kept in solution files).
   std::vector<double> receiveScale, sendScale;
   std::vector<RGB> emission, reflectance;  // per patch: E = pi L_e, and rho clamped to [0, 1]
   double emittedLuminance = 0.0;           // luminance of the emitted power, W
-  double minArea = 0.0;                    // smallest element area, scene units^2
+  // Its part from the luminaires and the daylight (as estimated at the root patches)
+  double directLuminance = 0.0;
+  double minArea = 0.0;  // smallest element area, scene units^2
   EnergyBalance energy;
   SolveStats stats;
 };
@@ -192,7 +210,9 @@ class Solver {
   Solver(const Solver &) = delete;
   Solver &operator=(const Solver &) = delete;
 
-  // Links, refines and iterates with the Jacobi gather, or with `method`.
+  // Links, refines and iterates with the Jacobi gather, or with `method`. Throws Interrupted
+  // when cancelled in the middle of linking (SolverOptions::cancel): the solver is then only to
+  // be destroyed.
   void solve();
   void solve(IterationMethod &method);
 
@@ -227,6 +247,11 @@ class Solver {
   const Scene &scene() const { return *scene_; }
   const Hierarchy &hierarchy() const { return hierarchy_; }
   const Visibility &visibility() const { return *visibility_; }
+  // Luminaires, sun and sky (empty() when the scene has none)
+  const DirectLight &directLight() const { return *direct_; }
+  // Throws hrad::Error naming `what` if the scene has such lights: for the parts of hrad that
+  // solve emitting patches only (shooting, the exact solve, saved solutions, relighting)
+  void requirePatchLightsOnly(const std::string &what) const;
   const SolverOptions &options() const { return options_; }
   const SolverState &state() const { return state_; }
   // For the iteration methods: they move light on the links (B, Hleaf, energy, stats)
@@ -278,6 +303,11 @@ class Solver {
   size_t memoryBytes() const;
 
  private:
+  // The direct light of luminaires, sun and sky: refines the patches where it varies (before
+  // the first linking, direct_solve.cpp), and computes it on leaves made since
+  void refineDirect();
+  void updateDirect();
+  int directPoints(uint32_t id, double threshold) const;
   // One refinement pass: the initial one links root pairs; later ones re-weigh existing links.
   // Returns the number of links split.
   size_t refinePass(bool initial);
@@ -306,6 +336,9 @@ class Solver {
   SolverOptions options_;
   Hierarchy hierarchy_;
   std::unique_ptr<Visibility> visibility_;
+  std::unique_ptr<DirectLight> direct_;
+  double totalArea_ = 0.0;               // of the scene's patches
+  std::optional<RGB> luminaireEscaped_;  // DirectLight::luminaireEscaped(), once computed
   SolverState state_;
   ClusterLinks clusterLinks_;
   EnclosureWeights enclosure_;
