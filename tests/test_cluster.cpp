@@ -75,13 +75,21 @@ double balanceError(const Solver &s) {
   return luminance(e.emitted - e.absorbed - e.escaped) / luminance(e.emitted);
 }
 
-SolverOptions roomOptions(bool clusters) {
+SolverOptions roomOptions(bool clusters, bool groups = false) {
   SolverOptions o;
   o.eps = 1e-3;
   o.minArea = 1e-4;
   o.visibilitySamples = 4;
   o.clusters = clusters;
+  o.clusterGroups = groups;
   return o;
+}
+
+// Links land on groups of patches exactly when the options let them (and a test's scene has
+// some to make)
+void requireGroups(const Solver &s, bool groups) {
+  CAPTURE(groups);
+  REQUIRE((s.clusterLinkData().groupLinkCount(s.clusterLinks()) > 0) == groups);
 }
 
 }  // namespace
@@ -359,30 +367,74 @@ TEST_CASE("cluster pieces: the far field to first order follows light across a g
   }
 }
 
+TEST_CASE("cluster pieces: a group's weights are linear in the normal, with the derivative in x") {
+  // What a piece sends toward a point is n . normalWeight for the kernel of any normal n there,
+  // and normalWeightAndDerivative's J is the derivative of that weight in the point
+  const Vec3 c(0.3, -0.2, 0.1), m(0.4, -1.1, 0.7);
+  const glm::dmat3 N(0.2, -0.1, 0.05, 0.3, 0.1, -0.2, -0.07, 0.4, 0.15);
+  const Vec3 x(1.5, 2.0, -0.8);
+  glm::dmat3 J;
+  const Vec3 W = normalWeightAndDerivative(x, c, m, N, J);
+  const PieceKernel K = pointKernel(x, c);
+  CHECK(glm::length(W - K.normalWeight(m, N)) < 1e-14 * glm::length(W));
+  for (const Vec3 &n : {Vec3(0, 0, 1), glm::normalize(Vec3(-1, -1.2, 0.5))}) {
+    const PieceKernel Kn = K.withNormal(n);
+    CHECK(std::abs(glm::dot(n, W) - Kn.sum(m, N)) < 1e-12 * glm::length(W));
+  }
+  for (int axis = 0; axis < 3; ++axis) {
+    Vec3 h(0.0);
+    h[axis] = 1e-5;
+    const Vec3 fd =
+        (pointKernel(x + h, c).normalWeight(m, N) - pointKernel(x - h, c).normalWeight(m, N)) /
+        2e-5;
+    CAPTURE(axis);
+    CHECK(glm::length(J[axis] - fd) < 1e-7 * glm::length(fd) + 1e-12);
+  }
+  // The flat form is the general one with m = n S, N = n D^T
+  const Vec3 ns = glm::normalize(Vec3(0.2, 0.9, -0.3)), D(0.05, -0.02, 0.1);
+  CHECK(glm::length(K.flatNormalWeight(ns, 2.0, D) -
+                    K.normalWeight(2.0 * ns, glm::outerProduct(ns, D))) < 1e-14);
+}
+
 TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
   Scene scene = loadScene(subdividedRoom("cluster_room", 8));
-  Solver pairwise(scene, roomOptions(false)), clustered(scene, roomOptions(true));
+  Solver pairwise(scene, roomOptions(false));
   pairwise.solve();
-  clustered.solve();
-  MESSAGE("pairwise: " << pairwise.links().size()
-                       << " links; clustered: " << clustered.links().size() << " links and "
-                       << clustered.clusterLinks().size() << " cluster links");
-  REQUIRE(pairwise.clusterLinks().empty());
-  REQUIRE(!clustered.clusterLinks().empty());
-  CHECK(clustered.links().size() + clustered.clusterLinks().size() <
-        pairwise.links().size() * 3 / 5);
-  const double diff = patchDifference(patchPower(clustered), patchPower(pairwise));
-  MESSAGE("patch irradiance difference " << diff);
-  CHECK(diff < 5e-3);
-  CHECK(std::abs(balanceError(clustered)) < 5e-3);
-  // Every cluster link lands on one patch and comes from a group
-  for (const ClusterLink &l : clustered.clusterLinks()) {
-    CHECK(clustered.clusters()[l.receiver].isLeaf());
-    CHECK(!clustered.clusters()[l.source].isLeaf());
-    CHECK(l.visibility >= 0.0f);
-    CHECK(l.visibility <= 1.0f);
-    CHECK(l.geometricVisibility >= 0.0f);
-    CHECK(l.geometricVisibility <= 1.0f);
+  for (bool grouped : {false, true}) {
+    CAPTURE(grouped);
+    Solver clustered(scene, roomOptions(true, grouped));
+    clustered.solve();
+    MESSAGE("pairwise: " << pairwise.links().size()
+                         << " links; clustered: " << clustered.links().size() << " links and "
+                         << clustered.clusterLinks().size() << " cluster links");
+    REQUIRE(pairwise.clusterLinks().empty());
+    REQUIRE(!clustered.clusterLinks().empty());
+    CHECK(clustered.links().size() + clustered.clusterLinks().size() <
+          pairwise.links().size() * 3 / 5);
+    const double diff = patchDifference(patchPower(clustered), patchPower(pairwise));
+    MESSAGE("patch irradiance difference " << diff);
+    CHECK(diff < 5e-3);
+    CHECK(std::abs(balanceError(clustered)) < 5e-3);
+    // Every cluster link comes from a group and lands on one patch or on a group whose every
+    // patch faces the source's center
+    const ClusterTree &tree = clustered.clusters();
+    size_t groups = 0;
+    for (const ClusterLink &l : clustered.clusterLinks()) {
+      CHECK(!tree[l.source].isLeaf());
+      if (!tree[l.receiver].isLeaf()) {
+        ++groups;
+        for (uint32_t p : tree.patches(l.receiver))
+          CHECK(glm::dot(scene.patches[p].normal,
+                         tree[l.source].center - clustered.hierarchy()[p].centroid) > 0.0);
+      }
+      CHECK(l.visibility >= 0.0f);
+      CHECK(l.visibility <= 1.0f);
+      CHECK(l.geometricVisibility >= 0.0f);
+      CHECK(l.geometricVisibility <= 1.0f);
+    }
+    MESSAGE(groups << " cluster links land on groups");
+    CHECK((groups > 0) == grouped);
+    CHECK(groups == clustered.clusterLinkData().groupLinkCount(clustered.clusterLinks()));
   }
 }
 
@@ -468,22 +520,25 @@ TEST_CASE("clusters: a black receiver far from a fan of triangles gets the close
 
 TEST_CASE("clusters: the exact solve and shooting solve the same operator as the gather") {
   Scene scene = loadScene(subdividedRoom("cluster_solvers", 5));
-  Solver gather(scene, roomOptions(true));
-  gather.solve();
-  REQUIRE(!gather.clusterLinks().empty());
-  const std::vector<double> reference = patchPower(gather);
+  for (bool groups : {false, true}) {
+    Solver gather(scene, roomOptions(true, groups));
+    gather.solve();
+    REQUIRE(!gather.clusterLinks().empty());
+    requireGroups(gather, groups);
+    const std::vector<double> reference = patchPower(gather);
 
-  Solver exact(scene, roomOptions(true));
-  exact.solve();
-  ExactSolver::solve(exact, ExactOptions{});
-  CHECK(patchDifference(patchPower(exact), reference) < 2e-4);
+    Solver exact(scene, roomOptions(true, groups));
+    exact.solve();
+    ExactSolver::solve(exact, ExactOptions{});
+    CHECK(patchDifference(patchPower(exact), reference) < 2e-4);
 
-  Solver shoot(scene, roomOptions(true));
-  ShootOptions so;
-  so.tolerance = 1e-6;
-  ShootingSolver::solve(shoot, so);
-  CHECK(shoot.clusterLinks().size() == gather.clusterLinks().size());
-  CHECK(patchDifference(patchPower(shoot), reference) < 2e-4);
+    Solver shoot(scene, roomOptions(true, groups));
+    ShootOptions so;
+    so.tolerance = 1e-6;
+    ShootingSolver::solve(shoot, so);
+    CHECK(shoot.clusterLinks().size() == gather.clusterLinks().size());
+    CHECK(patchDifference(patchPower(shoot), reference) < 2e-4);
+  }
 }
 
 TEST_CASE("clusters: a link whose far field cannot stand for its closed form is split") {
@@ -524,19 +579,23 @@ TEST_CASE("clusters: a furnace stays exact") {
   b.material("glow", V(0.5), V(1.0));
   test::addClosedBox(b, "glow", 1.0, 8);
   Scene scene = loadScene(b.write("cluster_furnace"));
-  Solver s(scene, roomOptions(true));
-  s.solve();
-  REQUIRE(!s.clusterLinks().empty());
-  const double expected = 2.0 * kPi;  // E = pi * Ke
-  double worst = 0.0;
-  const Hierarchy &h = s.hierarchy();
-  for (uint32_t id = 0; id < h.size(); ++id)
-    if (h[id].isLeaf()) worst = std::max(worst, test::relDiff(s.radiosity(id).g, expected));
-  CHECK(worst < 1e-8);
-  // Uniform radiosities in every pass: each link's visibility is drawn once, the geometric
-  // one, and the transfer takes it
-  CHECK(s.stats().clusterVisibilityDraws == s.clusterLinks().size());
-  for (const ClusterLink &l : s.clusterLinks()) CHECK(l.visibility == l.geometricVisibility);
+  // Groups of receivers too: their form-factor sums and light come through the same fields
+  for (bool groups : {false, true}) {
+    Solver s(scene, roomOptions(true, groups));
+    s.solve();
+    REQUIRE(!s.clusterLinks().empty());
+    requireGroups(s, groups);
+    const double expected = 2.0 * kPi;  // E = pi * Ke
+    double worst = 0.0;
+    const Hierarchy &h = s.hierarchy();
+    for (uint32_t id = 0; id < h.size(); ++id)
+      if (h[id].isLeaf()) worst = std::max(worst, test::relDiff(s.radiosity(id).g, expected));
+    CHECK(worst < 1e-8);
+    // Uniform radiosities in every pass: each link's visibility is drawn once, the geometric
+    // one, and the transfer takes it
+    CHECK(s.stats().clusterVisibilityDraws == s.clusterLinks().size());
+    for (const ClusterLink &l : s.clusterLinks()) CHECK(l.visibility == l.geometricVisibility);
+  }
 }
 
 TEST_CASE("clusters: a link's visibility is drawn again only where its source's light changed") {
@@ -557,32 +616,35 @@ TEST_CASE("clusters: a link's visibility is drawn again only where its source's 
 TEST_CASE("clusters: identical across thread counts and at any scale") {
   const std::string path = subdividedRoom("cluster_room_unit", 5);
   Scene scene = loadScene(path);
-  auto solveWith = [&](const Scene &sc, int threads) {
-    tbb::global_control c(tbb::global_control::max_allowed_parallelism, size_t(threads));
-    auto s = std::make_unique<Solver>(sc, roomOptions(true));
-    s->solve();
-    return s;
-  };
-  auto one = solveWith(scene, 1), two = solveWith(scene, 2);
-  REQUIRE(!one->clusterLinks().empty());
-  REQUIRE(one->clusterLinks().size() == two->clusterLinks().size());
-  for (size_t k = 0; k < one->clusterLinks().size(); ++k) {
-    const ClusterLink &a = one->clusterLinks()[k], &b2 = two->clusterLinks()[k];
-    CHECK(a.receiver == b2.receiver);
-    CHECK(a.source == b2.source);
-    CHECK(a.visibility == b2.visibility);
-  }
-  CHECK(patchPower(*one) == patchPower(*two));
-
-  // Scaled by 1000: the same links, the same irradiance (power grows with the area)
   Scene big = loadScene(subdividedRoom("cluster_room_big", 5, 1000.0));
-  auto scaled = solveWith(big, 2);
-  CHECK(scaled->clusterLinks().size() == one->clusterLinks().size());
-  CHECK(scaled->links().size() == one->links().size());
-  const std::vector<double> a = patchPower(*one), c = patchPower(*scaled);
-  double worst = 0.0;
-  for (size_t p = 0; p < a.size(); ++p) worst = std::max(worst, test::relDiff(c[p] * 1e-6, a[p]));
-  CHECK(worst < 1e-6);
+  for (bool groups : {false, true}) {
+    auto solveWith = [&](const Scene &sc, int threads) {
+      tbb::global_control c(tbb::global_control::max_allowed_parallelism, size_t(threads));
+      auto s = std::make_unique<Solver>(sc, roomOptions(true, groups));
+      s->solve();
+      return s;
+    };
+    auto one = solveWith(scene, 1), two = solveWith(scene, 2);
+    REQUIRE(!one->clusterLinks().empty());
+    requireGroups(*one, groups);
+    REQUIRE(one->clusterLinks().size() == two->clusterLinks().size());
+    for (size_t k = 0; k < one->clusterLinks().size(); ++k) {
+      const ClusterLink &a = one->clusterLinks()[k], &b2 = two->clusterLinks()[k];
+      CHECK(a.receiver == b2.receiver);
+      CHECK(a.source == b2.source);
+      CHECK(a.visibility == b2.visibility);
+    }
+    CHECK(patchPower(*one) == patchPower(*two));
+
+    // Scaled by 1000: the same links, the same irradiance (power grows with the area)
+    auto scaled = solveWith(big, 2);
+    CHECK(scaled->clusterLinks().size() == one->clusterLinks().size());
+    CHECK(scaled->links().size() == one->links().size());
+    const std::vector<double> a = patchPower(*one), c = patchPower(*scaled);
+    double worst = 0.0;
+    for (size_t p = 0; p < a.size(); ++p) worst = std::max(worst, test::relDiff(c[p] * 1e-6, a[p]));
+    CHECK(worst < 1e-6);
+  }
 }
 
 TEST_CASE("clusters: saved and loaded with the solution") {
@@ -620,6 +682,35 @@ TEST_CASE("clusters: saved and loaded with the solution") {
     FAIL("a version-3 file with cluster links was read");
   } catch (const Error &e) {
     CHECK(std::string(e.what()).find("solve the scene again") != std::string::npos);
+  }
+}
+
+TEST_CASE("clusters: links to groups of patches are saved and loaded, and refused in old files") {
+  Scene scene = loadScene(subdividedRoom("cluster_groups_saved", 5));
+  Solver s(scene, roomOptions(true, true));
+  s.solve();
+  requireGroups(s, true);
+  const std::string path = (test::tempDir() / "cluster_groups_saved.hrad").string();
+  saveSolution(s, path);
+  std::unique_ptr<Solver> loaded = loadSolution(path, scene);
+  CHECK(loaded->options().clusterGroups);
+  REQUIRE(loaded->clusterLinks().size() == s.clusterLinks().size());
+  for (size_t k = 0; k < s.clusterLinks().size(); ++k)
+    CHECK(loaded->clusterLinks()[k].receiver == s.clusterLinks()[k].receiver);
+  s.iterateOnly();
+  loaded->iterateOnly();
+  CHECK(patchPower(s) == patchPower(*loaded));
+  // Version 5 has no word for groups: such a file is inconsistent
+  const std::string older = (test::tempDir() / "cluster_groups_v5.hrad").string();
+  {
+    std::ofstream out(older, std::ios::binary);
+    out << SolutionFile::encode(s, 5);
+  }
+  try {
+    loadSolution(older, scene);
+    FAIL("a version-5 file with links to groups was read");
+  } catch (const Error &e) {
+    CHECK(std::string(e.what()).find("group of patches") != std::string::npos);
   }
 }
 

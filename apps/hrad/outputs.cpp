@@ -154,6 +154,7 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
                  {"leaves", h.leafCount()},
                  {"links", s.links().size()},
                  {"cluster_links", s.clusterLinks().size()},
+                 {"cluster_links_to_groups", s.clusterLinkData().groupLinkCount(s.clusterLinks())},
                  {"max_depth", h.maxDepth()},
                  {"elements_per_depth", depth}};
   j["time_seconds"] = {{"load", secondsLoading},
@@ -194,7 +195,8 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
                   {"oracle", o.oracle == OracleKind::Error ? "error" : "bfa"},
                   {"visibility_samples", o.visibilitySamples},
                   {"tolerance", o.tolerance},
-                  {"clusters", o.clusters}};
+                  {"clusters", o.clusters},
+                  {"cluster_groups", o.clusterGroups}};
   writeFileAtomically(path, [&](std::ostream &out) { out << j.dump(2) << '\n'; });
 }
 

@@ -149,6 +149,10 @@ void addSolveOptions(CLI::App *cmd, SolveArgs &a) {
       ->check(CLI::Range(0, 1024));
   cmd->add_flag("--no-clusters", a.noClusters,
                 "link every pair of input polygons, never groups of them (slower on large scenes)");
+  cmd->add_flag("--cluster-groups", a.clusterGroups,
+                "let cluster links land on groups of patches too (fewer links and less memory, "
+                "a slower gather; docs/algorithms.md)")
+      ->excludes("--no-clusters");
   cmd->add_flag("--quiet,-q", a.quiet, "no progress or summary on stderr");
 }
 
@@ -176,6 +180,7 @@ SolverOptions resolveSolverOptions(const SolveArgs &a, const Scene &scene) {
   std::optional<std::string> oracle = a.oracle ? a.oracle : scene.solver.oracle;
   if (oracle) o.oracle = parseOracle(*oracle);
   o.clusters = !a.noClusters;
+  o.clusterGroups = a.clusterGroups;
   checkMemoryBound(o, scene, a);
   return o;
 }

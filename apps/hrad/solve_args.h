@@ -17,6 +17,7 @@ struct SolveArgs {
   int threads = 0;
   bool quiet = false;
   bool noClusters = false;
+  bool clusterGroups = false;
 };
 
 void addSolveOptions(CLI::App *cmd, SolveArgs &args);

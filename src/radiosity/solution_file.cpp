@@ -256,6 +256,8 @@ void linkSection(Ar &ar, Header &h, O &o, S &s) {
   // Version 3: the cluster links (the tree is rebuilt from the scene; its size is checked)
   if (ar.version() < 3) return;
   ar(o.clusters, h.clusterNodes);
+  // Version 6: cluster links may land on groups of patches
+  if (ar.version() >= 6) ar(o.clusterGroups);
   ar.sequence(s.clusterLinks,
               recordBytes<ClusterLink>([](auto &c, auto &l) { clusterLinkFields(c, l); }),
               [&](auto &l) { clusterLinkFields(ar, l); });
@@ -664,10 +666,15 @@ std::unique_ptr<Solver> SolutionFile::restore(Contents &&c, const Scene &scene,
       throw Error(FileLoc{path},
                   "inconsistent solution file: " + std::to_string(c.header.clusterNodes) +
                       " cluster nodes saved, the scene builds " + std::to_string(tree.size()));
-    for (const ClusterLink &l : c.state.clusterLinks)
-      if (l.receiver >= tree.size() || l.source >= tree.size() || !tree[l.receiver].isLeaf())
+    for (const ClusterLink &l : c.state.clusterLinks) {
+      if (l.receiver >= tree.size() || l.source >= tree.size())
         throw Error(FileLoc{path},
                     "inconsistent solution file: a cluster link refers to a missing node");
+      if (!c.options.clusterGroups && !tree[l.receiver].isLeaf())
+        throw Error(FileLoc{path},
+                    "inconsistent solution file: a cluster link lands on a group of patches in "
+                    "a solution made without them");
+    }
   }
   // A solver built on the scene (visibility, root elements, cluster tree), then the saved state
   // over it

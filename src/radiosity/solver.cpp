@@ -44,7 +44,7 @@ Solver::Solver(const Scene &scene, const SolverOptions &options)
   state_.emittedLuminance = luminance(scene.emittedPower()) + state_.directLuminance;
   totalArea_ = scene.totalArea();
   state_.minArea = options_.minArea * totalArea_;
-  clusterLinks_ = ClusterLinks(scene, hierarchy_);
+  clusterLinks_ = ClusterLinks(scene, hierarchy_, options_.clusterGroups);
   growElementArrays(hierarchy_, state_, enclosure_);
   for (uint32_t id = 0; id < hierarchy_.size(); ++id) state_.B[id] = emission(id);
 }

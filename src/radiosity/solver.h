@@ -81,6 +81,11 @@ struct SolverOptions {
   // whose patches all exchange more than that (the Cornell box) form no cluster link and get
   // the same mesh and links either way.
   bool clusters = true;
+  // Cluster links may also land on groups of patches whose every normal faces the source (a
+  // field to first order in the receiving point, shared out to the members), and the far
+  // field's error, not only the transfer, decides a clear link (docs/algorithms.md, clusters).
+  // Fewer links and less memory, for a slower gather: off by default
+  bool clusterGroups = false;
   // Shadow rays of the direct light of luminaires, sun and sky at each sample point of an
   // element (direct.h); the points are 8 to 64 per element, more on larger ones.
   DirectSampling direct;
@@ -256,16 +261,9 @@ class Solver {
   const ClusterTree &clusters() const { return clusterLinks_.tree(); }
   const ClusterLinks &clusterLinkData() const { return clusterLinks_; }
   const std::vector<ClusterLink> &clusterLinks() const { return state_.clusterLinks; }
-  // Cluster links gathered by root patch `patch` (they land on its root element):
-  // clusterLinks()[clusterLinkBegin(patch) .. clusterLinkEnd(patch)).
-  uint32_t clusterLinkBegin(uint32_t patch) const { return clusterLinks_.begin(patch); }
-  uint32_t clusterLinkEnd(uint32_t patch) const { return clusterLinks_.end(patch); }
-  uint32_t clusterLinkCount(uint32_t patch) const {
-    return clusterLinkEnd(patch) - clusterLinkBegin(patch);
-  }
-  // The form factor a cluster link gives its receiving patch: the sum over the source's patches
-  // of its factor for each (the geometric visibility times the kernel scale times f_s).
-  double clusterFormFactor(const ClusterLink &l) const { return clusterLinks_.formFactor(l); }
+  // The number of cluster links that reach root patch `patch` (they land on its root element):
+  // its own and those of the groups of patches that hold it (ClusterLinks::linksReaching)
+  uint32_t clusterLinkCount(uint32_t patch) const { return clusterLinks_.countReaching(patch); }
   // The cluster links as links between root patches (one per pair of patches, F the far-field
   // factor, no slopes): the same transfer, for the exact solve (shooting finds each shooting
   // patch's share as it shoots, sourcePatchFactor in cluster.h).
