@@ -94,7 +94,7 @@ class Loader {
   // Applies the JSON material overrides once all geometry is read.
   void applyOverrides();
   // Sets a material's transmittance: an error if reflectance + transmittance exceeds 1 in a
-  // channel, a "transmittance-not-solved" warning if it is not 0.
+  // channel.
   void applyTransmittance(Material &m, const RGB &transmittance, const FileLoc &loc);
   // Adds the summary of capped diagnostics.
   void finishDiagnostics();
