@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include "cli_util.h"
+#include "direct_fixtures.h"
 #include "test_util.h"
 
 #include "image/falsecolor.h"
@@ -25,32 +26,18 @@
 
 namespace fs = std::filesystem;
 using namespace hrad;
+using test::fastOptions;
+using test::loadJson;
+using test::lux;
 using test::ObjBuilder;
 using test::relDiff;
 using V = glm::dvec3;
 
 namespace {
 
-Scene loadJson(const std::string &name, const std::string &obj, const std::string &extra) {
-  return loadScene(test::writeFile(
-      name + ".json",
-      "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"" + obj + ".obj\"}]" + extra + "}"));
-}
-
 void copyData(const std::string &file) {
   const fs::path to = test::tempDir() / file;
   if (!fs::exists(to)) fs::copy_file(fs::path(test::sourceDir()) / "tests" / "data" / file, to);
-}
-
-SolverOptions fastOptions() {
-  SolverOptions o;
-  o.eps = 1e-3;
-  o.minArea = 1e-4;
-  return o;
-}
-
-double lux(const RGB &E) {
-  return light::photometricFromRadiometric(E);
 }
 
 // Solid angle of the rectangle [x1, x2] x [z1, z2] at height h, seen from the origin above it

@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include "cli_util.h"
+#include "direct_fixtures.h"
 #include "test_util.h"
 
 #include "image/exr.h"
@@ -22,28 +23,14 @@
 
 namespace fs = std::filesystem;
 using namespace hrad;
+using test::fastOptions;
+using test::loadJson;
+using test::lux;
 using test::ObjBuilder;
 using test::relDiff;
 using V = glm::dvec3;
 
 namespace {
-
-Scene loadJson(const std::string &name, const std::string &obj, const std::string &extra) {
-  return loadScene(test::writeFile(
-      name + ".json",
-      "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"" + obj + ".obj\"}]" + extra + "}"));
-}
-
-SolverOptions fastOptions() {
-  SolverOptions o;
-  o.eps = 1e-3;
-  o.minArea = 1e-4;
-  return o;
-}
-
-double lux(const RGB &E) {
-  return light::photometricFromRadiometric(E);
-}
 
 // A black floor [-5, 5]^2 at y = 0, facing up: it reflects nothing, so probes see direct light
 void writeBlackFloor(const std::string &name) {
