@@ -82,6 +82,14 @@ class Loader {
   // file's "materials" (created on first use).
   std::optional<uint32_t> findMaterial(const std::string &name);
   uint32_t defaultMaterial();  // white Kd 0.5, for faces without usemtl
+
+  // Texture loading, shared by the MTL and glTF readers: decodes an image file once per
+  // canonical path (or an embedded image once per name) into Scene::textures and returns its
+  // index. A missing or undecodable image is a "missing-texture" warning at `loc` naming the file
+  // and the reason, and returns -1 (the material keeps its flat reflectance).
+  int32_t textureFromFile(const std::string &path, const FileLoc &loc);
+  int32_t textureFromMemory(const std::string &name, const unsigned char *data, size_t size,
+                            const FileLoc &loc);
   std::string materialNames(size_t max = 12) const;
 
   // True the first time a (canonical) MTL path is seen; records it in Scene::inputFiles.

@@ -26,6 +26,26 @@
 
 namespace hrad {
 
+// An image a material reads, decoded to linear values (8-bit colour from sRGB; alpha and EXR as
+// stored). Row 0 is the top of the image, which is v = 1 in texture coordinates.
+struct Texture {
+  std::string file;  // resolved path, or "model.glb#image3" for an image embedded in a file
+  int width = 0;
+  int height = 0;
+  bool hasAlpha = false;    // the file carried an alpha channel (else alpha is 1)
+  std::vector<float> rgba;  // 4 * width * height, linear
+  FileLoc loc;              // the statement that first named it
+};
+
+// A texture as a material uses it: uv' = uv * scale + offset, wrapped with repeat (MTL -s/-o,
+// glTF KHR_texture_transform).
+struct TextureMap {
+  int32_t texture = -1;  // index into Scene::textures; -1: none
+  Vec2 scale{1.0, 1.0};
+  Vec2 offset{0.0, 0.0};
+  bool present() const { return texture >= 0; }
+};
+
 struct Material {
   std::string name;
   RGB reflectance{0.0};   // Kd, diffuse albedo per channel
@@ -34,6 +54,15 @@ struct Material {
   // Thin glass: the fraction passing straight through, per channel (reflectance + transmittance
   // <= 1). Read and kept; the solver treats every surface as opaque so far.
   RGB transmittance{0.0};
+  // Textured reflectance: the texture's colour times `reflectance` (MTL map_Kd, glTF
+  // baseColorTexture with baseColorFactor).
+  TextureMap diffuseMap;
+  // Cut-outs: where the coverage (alphaMap's texture: its alpha if it has one, else its first
+  // channel; else diffuseMap's alpha) is below alphaCutoff, the surface is a hole (MTL map_d, glTF
+  // alphaMode MASK with alphaCutoff).
+  TextureMap alphaMap;
+  bool alphaFromDiffuse = false;  // coverage is diffuseMap's alpha (glTF MASK, PNG with alpha)
+  double alphaCutoff = 0.5;
   FileLoc loc;  // where the material was defined (MTL or JSON)
 
   RGB emittedRadiosity() const { return kPi * emission; }
@@ -48,6 +77,8 @@ struct Patch {
   FileLoc loc;            // the face's place in its file
 
   std::vector<Vec3> vertices;  // 3D, planar, CCW from the front
+  // Texture coordinates per vertex (parallel to `vertices`); empty when the face had none.
+  std::vector<Vec2> uvs;
   Vec3 normal{0.0, 0.0, 1.0};  // unit, front side
   Vec3 origin{0.0};            // 2D frame
   Vec3 tangent{1.0, 0.0, 0.0};
@@ -90,6 +121,7 @@ struct Diagnostic {
 // The polygons as read, before planarity splits and degeneracy removal (what `check` inspects).
 struct InputFace {
   std::vector<uint32_t> vertices;  // indices into InputMesh::positions
+  std::vector<uint32_t> uvs;       // indices into InputMesh::uvs, parallel to vertices, or empty
   uint32_t material = 0;
   uint32_t object = 0;
   FileLoc loc;
@@ -97,6 +129,7 @@ struct InputFace {
 
 struct InputMesh {
   std::vector<Vec3> positions;
+  std::vector<Vec2> uvs;  // texture coordinates (OBJ vt, glTF TEXCOORD_0)
   std::vector<InputFace> faces;
 };
 
@@ -134,6 +167,7 @@ struct Scene {
   // (outputs must not overwrite them, core/atomic_file.h)
   std::vector<std::string> inputFiles;
   std::vector<Material> materials;
+  std::vector<Texture> textures;  // the images materials name (Material::diffuseMap, ::alphaMap)
   std::vector<std::string> objects;
   std::vector<Patch> patches;
   std::vector<Camera> cameras;
