@@ -48,9 +48,13 @@ run() {  # binary tag scene
     "$bin" solve "$scene" -q --threads 2 --solver "$solver" --export-elements "$out/$solver.csv" \
       >/dev/null 2>&1 || echo "refused" >"$out/$solver.csv"
   done
+  # A binary that refines stills for their view by default renders them view-independent here,
+  # as the solve and the saved solution are
+  local vi=()
+  if "$bin" render --help 2>/dev/null | grep -q -- --view-independent; then vi=(--view-independent); fi
   for mode in flat smooth gather; do
     "$bin" render "$scene" -q --threads 2 --mode "$mode" --width 48 --height 48 --spp 2 \
-      -o "$out/$mode.exr"
+      "${vi[@]}" -o "$out/$mode.exr"
     [ -f "$out/sol.hrad" ] || continue
     "$bin" render "$out/sol.hrad" -q --threads 2 --mode "$mode" --width 48 --height 48 --spp 2 \
       -o "$out/$mode-from-solution.exr"

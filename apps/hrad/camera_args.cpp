@@ -2,7 +2,9 @@
 #include "solve_args.h"
 
 #include "core/error.h"
+#include "core/log.h"
 #include "core/stats.h"
+#include "render/importance.h"
 
 #include <cmath>
 #include <sstream>
@@ -54,6 +56,11 @@ bool usesAutoCamera(const CameraArgs &a, const Scene &scene) {
 }
 
 PinholeCamera resolveCamera(const CameraArgs &a, const Scene &scene, const Visibility *vis) {
+  const Camera cam = resolveCameraRecord(a, scene, vis);
+  return PinholeCamera(cam, cam.width, cam.height);
+}
+
+Camera resolveCameraRecord(const CameraArgs &a, const Scene &scene, const Visibility *vis) {
   auto find = [&](const std::string &name) {
     if (const Camera *cam = scene.findCamera(name)) return *cam;
     std::string names;
@@ -90,7 +97,49 @@ PinholeCamera resolveCamera(const CameraArgs &a, const Scene &scene, const Visib
   if (a.target) cam.target = parseVec3(*a.target, "--target");
   if (a.up) cam.up = parseVec3(*a.up, "--up");
   if (a.fov) cam.vfovDeg = *a.fov;
-  return PinholeCamera(cam, w, h);
+  cam.width = w, cam.height = h;
+  return cam;
+}
+
+void addImportanceView(const Solver &solver, const Camera &record, ViewImportance &out) {
+  const PinholeCamera camera(record, record.width, record.height);
+  addViewImportance(solver.scene(), solver.visibility(), record, camera, out);
+}
+
+std::string describeView(const Camera &v) {
+  char text[512];
+  std::snprintf(text, sizeof text,
+                "'%s' (eye %g,%g,%g, target %g,%g,%g, up %g,%g,%g, fov %g, %d x %d)",
+                v.name.c_str(), v.eye.x, v.eye.y, v.eye.z, v.target.x, v.target.y, v.target.z,
+                v.up.x, v.up.y, v.up.z, v.vfovDeg, v.width, v.height);
+  return text;
+}
+
+void refineForCameras(Solver &solver, const std::vector<std::string> &names) {
+  if (names.empty()) return;
+  ViewImportance views;
+  for (const std::string &name : names) {
+    CameraArgs args;
+    args.camera = name;
+    addImportanceView(solver, resolveCameraRecord(args, solver.scene()), views);
+  }
+  std::string list;
+  for (const Camera &v : views.views) list += (list.empty() ? "" : ", ") + describeView(v);
+  solver.setViewImportance(std::move(views));
+  logInfo("refining for what " + list + " sees (view importance)");
+}
+
+void warnIfOtherView(const Solver &solver, const Camera &view, const std::string &path) {
+  const std::vector<Camera> &views = solver.state().views;
+  if (views.empty()) return;
+  for (const Camera &v : views)
+    if (sameView(v, view)) return;
+  std::string list;
+  for (const Camera &v : views) list += (list.empty() ? "" : ", ") + describeView(v);
+  logWarning(path + " was refined for what " + list + " sees, not for the view " +
+             describeView(view) +
+             ": what only this view sees may be coarse (solve the scene for it, or with "
+             "--view-independent)");
 }
 
 }  // namespace hrad::cli

@@ -1,6 +1,7 @@
 // Camera options shared by the commands that make images (render, mesh --image, bake views).
 #pragma once
 
+#include "radiosity/solver.h"
 #include "render/camera.h"
 #include "scene/scene.h"
 
@@ -8,6 +9,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace hrad::cli {
 
@@ -27,9 +29,25 @@ void addCameraOptions(CLI::App *cmd, CameraArgs &args);
 // (when only one of width and height is given, the other keeps the fallback's aspect ratio).
 PinholeCamera resolveCamera(const CameraArgs &args, const Scene &scene,
                             const Visibility *vis = nullptr);
+// The same camera as a record (name, eye, target, up, fov), with the resolved width and height
+Camera resolveCameraRecord(const CameraArgs &args, const Scene &scene,
+                           const Visibility *vis = nullptr);
 // True when neither the command line nor the scene names a camera (resolveCamera then frames
 // the scene itself, and does better once it is given the scene's visibility).
 bool usesAutoCamera(const CameraArgs &args, const Scene &scene);
+
+// Adds the view `record` (a resolved camera, with its size) to `out`: its primary rays through
+// the solver's scene (render/importance.h).
+void addImportanceView(const Solver &solver, const Camera &record, ViewImportance &out);
+// Sets the solver to refine for the scene's cameras named in `names` (each at its own size, else
+// the scene's render size, else 512 x 512), and says so on stderr (unless quiet). Throws
+// hrad::Error naming the scene's cameras when one is not among them. No names: nothing changes.
+void refineForCameras(Solver &solver, const std::vector<std::string> &names);
+// "'main' (eye X,Y,Z, target X,Y,Z, up X,Y,Z, fov F, W x H)" for messages
+std::string describeView(const Camera &view);
+// Warns when a saved solution was refined for views (SolverState::views) and `view` is not one
+// of them (sameView): what it sees may be coarse. `path` names the solution file.
+void warnIfOtherView(const Solver &solver, const Camera &view, const std::string &path);
 
 // Throws hrad::Error (naming --width and --height) when an image of the camera's size, at
 // bytesPerPixel (a lower bound of what the command keeps per pixel), cannot fit in memory.

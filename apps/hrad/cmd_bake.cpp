@@ -26,6 +26,7 @@ struct BakeCommand {
   int padding = 2, maxPage = 2048, directSamples = 64, indirectSamples = 2, viewSpp = 4;
   std::optional<double> exposure;
   CameraArgs camera;
+  std::vector<std::string> forCameras;  // refined for these views (view importance)
   SolveArgs solve;
 };
 
@@ -77,7 +78,8 @@ void runBake(const BakeCommand &c, int &exitCode) {
   // The atlas is checked before the solve, so a chart too large for a page fails fast
   buildAtlas(scene, bo.texelSize, bo.padding, bo.maxPage);
 
-  std::unique_ptr<Solver> solved = solveScene(c.solve, scene, env);
+  std::unique_ptr<Solver> solved =
+      solveScene(c.solve, scene, env, [&](Solver &s) { refineForCameras(s, c.forCameras); });
   if (!solved) {
     exitCode = 130;
     return;
@@ -163,6 +165,10 @@ void addBakeCommand(CLI::App &app, int &exitCode) {
   cmd->add_option("--exposure", bc->exposure, "--view PNG exposure in EV (default: automatic)")
       ->check(finiteNumber());
   addCameraOptions(cmd, bc->camera);
+  cmd->add_option("--for-camera", bc->forCameras,
+                  "refine for what this camera of the scene sees, directly or by reflection, and "
+                  "leave the rest coarse in the maps (view importance; repeatable: all of them; "
+                  "default: every surface alike)");
   addSolveOptions(cmd, bc->solve);
   cmd->callback([bc, &exitCode]() { runBake(*bc, exitCode); });
 }

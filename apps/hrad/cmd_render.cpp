@@ -36,7 +36,7 @@ struct RenderCommand {
   std::optional<int> spp;
   std::optional<double> exposure;
   CameraArgs camera;
-  bool autoExposure = false, half = false;
+  bool autoExposure = false, half = false, viewIndependent = false;
   int gatherRays = 16, shadowRays = 16, penumbraRays = 64, filterRadius = 2;
   SolveArgs solve;
 };
@@ -149,7 +149,8 @@ void runRender(const RenderCommand &c, int &exitCode) {
   ro.normalLayer = wantNormal;
   ro.progress = !c.solve.quiet;
 
-  PinholeCamera camera = resolveCamera(c.camera, scene);
+  Camera view = resolveCameraRecord(c.camera, scene);
+  PinholeCamera camera(view, view.width, view.height);
   // The rendered image and its EXR and PNG copies, RGB floats each, and the extra layers
   checkImageFits(camera, 3.0 * 3 * sizeof(float) +
                              sizeof(float) * ((wantIrr || falseColour ? 3 : 0) +
@@ -161,7 +162,17 @@ void runRender(const RenderCommand &c, int &exitCode) {
     printSolveSummary(*loaded.solver);
     refuseImpossibleBalance(*loaded.solver);
   } else {
-    loaded.solver = solveScene(c.solve, scene, env);
+    // Refined for what the camera sees (view importance), unless --view-independent
+    auto refineForView = [&](Solver &s) {
+      if (c.viewIndependent) return;
+      if (usesAutoCamera(c.camera, scene))
+        view = resolveCameraRecord(c.camera, scene, &s.visibility());
+      ViewImportance importance;
+      addImportanceView(s, view, importance);
+      s.setViewImportance(std::move(importance));
+      logInfo("refining for what " + describeView(view) + " sees (view importance)");
+    };
+    loaded.solver = solveScene(c.solve, scene, env, refineForView);
     if (!loaded.solver) {
       exitCode = 130;
       return;
@@ -170,8 +181,11 @@ void runRender(const RenderCommand &c, int &exitCode) {
   const Solver &solver = *loaded.solver;
   double secondsSolve = solveTimer.seconds();
   // Checked before the solve; a camera of the scene's own choosing once its surfaces are known
-  if (usesAutoCamera(c.camera, scene))
-    camera = resolveCamera(c.camera, scene, &solver.visibility());
+  if (usesAutoCamera(c.camera, scene)) {
+    view = resolveCameraRecord(c.camera, scene, &solver.visibility());
+    camera = PinholeCamera(view, view.width, view.height);
+  }
+  if (savedSolution) warnIfOtherView(solver, view, c.scene);
 
   Renderer renderer(solver, ro);
   RenderStats rs;
@@ -375,6 +389,10 @@ void addRenderCommand(CLI::App &app, int &exitCode) {
       ->delimiter(',');
   render->add_flag("--half", rc->half, "EXR in 16-bit half floats (ids and depth stay 32-bit)");
   render->add_option("--stats", rc->statsJson, "write counts, timings, rays and memory as JSON");
+  render->add_flag("--view-independent", rc->viewIndependent,
+                   "refine every surface of the scene alike (default: refine for what the camera "
+                   "sees, directly or by reflection, and leave the rest coarse; not for a saved "
+                   "solution, which is rendered as it was refined)");
   addSolveOptions(render, rc->solve);
   render->callback([rc, &exitCode]() { runRender(*rc, exitCode); });
 

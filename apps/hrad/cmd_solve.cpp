@@ -1,4 +1,5 @@
 // hrad solve, hrad probe.
+#include "camera_args.h"
 #include "commands.h"
 #include "outputs.h"
 #include "probe_grid.h"
@@ -25,6 +26,7 @@ namespace {
 
 struct SolveCommand {
   std::string scene, elementsCsv, statsJson;
+  std::vector<std::string> cameras;  // refined for these views (view importance)
   SolveArgs solve;
   SolverChoice choice;
 };
@@ -94,6 +96,10 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
                     "write one CSV row per leaf element");
   solve->add_option("--stats", solveCmd->statsJson,
                     "write counts, timings, memory and energy as JSON");
+  solve->add_option("--camera", solveCmd->cameras,
+                    "refine for what this camera of the scene sees, directly or by reflection, "
+                    "and leave the rest coarse (view importance; repeatable: all of them; "
+                    "default: every surface alike)");
   addSolveOptions(solve, solveCmd->solve);
   addSolverChoiceOptions(solve, solveCmd->choice);
   solve->callback([solveCmd, &exitCode]() {
@@ -109,6 +115,7 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
     SolverOptions options = resolveSolverOptions(solveCmd->solve, scene);
     options.cancel = env.cancel();
     Solver solver(scene, options);
+    refineForCameras(solver, solveCmd->cameras);
     runSolverChoice(solver, solveCmd->choice, solveCmd->elementsCsv);
     if (!solveCmd->elementsCsv.empty()) writeElementsCSV(solver, solveCmd->elementsCsv);
     if (!solveCmd->statsJson.empty()) writeStatsJSON(solver, solveCmd->statsJson, loadSeconds);

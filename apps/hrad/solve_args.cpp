@@ -340,11 +340,12 @@ void printSolveSummary(const Solver &s) {
       st.cancelled ? " (interrupted)" : (st.converged ? "" : " (not converged)"));
 }
 
-std::unique_ptr<Solver> solveScene(const SolveArgs &args, const Scene &scene,
-                                   SolveEnvironment &env) {
+std::unique_ptr<Solver> solveScene(const SolveArgs &args, const Scene &scene, SolveEnvironment &env,
+                                   const std::function<void(Solver &)> &prepare) {
   SolverOptions options = resolveSolverOptions(args, scene);
   options.cancel = env.cancel();
   auto solver = std::make_unique<Solver>(scene, options);
+  if (prepare) prepare(*solver);
   solver->solve();
   printSolveSummary(*solver);
   refuseImpossibleBalance(*solver);

@@ -5,6 +5,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -64,10 +65,11 @@ constexpr double kBalanceWarning = 0.01;
 void refuseImpossibleBalance(const Solver &solver);
 constexpr double kBalanceError = 1.0;
 
-// Resolves the options, solves `scene` (Ctrl-C routed through env) and prints the summary.
-// Returns null after an "interrupted" warning when the solve was interrupted: the caller then
-// writes nothing and exits with 130.
-std::unique_ptr<Solver> solveScene(const SolveArgs &args, const Scene &scene,
-                                   SolveEnvironment &env);
+// Resolves the options, solves `scene` (Ctrl-C routed through env) and prints the summary;
+// `prepare` (if given) is called on the solver before it solves (to set the views it refines
+// for). Returns null after an "interrupted" warning when the solve was interrupted: the caller
+// then writes nothing and exits with 130.
+std::unique_ptr<Solver> solveScene(const SolveArgs &args, const Scene &scene, SolveEnvironment &env,
+                                   const std::function<void(Solver &)> &prepare = {});
 
 }  // namespace hrad::cli

@@ -201,6 +201,17 @@ std::vector<double> ClusterLinks::nodePower(const std::vector<double> &radiosity
   return power;
 }
 
+void ClusterLinks::setImportance(const std::vector<float> &perElement) {
+  weight_.clear();
+  if (perElement.empty()) return;
+  weight_.assign(tree_.size(), 0.0);
+  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children before their parents
+    const ClusterNode &n = tree_[id];
+    weight_[id] = n.isLeaf() ? double(perElement[tree_.patches(id)[0]])
+                             : std::max(weight_[n.child[0]], weight_[n.child[1]]);
+  }
+}
+
 bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> &power,
                               double threshold) const {
   const ClusterNode &R = tree_[r], &S = tree_[s];
@@ -214,8 +225,11 @@ bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> 
   // sensor plane, is an output too), weighed by the relative error of the far field where the
   // visibility is all or nothing; visibleEnough() holds partly occluded links to the power alone
   // Without groups of receivers, the transfer alone must be negligible
-  if (!groups_) return transferBound(r, s, power) <= threshold * (1.0 - kTie);
-  return transferBound(r, s, power) * farFieldError(r, s) <= threshold * (1.0 - kTie);
+  // (weighed by the receiver's importance in a view-dependent solve)
+  const double bound =
+      weight_.empty() ? transferBound(r, s, power) : weight(r) * transferBound(r, s, power);
+  if (!groups_) return bound <= threshold * (1.0 - kTie);
+  return bound * farFieldError(r, s) <= threshold * (1.0 - kTie);
 }
 
 ClusterLinks::Frame ClusterLinks::frame(uint32_t node) const {
@@ -269,7 +283,8 @@ bool ClusterLinks::visibleEnough(const ClusterLink &l, const std::vector<double>
   // boundary must be
   auto partial = [](float v) { return v > 0.0f && v < 1.0f; };
   if (!partial(l.visibility) && !partial(l.geometricVisibility)) return true;
-  return transferBound(l.receiver, l.source, power) <= threshold * (1.0 - Solver::kTie);
+  return weight(l.receiver) * transferBound(l.receiver, l.source, power) <=
+         threshold * (1.0 - Solver::kTie);
 }
 
 void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<double> &power,
@@ -584,6 +599,7 @@ bool ClusterLinks::normalizationMatters(const ClusterLink &l, const std::vector<
   if (!(l.geometricVisibility > 0.0f && l.geometricVisibility < 1.0f)) return false;
   if (!(bound[l.receiver] > 0.0)) return false;
   const double unoccluded = double(l.scale) * meanFarField(l.receiver, l.source);
+  if (!weight_.empty()) return weight(l.receiver) * bound[l.receiver] * unoccluded > threshold;
   return bound[l.receiver] * unoccluded > threshold;
 }
 

@@ -74,6 +74,10 @@ class ClusterLinks {
   std::vector<double> patchRadiosity(const SolverState &state, bool initial) const;
   // Luminance of the power leaving each node's patches
   std::vector<double> nodePower(const std::vector<double> &radiosity) const;
+  // A view-dependent solve's importance (importance.h): per element, the density (empty: none).
+  // Each receiving node's errors are then weighed by the largest density of its root patches,
+  // in acceptable(), visibleEnough() and normalizationMatters().
+  void setImportance(const std::vector<float> &perElement);
   // Far apart and negligible against `threshold` (W): a pair that one link may join
   bool acceptable(uint32_t r, uint32_t s, const std::vector<double> &power, double threshold) const;
   // Where a receiving node gathers from: a patch's centroid and normal, or a group's center and
@@ -143,6 +147,8 @@ class ClusterLinks {
   static constexpr float kScaleRange = 2.0f;
 
  private:
+  // The importance weight of receiving node r (1 without importance)
+  double weight(uint32_t r) const { return weight_.empty() ? 1.0 : weight_[r]; }
   // Per node: 1 if the ratio of `radiosity` to `reference` (1 everywhere if null) over its
   // patches varies by at most a factor 1 + kReweigh, so that light drawn by either is
   // distributed alike (within kReweigh / 2 in total variation)
@@ -190,6 +196,8 @@ class ClusterLinks {
   // Patch radiosities (luminance) visibilities were drawn by, by generation
   // (ClusterLink::weights)
   std::vector<std::vector<double>> weights_;
+  // Per node: the largest importance density of its root patches (setImportance; empty: none)
+  std::vector<double> weight_;
 };
 
 }  // namespace hrad

@@ -81,6 +81,7 @@ void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enc
   s.receiveScale.resize(n, 1.0), s.sendScale.resize(n, 1.0);
   enclosure.raysClosed.resize(n, -1);
   enclosure.share.resize(n, 0.0f), enclosure.H.resize(n, 0.0f);
+  if (!s.importance.empty()) s.importance.resize(n, 0.0f);
   // New elements start with their parent's values (what a push would give them)
   for (size_t id = old; id < n; ++id) {
     uint32_t parent = h[uint32_t(id)].parent;
@@ -89,6 +90,7 @@ void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enc
     s.Hleaf[id] = s.Hleaf[parent];
     s.Hdirect[id] = s.Hdirect[parent], s.HdirectDaylight[id] = s.HdirectDaylight[parent];
     enclosure.share[id] = enclosure.share[parent], enclosure.H[id] = enclosure.H[parent];
+    if (!s.importance.empty()) s.importance[id] = s.importance[parent];
   }
 }
 
@@ -133,9 +135,14 @@ RefinementPass::Action RefinementPass::decide(const Link &l, RefineReason &why) 
     return canS ? Action::SplitSource : Action::Keep;
   };
 
+  // A view-dependent solve weighs the error by the receiver's importance density (importance.h):
+  // 0 where no view reaches, about 1 where a view sees the receiver
+  const bool weighed = !state_.importance.empty();
+  const double importance = weighed ? double(state_.importance[l.receiver]) : 1.0;
   Action action = Action::Keep;
   if (options_.oracle == OracleKind::BFA) {
     double err = Bs * double(l.F) * r.area;
+    if (weighed) err *= importance;
     if (err <= threshold_) return Action::Keep;
     why = l.visibilitySpread > 0.0f
               ? RefineReason::Shadow
@@ -152,7 +159,8 @@ RefinementPass::Action RefinementPass::decide(const Link &l, RefineReason &why) 
     const double eK = weight * r.area * double(l.kernelSpread);
     const double eV = weight * r.area * double(l.visibilitySpread);
     const double eB = rho * r.area * double(l.F) * state_.spread[l.source];
-    if (eK + eV + eB <= threshold_) return Action::Keep;
+    if (weighed ? importance * (eK + eV + eB) <= threshold_ : eK + eV + eB <= threshold_)
+      return Action::Keep;
     if (eV >= eK && eV >= eB) {
       // A shadow boundary crosses the receiver: split it to resolve the boundary in the mesh,
       // and the source when it is much larger (for a better visibility estimate)

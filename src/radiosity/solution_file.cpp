@@ -213,6 +213,11 @@ void optionFields(Ar &ar, O &o) {
   if (ar.version() >= 5) ar(o.inheritVisibility, o.shaftCulling, o.listedRays);
 }
 
+template <class Ar, class V>
+void viewFields(Ar &ar, V &v) {
+  ar(v.name, v.eye, v.target, v.up, v.vfovDeg, v.width, v.height);
+}
+
 template <class Ar, class Header, class O, class S>
 void metaFields(Ar &ar, Header &h, O &o, S &s) {
   ar(h.scenePath, h.sceneHash, h.patchCount, h.materialCount);
@@ -222,6 +227,10 @@ void metaFields(Ar &ar, Header &h, O &o, S &s) {
   ar(st.secondsLinking, st.secondsSolving, st.secondsTotal, st.rays, st.linkEstimates,
      st.refinePasses, st.iterations, st.converged, st.cancelled);
   ar(s.energy.emitted, s.energy.absorbed, s.energy.escaped, s.energy.unconverged);
+  // Version 7: the views refinement was weighed for (none: view-independent)
+  if (ar.version() >= 7)
+    ar.sequence(s.views, recordBytes<Camera>([](auto &c, auto &v) { viewFields(c, v); }),
+                [&](auto &v) { viewFields(ar, v); });
 }
 
 template <class Ar, class E>
@@ -447,6 +456,10 @@ void checkValues(Reader &r, const SolutionFile::Contents &c) {
   const EnergyBalance &e = s.energy;
   if (!finite(e.emitted) || !finite(e.absorbed) || !finite(e.escaped) || !finite(e.unconverged))
     r.fail("an energy is not finite");
+  for (const Camera &v : s.views)
+    if (!finite(v.eye) || !finite(v.target) || !finite(v.up) || v.eye == v.target ||
+        !(v.vfovDeg > 0.0 && v.vfovDeg < 180.0) || v.width < 1 || v.height < 1)
+      r.fail("view '" + v.name + "' is not a camera (eye, target, up, field of view or size)");
 }
 
 void checkElements(Reader &r, const SolutionFile::Contents &c) {

@@ -71,8 +71,22 @@ double Solver::linkThreshold() const {
   return options_.eps * (state_.emittedLuminance > 0.0 ? state_.emittedLuminance : 1.0);
 }
 
+void Solver::setViewImportance(ViewImportance v) {
+  state_.views = std::move(v.views);
+  importanceSamples_ = std::move(v.samples);
+  viewDependent_ = true;
+}
+
+void Solver::updateImportance() {
+  std::vector<double> rho(state_.reflectance.size());
+  for (size_t p = 0; p < rho.size(); ++p) rho[p] = luminance(state_.reflectance[p]);
+  state_.importance = importanceDensity(hierarchy_, state_.links, rho, importanceSamples_);
+  clusterLinks_.setImportance(state_.importance);
+}
+
 size_t Solver::refinePass(bool initial) {
   Timer timer;
+  if (viewDependent_) updateImportance();
   if (!initial) normalizationWeights();
   RefinementPass pass(*scene_, options_, *visibility_, hierarchy_, state_, clusterLinks_,
                       enclosure_, linkThreshold(), initial);

@@ -27,6 +27,7 @@
 #include "hierarchy/hierarchy.h"
 #include "radiosity/cluster_links.h"
 #include "radiosity/direct.h"
+#include "radiosity/importance.h"
 #include "radiosity/link.h"
 #include "radiosity/oracle.h"
 #include "visibility/visibility.h"
@@ -160,6 +161,13 @@ struct SolverState {
   double minArea = 0.0;  // smallest element area, scene units^2
   EnergyBalance energy;
   SolveStats stats;
+  // The views refinement weighed the links' errors for (Solver::setViewImportance; kept in
+  // solution files), each as resolved: name, eye, target, up, field of view and image size.
+  // Empty: a view-independent solve.
+  std::vector<Camera> views;
+  // Per element: the views' importance density (importance.h), as of the last refinement pass.
+  // Empty when `views` is (not kept in solution files).
+  std::vector<float> importance;
 };
 
 // Per element, what refinement reads of the enclosure normalisation (RefinementPass::decide): the
@@ -215,6 +223,12 @@ class Solver {
   // be destroyed.
   void solve();
   void solve(IterationMethod &method);
+
+  // Refines for the views of `v` instead of for every surface (before solve()): each link's
+  // error is weighed by its receiver's importance density (importance.h), so what the views see,
+  // directly or by reflection, is refined to eps and the rest stays coarse. The views are
+  // recorded in state().views.
+  void setViewImportance(ViewImportance v);
 
   // Re-solves with the current links and mesh (no refinement): for new emissions (relighting).
   void iterateOnly();
@@ -308,6 +322,8 @@ class Solver {
   void refineDirect();
   void updateDirect();
   int directPoints(uint32_t id, double threshold) const;
+  // state_.importance from the view samples and the current links (setViewImportance)
+  void updateImportance();
   // One refinement pass: the initial one links root pairs; later ones re-weigh existing links.
   // Returns the number of links split.
   size_t refinePass(bool initial);
@@ -342,6 +358,9 @@ class Solver {
   SolverState state_;
   ClusterLinks clusterLinks_;
   EnclosureWeights enclosure_;
+  // The primary rays of the views refined for, and whether refinement weighs by importance
+  std::vector<ImportanceSample> importanceSamples_;
+  bool viewDependent_ = false;
   bool sendScaled_ = false;     // some leaf's sendScale is not 1
   bool receiveScaled_ = false;  // some leaf is enclosed
   // balanceEnclosures() stops when every enclosed leaf delivers its light within this of whole,
