@@ -51,7 +51,7 @@ run() {  # binary tag scene
   # A binary that refines stills for their view by default renders them view-independent here,
   # as the solve and the saved solution are
   local vi=()
-  if "$bin" render --help 2>/dev/null | grep -q -- --view-independent; then vi=(--view-independent); fi
+  if [[ $("$bin" render --help 2>&1) == *--view-independent* ]]; then vi=(--view-independent); fi
   for mode in flat smooth gather; do
     "$bin" render "$scene" -q --threads 2 --mode "$mode" --width 48 --height 48 --spp 2 \
       "${vi[@]}" -o "$out/$mode.exr"
