@@ -8,9 +8,9 @@ rho; a one-sided 1 x 1 lamp facing down hangs `gap` under the ceiling, and its b
 absorbs whatever reaches it. Of the emitted power, the fraction absorbed by the surfaces
 (1 - rho of every bounce) and the fraction lost on the lamp's back add up to 1. The reference
 traces photons from the lamp (cosine-distributed, absorbed with probability 1 - rho at each
-bounce; numpy, seeded, about +-0.2% at 200 000 photons). hrad reports the same split as
-`absorbed` and `escaped` (light onto back faces counts as escaped) in --stats, at the default
-quality.
+bounce; numpy, seeded, about +-0.2% at 200 000 photons). hrad reports the same split in --stats,
+at the default quality: `absorbed_fraction` minus its part `absorbed_back_fraction` (the lamp's
+black back), and that part (plus `escaped_fraction`, which a sealed room keeps at 0).
 """
 import argparse
 import json
@@ -99,7 +99,11 @@ def hrad_split(hrad, rho, lamp_y, workdir):
     subprocess.run([hrad, "solve", obj, "--quiet", "--stats", stats], check=True,
                    stderr=subprocess.DEVNULL)
     e = json.load(open(stats))["energy"]
-    return e["absorbed_fraction"], e["escaped_fraction"], e["balance_error_fraction"]
+    # The lamp's back is a black reversed copy (docs/algorithms.md): what it absorbs is reported
+    # apart, as part of `absorbed`; a build that predates it reports that light as escaped
+    back = e.get("absorbed_back_fraction", 0.0)
+    return (e["absorbed_fraction"] - back, back + e["escaped_fraction"], e["escaped_fraction"],
+            e["balance_error_fraction"])
 
 
 def main():
@@ -112,13 +116,14 @@ def main():
     lamp_y = H - a.gap
     print("command: bench/sink_room.py --rho %s --photons %d --gap %g"
           % (" ".join("%g" % r for r in a.rho), a.photons, a.gap))
-    print("%6s  %18s  %18s  %10s" % ("rho", "absorbed hrad/ref", "lamp back hrad/ref", "balance"))
+    print("%6s  %18s  %18s  %10s  %10s" % ("rho", "absorbed hrad/ref", "lamp back hrad/ref",
+                                           "escaped", "balance"))
     with tempfile.TemporaryDirectory() as tmp:
         for rho in a.rho:
             ref_abs, ref_back = trace(rho, a.photons, lamp_y)
-            absorbed, escaped, balance = hrad_split(a.hrad, rho, lamp_y, tmp)
-            print("%6g  %8.4f / %-7.4f  %8.4f / %-7.4f  %+9.4f"
-                  % (rho, absorbed, ref_abs, escaped, ref_back, balance))
+            absorbed, back, escaped, balance = hrad_split(a.hrad, rho, lamp_y, tmp)
+            print("%6g  %8.4f / %-7.4f  %8.4f / %-7.4f  %10.3e  %+9.4f"
+                  % (rho, absorbed, ref_abs, back, ref_back, escaped, balance), flush=True)
 
 
 if __name__ == "__main__":

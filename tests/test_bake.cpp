@@ -189,8 +189,10 @@ TEST_CASE("charts join coplanar neighbours, but not across a wall standing betwe
   Scene wall = loadScene(wallScene());
   std::vector<uint32_t> floorCharts;
   Atlas atlas = buildAtlas(wall, 0.1, 2, 2048);
-  for (uint32_t c = 0; c < atlas.charts.size(); ++c)
-    if (atlas.charts[c].normal.y > 0.999) floorCharts.push_back(c);
+  for (uint32_t c = 0; c < atlas.charts.size(); ++c)  // (the lamp's black back faces up too)
+    if (atlas.charts[c].normal.y > 0.999 &&
+        !wall.materialOf(wall.patches[atlas.charts[c].patches[0]]).emitterBack)
+      floorCharts.push_back(c);
   REQUIRE(floorCharts.size() == 2);
   for (uint32_t c : floorCharts) CHECK(atlas.charts[c].patches.size() == 1);
   // A box cuts the floor along the chords through its foot: the pieces around it join along the

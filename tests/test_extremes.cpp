@@ -311,3 +311,59 @@ TEST_CASE("integrating cube (CIE 171:2006 TC 5.8): mean irradiance is Phi / (S (
     CHECK(luminance(s.energy().escaped) == 0.0);
   }
 }
+
+TEST_CASE("scenes/integrating-cube: Sumpner's mean irradiance, nothing escapes") {
+  Scene scene = loadScene(test::sourceDir() + "/scenes/integrating-cube/integrating-cube.obj");
+  REQUIRE(scene.patches.size() == 14);  // the lamp is flush with the ceiling: no black back
+  Solver s(scene, SolverOptions{});
+  s.solve();
+  const Hierarchy &h = s.hierarchy();
+  double area = 0.0, AH = 0.0;
+  for (uint32_t id = 0; id < h.size(); ++id)
+    if (h[id].isLeaf()) area += h[id].area, AH += h[id].area * luminance(s.irradiance(id));
+  const double phi = kPi * 0.01;
+  CHECK(test::relDiff(luminance(s.energy().emitted), phi) < 1e-12);
+  CHECK(test::relDiff(AH / area, phi / (6.0 * (1.0 - 0.9))) < 1e-3);
+  CHECK(luminance(s.energy().escaped) == 0.0);
+  CHECK(luminance(s.energy().absorbedBack) == 0.0);
+}
+
+TEST_CASE("sealed box with a hanging one-sided lamp: its back absorbs, nothing escapes") {
+  // A closed unit box and a one-sided 0.2 x 0.2 lamp facing down 5 cm under its ceiling. The
+  // light reaching the lamp's back is absorbed there (a black back face): emitted = absorbed
+  // (by the fronts and by the back), and a sealed box lets nothing escape.
+  // The balance: what the enclosure normalisation's capped sweeps leave (docs/numerics.md)
+  for (auto [rho, balance] : {std::pair{0.5, 1e-3}, {0.9, 1e-3}, {0.99, 2e-3}}) {
+    CAPTURE(rho);
+    test::ObjBuilder b;
+    b.material("wall", V(rho));
+    b.material("lamp", V(rho), V(1.0));
+    b.rect("wall", V(0, 0, 0), V(0, 0, 1), V(1, 0, 0));  // floor, faces +y
+    b.rect("wall", V(0, 1, 0), V(1, 0, 0), V(0, 0, 1));  // ceiling, faces -y
+    b.rect("wall", V(0, 0, 0), V(1, 0, 0), V(0, 1, 0));
+    b.rect("wall", V(0, 0, 1), V(0, 1, 0), V(1, 0, 0));
+    b.rect("wall", V(0, 0, 0), V(0, 1, 0), V(0, 0, 1));
+    b.rect("wall", V(1, 0, 0), V(0, 0, 1), V(0, 1, 0));
+    b.rect("lamp", V(0.4, 0.95, 0.4), V(0.2, 0, 0), V(0, 0, 0.2));  // faces -y
+    Scene scene = loadScene(b.write("sealed_box"));
+    // The lamp's black back: a reversed copy of a material that neither reflects nor emits
+    REQUIRE(scene.patches.size() == 8);
+    const Patch &back = scene.patches.back();
+    CHECK(back.reversed);
+    CHECK(scene.materialOf(back).emitterBack);
+    CHECK(scene.materialOf(back).name == "lamp (back)");
+    CHECK(maxComponent(scene.materialOf(back).reflectance) == 0.0);
+    CHECK(!scene.materialOf(back).isEmitter());
+    CHECK(back.normal.y == doctest::Approx(1.0));
+    Solver s(scene, SolverOptions{});
+    s.solve();
+    requireFinite(s);
+    const EnergyBalance &e = s.energy();
+    const double emitted = luminance(e.emitted), backShare = luminance(e.absorbedBack) / emitted;
+    MESSAGE("rho " << rho << ": back " << backShare << ", balance " << balanceError(s));
+    CHECK(luminance(e.escaped) == 0.0);
+    CHECK(backShare > 0.0);
+    CHECK(backShare < luminance(e.absorbed) / emitted);
+    CHECK(balanceError(s) < balance);
+  }
+}

@@ -6,6 +6,7 @@
 
 #include "scene/scene.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -52,10 +53,23 @@ std::string lightObj(const TempDir &dir, const std::string &rest,
                        + std::string("f 1 3 2\n") + rest);
 }
 
-// Total area of the patches, and of the input faces (half the Newell vector of each).
+// The patches made of input faces and the materials read: all but the black backs the loader
+// gives one-sided emitters (appended after them, Material::emitterBack).
+size_t facePatches(const Scene &s) {
+  return size_t(std::count_if(s.patches.begin(), s.patches.end(),
+                              [&](const Patch &p) { return !s.materialOf(p).emitterBack; }));
+}
+size_t readMaterials(const Scene &s) {
+  return size_t(std::count_if(s.materials.begin(), s.materials.end(),
+                              [](const Material &m) { return !m.emitterBack; }));
+}
+
+// Total area of the patches made of input faces, and of the input faces (half the Newell vector
+// of each).
 double patchArea(const Scene &s) {
   double a = 0.0;
-  for (const Patch &p : s.patches) a += p.area;
+  for (const Patch &p : s.patches)
+    if (!s.materialOf(p).emitterBack) a += p.area;
   return a;
 }
 double faceArea(const Scene &s) {
@@ -335,7 +349,7 @@ TEST_CASE("obj: faces without usemtl get the default white material and one warn
   std::string path = lightObj(dir, "usemtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nf -1 -2 -3\n");
   // The `usemtl` without a name (line 7) also falls back to the default.
   Scene s = loadScene(path);
-  REQUIRE(s.patches.size() == 3);
+  REQUIRE(facePatches(s) == 3);
   CHECK(s.materialOf(s.patches[1]).reflectance == RGB(0.5));
   CHECK(!s.materialOf(s.patches[1]).isEmitter());
   CHECK(countCode(s, "no-material") == 1);
@@ -416,7 +430,7 @@ TEST_CASE("patches: non-planar faces are split, degenerate ones dropped, repeats
   // light (cut in two where the split quad's top edge lies on it: contact-split) + 2 triangles +
   // repeated-vertex quad + nearly planar quad.
   CHECK(countCode(s, "contact-split") == 1);
-  REQUIRE(s.patches.size() == 6);
+  REQUIRE(facePatches(s) == 6);
   for (const Patch &p : s.patches) checkPatch(p);
   CHECK(s.patches[0].face == 0);  // the light's two pieces come first
   CHECK(s.patches[1].face == 0);
@@ -488,9 +502,9 @@ TEST_CASE("patches: a non-planar concave face is ear-clipped into non-overlappin
                               "f -6 -5 -4 -3 -2 -1\n");
   Scene s = loadScene(path);
   CHECK(countCode(s, "non-planar") == 1);
-  REQUIRE(s.patches.size() == 1 + 4);
+  REQUIRE(facePatches(s) == 1 + 4);
   double area = 0.0;
-  for (size_t i = 1; i < s.patches.size(); ++i) {
+  for (size_t i = 1; i < facePatches(s); ++i) {
     checkPatch(s.patches[i]);
     CHECK(s.patches[i].normal.z > 0.99);
     area += s.patches[i].area;
@@ -984,7 +998,7 @@ TEST_CASE("docs: the complete example of docs/scene-format.md loads as documente
   REQUIRE(files == 3);
 
   Scene obj = loadScene(dir.path("box.obj"));
-  REQUIRE(obj.patches.size() == 3);
+  REQUIRE(facePatches(obj) == 3);
   CHECK(near(obj.patches[0].normal, Vec3(0, 1, 0)));   // floor, up
   CHECK(near(obj.patches[1].normal, Vec3(0, 0, 1)));   // wall, towards the camera
   CHECK(near(obj.patches[2].normal, Vec3(0, -1, 0)));  // lamp, down
@@ -993,7 +1007,8 @@ TEST_CASE("docs: the complete example of docs/scene-format.md loads as documente
 
   Scene s = loadScene(dir.path("scene.json"));
   CHECK(s.input.faces.size() == 6);
-  CHECK(s.patches.size() == 8);  // the two-sided red wall gets back copies
+  CHECK(facePatches(s) == 8);     // the two-sided red wall gets back copies
+  CHECK(s.patches.size() == 10);  // and the lamps, hanging under the wall's top, black backs
   CHECK(material(s, "red").reflectance == RGB(0.5, 0.05, 0.05));
   CHECK(material(s, "lamp").emission == RGB(10.0));
   CHECK(s.objects == std::vector<std::string>{"floor", "wall", "lamp"});
@@ -1003,7 +1018,8 @@ TEST_CASE("docs: the complete example of docs/scene-format.md loads as documente
   CHECK(s.solver.quality == std::string("medium"));
   CHECK(s.render.mode == std::string("smooth"));
   CHECK(s.emittedPower().r == doctest::Approx(kPi * 10 * (0.04 + 0.01)));
-  CHECK(s.diagnostics.size() == 1);  // the ignored keys of 'white'
+  CHECK(s.diagnostics.size() == 2);  // the ignored keys of 'white', and the lamps' backs
+  CHECK(countCode(s, "emitter-back") == 1);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1019,7 +1035,7 @@ TEST_CASE("wild: McGuire's CornellBox-Original.obj") {
   Scene s = loadScene(path);
   CHECK(s.input.faces.size() == 18);
   CHECK(s.input.positions.size() == 72);
-  CHECK(s.materials.size() == 8);
+  CHECK(readMaterials(s) == 8);
   CHECK(countCode(s, "ignored-key") == 8);  // once per material
   CHECK(countCode(s, "non-planar") >= 1);   // "the faces are imperfect"
   CHECK(countCode(s, "degenerate-face") == 0);
@@ -1052,7 +1068,7 @@ TEST_CASE("wild: the reference cornell_box.obj") {
   }
   Scene s = loadScene(path);
   CHECK(s.input.faces.size() == 16);
-  CHECK(s.materials.size() == 4);
+  CHECK(readMaterials(s) == 4);
   CHECK(s.objects.size() == 8);
   CHECK(countCode(s, "ignored-key") == 4);
   REQUIRE(countCode(s, "non-planar") == 1);  // the red wall, as published

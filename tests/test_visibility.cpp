@@ -107,8 +107,10 @@ RayCheck checkRaysHitOccluders(Hierarchy &h, const Visibility &vis,
   std::vector<Vec3> xs, ys;
   std::vector<uint32_t> list, childList, budgeted;
   auto raysAgree = [&](uint32_t r, uint32_t s, const std::vector<uint32_t> &ids) {
-    std::set<uint32_t> patches;
-    for (uint32_t id : ids) patches.insert(vis.shafts().patchOf(id));
+    // By face: a ray that meets a listed patch from behind reports its reversed copy (the black
+    // back of an emitter, or the back of a two-sided face)
+    std::set<uint32_t> faces;
+    for (uint32_t id : ids) faces.insert(h.scene().patches[vis.shafts().patchOf(id)].face);
     const Patch &R = h.patchOf(r), &S = h.patchOf(s);
     h.stratified(r, 8, r * 7919u + s, xs);
     h.stratified(s, 8, s * 104729u + r, ys);
@@ -124,7 +126,7 @@ RayCheck checkRaysHitOccluders(Hierarchy &h, const Visibility &vis,
       const RayHit hit = vis.intersect(x, d, vis.epsilon(), len - vis.epsilon());
       if (!hit.hit) continue;
       ++out.blockedRays;
-      agree = agree && patches.count(hit.patch) == 1;
+      agree = agree && faces.count(h.scene().patches[hit.patch].face) == 1;
     }
     std::vector<uint8_t> embree(segments.size()), listed(segments.size());
     vis.visible(segments, embree);

@@ -183,9 +183,11 @@ void writeStatsJSON(const Solver &s, const std::string &path, double secondsLoad
   auto frac = [&](const RGB &v) { return emitted > 0.0 ? luminance(v) / emitted : 0.0; };
   j["energy"] = {{"emitted_w", rgb(e.emitted)},
                  {"absorbed_w", rgb(e.absorbed)},
+                 {"absorbed_back_w", rgb(e.absorbedBack)},
                  {"escaped_w", rgb(e.escaped)},
                  {"unconverged_w", rgb(e.unconverged)},
                  {"absorbed_fraction", frac(e.absorbed)},
+                 {"absorbed_back_fraction", frac(e.absorbedBack)},
                  {"escaped_fraction", frac(e.escaped)},
                  {"unconverged_fraction", frac(e.unconverged)},
                  {"balance_error_fraction", frac(e.emitted - e.absorbed - e.escaped)}};

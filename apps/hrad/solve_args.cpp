@@ -328,15 +328,22 @@ void printSolveSummary(const Solver &s) {
   if (quiet()) return;
   const Hierarchy &h = s.hierarchy();
   auto pct = [&](const RGB &v) { return emitted > 0.0 ? 100.0 * luminance(v) / emitted : 0.0; };
+  std::string back;
+  if (maxComponent(e.absorbedBack) > 0.0) {
+    char text[64];
+    std::snprintf(text, sizeof text, " (%.2f%% by the black backs of emitters)",
+                  pct(e.absorbedBack));
+    back = text;
+  }
   std::fprintf(
       stderr,
       "solved: %zu patches, %zu elements, %zu leaves, %zu links (%zu between clusters), depth %d\n"
       "  %.3f s (linking %.3f s, iterating %.3f s), %d refine passes, %d iterations, %llu rays\n"
-      "  emitted power %.6g W: %.2f%% absorbed, %.2f%% escaped, %.4f%% unconverged%s\n",
+      "  emitted power %.6g W: %.2f%% absorbed%s, %.2f%% escaped, %.4f%% unconverged%s\n",
       h.patchCount(), h.size(), h.leafCount(), s.links().size(), s.clusterLinks().size(),
       h.maxDepth(), st.secondsTotal, st.secondsLinking, st.secondsSolving, st.refinePasses,
-      st.iterations, (unsigned long long)st.rays, emitted, pct(e.absorbed), pct(e.escaped),
-      std::abs(pct(e.unconverged)),
+      st.iterations, (unsigned long long)st.rays, emitted, pct(e.absorbed), back.c_str(),
+      pct(e.escaped), std::abs(pct(e.unconverged)),
       st.cancelled ? " (interrupted)" : (st.converged ? "" : " (not converged)"));
 }
 

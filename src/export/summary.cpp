@@ -121,6 +121,7 @@ json energyJSON(const EnergyBalance &E) {
   double rest = emitted - luminance(E.absorbed) - luminance(E.escaped) - luminance(E.unconverged);
   return {{"emitted", rgb(E.emitted)},
           {"absorbed", rgb(E.absorbed)},
+          {"absorbed_back", rgb(E.absorbedBack)},
           {"escaped", rgb(E.escaped)},
           {"unconverged", rgb(E.unconverged)},
           {"relative_imbalance", emitted > 0.0 ? rest / emitted : 0.0}};

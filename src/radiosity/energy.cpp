@@ -231,6 +231,16 @@ void Solver::balanceEnclosures() {
   for (uint32_t id : enclosed) sendScaled_ = sendScaled_ || h[id] != 1.0;
 }
 
+RGB Solver::backAbsorption() const {
+  RGB absorbed(0.0);
+  for (uint32_t id = 0; id < hierarchy_.size(); ++id) {
+    const Element &el = hierarchy_[id];
+    if (el.isLeaf() && scene_->materialOf(scene_->patches[el.patch]).emitterBack)
+      absorbed += el.area * state_.Hleaf[id];
+  }
+  return absorbed;
+}
+
 void Solver::computeEnergy() {
   // The fraction of each leaf's outgoing light that the links carry to a receiver (source
   // side), with the receivers' gather scales. The links are refined by what their receivers
@@ -264,6 +274,7 @@ void Solver::computeEnergy() {
       e.escaped += el.area * state_.B[id] * (1.0 - state_.sendScale[id] * carried[id]);
   }
   e.escaped = glm::max(e.escaped, RGB(0.0));
+  e.absorbedBack = backAbsorption();
   if (!direct_->scene().luminaires.empty()) {
     // The luminaires' power, and their light that meets no front face
     if (!luminaireEscaped_) luminaireEscaped_ = direct_->luminaireEscaped();

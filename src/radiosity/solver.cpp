@@ -59,6 +59,7 @@ Solver::Solver(const Scene &scene, const SolverOptions &options, std::vector<Ele
   enclosure_ = EnclosureWeights{};
   growElementArrays(hierarchy_, state_, enclosure_);
   balanceEnclosures();
+  state_.energy.absorbedBack = backAbsorption();
 }
 
 Solver::~Solver() = default;

@@ -103,6 +103,10 @@ struct EnergyBalance {
   // (the sun's and the sky's light that enters the model, direct.h)
   RGB emitted{0.0};
   RGB absorbed{0.0};  // sum (1 - rho) H A over leaves
+  // The part of `absorbed` on the black backs the loader gives one-sided emitters
+  // (Material::emitterBack): sum H A over their leaves. Derived from the leaves (solution files
+  // do not store it).
+  RGB absorbedBack{0.0};
   // Light leaving through openings or onto back faces: sum over leaves that are not enclosed of
   // B A (1 - the fraction of their light the links carry to receivers), plus the luminaires'
   // light that meets no front face
@@ -238,6 +242,8 @@ class Solver {
   void pullUp(uint32_t id);
   // the energy report from the current arrays (energy() keeps its `unconverged`).
   void computeEnergy();
+  // EnergyBalance::absorbedBack from the current arrays
+  RGB backAbsorption() const;
   // The error of a solve whose light grows without bound (`symptom` says how it showed), with
   // the causes that fit. iterate() throws it once the power is not finite, or after
   // kDivergingSweeps sweeps in a row that each added more light than the one before.

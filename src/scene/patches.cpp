@@ -1,5 +1,5 @@
 // Root patches from input faces: Newell plane, repeated-vertex and degeneracy removal, planarity
-// split (ear clipping in the Newell plane), 2D frame, two-sided copies.
+// split (ear clipping in the Newell plane), 2D frame, two-sided copies, black backs of emitters.
 #include "scene/readers.h"
 
 #include "core/log.h"
@@ -316,6 +316,90 @@ void buildPatches(Loader &loader) {
     }
     buildFacePatches(loader, fi, pts, flat);
   }
+}
+
+}  // namespace hrad::detail
+
+namespace hrad::detail {
+
+void addEmitterBacks(Loader &loader) {
+  Scene &scene = loader.scene;
+  const double extent = scene.bounds.extent();
+  if (!(extent > 0.0)) return;
+  // A patch Q can see the back of emitter patch P when Q has a vertex behind P's plane and P has
+  // one in front of Q's plane (farther than tol): a panel flush with its ceiling has nothing
+  // behind it, a lamp hanging under it has, and the inside faces of a closed emitting box do
+  // not face each other's backs. Occlusion is not tested: a back that is seen from nowhere only
+  // adds a patch that receives nothing.
+  const double tol = kNonPlanarRel * extent;
+  auto behind = [&](const Patch &plane, const Patch &q) {
+    for (const Vec3 &v : q.vertices)
+      if (glm::dot(v - plane.origin, plane.normal) < -tol) return true;
+    return false;
+  };
+  auto inFront = [&](const Patch &plane, const Patch &q) {
+    for (const Vec3 &v : q.vertices)
+      if (glm::dot(v - plane.origin, plane.normal) > tol) return true;
+    return false;
+  };
+  // The pairwise test costs (emitter patches) x (patches); past this many pairs, a back counts
+  // as seen when any vertex of the scene box lies behind the emitter's plane (more backs).
+  constexpr double kMaxPairs = 2e7;
+  const size_t n = scene.patches.size();
+  size_t emitterPatches = 0;
+  for (const Patch &P : scene.patches) emitterPatches += scene.materials[P.material].isEmitter();
+  const bool pairwise = double(emitterPatches) * double(n) <= kMaxPairs;
+  auto backSeen = [&](size_t i) {
+    const Patch &P = scene.patches[i];
+    if (!pairwise) {
+      for (int c = 0; c < 8; ++c) {
+        const Vec3 corner((c & 1) ? scene.bounds.hi.x : scene.bounds.lo.x,
+                          (c & 2) ? scene.bounds.hi.y : scene.bounds.lo.y,
+                          (c & 4) ? scene.bounds.hi.z : scene.bounds.lo.z);
+        if (glm::dot(corner - P.origin, P.normal) < -tol) return true;
+      }
+      return false;
+    }
+    for (size_t j = 0; j < n; ++j)
+      if (j != i && behind(P, scene.patches[j]) && inFront(scene.patches[j], P)) return true;
+    return false;
+  };
+
+  std::unordered_map<uint32_t, uint32_t> backMaterial;  // emitter material -> its black back
+  std::vector<Patch> backs;
+  for (size_t i = 0; i < n; ++i) {
+    if (i % 256 == 0) loader.poll();
+    const Patch &P = scene.patches[i];
+    const Material &m = scene.materials[P.material];
+    if (!m.isEmitter() || m.twoSided || P.reversed) continue;
+    if (!backSeen(i)) continue;
+    auto [it, inserted] = backMaterial.try_emplace(P.material, 0u);
+    if (inserted) {
+      Material back;
+      back.name = m.name + " (back)";
+      back.emitterBack = true;
+      back.loc = m.loc;
+      it->second = uint32_t(scene.materials.size());
+      scene.materials.push_back(std::move(back));
+    }
+    std::vector<Vec3> verts(P.vertices.rbegin(), P.vertices.rend());
+    Patch back;
+    back.material = it->second;
+    back.object = P.object;
+    back.face = P.face;
+    back.reversed = true;
+    back.loc = P.loc;
+    back.uvs.assign(P.uvs.rbegin(), P.uvs.rend());
+    if (makePatch(verts, 0.0, back)) backs.push_back(std::move(back));
+  }
+  if (backs.empty()) return;
+  loader.diagnose(Severity::Info, "emitter-back",
+                  std::to_string(backs.size()) +
+                      " patches of one-sided emitters face other geometry with their backs: "
+                      "each gets a black back, so the light reaching it is absorbed there and "
+                      "reported apart (absorbed by back faces), not lost",
+                  FileLoc{scene.path});
+  for (Patch &b : backs) scene.patches.push_back(std::move(b));
 }
 
 }  // namespace hrad::detail

@@ -152,6 +152,10 @@ bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch);
 // non-parallel patch lying inside the patch), so that no element straddles a wall's foot.
 void splitAtContacts(Loader &loader);
 
+// Gives each patch of a one-sided emitter that has geometry behind its plane a reversed copy of
+// a black material (Material::emitterBack), appended to Scene::patches.
+void addEmitterBacks(Loader &loader);
+
 // Small text helpers shared by the readers.
 std::string inQuotes(std::string_view text, size_t max = 60);
 std::string fmtNumber(double value);

@@ -221,6 +221,7 @@ void finishScene(Loader &loader) {
 
   buildPatches(loader);
   splitAtContacts(loader);
+  addEmitterBacks(loader);
   if (scene.patches.empty())
     throw Error(whole, "no usable faces: all " + std::to_string(scene.input.faces.size()) +
                            " faces are degenerate (see the degenerate-face warnings)");

@@ -51,6 +51,10 @@ struct Material {
   RGB reflectance{0.0};   // Kd, diffuse albedo per channel
   RGB emission{0.0};      // Ke, emitted radiance (front side only)
   bool twoSided = false;  // both sides reflect (and emit): the loader adds a reversed patch
+  // Made by the loader, not read: the black back of a one-sided emitter whose back faces other
+  // geometry (the reversed copies of its patches use it), so that the light reaching that back
+  // is carried there by links and reported as absorbed by back faces. Named "<emitter> (back)".
+  bool emitterBack = false;
   // Thin glass: the fraction passing straight through, per channel (reflectance + transmittance
   // <= 1). Read and kept; the solver treats every surface as opaque so far.
   RGB transmittance{0.0};
