@@ -147,11 +147,13 @@ RefinementPass::Action RefinementPass::decide(const Link &l, RefineReason &why) 
     // An enclosed source's light is scaled to reach its receivers whole (balanceEnclosures), so
     // an error dF of this link also moves A_r dF B_s of it onto the source's other receivers,
     // of about the source's reflectance: weighed so even when the receiver is black
+    // The same holds for light the link carries at the source's mean radiosity where the part
+    // the receiver sees is darker or brighter (a lamp's black back under a ceiling it shadows)
     const double rhoSent = enclosure_.share[l.source] * luminance(state_.reflectance[s.patch]);
     const double weight = std::max(rho * Bf, rhoSent * Bs);
     const double eK = weight * r.area * double(l.kernelSpread);
     const double eV = weight * r.area * double(l.visibilitySpread);
-    const double eB = rho * r.area * double(l.F) * state_.spread[l.source];
+    const double eB = std::max(rho, rhoSent) * r.area * double(l.F) * state_.spread[l.source];
     if (eK + eV + eB <= threshold_) return Action::Keep;
     if (eV >= eK && eV >= eB) {
       // A shadow boundary crosses the receiver: split it to resolve the boundary in the mesh,
@@ -271,8 +273,9 @@ void RefinementPass::linkAndEstimate(std::vector<ClusterLinks::NodePair> refined
     clusters_.link(refined, power, threshold_, fresh, roots, &poll, &progress_);
     refined.clear();
     // Links without visibility cannot be kept
-    progress_.restart(label_ + ": " + std::to_string(fresh.size()) + " cluster links",
-                      fresh.size());
+    if (!fresh.empty())
+      progress_.restart(label_ + ": " + std::to_string(fresh.size()) + " cluster links",
+                        fresh.size());
     state_.stats.clusterVisibilityDraws +=
         clusters_.estimateVisibility(fresh, radiosity, visibility_, &poll, &progress_);
     poll.throwIfStopped();
@@ -333,7 +336,8 @@ void RefinementPass::reweighLinks() {
   // those their visibility was drawn by (the first pass draws by a guess). Cancelled, the
   // links not reached keep the visibility they had: consistent, only drawn by older radiosities
   CancelPoll poll(options_.cancel);
-  progress_.restart(label_ + ": " + std::to_string(next.size()) + " cluster links", next.size());
+  if (!next.empty())
+    progress_.restart(label_ + ": " + std::to_string(next.size()) + " cluster links", next.size());
   state_.stats.clusterVisibilityDraws +=
       clusters_.estimateVisibility(next, radiosity, visibility_, &poll, &progress_);
   if (poll.stopped()) state_.stats.cancelled = true;
