@@ -142,6 +142,9 @@ TEST_CASE("solve warns, even when quiet, when the energy balance is far off") {
   CHECK(r.exitCode == 0);
   CHECK(r.output.find("warning: the energy balance is off by") != std::string::npos);
   CHECK(r.output.find("up to 0.990") != std::string::npos);
+  // with where the light is lost, as measured on the links
+  CHECK(r.output.find("Measured: the links of closed surroundings deliver") != std::string::npos);
+  CHECK(r.output.find("bright.obj:") != std::string::npos);
   // The bundled Cornell box balances: no warning
   Run cb = runHrad("solve " + std::string(HRAD_SOURCE_DIR) +
                    "/scenes/cornell-box/cornell_box.obj --quiet --quality draft");

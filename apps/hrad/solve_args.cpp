@@ -316,6 +316,30 @@ void printSolveSummary(const Solver &s) {
     std::string message = "the energy balance is off by " + fixed("%.1f", 100.0 * off) +
                           "% of the emitted power (emitted - absorbed - escaped): the "
                           "radiosities are that far off too. ";
+    // Where the links make or lose the light, as measured
+    const BalanceCause c = s.balanceCause();
+    auto where = [&](uint32_t p) {
+      const Patch &P = s.scene().patches[p];
+      return "material " + std::string("'") + s.scene().materialOf(P).name + "' (" + P.loc.str() +
+             ")";
+    };
+    const double pc = 100.0 / emitted;
+    if (off < 0.0 && c.createdPatch != kInvalidId && c.created > -0.25 * off * emitted)
+      message += "Measured: the links deliver " + fixed("%.1f", pc * c.created) +
+                 "% of the emitted power more than their sources send, the most (" +
+                 fixed("%.1f", pc * c.createdByPatch) + "%) from the face of " +
+                 where(c.createdPatch) +
+                 ": surfaces that overlap, intersect or nearly touch there receive the same "
+                 "light twice (hrad check). ";
+    else if (off > 0.0 && c.lostPatch != kInvalidId && c.lost > 0.25 * off * emitted)
+      message +=
+          "Measured: the links of closed surroundings deliver " + fixed("%.1f", pc * c.lost) +
+          "% of the emitted power less than their sources send, the most (" +
+          fixed("%.1f", pc * c.lostByPatch) + "%) from the face of " + where(c.lostPatch) + ". ";
+    else if (std::abs(luminance(e.unconverged)) > 0.25 * std::abs(off) * emitted)
+      message += "Measured: the iterations stopped with " +
+                 fixed("%.2f", pc * std::abs(luminance(e.unconverged))) +
+                 "% of the emitted power still to add (a smaller --tolerance). ";
     if (rho > 0.95)
       message += "Reflectances near 1 (here up to " + fixed("%.3f", rho) +
                  ") multiply the form factors' errors by up to 1/(1 - rho) = " +

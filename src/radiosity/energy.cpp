@@ -231,6 +231,27 @@ void Solver::balanceEnclosures() {
   for (uint32_t id : enclosed) sendScaled_ = sendScaled_ || h[id] != 1.0;
 }
 
+BalanceCause Solver::balanceCause() const {
+  const uint32_t n = uint32_t(hierarchy_.size());
+  const std::vector<double> carried =
+      deliveredFractions(receiveScaled_ ? &state_.receiveScale : nullptr);
+  std::vector<double> created(hierarchy_.patchCount(), 0.0), lost(hierarchy_.patchCount(), 0.0);
+  BalanceCause c;
+  for (uint32_t id = 0; id < n; ++id) {
+    const Element &el = hierarchy_[id];
+    if (!el.isLeaf()) continue;
+    const double sent = el.area * luminance(state_.B[id]);
+    const double d = state_.sendScale[id] * carried[id] - 1.0;
+    if (d > 0.0) created[el.patch] += sent * d, c.created += sent * d;
+    if (d < 0.0 && state_.enclosed[id] == 1) lost[el.patch] -= sent * d, c.lost -= sent * d;
+  }
+  for (uint32_t p = 0; p < created.size(); ++p) {
+    if (created[p] > c.createdByPatch) c.createdByPatch = created[p], c.createdPatch = p;
+    if (lost[p] > c.lostByPatch) c.lostByPatch = lost[p], c.lostPatch = p;
+  }
+  return c;
+}
+
 RGB Solver::backAbsorption() const {
   RGB absorbed(0.0);
   for (uint32_t id = 0; id < hierarchy_.size(); ++id) {

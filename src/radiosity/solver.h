@@ -114,6 +114,18 @@ struct EnergyBalance {
   RGB unconverged{0.0};  // estimated power still to be added by further iterations
 };
 
+// Where the links create or lose light (Solver::balanceCause): a leaf's links deliver
+// sum over receivers A_i F_ij / A_j of what it sends (with the enclosure scales), which should be
+// 1 where it is enclosed and at most 1 elsewhere (the rest escapes or falls on back faces).
+struct BalanceCause {
+  double created = 0.0;  // W (luminance): sum over leaves of B A (delivered - 1) where above 1
+  double lost = 0.0;     // W: sum over enclosed leaves of B A (1 - delivered) where below 1
+  uint32_t createdPatch = kInvalidId;  // the patch whose leaves create the most, or kInvalidId
+  double createdByPatch = 0.0;         // W
+  uint32_t lostPatch = kInvalidId;     // the patch whose enclosed leaves lose the most
+  double lostByPatch = 0.0;            // W
+};
+
 struct SolveStats {
   double secondsLinking = 0.0, secondsSolving = 0.0, secondsTotal = 0.0;
   // The part of secondsLinking spent classifying new leaves as enclosed (the rays of
@@ -305,6 +317,9 @@ class Solver {
   static constexpr double kTie = 1e-9;
 
   const EnergyBalance &energy() const { return state_.energy; }
+  // What the links deliver against what the leaves send, for a balance warning that names where
+  // the light is made or lost (one pass over the links)
+  BalanceCause balanceCause() const;
   const SolveStats &stats() const { return state_.stats; }
   size_t memoryBytes() const;
 
