@@ -104,11 +104,27 @@ struct EnergyBalance {
   // (the sun's and the sky's light that enters the model, direct.h)
   RGB emitted{0.0};
   RGB absorbed{0.0};  // sum (1 - rho) H A over leaves
+  // The part of `absorbed` on the black backs the loader gives one-sided emitters
+  // (Material::emitterBack): sum H A over their leaves. Derived from the leaves (solution files
+  // do not store it).
+  RGB absorbedBack{0.0};
   // Light leaving through openings or onto back faces: sum over leaves that are not enclosed of
   // B A (1 - the fraction of their light the links carry to receivers), plus the luminaires'
   // light that meets no front face
   RGB escaped{0.0};
   RGB unconverged{0.0};  // estimated power still to be added by further iterations
+};
+
+// Where the links create or lose light (Solver::balanceCause): a leaf's links deliver
+// sum over receivers A_i F_ij / A_j of what it sends (with the enclosure scales), which should be
+// 1 where it is enclosed and at most 1 elsewhere (the rest escapes or falls on back faces).
+struct BalanceCause {
+  double created = 0.0;  // W (luminance): sum over leaves of B A (delivered - 1) where above 1
+  double lost = 0.0;     // W: sum over enclosed leaves of B A (1 - delivered) where below 1
+  uint32_t createdPatch = kInvalidId;  // the patch whose leaves create the most, or kInvalidId
+  double createdByPatch = 0.0;         // W
+  uint32_t lostPatch = kInvalidId;     // the patch whose enclosed leaves lose the most
+  double lostByPatch = 0.0;            // W
 };
 
 struct SolveStats {
@@ -252,6 +268,8 @@ class Solver {
   void pullUp(uint32_t id);
   // the energy report from the current arrays (energy() keeps its `unconverged`).
   void computeEnergy();
+  // EnergyBalance::absorbedBack from the current arrays
+  RGB backAbsorption() const;
   // The error of a solve whose light grows without bound (`symptom` says how it showed), with
   // the causes that fit. iterate() throws it once the power is not finite, or after
   // kDivergingSweeps sweeps in a row that each added more light than the one before.
@@ -313,6 +331,9 @@ class Solver {
   static constexpr double kTie = 1e-9;
 
   const EnergyBalance &energy() const { return state_.energy; }
+  // What the links deliver against what the leaves send, for a balance warning that names where
+  // the light is made or lost (one pass over the links)
+  BalanceCause balanceCause() const;
   const SolveStats &stats() const { return state_.stats; }
   size_t memoryBytes() const;
 
