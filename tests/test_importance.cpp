@@ -84,9 +84,9 @@ TEST_CASE("importance: the seen room refines, the unseen one stays at its root p
   const auto [aSeen, bSeen] = leavesPerRoom(seen);
   MESSAGE("leaves in rooms A and B: view-independent " << aVI << ", " << bVI << "; for the view "
                                                        << aSeen << ", " << bSeen);
-  // Room B (7 patches) is seen along no link: its patches are not split
-  CHECK(bSeen == 7);
-  CHECK(bVI > 20 * 7);
+  // Room B (7 patches and its lamp's black back) is seen along no link: its patches are not split
+  CHECK(bSeen == 8);
+  CHECK(bVI > 20 * 8);
   // Room A is refined about as much as without importance (the view sees most of it, the
   // walls near the camera more finely)
   CHECK(aSeen > aVI / 2);
@@ -103,9 +103,10 @@ TEST_CASE("importance: the seen room refines, the unseen one stays at its root p
     }
   }
   CHECK(seenSum / seenArea > 0.5);
-  // Both rooms still get their light: B's power is absorbed as in the view-independent solve
-  CHECK(test::relDiff(luminance(seen.energy().absorbed),
-                      luminance(viewIndependent.energy().absorbed)) < 0.01);
+  // Both rooms still get their light: the closed rooms absorb what they emit, B's too (its
+  // lamp's black back included), within 1% in both solves
+  for (const Solver *s : {&seen, &viewIndependent})
+    CHECK(test::relDiff(luminance(s->energy().absorbed), luminance(s->energy().emitted)) < 0.01);
   CHECK(seen.state().views.size() == 1);
   CHECK(viewIndependent.state().views.empty());
   CHECK(viewIndependent.state().importance.empty());
