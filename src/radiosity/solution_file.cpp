@@ -279,6 +279,20 @@ void radiosityFields(Ar &ar, S &s) {
   ar.count(np, 2 * 24);
   if constexpr (Ar::kReading) s.emission.resize(np), s.reflectance.resize(np);
   for (size_t p = 0; p < np; ++p) ar(s.emission[p], s.reflectance[p]);
+  // Version 7: the light groups' solutions (light_groups.h), each with its name, its per-patch
+  // emission, its per-element B, H and Hleaf and its energy report
+  if (ar.version() < 7) return;
+  uint64_t groups = s.groups.size();
+  ar.count(groups, 5 + np * 24 + n * 3 * 24 + 4 * 24);
+  if constexpr (Ar::kReading) s.groups.resize(groups);
+  for (auto &g : s.groups) {
+    ar(g.name, g.material);
+    if constexpr (Ar::kReading)
+      g.emission.resize(np), g.B.resize(n), g.H.resize(n), g.Hleaf.resize(n);
+    for (size_t p = 0; p < np; ++p) ar(g.emission[p]);
+    for (size_t id = 0; id < n; ++id) ar(g.B[id], g.H[id], g.Hleaf[id]);
+    ar(g.energy.emitted, g.energy.absorbed, g.energy.escaped, g.energy.unconverged);
+  }
 }
 
 template <class Ar, class V>
@@ -302,6 +316,9 @@ std::string encodeFields(const SolutionHeader &header, const SolverOptions &o,
   if (version < 3 && !s.clusterLinks.empty())
     throw Error("solution file format version " + std::to_string(version) +
                 " cannot hold cluster links");
+  for (const GroupSolution &g : s.groups)
+    HRAD_CHECK(g.emission.size() == s.emission.size() && g.B.size() == s.B.size() &&
+               g.H.size() == s.B.size() && g.Hleaf.size() == s.B.size());
   std::vector<Writer> sec(kSectionCount, Writer(version));
   metaFields(sec[0], header, o, s);
   elementSection(sec[1], elements);
@@ -500,6 +517,22 @@ void checkRadiosity(Reader &r, const SolutionFile::Contents &c) {
         glm::any(glm::lessThan(s.reflectance[p], RGB(0.0))) ||
         glm::any(glm::greaterThan(s.reflectance[p], RGB(1.0))))
       r.fail("patch " + std::to_string(p) + " has an emission or reflectance out of range");
+  for (size_t g = 0; g < s.groups.size(); ++g) {
+    const GroupSolution &gs = s.groups[g];
+    const std::string which = "light group " + std::to_string(g);
+    if (gs.name.empty()) r.fail(which + " has no name");
+    for (size_t k = 0; k < g; ++k)
+      if (s.groups[k].name == gs.name) r.fail(which + " repeats the name '" + gs.name + "'");
+    for (const RGB &E : gs.emission)
+      if (!finite(E) || glm::any(glm::lessThan(E, RGB(0.0))))
+        r.fail(which + " has an emission out of range");
+    for (size_t id = 0; id < gs.B.size(); ++id)
+      if (!finite(gs.B[id]) || !finite(gs.H[id]) || !finite(gs.Hleaf[id]))
+        r.fail(which + " has a radiosity that is not finite");
+    const EnergyBalance &e = gs.energy;
+    if (!finite(e.emitted) || !finite(e.absorbed) || !finite(e.escaped) || !finite(e.unconverged))
+      r.fail(which + " has an energy that is not finite");
+  }
 }
 
 // The hierarchy and the links as a whole: ids in range, parents and children that agree, every
@@ -599,6 +632,22 @@ void checkMagnitudes(const SolutionFile::Contents &c, const std::string &path) {
   if (!(std::max({B, H, Hleaf, E}) <= kMaxValue))
     bad("the power the elements' radiosities or irradiances carry (area x value, summed) is " +
         num(std::max({B, H, Hleaf, E})) + " W,");
+  // Each light group as the solution (relighting sums them with weights)
+  for (size_t g = 0; g < s.groups.size(); ++g) {
+    const GroupSolution &gs = s.groups[g];
+    double sum = 0.0, most = 0.0;
+    for (size_t id = 0; id < c.elements.size(); ++id) {
+      const double m = std::max({largest(gs.B[id]), largest(gs.H[id]), largest(gs.Hleaf[id])});
+      most = std::max(most, m);
+      sum += c.elements[id].area * m;
+    }
+    for (size_t p = 0; p < gs.emission.size(); ++p) {
+      most = std::max(most, largest(gs.emission[p]));
+      sum += c.elements[p].area * largest(gs.emission[p]);
+    }
+    if (!(most <= kMaxValue && sum <= kMaxValue))
+      bad("light group " + std::to_string(g) + " has a radiosity, irradiance or power");
+  }
 }
 }  // namespace
 
@@ -691,12 +740,24 @@ void makeConsistent(Solver &solver) {
 
 namespace {
 std::string readWholeFile(const std::string &path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(FileLoc{path}, "cannot open solution file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw Error(FileLoc{path}, "cannot read solution file");
-  return ss.str();
+  std::FILE *f = std::fopen(path.c_str(), "rb");
+  if (!f) throw Error(FileLoc{path}, "cannot open solution file");
+  // One read into a buffer of the file's size where it has one (relighting reads whole
+  // solutions and little else), in chunks otherwise (a pipe)
+  std::string bytes;
+  std::error_code ec;
+  const auto size = std::filesystem::is_regular_file(path, ec)
+                        ? std::filesystem::file_size(path, ec)
+                        : std::uintmax_t(0);
+  if (!ec && size > 0) bytes.resize(size_t(size));
+  size_t got = bytes.empty() ? 0 : std::fread(bytes.data(), 1, bytes.size(), f);
+  bytes.resize(got);
+  char buf[1 << 16];
+  for (size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) bytes.append(buf, n);
+  const bool bad = std::ferror(f) != 0;
+  std::fclose(f);
+  if (bad) throw Error(FileLoc{path}, "cannot read solution file");
+  return bytes;
 }
 }  // namespace
 
@@ -714,11 +775,26 @@ std::unique_ptr<Solver> loadSolution(const std::string &path, const Scene &scene
   return SolutionFile::restore(std::move(*contents), scene, cancel, path);
 }
 
+std::unique_ptr<SolutionFile::Contents> readSolution(const std::string &path) {
+  return SolutionFile::decode(readWholeFile(path), path);
+}
+
+void writeSolution(const SolutionFile::Contents &contents, const std::string &path) {
+  std::string bytes = SolutionFile::encode(contents);
+  writeFileAtomically(
+      path, [&](std::ostream &out) { out.write(bytes.data(), std::streamsize(bytes.size())); },
+      true);
+}
+
 LoadedSolution loadSolution(const std::string &path, const std::string &scenePath,
                             std::atomic<bool> *cancel) {
-  auto contents = SolutionFile::decode(readWholeFile(path), path);
+  return loadSolution(std::move(*readSolution(path)), path, scenePath, cancel);
+}
+
+LoadedSolution loadSolution(SolutionFile::Contents &&contents, const std::string &path,
+                            const std::string &scenePath, std::atomic<bool> *cancel) {
   LoadedSolution out;
-  out.scenePath = SolutionFile::scenePath(*contents);
+  out.scenePath = SolutionFile::scenePath(contents);
   std::string sp = scenePath.empty() ? out.scenePath : scenePath;
   if (sp.empty()) throw Error(FileLoc{path}, "the solution names no scene file: give the scene");
   try {
@@ -727,7 +803,7 @@ LoadedSolution loadSolution(const std::string &path, const std::string &scenePat
     throw Error(FileLoc{path},
                 "cannot load the scene the solution was saved for: " + std::string(e.what()));
   }
-  out.solver = SolutionFile::restore(std::move(*contents), *out.scene, cancel, path);
+  out.solver = SolutionFile::restore(std::move(contents), *out.scene, cancel, path);
   return out;
 }
 

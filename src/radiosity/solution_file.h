@@ -1,19 +1,19 @@
 // Saved solutions (.hrad): the hierarchy, links and radiosities of a solve, for relighting and
 // rendering without re-meshing or recomputing form factors.
 //
-// Format (little-endian, version 5; versions 2 to 4 are read too): a 24-byte header
+// Format (little-endian, version 7; versions 2 to 6 are read too): a 24-byte header
 //   "HRADSOL\0" | u32 version | u32 flags (0) | u32 section count | u32 reserved (0)
 // then the sections, each a 24-byte header
 //   char[4] tag | u32 reserved (0) | u64 payload size | u64 FNV-1a 64 of the payload
 // followed by its payload: META (scene path and patch hash, options, stats, energy), ELEM
 // (elements), REGN (clipped regions), LINK (links, the receiver index and the cluster links),
-// RADI (per-element and per-patch arrays). One field list per section (solution_file.cpp) both
-// writes and reads it, and gives the least size of each record. Every byte is covered by a check:
-// a corrupt, truncated, foreign or newer file is refused with an hrad::Error naming the file and
-// the problem, and so is a file whose scene's patches (geometry, materials' names and
-// reflectances) no longer hash to the saved value. A file whose checksums hold is checked for its
-// values (finite, in range) and its structure (parents and children agree, simple rings, areas
-// that add up, link indices) before a solver is built on it.
+// RADI (per-element and per-patch arrays, and the light groups' solutions, light_groups.h). One
+// field list per section (solution_file.cpp) both writes and reads it, and gives the least size of
+// each record. Every byte is covered by a check: a corrupt, truncated, foreign or newer file is
+// refused with an hrad::Error naming the file and the problem, and so is a file whose scene's
+// patches (geometry, materials' names and reflectances) no longer hash to the saved value. A file
+// whose checksums hold is checked for its values (finite, in range) and its structure (parents and
+// children agree, simple rings, areas that add up, link indices) before a solver is built on it.
 // Emission is not part of the hash: the solution keeps the emission it was solved with, and
 // relighting changes it.
 #pragma once
@@ -61,7 +61,9 @@ class SolutionFile {
  public:
   // 4: cluster links' kernel scales over the far field to first order over each piece
   // 5: every option that changes the links (inheritVisibility, shaftCulling, listedRays)
-  static constexpr uint32_t kVersion = 6;
+  // 6: cluster links that land on groups of patches (clusterGroups)
+  // 7: the light groups' solutions (SolverState::groups, at the end of RADI)
+  static constexpr uint32_t kVersion = 7;
   // 2: the links' transfer slopes (version 1 is refused)
   static constexpr uint32_t kOldestVersion = 2;
   // What a file holds besides the solver state: the scene it was solved on
@@ -91,5 +93,14 @@ class SolutionFile {
   static std::unique_ptr<Solver> restore(Contents &&c, const Scene &scene,
                                          std::atomic<bool> *cancel, const std::string &path);
 };
+
+// The whole file decoded and checked (SolutionFile::decode), without its scene: enough to combine
+// its light groups (light_groups.h) and encode the result (writeSolution).
+std::unique_ptr<SolutionFile::Contents> readSolution(const std::string &path);
+// loadSolution of a file already read: restores `contents` (read from `path`) on its scene.
+LoadedSolution loadSolution(SolutionFile::Contents &&contents, const std::string &path,
+                            const std::string &scenePath, std::atomic<bool> *cancel);
+// Writes decoded contents (edited, e.g. a light-group mix) to `path` atomically.
+void writeSolution(const SolutionFile::Contents &contents, const std::string &path);
 
 }  // namespace hrad

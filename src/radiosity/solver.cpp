@@ -95,6 +95,7 @@ void Solver::solve(IterationMethod &method) {
   Timer total;
   const uint64_t rays0 = visibility_->raysCast();
   SolveStats &stats = state_.stats;
+  state_.groups.clear();
   if (!direct_->empty()) refineDirect();
   refinePass(true);
   stats.refinePasses = 1;

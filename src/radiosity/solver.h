@@ -130,6 +130,19 @@ struct SolveStats {
   bool cancelled = false;
 };
 
+// One light group's solution on the solver's links (radiosity/light_groups.h): the radiosity and
+// irradiance its emission alone gives, at weight 1.
+struct GroupSolution {
+  std::string name;  // Scene::lightGroups' name
+  // The group is the one material of that name (a group of its own, or a JSON group named after
+  // its one material): `hrad relight --emission NAME=R,G,B` sets its radiance, where it weighs
+  // the channels of a group of several materials
+  bool material = false;
+  std::vector<RGB> emission;     // per patch: E = pi L_e of the group's patches, 0 elsewhere
+  std::vector<RGB> B, H, Hleaf;  // per element, as SolverState's
+  EnergyBalance energy;
+};
+
 // The solver's persistent state: all that a solve computes besides the element hierarchy, and
 // all that a saved solution holds with it (solution_file.h). Per-element arrays are indexed by
 // element id, per-patch arrays by patch.
@@ -160,6 +173,9 @@ struct SolverState {
   double minArea = 0.0;  // smallest element area, scene units^2
   EnergyBalance energy;
   SolveStats stats;
+  // The light groups' solutions on these links (solveLightGroups, light_groups.h); empty when
+  // not solved for, and cleared by a solve (whose links they no longer match)
+  std::vector<GroupSolution> groups;
 };
 
 // Per element, what refinement reads of the enclosure normalisation (RefinementPass::decide): the

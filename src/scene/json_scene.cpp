@@ -784,6 +784,25 @@ void readMaterials(Loader &loader, const Walker &w, const JVal &v) {
   }
 }
 
+// "light_groups": {"NAME": ["material", ...], ...}, resolved against the materials later
+// (Loader::resolveLightGroups).
+void readLightGroups(Loader &loader, const Walker &w, const JVal &v) {
+  const std::string path = "light_groups";
+  for (const JVal &g : w.object(v, path).items) {
+    const std::string gp = Walker::member(path, g.key);
+    if (g.key.empty()) w.fail(g, gp, "a light group needs a non-empty name");
+    if (g.kind != JVal::Kind::Array || g.items.empty())
+      w.expected(g, gp, "a non-empty array of emitting material names");
+    LightGroupEntry entry;
+    entry.name = g.key;
+    entry.loc = w.at(g);
+    for (size_t i = 0; i < g.items.size(); ++i)
+      entry.materials.emplace_back(w.string(g.items[i], gp + "[" + std::to_string(i) + "]"),
+                                   w.at(g.items[i]));
+    loader.lightGroups.push_back(std::move(entry));
+  }
+}
+
 void readCameras(Scene &scene, const Walker &w, const JVal &v) {
   const std::string path = "cameras";
   for (const JVal &c : w.object(v, path).items) {
@@ -967,7 +986,7 @@ struct TopLevel {
   const JVal *version = nullptr, *geometry = nullptr, *materials = nullptr, *cameras = nullptr,
              *solver = nullptr, *render = nullptr;
   const JVal *site = nullptr, *sky = nullptr, *sun = nullptr, *luminaires = nullptr;
-  const JVal *unit = nullptr;
+  const JVal *unit = nullptr, *lightGroups = nullptr;
 };
 
 TopLevel topLevelMembers(const Walker &w, const JVal &root) {
@@ -996,10 +1015,12 @@ TopLevel topLevelMembers(const Walker &w, const JVal &root) {
       top.luminaires = &m;
     else if (m.key == "unit")
       top.unit = &m;
+    else if (m.key == "light_groups")
+      top.lightGroups = &m;
     else
       w.unknownKey(m, "(top level)",
                    {"hrad_scene", "geometry", "materials", "cameras", "solver", "render", "site",
-                    "sky", "sun", "luminaires", "unit"});
+                    "sky", "sun", "luminaires", "unit", "light_groups"});
   }
   return top;
 }
@@ -1051,6 +1072,7 @@ void readJsonScene(Loader &loader, const std::string &path) {
   checkVersionAndGeometry(w, path, root, top);
 
   if (top.materials) readMaterials(loader, w, *top.materials);
+  if (top.lightGroups) readLightGroups(loader, w, *top.lightGroups);
   if (top.cameras) readCameras(loader.scene, w, *top.cameras);
   if (top.solver) readSolver(loader.scene, w, *top.solver);
   if (top.render) readRender(loader.scene, w, *top.render);

@@ -52,6 +52,14 @@ struct MaterialOverride {
   FileLoc loc;
 };
 
+// A group of JSON "light_groups": its name and its materials' names, resolved once every
+// material is known (Loader::resolveLightGroups).
+struct LightGroupEntry {
+  std::string name;
+  std::vector<std::pair<std::string, FileLoc>> materials;
+  FileLoc loc;
+};
+
 class Loader {
  public:
   explicit Loader(Scene &scene, const LoadOptions &options = {}) : scene(scene), options(options) {}
@@ -64,7 +72,8 @@ class Loader {
     if (options.cancel && options.cancel->load(std::memory_order_relaxed))
       throw LoadInterrupted(FileLoc{scene.path}, "interrupted while loading the scene");
   }
-  std::vector<MaterialOverride> overrides;  // from the JSON scene file, in file order
+  std::vector<MaterialOverride> overrides;   // from the JSON scene file, in file order
+  std::vector<LightGroupEntry> lightGroups;  // JSON "light_groups", in file order
 
   void diagnose(Severity severity, const std::string &code, const std::string &message,
                 const FileLoc &loc, const std::string &object = {}, int64_t face = -1,
@@ -101,6 +110,9 @@ class Loader {
 
   // Applies the JSON material overrides once all geometry is read.
   void applyOverrides();
+  // Fills Scene::lightGroups from `lightGroups` and the emitting materials the patches use
+  // (after applyOverrides and the patches).
+  void resolveLightGroups();
   // Sets a material's transmittance: an error if reflectance + transmittance exceeds 1 in a
   // channel.
   void applyTransmittance(Material &m, const RGB &transmittance, const FileLoc &loc);

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <new>
 #include <stdexcept>
+#include <unordered_set>
 
 namespace hrad {
 namespace detail {
@@ -151,6 +152,55 @@ void Loader::applyOverrides() {
   }
 }
 
+void Loader::resolveLightGroups() {
+  std::vector<uint8_t> used(scene.materials.size(), 0);
+  for (const Patch &p : scene.patches)
+    if (scene.materialOf(p).isEmitter()) used[p.material] = 1;
+  std::vector<uint32_t> groupOf(scene.materials.size(), kInvalidId);
+  std::unordered_set<std::string> names;
+  for (const LightGroupEntry &entry : lightGroups) {
+    LightGroup g;
+    g.name = entry.name;
+    for (const auto &[name, loc] : entry.materials) {
+      auto it = materialIndex_.find(name);
+      if (it == materialIndex_.end())
+        throw Error(loc, "light group " + inQuotes(entry.name) + ": no material " + inQuotes(name) +
+                             " in the scene (materials: " + materialNames() + ")");
+      const uint32_t m = it->second;
+      if (!used[m])
+        throw Error(loc,
+                    "light group " + inQuotes(entry.name) + ": material " + inQuotes(name) +
+                        (scene.materials[m].isEmitter() ? " lights no face" : " does not emit") +
+                        " (a group holds emitting materials)");
+      if (groupOf[m] != kInvalidId)
+        throw Error(loc, "light group " + inQuotes(entry.name) + ": material " + inQuotes(name) +
+                             " is already in group " +
+                             inQuotes(scene.lightGroups[groupOf[m]].name) +
+                             " (a material is in one group)");
+      groupOf[m] = uint32_t(scene.lightGroups.size());
+      g.materials.push_back(m);
+    }
+    // A group named after a material must be that material alone: --emission NAME names either
+    auto same = materialIndex_.find(g.name);
+    if (same != materialIndex_.end() &&
+        !(g.materials.size() == 1 && g.materials[0] == same->second))
+      throw Error(entry.loc, "light group " + inQuotes(entry.name) +
+                                 " has the name of a material it is not made of alone: give it "
+                                 "another name");
+    names.insert(g.name);
+    scene.lightGroups.push_back(std::move(g));
+  }
+  for (uint32_t m = 0; m < scene.materials.size(); ++m) {
+    if (!used[m] || groupOf[m] != kInvalidId) continue;
+    if (!names.insert(scene.materials[m].name).second)
+      throw Error(scene.materials[m].loc,
+                  "emitting material " + inQuotes(scene.materials[m].name) +
+                      " is in no light group and a group has its name: add it to a group or "
+                      "rename the group");
+    scene.lightGroups.push_back(LightGroup{scene.materials[m].name, {m}});
+  }
+}
+
 void Loader::applyTransmittance(Material &m, const RGB &t, const FileLoc &loc) {
   const RGB sum = m.reflectance + t;
   if (maxComponent(sum) > 1.0)
@@ -233,6 +283,7 @@ void finishScene(Loader &loader) {
                 "\"emission\" > 0), and the scene has no sky, sun or luminaire, so it would be "
                 "black");
   checkEmittedPower(loader);
+  loader.resolveLightGroups();
   loader.finishDiagnostics();
 }
 

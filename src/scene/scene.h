@@ -161,6 +161,15 @@ struct EnvironmentMapSettings {
   FileLoc loc;
 };
 
+// A named set of emitting materials whose light a saved solution keeps apart from the others
+// (radiosity/light_groups.h), so that `hrad relight` can dim, colour or switch it off by a weight
+// without iterating. JSON "light_groups" names some; every emitting material in none of them is a
+// group of its own, named after it.
+struct LightGroup {
+  std::string name;
+  std::vector<uint32_t> materials;  // indices into Scene::materials, all emitting
+};
+
 struct Scene {
   std::string path;  // the file it was loaded from
   // Every file the loader read: path, then the OBJ files a JSON scene names and the MTL files
@@ -185,6 +194,10 @@ struct Scene {
   light::Daylight daylight;
   std::optional<EnvironmentMapSettings> environmentMap;
   std::vector<light::Luminaire> luminaires;
+  // The light groups (LightGroup): those of JSON "light_groups" in file order, then one per
+  // emitting material left out of them, in material order. Every emitting material is in
+  // exactly one.
+  std::vector<LightGroup> lightGroups;
 
   double totalArea() const;  // of all patches, a two-sided face's back copy included
   RGB emittedPower() const;  // sum over patches of pi * L * area, W

@@ -1,0 +1,192 @@
+#include "radiosity/light_groups.h"
+
+#include "core/error.h"
+#include "core/stats.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace hrad {
+
+namespace {
+
+// The light groups of the solver's emission: the scene's groups, then one per material that
+// emits in the solver and in no group (lit by relighting)
+struct Groups {
+  std::vector<std::string> names;
+  std::vector<bool> material;
+  std::vector<std::vector<RGB>> E;  // per group, per patch
+};
+
+Groups groupEmissions(const Solver &solver) {
+  const Scene &scene = solver.scene();
+  const SolverState &s = solver.state();
+  Groups out;
+  std::vector<int> groupOf(scene.materials.size(), -1);
+  for (size_t g = 0; g < scene.lightGroups.size(); ++g) {
+    const LightGroup &lg = scene.lightGroups[g];
+    out.names.push_back(lg.name);
+    out.material.push_back(lg.materials.size() == 1 &&
+                           scene.materials[lg.materials[0]].name == lg.name);
+    for (uint32_t m : lg.materials) groupOf[m] = int(g);
+  }
+  for (uint32_t p = 0; p < scene.patches.size(); ++p) {
+    if (!(maxComponent(s.emission[p]) > 0.0)) continue;
+    const uint32_t m = scene.patches[p].material;
+    if (groupOf[m] < 0) {
+      groupOf[m] = int(out.names.size());
+      out.names.push_back(scene.materials[m].name);
+      out.material.push_back(true);
+    }
+  }
+  out.E.assign(out.names.size(), std::vector<RGB>(scene.patches.size(), RGB(0.0)));
+  for (uint32_t p = 0; p < scene.patches.size(); ++p)
+    if (maxComponent(s.emission[p]) > 0.0)
+      out.E[size_t(groupOf[scene.patches[p].material])][p] = s.emission[p];
+  return out;
+}
+
+RGB patchPower(const Hierarchy &h, const std::vector<RGB> &emission) {
+  RGB sum(0.0);
+  for (uint32_t p = 0; p < emission.size(); ++p) sum += h[p].area * emission[p];
+  return sum;
+}
+
+}  // namespace
+
+void solveLightGroups(Solver &solver) {
+  solver.requirePatchLightsOnly("light groups (kept by a saved solution)");
+  Timer timer;
+  const Hierarchy &h = solver.hierarchy();
+  SolverState &s = solver.state();
+  const Groups groups = groupEmissions(solver);
+  const std::vector<std::vector<RGB>> &E = groups.E;
+  auto solution = [&](size_t g) {
+    return GroupSolution{groups.names[g], groups.material[g], E[g], s.B, s.H, s.Hleaf, s.energy};
+  };
+  s.groups.clear();
+  if (E.size() == 1) {
+    s.groups.push_back(solution(0));
+    return;
+  }
+  // The solver's solution, restored after the groups' solves
+  const std::vector<RGB> emission = s.emission, B = s.B, H = s.H, Hleaf = s.Hleaf;
+  const std::vector<double> spread = s.spread;
+  const EnergyBalance energy = s.energy;
+  const bool converged = s.stats.converged;
+  const RGB total = patchPower(h, emission);
+  for (size_t g = 0; g < E.size(); ++g) {
+    // From the group's emission plus its share (by power, per channel) of the reflected light
+    RGB share(0.0);
+    const RGB power = patchPower(h, E[g]);
+    for (int c = 0; c < 3; ++c) share[c] = total[c] > 0.0 ? power[c] / total[c] : 0.0;
+    s.emission = E[g];
+    for (uint32_t id = 0; id < h.size(); ++id)
+      if (h[id].isLeaf()) s.B[id] = E[g][h[id].patch] + share * (B[id] - emission[h[id].patch]);
+    for (uint32_t p = 0; p < h.patchCount(); ++p) solver.pullUp(p);
+    s.energy.unconverged = RGB(0.0);
+    solver.iterate();
+    solver.computeEnergy();
+    const bool interrupted = s.stats.cancelled;
+    s.groups.push_back(solution(g));
+    if (interrupted) break;
+  }
+  const bool cancelled = s.stats.cancelled;
+  s.emission = emission, s.B = B, s.H = H, s.Hleaf = Hleaf, s.spread = spread, s.energy = energy;
+  s.stats.converged = converged;
+  // An interrupted group solve leaves groups that are not solutions: none are kept
+  if (cancelled) s.groups.clear();
+  s.stats.secondsTotal += timer.seconds();
+}
+
+int findLightGroup(const std::vector<GroupSolution> &groups, const std::string &name) {
+  for (size_t g = 0; g < groups.size(); ++g)
+    if (groups[g].name == name) return int(g);
+  return -1;
+}
+
+std::string lightGroupNames(const std::vector<GroupSolution> &groups) {
+  std::string out;
+  for (const GroupSolution &g : groups) out += (out.empty() ? "" : ", ") + g.name;
+  return out;
+}
+
+namespace {
+void checkWeights(const std::vector<GroupSolution> &groups, const GroupWeights &weights) {
+  if (weights.size() != groups.size())
+    throw Error(std::to_string(weights.size()) + " light group weights for " +
+                std::to_string(groups.size()) + " groups (" + lightGroupNames(groups) + ")");
+  for (size_t g = 0; g < weights.size(); ++g)
+    for (int c = 0; c < 3; ++c)
+      if (!(weights[g][c] >= 0.0 && std::isfinite(weights[g][c])))
+        throw Error("light group '" + groups[g].name +
+                    "': its weight must be a finite number >= 0, got " +
+                    std::to_string(weights[g][c]));
+}
+
+// out[i] = sum_g w_g (groups[g].*field)[i], in parallel over i
+void mix(const std::vector<GroupSolution> &groups, const GroupWeights &w,
+         std::vector<RGB> GroupSolution::*field, std::vector<RGB> &out) {
+  const size_t n = groups.empty() ? 0 : (groups[0].*field).size();
+  out.resize(n);
+  auto run = [&](size_t begin, size_t end) {
+    for (size_t i = begin; i != end; ++i) {
+      RGB v(0.0);
+      for (size_t g = 0; g < groups.size(); ++g) v += w[g] * (groups[g].*field)[i];
+      out[i] = v;
+    }
+  };
+  // (Threads pay off from about a million multiply-adds: waking them costs more below)
+  if (n * groups.size() < (size_t(1) << 20)) return run(0, n);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14),
+                    [&](const auto &range) { run(range.begin(), range.end()); });
+}
+}  // namespace
+
+void combineRadiosity(const std::vector<GroupSolution> &groups, const GroupWeights &weights,
+                      std::vector<RGB> &B) {
+  checkWeights(groups, weights);
+  mix(groups, weights, &GroupSolution::B, B);
+}
+
+void combineLightGroups(const std::vector<Element> &h, const GroupWeights &weights,
+                        SolverState &s) {
+  checkWeights(s.groups, weights);
+  if (s.groups.empty()) return;
+  mix(s.groups, weights, &GroupSolution::emission, s.emission);
+  mix(s.groups, weights, &GroupSolution::B, s.B);
+  mix(s.groups, weights, &GroupSolution::H, s.H);
+  mix(s.groups, weights, &GroupSolution::Hleaf, s.Hleaf);
+  // The spread of the leaves' luminance below each element (children follow their parents)
+  const uint32_t n = uint32_t(h.size());
+  std::vector<double> lo(n, std::numeric_limits<double>::infinity()),
+      hi(n, -std::numeric_limits<double>::infinity());
+  for (uint32_t id = n; id-- > 0;) {
+    const Element &e = h[id];
+    if (e.isLeaf()) lo[id] = hi[id] = luminance(s.B[id]);
+    s.spread[id] = e.isLeaf() ? 0.0 : hi[id] - lo[id];
+    if (e.parent != kInvalidId)
+      lo[e.parent] = std::min(lo[e.parent], lo[id]), hi[e.parent] = std::max(hi[e.parent], hi[id]);
+  }
+  EnergyBalance e;
+  for (size_t g = 0; g < s.groups.size(); ++g) {
+    const EnergyBalance &eg = s.groups[g].energy;
+    const RGB &w = weights[g];
+    e.emitted += w * eg.emitted, e.absorbed += w * eg.absorbed;
+    e.escaped += w * eg.escaped, e.unconverged += w * eg.unconverged;
+  }
+  s.energy = e;
+  s.emittedLuminance = s.directLuminance;
+  for (uint32_t p = 0; p < s.emission.size(); ++p)
+    s.emittedLuminance += h[p].area * luminance(s.emission[p]);
+}
+
+void setGroupWeights(Solver &solver, const GroupWeights &weights) {
+  combineLightGroups(solver.hierarchy().elements(), weights, solver.state());
+}
+
+}  // namespace hrad

@@ -1,0 +1,64 @@
+// Light groups: one solution per group of emitters on one shared mesh and link set, combined
+// linearly to relight without iterating.
+//
+// The transfer B = E + rho (F B) on fixed links is linear in the emission E. Each light group g
+// of the scene (Scene::lightGroups: the emitting materials of a JSON "light_groups" entry, or one
+// emitting material) emits E_g, the sum of the groups' E_g being the scene's emission; solving
+// once per group on the final links of a solve gives B_g, and any mix of weights w_g (one per
+// channel) then has the radiosity
+//   B(w) = sum_g w_g B_g,   the solution for the emission sum_g w_g E_g on the same links,
+// and so have the irradiances H, Hleaf and the energy report. A mix costs one pass over the
+// elements per group (no rays, no iterations). The links were refined for the sum of all groups
+// at weight 1 (the solve's own emission), so every group's light is resolved where its share of
+// the emitted power asks it to be (the oracle's threshold is relative to the total).
+//
+// Each group's solve iterates to the solver's tolerance (SolverOptions::tolerance), so a mix
+// agrees with a fresh iteration for its emission to within that tolerance, and to round-off when
+// both are iterated to a tight one (tests/test_light_groups.cpp: 1e-9 at tolerance 1e-13).
+// Groups hold emitting patches only: luminaires, the sun and the sky are not kept apart (a scene
+// with them is refused, as a saved solution refuses them).
+#pragma once
+
+#include "radiosity/solver.h"
+
+#include <string>
+#include <vector>
+
+namespace hrad {
+
+// Solves every light group of the solver's scene on the current links (after Solver::solve())
+// and stores them in state().groups. The solver's own arrays (its solution for all groups at
+// weight 1) are left as they were; the group solves' iterations and time are added to its
+// stats. A scene with a single group takes the solver's solution as that group's, without
+// iterating. Throws hrad::Error if the scene has luminaires, a sun or a sky.
+void solveLightGroups(Solver &solver);
+
+// The index of the group named `name` in `groups`, or -1.
+int findLightGroup(const std::vector<GroupSolution> &groups, const std::string &name);
+// "a, b, c": the groups' names, for messages.
+std::string lightGroupNames(const std::vector<GroupSolution> &groups);
+
+// Weights per group and channel (groups' order): the mix the combinations below make. All 1 is
+// the solution the groups were solved from.
+using GroupWeights = std::vector<RGB>;
+
+// The radiosity of the mix: per element (interior elements: area averages of their leaves, as
+// Solver::radiosity), W/m^2. `weights` has one entry per group; `B` is resized. For an
+// interactive viewer that shades by element: the cost is groups x elements multiply-adds.
+void combineRadiosity(const std::vector<GroupSolution> &groups, const GroupWeights &weights,
+                      std::vector<RGB> &B);
+
+// The whole state of the mix in `state` (whose groups are its own): per-patch emission,
+// per-element B, H, Hleaf, the radiosity spread over each element's leaves (`elements`: the
+// hierarchy's, Hierarchy::elements(), or a decoded file's), the emitted power and the energy
+// report. Throws hrad::Error when the weights do not match the groups or are negative or not
+// finite.
+void combineLightGroups(const std::vector<Element> &elements, const GroupWeights &weights,
+                        SolverState &state);
+
+// For a viewer or renderer holding a solver (a loaded solution, loadSolution): sets the group
+// weights, after which every accessor the renderer reads (radiosity, irradiance, emission,
+// radiositySpread, energy) gives the mix. Cheap enough to call per frame.
+void setGroupWeights(Solver &solver, const GroupWeights &weights);
+
+}  // namespace hrad
