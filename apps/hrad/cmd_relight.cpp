@@ -272,6 +272,31 @@ void iterateNewEmissions(Solver &solver, const std::vector<EmissionSpec> &specs,
   solver.iterateOnly();
 }
 
+// The mesh was refined for the groups at weight 1: warns when a group's share of the emitted
+// power grows more than 4x (or a dark group emits), as the iterated path does for materials
+void warnShareGrowth(const std::vector<Element> &elements, const std::vector<GroupSolution> &groups,
+                     const GroupWeights &w) {
+  std::vector<double> before(groups.size(), 0.0), after(groups.size(), 0.0);
+  double totalBefore = 0.0, totalAfter = 0.0;
+  for (size_t g = 0; g < groups.size(); ++g) {
+    for (size_t p = 0; p < groups[g].emission.size(); ++p) {
+      before[g] += elements[p].area * luminance(groups[g].emission[p]);
+      after[g] += elements[p].area * luminance(w[g] * groups[g].emission[p]);
+    }
+    totalBefore += before[g], totalAfter += after[g];
+  }
+  for (size_t g = 0; g < groups.size() && totalAfter > 0.0; ++g) {
+    const double shareBefore = totalBefore > 0.0 ? before[g] / totalBefore : 0.0;
+    const double shareAfter = after[g] / totalAfter;
+    if (after[g] > 0.0 && shareAfter > 4.0 * shareBefore)
+      logWarning("light group '" + groups[g].name + "' now emits " +
+                 (shareBefore > 0.0 ? std::to_string(shareAfter / shareBefore) + " times"
+                                    : std::string("more than")) +
+                 " its share of the power when the mesh was refined; a fresh hrad solve is "
+                 "advisable");
+  }
+}
+
 // The one-line account of a mix, and its energy balance
 void printMixSummary(const SolutionFile::Contents &c, const GroupWeights &w, double mixSeconds,
                      double readSeconds) {
@@ -332,6 +357,7 @@ void addRelightCommand(CLI::App &app, int &exitCode) {
       const double readSeconds = loadTimer.seconds();
       protectInput(cmd->solution);
       if (!cmd->savePath.empty()) checkNotAnInput(cmd->savePath, "--save " + cmd->savePath);
+      warnShareGrowth(contents->elements, contents->state.groups, *weights);
       Timer mixTimer;
       combineLightGroups(contents->elements, *weights, contents->state);
       printMixSummary(*contents, *weights, mixTimer.seconds(), readSeconds);

@@ -9,6 +9,12 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <string_view>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <fstream>
 #include <sstream>
 
@@ -389,7 +395,7 @@ struct Sections {
   size_t size[kSectionCount];
 };
 
-Sections frame(const std::string &bytes, const std::string &path) {
+Sections frame(std::string_view bytes, const std::string &path) {
   auto fail = [&](const std::string &what) { throw Error(FileLoc{path}, what); };
   if (bytes.size() < 8 || std::memcmp(bytes.data(), kMagic, 8) != 0)
     fail("not an hrad solution file (no HRADSOL magic at the start)");
@@ -651,7 +657,7 @@ void checkMagnitudes(const SolutionFile::Contents &c, const std::string &path) {
 }
 }  // namespace
 
-std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(const std::string &bytes,
+std::unique_ptr<SolutionFile::Contents> SolutionFile::decode(std::string_view bytes,
                                                              const std::string &path) {
   const Sections sec = frame(bytes, path);
   const uint32_t version = sec.version;
@@ -739,26 +745,45 @@ void makeConsistent(Solver &solver) {
 }
 
 namespace {
-std::string readWholeFile(const std::string &path) {
-  std::FILE *f = std::fopen(path.c_str(), "rb");
-  if (!f) throw Error(FileLoc{path}, "cannot open solution file");
-  // One read into a buffer of the file's size where it has one (relighting reads whole
-  // solutions and little else), in chunks otherwise (a pipe)
-  std::string bytes;
-  std::error_code ec;
-  const auto size = std::filesystem::is_regular_file(path, ec)
-                        ? std::filesystem::file_size(path, ec)
-                        : std::uintmax_t(0);
-  if (!ec && size > 0) bytes.resize(size_t(size));
-  size_t got = bytes.empty() ? 0 : std::fread(bytes.data(), 1, bytes.size(), f);
-  bytes.resize(got);
-  char buf[1 << 16];
-  for (size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) bytes.append(buf, n);
-  const bool bad = std::ferror(f) != 0;
-  std::fclose(f);
-  if (bad) throw Error(FileLoc{path}, "cannot read solution file");
-  return bytes;
-}
+// A solution file's bytes: mapped where it is a regular file (no copy: relighting reads whole
+// solutions and little else; files are replaced by renaming, never rewritten in place), read
+// in chunks otherwise (a pipe)
+class FileBytes {
+ public:
+  explicit FileBytes(const std::string &path) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw Error(FileLoc{path}, "cannot open solution file");
+    struct stat st {};
+    if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+      size_ = size_t(st.st_size);
+      map_ = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+      if (map_ == MAP_FAILED) map_ = nullptr;
+    }
+    if (!map_) {
+      char buf[1 << 16];
+      ssize_t n;
+      while ((n = ::read(fd, buf, sizeof buf)) > 0) read_.append(buf, size_t(n));
+      if (n < 0) {
+        ::close(fd);
+        throw Error(FileLoc{path}, "cannot read solution file");
+      }
+    }
+    ::close(fd);
+  }
+  ~FileBytes() {
+    if (map_) ::munmap(map_, size_);
+  }
+  FileBytes(const FileBytes &) = delete;
+  FileBytes &operator=(const FileBytes &) = delete;
+  std::string_view view() const {
+    return map_ ? std::string_view(static_cast<const char *>(map_), size_) : read_;
+  }
+
+ private:
+  void *map_ = nullptr;
+  size_t size_ = 0;
+  std::string read_;
+};
 }  // namespace
 
 void saveSolution(const Solver &solver, const std::string &path) {
@@ -771,12 +796,12 @@ void saveSolution(const Solver &solver, const std::string &path) {
 
 std::unique_ptr<Solver> loadSolution(const std::string &path, const Scene &scene,
                                      std::atomic<bool> *cancel) {
-  auto contents = SolutionFile::decode(readWholeFile(path), path);
+  auto contents = SolutionFile::decode(FileBytes(path).view(), path);
   return SolutionFile::restore(std::move(*contents), scene, cancel, path);
 }
 
 std::unique_ptr<SolutionFile::Contents> readSolution(const std::string &path) {
-  return SolutionFile::decode(readWholeFile(path), path);
+  return SolutionFile::decode(FileBytes(path).view(), path);
 }
 
 void writeSolution(const SolutionFile::Contents &contents, const std::string &path) {
@@ -808,7 +833,7 @@ LoadedSolution loadSolution(SolutionFile::Contents &&contents, const std::string
 }
 
 std::string solutionScenePath(const std::string &path) {
-  return SolutionFile::scenePath(*SolutionFile::decode(readWholeFile(path), path));
+  return SolutionFile::scenePath(*SolutionFile::decode(FileBytes(path).view(), path));
 }
 
 }  // namespace hrad

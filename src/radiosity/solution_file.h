@@ -24,6 +24,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 
 namespace hrad {
 
@@ -88,7 +89,7 @@ class SolutionFile {
   // of B, emission that of reflectance.
   static std::string encode(const Contents &c, uint32_t version = kVersion);
   // Checks the whole file; throws hrad::Error naming `path` on any problem.
-  static std::unique_ptr<Contents> decode(const std::string &bytes, const std::string &path);
+  static std::unique_ptr<Contents> decode(std::string_view bytes, const std::string &path);
   static std::string scenePath(const Contents &c);
   static std::unique_ptr<Solver> restore(Contents &&c, const Scene &scene,
                                          std::atomic<bool> *cancel, const std::string &path);
