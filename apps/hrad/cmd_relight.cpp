@@ -165,6 +165,32 @@ std::optional<GroupWeights> groupWeights(const std::vector<EmissionSpec> &specs,
   return w;
 }
 
+// pi * L * area must stay a finite number of watts, for each group named and for all
+void checkMixedPower(const std::vector<EmissionSpec> &specs, const SolutionFile::Contents &c,
+                     const GroupWeights &w) {
+  const std::vector<GroupSolution> &groups = c.state.groups;
+  auto power = [&](size_t g) {
+    RGB sum(0.0);
+    for (size_t p = 0; p < groups[g].emission.size(); ++p)
+      sum += c.elements[p].area * (w[g] * groups[g].emission[p]);
+    return sum;
+  };
+  auto finite = [](const RGB &v) {
+    return std::isfinite(v.r) && std::isfinite(v.g) && std::isfinite(v.b);
+  };
+  for (const EmissionSpec &e : specs)
+    if (!finite(power(size_t(findLightGroup(groups, e.name)))))
+      throw Error("--emission '" + e.spec + "': light group '" + e.name +
+                  "' would emit a power that is not a finite number of watts (pi * L * area "
+                  "overflows); give a smaller emission");
+  RGB total(0.0);
+  for (size_t g = 0; g < groups.size(); ++g) total += power(g);
+  if (!finite(total))
+    throw Error(
+        "--emission: the emitters' total power is not a finite number of watts (pi * L "
+        "* area summed overflows); give smaller emissions");
+}
+
 // A material, or the materials of a light group of the scene, and the change --emission asks of
 // them: a scale of their radiance, or a new radiance (a material), or a scale per channel (a
 // group of several)
@@ -352,6 +378,7 @@ void addRelightCommand(CLI::App &app, int &exitCode) {
     for (const std::string &spec : cmd->emissions) specs.push_back(parseSpec(spec));
     std::unique_ptr<SolutionFile::Contents> contents = readSolution(cmd->solution);
     const std::optional<GroupWeights> weights = groupWeights(specs, contents->state.groups);
+    if (weights) checkMixedPower(specs, *contents, *weights);
     if (weights && cmd->elementsCsv.empty() && cmd->statsJson.empty()) {
       // A mix of the groups: no scene, no visibility, no iterations
       const double readSeconds = loadTimer.seconds();

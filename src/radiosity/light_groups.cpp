@@ -172,6 +172,14 @@ void combineLightGroups(const std::vector<Element> &h, const GroupWeights &weigh
     if (e.parent != kInvalidId)
       lo[e.parent] = std::min(lo[e.parent], lo[id]), hi[e.parent] = std::max(hi[e.parent], hi[id]);
   }
+  // Weights that make a finite solution overflow (each group's values are at most 1e300,
+  // solution_file.h): refused before anything is drawn from them
+  for (size_t id = 0; id < n; ++id)
+    if (!std::isfinite(s.B[id].r + s.B[id].g + s.B[id].b + s.Hleaf[id].r + s.Hleaf[id].g +
+                       s.Hleaf[id].b + s.H[id].r + s.H[id].g + s.H[id].b))
+      throw Error(
+          "the light groups' weights make radiosities that are not finite numbers: give "
+          "smaller weights");
   EnergyBalance e;
   for (size_t g = 0; g < s.groups.size(); ++g) {
     const EnergyBalance &eg = s.groups[g].energy;

@@ -51,8 +51,8 @@ void combineRadiosity(const std::vector<GroupSolution> &groups, const GroupWeigh
 // The whole state of the mix in `state` (whose groups are its own): per-patch emission,
 // per-element B, H, Hleaf, the radiosity spread over each element's leaves (`elements`: the
 // hierarchy's, Hierarchy::elements(), or a decoded file's), the emitted power and the energy
-// report. Throws hrad::Error when the weights do not match the groups or are negative or not
-// finite.
+// report. Throws hrad::Error when the weights do not match the groups, are negative or not
+// finite, or make a value that is not (the state is then not a solution: discard it).
 void combineLightGroups(const std::vector<Element> &elements, const GroupWeights &weights,
                         SolverState &state);
 
