@@ -249,4 +249,15 @@ TEST_CASE("hrad relight: mixes groups, names the groups it lacks, iterates other
   CHECK(dark.exitCode == 0);
   CHECK(dark.output.find("relit by iterating") != std::string::npos);
   CHECK(std::filesystem::exists(csv));
+  // A relit file records its mix: scaling it again scales its light
+  const std::string half = tempPath("lg_cli_half.hrad"), back = tempPath("lg_cli_back.hrad");
+  REQUIRE(runHrad("relight " + sol + " -q --emission light=0.5 --save " + half).exitCode == 0);
+  REQUIRE(runHrad("relight " + half + " -q --emission light=2 --save " + back).exitCode == 0);
+  auto solved = readSolution(sol), halved = readSolution(half), restored = readSolution(back);
+  CHECK(halved->state.groups[0].weight == RGB(0.5));
+  CHECK(restored->state.groups[0].weight == RGB(1.0));
+  std::vector<RGB> all;
+  combineRadiosity(solved->state.groups, GroupWeights(3, RGB(1.0)), all);
+  CHECK(restored->state.B == all);
+  CHECK(halved->state.B != all);
 }

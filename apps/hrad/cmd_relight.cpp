@@ -138,15 +138,17 @@ EmissionSpec parseSpec(const std::string &spec) {
 std::optional<GroupWeights> groupWeights(const std::vector<EmissionSpec> &specs,
                                          const std::vector<GroupSolution> &groups) {
   if (groups.empty()) return std::nullopt;
-  GroupWeights w(groups.size(), RGB(1.0));
+  // From the mix the file holds (1 after a solve): scales multiply it, radiances replace it
+  GroupWeights w;
+  for (const GroupSolution &g : groups) w.push_back(g.weight);
   for (const EmissionSpec &e : specs) {
     const int g = findLightGroup(groups, e.name);
     if (g < 0) return std::nullopt;
     const GroupSolution &gs = groups[size_t(g)];
     if (e.values.size() == 1) {
-      w[size_t(g)] = RGB(e.values[0]);
+      w[size_t(g)] *= RGB(e.values[0]);
     } else if (!gs.material) {
-      w[size_t(g)] = RGB(e.values[0], e.values[1], e.values[2]);  // weights per channel
+      w[size_t(g)] *= RGB(e.values[0], e.values[1], e.values[2]);  // per channel
     } else {
       // A material's new radiance: weights from the radiance it was solved with
       RGB L(0.0);

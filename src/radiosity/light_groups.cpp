@@ -188,6 +188,7 @@ void combineLightGroups(const std::vector<Element> &h, const GroupWeights &weigh
     e.escaped += w * eg.escaped, e.unconverged += w * eg.unconverged;
   }
   s.energy = e;
+  for (size_t g = 0; g < s.groups.size(); ++g) s.groups[g].weight = weights[g];
   s.emittedLuminance = s.directLuminance;
   for (uint32_t p = 0; p < s.emission.size(); ++p)
     s.emittedLuminance += h[p].area * luminance(s.emission[p]);

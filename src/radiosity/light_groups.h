@@ -38,8 +38,9 @@ int findLightGroup(const std::vector<GroupSolution> &groups, const std::string &
 // "a, b, c": the groups' names, for messages.
 std::string lightGroupNames(const std::vector<GroupSolution> &groups);
 
-// Weights per group and channel (groups' order): the mix the combinations below make. All 1 is
-// the solution the groups were solved from.
+// Weights per group and channel (groups' order): the mix the combinations below make, relative
+// to the groups' own solutions. All 1 is the solution the groups were solved from;
+// GroupSolution::weight keeps the weights of the mix a state holds.
 using GroupWeights = std::vector<RGB>;
 
 // The radiosity of the mix: per element (interior elements: area averages of their leaves, as

@@ -289,7 +289,7 @@ void radiosityFields(Ar &ar, S &s) {
   // emission, its per-element B, H and Hleaf and its energy report
   if (ar.version() < 7) return;
   uint64_t groups = s.groups.size();
-  ar.count(groups, 5 + np * 24 + n * 3 * 24 + 4 * 24);
+  ar.count(groups, 5 + np * 24 + n * 3 * 24 + 5 * 24);
   if constexpr (Ar::kReading) s.groups.resize(groups);
   for (auto &g : s.groups) {
     ar(g.name, g.material);
@@ -297,7 +297,7 @@ void radiosityFields(Ar &ar, S &s) {
       g.emission.resize(np), g.B.resize(n), g.H.resize(n), g.Hleaf.resize(n);
     for (size_t p = 0; p < np; ++p) ar(g.emission[p]);
     for (size_t id = 0; id < n; ++id) ar(g.B[id], g.H[id], g.Hleaf[id]);
-    ar(g.energy.emitted, g.energy.absorbed, g.energy.escaped, g.energy.unconverged);
+    ar(g.energy.emitted, g.energy.absorbed, g.energy.escaped, g.energy.unconverged, g.weight);
   }
 }
 
@@ -538,6 +538,8 @@ void checkRadiosity(Reader &r, const SolutionFile::Contents &c) {
     const EnergyBalance &e = gs.energy;
     if (!finite(e.emitted) || !finite(e.absorbed) || !finite(e.escaped) || !finite(e.unconverged))
       r.fail(which + " has an energy that is not finite");
+    if (!finite(gs.weight) || glm::any(glm::lessThan(gs.weight, RGB(0.0))))
+      r.fail(which + " has a weight that is not a finite number >= 0");
   }
 }
 

@@ -141,6 +141,9 @@ struct GroupSolution {
   std::vector<RGB> emission;     // per patch: E = pi L_e of the group's patches, 0 elsewhere
   std::vector<RGB> B, H, Hleaf;  // per element, as SolverState's
   EnergyBalance energy;
+  // The weight of the group in the state's own arrays: 1 after a solve, the mix's weight after
+  // combineLightGroups (so that relighting a relit file scales its current light)
+  RGB weight{1.0};
 };
 
 // The solver's persistent state: all that a solve computes besides the element hierarchy, and
