@@ -4,7 +4,7 @@
 Scenes:
   cornell: the bundled Cornell box (one light group, "light"), solved with `hrad solve --save`;
   room: the closed unit room of bench/scaling.py (write_room, N x N quads per face, default 40:
-    9601 polygons) with four ceiling lights of their own materials (four light groups), solved
+    9604 polygons) with four ceiling lights of their own materials (four light groups), solved
     once (it takes about a minute).
 For each: the whole `hrad solve SCENE -q --save sol.hrad` process (minimum over --repeat runs,
 once for the room), the whole `hrad relight sol.hrad --emission ...` process mixing the groups
