@@ -249,6 +249,19 @@ TEST_CASE("hrad relight: mixes groups, names the groups it lacks, iterates other
   CHECK(dark.exitCode == 0);
   CHECK(dark.output.find("relit by iterating") != std::string::npos);
   CHECK(std::filesystem::exists(csv));
+  // A group whose share of the power grows much beyond the mesh's is warned about
+  Run grown = runHrad("relight " + sol + " --emission panel=40");
+  CHECK(grown.exitCode == 0);
+  CHECK(grown.output.find("light group 'panel' now emits") != std::string::npos);
+  // A file from before light groups is relit by iterating
+  auto contents = readSolution(sol);
+  Scene scene = loadScene(obj);
+  auto solver = SolutionFile::restore(std::move(*contents), scene, nullptr, sol);
+  const std::string v6 = tempPath("lg_cli_v6.hrad");
+  writeBytes(v6, SolutionFile::encode(*solver, 6));
+  Run old = runHrad("relight " + v6 + " --emission light=0.5");
+  CHECK(old.exitCode == 0);
+  CHECK(old.output.find("relit by iterating") != std::string::npos);
   // A relit file records its mix: scaling it again scales its light
   const std::string half = tempPath("lg_cli_half.hrad"), back = tempPath("lg_cli_back.hrad");
   REQUIRE(runHrad("relight " + sol + " -q --emission light=0.5 --save " + half).exitCode == 0);
