@@ -7,10 +7,10 @@
 //   char[4] tag | u32 reserved (0) | u64 payload size | u64 FNV-1a 64 of the payload
 // followed by its payload: META (scene path and patch hash, options, stats, energy, the views
 // the solve was refined for), ELEM (elements), REGN (clipped regions), LINK (links, the
-// receiver index and the cluster links), RADI (per-element and per-patch arrays). One field list
-// per section (solution_file.cpp) both writes and reads it, and gives the least size of each
-// record. Every byte is covered by a check:
-// a corrupt, truncated, foreign or newer file is refused with an hrad::Error naming the file and
+// receiver index and the cluster links), RADI (per-element and per-patch arrays, and the light
+// groups' solutions, light_groups.h). One field list per section (solution_file.cpp) both writes
+// and reads it, and gives the least size of each record. Every byte is covered by a check: a
+// corrupt, truncated, foreign or newer file is refused with an hrad::Error naming the file and
 // the problem, and so is a file whose scene's patches (geometry, materials' names and
 // reflectances) no longer hash to the saved value. A file whose checksums hold is checked for its
 // values (finite, in range) and its structure (parents and children agree, simple rings, areas
@@ -25,6 +25,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 
 namespace hrad {
 
@@ -64,7 +65,8 @@ class SolutionFile {
   // 5: every option that changes the links (inheritVisibility, shaftCulling, listedRays)
   // 6: cluster links on groups of patches (clusterGroups)
   // 7: the views a solve was refined for (SolverState::views)
-  static constexpr uint32_t kVersion = 7;
+  // 8: the light groups' solutions (SolverState::groups, at the end of RADI)
+  static constexpr uint32_t kVersion = 8;
   // 2: the links' transfer slopes (version 1 is refused)
   static constexpr uint32_t kOldestVersion = 2;
   // What a file holds besides the solver state: the scene it was solved on
@@ -89,10 +91,19 @@ class SolutionFile {
   // of B, emission that of reflectance.
   static std::string encode(const Contents &c, uint32_t version = kVersion);
   // Checks the whole file; throws hrad::Error naming `path` on any problem.
-  static std::unique_ptr<Contents> decode(const std::string &bytes, const std::string &path);
+  static std::unique_ptr<Contents> decode(std::string_view bytes, const std::string &path);
   static std::string scenePath(const Contents &c);
   static std::unique_ptr<Solver> restore(Contents &&c, const Scene &scene,
                                          std::atomic<bool> *cancel, const std::string &path);
 };
+
+// The whole file decoded and checked (SolutionFile::decode), without its scene: enough to combine
+// its light groups (light_groups.h) and encode the result (writeSolution).
+std::unique_ptr<SolutionFile::Contents> readSolution(const std::string &path);
+// loadSolution of a file already read: restores `contents` (read from `path`) on its scene.
+LoadedSolution loadSolution(SolutionFile::Contents &&contents, const std::string &path,
+                            const std::string &scenePath, std::atomic<bool> *cancel);
+// Writes decoded contents (edited, e.g. a light-group mix) to `path` atomically.
+void writeSolution(const SolutionFile::Contents &contents, const std::string &path);
 
 }  // namespace hrad
