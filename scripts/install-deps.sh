@@ -5,7 +5,7 @@ pkgs=(
   build-essential cmake ninja-build ccache pkg-config
   libcgal-dev libgmp-dev libmpfr-dev libboost-dev
   libembree-dev libtbb-dev libglm-dev libopenexr-dev libeigen3-dev
-  doctest-dev libcli11-dev nlohmann-json3-dev libstb-dev
+  doctest-dev libcli11-dev nlohmann-json3-dev libstb-dev libtinygltf-dev
   libassimp-dev python3 python3-numpy python3-matplotlib
   clang libclang-rt-14-dev
 )

@@ -785,7 +785,7 @@ TEST_CASE("json error: a missing geometry file names the JSON line; OBJ errors n
   expectError(p2, bad, 3, "vertex index 3 is out of range");
   std::string p3 =
       dir.write("s3.json", "{\"hrad_scene\": 1, \"geometry\": [{\"file\": \"x.ply\"}]}");
-  expectError(p3, p3, 1, "only .obj geometry");
+  expectError(p3, p3, 1, "geometry is an .obj, .gltf or .glb file");
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
 hrad_add_library(hrad_scene
-  SOURCES scene.cpp obj_reader.cpp json_scene.cpp patches.cpp contacts.cpp
+  SOURCES scene.cpp obj_reader.cpp json_scene.cpp patches.cpp contacts.cpp gltf_reader.cpp gltf_scene.cpp
   DEPS hrad_core hrad_light hrad_mesh
   PRIVATE_DEPS nlohmann_json::nlohmann_json)

@@ -910,14 +910,15 @@ std::vector<GeometryItem> readGeometry(const Walker &w, const JVal &v, const fs:
         w.unknownKey(f, fp, {"file", "transform"});
       }
     }
-    if (!file) w.fail(g, gp, "missing \"file\" (an OBJ file, relative to the scene file)");
+    if (!file) w.fail(g, gp, "missing \"file\" (an OBJ or glTF file, relative to the scene file)");
     if (item.file.empty()) w.fail(*file, gp + ".file", "empty file name");
     fs::path p = (dir / item.file).lexically_normal();
     std::string ext = p.extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(),
                    [](unsigned char c) { return std::tolower(c); });
-    if (ext != ".obj")
-      w.fail(*file, gp + ".file", "only .obj geometry is supported, got " + inQuotes(item.file));
+    if (ext != ".obj" && ext != ".gltf" && ext != ".glb")
+      w.fail(*file, gp + ".file",
+             "geometry is an .obj, .gltf or .glb file, got " + inQuotes(item.file));
     std::error_code ec;
     if (!fs::is_regular_file(p, ec))
       w.fail(*file, gp + ".file",
@@ -1018,7 +1019,7 @@ void checkVersionAndGeometry(const Walker &w, const std::string &path, const JVa
     throw Error(FileLoc{path, root.line}, "missing \"geometry\": [{\"file\": \"model.obj\"}]");
 }
 
-// Reads the OBJ files of the geometry list and places their instances.
+// Reads the OBJ and glTF files of the geometry list and places their instances.
 void placeGeometry(Loader &loader, const std::vector<GeometryItem> &items) {
   // A file listed several times is read once: each later listing places another copy
   std::vector<std::pair<uint64_t, uint64_t>> ids(items.size());
@@ -1031,9 +1032,22 @@ void placeGeometry(Loader &loader, const std::vector<GeometryItem> &items) {
     lastUse[ids[i]] = i;
   }
   std::map<std::pair<uint64_t, uint64_t>, ObjModel> models;
+  std::map<std::pair<uint64_t, uint64_t>, GltfModel> gltfModels;
   for (size_t i = 0; i < items.size(); ++i) {
     const GeometryItem &item = items[i];
     loader.scene.inputFiles.push_back(item.file);
+    std::string ext = fs::path(item.file).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(),
+                   [](unsigned char c) { return std::tolower(c); });
+    if (ext == ".gltf" || ext == ".glb") {
+      // its cameras come once, with the first listing's placement; its lights with each copy
+      auto it = gltfModels.find(ids[i]);
+      const bool first = it == gltfModels.end();
+      if (first) it = gltfModels.emplace(ids[i], parseGltf(loader, item.file)).first;
+      addGltfInstance(loader, it->second, item.file, item.transform, first);
+      if (lastUse[ids[i]] == i) gltfModels.erase(it);
+      continue;
+    }
     auto it = models.find(ids[i]);
     if (it == models.end()) it = models.emplace(ids[i], parseObj(loader, item.file)).first;
     addObjInstance(loader, it->second, item.file, item.transform);

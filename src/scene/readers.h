@@ -81,6 +81,8 @@ class Loader {
   // The material `usemtl name` refers to: one from an MTL file, or a new one from the JSON scene
   // file's "materials" (created on first use).
   std::optional<uint32_t> findMaterial(const std::string &name);
+  // True if a material of that name exists (defined by a file or created by findMaterial).
+  bool hasMaterial(const std::string &name) const { return materialIndex_.count(name) > 0; }
   uint32_t defaultMaterial();  // white Kd 0.5, for faces without usemtl
 
   // Texture loading, shared by the MTL and glTF readers: decodes an image file once per
@@ -137,6 +139,38 @@ void addObjInstance(Loader &loader, const ObjModel &model, const std::string &pa
 
 // parseObj, then addObjInstance.
 void readObj(Loader &loader, const std::string &path, const Transform &transform);
+
+// One glTF 2.0 file as read (docs/scene-format.md#gltf): the triangles of its scene with the
+// node transforms applied (metres, glTF's frame), materials and objects resolved to the loader's
+// ids, texture coordinates in hrad's convention (v up), and its perspective cameras and lights in
+// the same frame. Read once, it can be placed several times.
+struct GltfModel {
+  std::vector<Vec3> positions;
+  std::vector<Vec2> uvs;
+  std::vector<InputFace> faces;
+  std::vector<Camera> cameras;
+  std::vector<light::Luminaire> luminaires;  // KHR_lights_punctual point and spot lights
+  struct Sun {                               // the first directional light
+    Vec3 toward;                             // unit, toward the light
+    double illuminance = 0.0;                // lux
+    RGB color{1.0};
+    std::string what;  // how messages name the light
+  };
+  std::optional<Sun> sun;
+};
+
+// Reads a .gltf (with its buffers) or .glb file; materials go to loader.scene.materials.
+GltfModel parseGltf(Loader &loader, const std::string &path);
+
+// Appends a placed copy of a model: its positions converted from metres to scene units
+// (Scene::metresPerUnit), then transformed (faces reversed if the transform mirrors); its lights
+// to Scene::luminaires and Scene::daylight.sun, and, if withCameras, its cameras (names made
+// unique).
+void addGltfInstance(Loader &loader, const GltfModel &model, const std::string &path,
+                     const Transform &transform, bool withCameras);
+
+// parseGltf, then addGltfInstance with the cameras.
+void readGltf(Loader &loader, const std::string &path, const Transform &transform);
 
 // Reads a JSON scene file: settings, cameras, material overrides, then its geometry.
 void readJsonScene(Loader &loader, const std::string &path);

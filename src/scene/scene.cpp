@@ -250,9 +250,11 @@ Scene loadScene(const std::string &path, const LoadOptions &options) {
       detail::readJsonScene(loader, path);
     } else if (ext == ".obj") {
       detail::readObj(loader, path, detail::Transform{});
+    } else if (ext == ".gltf" || ext == ".glb") {
+      detail::readGltf(loader, path, detail::Transform{});
     } else {
-      throw Error(FileLoc{path},
-                  "unknown scene file type " + detail::inQuotes(ext) + " (expected .obj or .json)");
+      throw Error(FileLoc{path}, "unknown scene file type " + detail::inQuotes(ext) +
+                                     " (expected .obj, .gltf, .glb or .json)");
     }
     loader.applyOverrides();
     detail::finishScene(loader);
