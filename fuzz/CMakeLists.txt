@@ -25,7 +25,7 @@ foreach(lib hrad_core hrad_light hrad_mesh hrad_scene hrad_hierarchy hrad_visibi
 endforeach()
 
 add_custom_target(hrad_fuzz_targets)
-foreach(target fuzz_obj fuzz_mtl fuzz_json fuzz_photometry fuzz_solution)
+foreach(target fuzz_obj fuzz_mtl fuzz_json fuzz_gltf fuzz_photometry fuzz_solution)
   add_executable(${target} ${target}.cpp)
   if(target STREQUAL "fuzz_photometry")
     target_link_libraries(${target} PRIVATE hrad_light)

@@ -15,7 +15,8 @@
 
 namespace hrad_fuzz {
 
-// Files a fuzzed input may refer to: `mtllib a.mtl`, `usemtl light`, {"file": "a.obj"}.
+// Files a fuzzed input may refer to: `mtllib a.mtl`, `usemtl light`, {"file": "a.obj"},
+// {"uri": "a.bin"}.
 // Removed when the fuzzer exits normally.
 struct FixtureDir {
   std::string path;
@@ -26,6 +27,16 @@ struct FixtureDir {
                                       "newmtl light\nKd 0.5\nKe 10 10 10\n";
     std::ofstream(path + "/a.obj") << "mtllib a.mtl\nusemtl light\nv 0 0 0\nv 1 0 0\nv 1 1 0\n"
                                       "v 0 1 0.5\nf 1 2 3 4\nusemtl white\nf -1 -2 -3\n";
+    // A glTF buffer (fuzz_gltf): a lamp square (y = 2) and a floor square (y = 0), 4 float3
+    // positions each, then their uint16 indices
+    {
+      const float p[24] = {-1,    0, -1,    -1,   0, 1,     1,    0, 1,    1,     0, -1,
+                           -0.2f, 2, -0.2f, 0.2f, 2, -0.2f, 0.2f, 2, 0.2f, -0.2f, 2, 0.2f};
+      const uint16_t i[6] = {0, 1, 2, 0, 2, 3};
+      std::ofstream bin(path + "/a.bin", std::ios::binary);
+      bin.write(reinterpret_cast<const char *>(p), sizeof p);
+      bin.write(reinterpret_cast<const char *>(i), sizeof i);
+    }
     // The OBJ whose MTL is fuzzed (fuzz_mtl): the materials of the bundled scenes' MTL files
     std::ofstream(path + "/m.obj")
         << "mtllib fuzz.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\n"
