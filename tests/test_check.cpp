@@ -269,6 +269,66 @@ TEST_CASE("check: open boundaries of nearly closed objects") {
   CHECK(count(openBox.check(), "open-boundary") == 0);
 }
 
+TEST_CASE("check: thin single-sided sheets whose back is seen") {
+  // a panel between the floor and the light, facing down: the light sees its back
+  Builder down;
+  down.floorAndLight();
+  down.face({{0.3, 0.5, 0.3}, {0.7, 0.5, 0.3}, {0.7, 0.5, 0.7}, {0.3, 0.5, 0.7}}, "panel");
+  CheckReport r = down.check();
+  INFO(formatReport(r));
+  REQUIRE(count(r, "single-sided-sheet") == 1);
+  CHECK(first(r, "single-sided-sheet").object == "panel");
+  CHECK(first(r, "single-sided-sheet").message.find("emitter face 1") != std::string::npos);
+  CHECK(first(r, "single-sided-sheet").message.find("two_sided") != std::string::npos);
+  CHECK(r.exitCode() == 1);
+
+  // facing up (a table top of two quads sharing an edge): the floor sees its back
+  Builder up;
+  up.floorAndLight();
+  up.face({{0.3, 0.5, 0.3}, {0.3, 0.5, 0.5}, {0.7, 0.5, 0.5}, {0.7, 0.5, 0.3}}, "top");
+  up.face({{0.3, 0.5, 0.5}, {0.3, 0.5, 0.7}, {0.7, 0.5, 0.7}, {0.7, 0.5, 0.5}}, "top");
+  r = up.check();
+  REQUIRE(count(r, "single-sided-sheet") == 1);
+  CHECK(first(r, "single-sided-sheet").message.find("an open sheet of 2 faces") !=
+        std::string::npos);
+  CHECK(first(r, "single-sided-sheet").message.find("object 'floor'") != std::string::npos);
+
+  // two-sided, it is fine
+  Builder twoSided;
+  twoSided.floorAndLight();
+  twoSided.scene.materials[0].twoSided = true;
+  twoSided.face({{0.3, 0.5, 0.3}, {0.7, 0.5, 0.3}, {0.7, 0.5, 0.7}, {0.3, 0.5, 0.7}}, "panel");
+  CHECK(count(twoSided.check(), "single-sided-sheet") == 0);
+
+  // a panel hidden behind a wall from everything that lies behind it is not reported: a room's
+  // floor, with a light, and a panel below the floor facing down (its back sees the floor's
+  // back only)
+  Builder hidden;
+  hidden.floorAndLight();
+  hidden.face({{0.3, -0.5, 0.3}, {0.7, -0.5, 0.3}, {0.7, -0.5, 0.7}, {0.3, -0.5, 0.7}}, "below");
+  CHECK(count(hidden.check(), "single-sided-sheet") == 0);
+  // a luminaire under the panel lights its front (and the panel hides the floor's back from
+  // it); between the panel and the floor it lights both backs
+  light::Luminaire lamp;
+  lamp.name = "point";
+  lamp.position = Vec3(0.5, -1.0, 0.5);
+  hidden.scene.luminaires.push_back(lamp);
+  CHECK(count(hidden.check(), "single-sided-sheet") == 0);
+  hidden.scene.luminaires[0].position = Vec3(0.5, -0.25, 0.5);
+  r = hidden.check();
+  REQUIRE(count(r, "single-sided-sheet") == 2);
+  for (const Diagnostic &d : r.findings)
+    if (d.code == "single-sided-sheet")
+      CHECK(d.message.find("luminaire 'point'") != std::string::npos);
+}
+
+TEST_CASE("check: the bundled Cornell box's walls are not thin sheets") {
+  Scene scene = loadScene(HRAD_SOURCE_DIR "/scenes/cornell-box/cornell_box.obj");
+  CheckReport r = checkScene(scene);
+  INFO(formatReport(r));
+  CHECK(count(r, "single-sided-sheet") == 0);
+}
+
 TEST_CASE("check: emitters facing away from all geometry") {
   Builder b;
   b.face({{0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0}}, "floor");

@@ -1,5 +1,6 @@
 #include "check/check.h"
 
+#include "check/sight.h"
 #include "core/union_find.h"
 #include "mesh/intersect3d.h"
 
@@ -24,11 +25,10 @@ namespace {
 
 // Finding codes in report order; codes of the loader that are not listed sort after them.
 const char *const kCodeOrder[] = {
-    "degenerate-face",   "repeated-vertex",     "self-intersecting-face",
-    "non-planar",        "sliver-face",         "duplicate-face",
-    "coincident-face",   "intersecting-faces",  "t-junction",
-    "open-boundary",     "emitter-facing-away", "emitter-gap",
-    "reflectance-range", "specular-material",   "ignored-key"};
+    "degenerate-face", "repeated-vertex",   "self-intersecting-face", "non-planar",
+    "sliver-face",     "duplicate-face",    "coincident-face",        "intersecting-faces",
+    "t-junction",      "open-boundary",     "single-sided-sheet",     "emitter-facing-away",
+    "emitter-gap",     "reflectance-range", "specular-material",      "ignored-key"};
 
 int codeRank(const std::string &code) {
   for (size_t i = 0; i < std::size(kCodeOrder); ++i)
@@ -94,6 +94,7 @@ class Checker {
     checkCrossing();
     checkTJunctions();
     checkOpenBoundaries();
+    checkThinSheets();
     checkEmitters();
     return finish();
   }
@@ -504,6 +505,12 @@ class Checker {
     }
 
     for (auto &[root, part] : byRoot) {
+      size_t openCount = 0;
+      for (const auto &oe : part.open) openCount += !capped.count(oe);
+      sheets_.push_back(
+          {std::vector<uint32_t>(part.faces.begin(), part.faces.end()), openCount, part.edges});
+    }
+    for (auto &[root, part] : byRoot) {
       if (part.faces.size() < 4) continue;
       std::vector<std::pair<uint32_t, uint32_t>> open;
       for (const auto &oe : part.open)
@@ -518,6 +525,132 @@ class Checker {
               point(weldedPos_[edges_[e].a]) + " - " + point(weldedPos_[edges_[e].b]) + " of " +
               describe(f));
     }
+  }
+
+  // Open sheets of single-sided faces whose back is seen: thin geometry (a leaf, a panel, a
+  // table top, a sign) modelled as one layer, black and absorbing on its back. The back of a
+  // sheet's largest faces is tested for a clear line of sight to what lies behind it: emitters
+  // and luminaires (the back is lit), cameras (it shows black), and the front of other faces (it
+  // shows black in their light). The sun and the sky are not counted: they see the outside of
+  // every room. Parts that are closed but for a few edges are open-boundary's.
+  void checkThinSheets() {
+    struct Observer {
+      Vec3 p;
+      uint32_t face;  // kInvalidId for a luminaire or camera
+      std::string what;
+    };
+    std::vector<Observer> lights, viewers;
+    for (uint32_t f = 0; f < faces_.size(); ++f)
+      if (usable(f) && faces_[f].emitter)
+        lights.push_back({faces_[f].centroid, f, "emitter " + describe(f)});
+    for (const light::Luminaire &l : scene_.luminaires)
+      lights.push_back(
+          {l.position, kInvalidId, "luminaire '" + l.name + "' at " + point(l.position)});
+    for (const Camera &c : scene_.cameras)
+      viewers.push_back({c.eye, kInvalidId, "camera '" + c.name + "'"});
+    // other geometry: up to 256 faces spread over the model, largest first in each stretch
+    std::vector<uint32_t> usableFaces;
+    for (uint32_t f = 0; f < faces_.size(); ++f)
+      if (usable(f) && !faces_[f].emitter) usableFaces.push_back(f);
+    const size_t stretch = std::max<size_t>(1, (usableFaces.size() + 255) / 256);
+    for (size_t i = 0; i < usableFaces.size(); i += stretch) {
+      uint32_t best = usableFaces[i];
+      for (size_t k = i; k < std::min(usableFaces.size(), i + stretch); ++k)
+        if (faces_[usableFaces[k]].area > faces_[best].area) best = usableFaces[k];
+      viewers.push_back({faces_[best].centroid, best, describe(best)});
+    }
+
+    std::vector<mesh::FaceTriangle> tris;
+    for (uint32_t f = 0; f < faces_.size(); ++f)
+      if (usable(f)) tris.insert(tris.end(), faces_[f].tris.begin(), faces_[f].tris.end());
+    const check_detail::SightLines sight(std::move(tris), extent_);
+
+    std::vector<uint32_t> sheetOf(faces_.size(), kInvalidId);
+    for (uint32_t k = 0; k < sheets_.size(); ++k)
+      for (uint32_t f : sheets_[k].faces) sheetOf[f] = k;
+
+    // the first observer that sees the back of face f, or nullptr; at most 16 lines of sight
+    // are tested per face
+    auto backSeenBy = [&](uint32_t f, const std::vector<Observer> &observers,
+                          int &budget) -> const Observer * {
+      const Face &face = faces_[f];
+      const Vec3 p = face.centroid - (tol_ + face.deviation) * face.normal;
+      for (const Observer &o : observers) {
+        if (budget <= 0) return nullptr;
+        if (glm::dot(o.p - face.centroid, face.normal) >= -(tol_ + face.deviation)) continue;
+        if (o.face != kInvalidId) {
+          if (sheetOf[o.face] == sheetOf[f]) continue;
+          const Face &other = faces_[o.face];
+          if (!other.twoSided && glm::dot(p - other.centroid, other.normal) <= 0.0) continue;
+        }
+        --budget;
+        if (sight.clear(p, o.p, f, o.face)) return &o;
+      }
+      return nullptr;
+    };
+
+    struct Finding {
+      uint32_t face = 0;
+      size_t sheets = 0, faces = 0;
+      std::string seenBy;
+    };
+    // the open single-sided sheets, the 4096 largest of them
+    std::vector<std::pair<double, uint32_t>> candidates;
+    for (uint32_t k = 0; k < sheets_.size(); ++k) {
+      const Sheet &sheet = sheets_[k];
+      if (sheet.open == 0) continue;
+      if (sheet.faces.size() >= 4 && double(sheet.open) <= opt_.openFraction * double(sheet.edges))
+        continue;
+      bool single = true;
+      double area = 0.0;
+      for (uint32_t f : sheet.faces) {
+        single &= !faces_[f].twoSided && !faces_[f].emitter;
+        area += faces_[f].area;
+      }
+      if (single) candidates.push_back({-area, k});
+    }
+    std::sort(candidates.begin(), candidates.end());
+    candidates.resize(std::min<size_t>(candidates.size(), 4096));
+    std::sort(candidates.begin(), candidates.end(),
+              [](const auto &a, const auto &b) { return a.second < b.second; });
+
+    std::map<uint32_t, Finding> byObject;
+    for (const auto &[negArea, k] : candidates) {
+      const Sheet &sheet = sheets_[k];
+      std::vector<uint32_t> order = sheet.faces;
+      std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+        return faces_[a].area != faces_[b].area ? faces_[a].area > faces_[b].area : a < b;
+      });
+      order.resize(std::min<size_t>(order.size(), 2));
+      const Observer *seen = nullptr;
+      uint32_t at = order.front();
+      for (uint32_t f : order) {
+        int budget = 16;
+        seen = backSeenBy(f, lights, budget);
+        if (!seen) seen = backSeenBy(f, viewers, budget);
+        if (seen) {
+          at = f;
+          break;
+        }
+      }
+      if (!seen) continue;
+      Finding &finding = byObject[scene_.input.faces[at].object];
+      if (finding.sheets++ == 0) {
+        finding.face = at;
+        finding.seenBy = seen->what;
+      }
+      finding.faces += sheet.faces.size();
+    }
+    for (const auto &[object, finding] : byObject)
+      add(Severity::Warning, "single-sided-sheet", finding.face, double(finding.sheets),
+          "object '" + objectName(finding.face) + "' looks like thin single-sided geometry: " +
+              (finding.sheets == 1 ? std::string("an open sheet of ")
+                                   : std::to_string(finding.sheets) + " open sheets, ") +
+              std::to_string(finding.faces) + " faces, whose back is seen (the back of " +
+              describe(finding.face) + " by " + finding.seenBy +
+              "); a single-sided face is black and absorbs all light on its back: if it is a "
+              "panel, a leaf or a table top, make its material two-sided (JSON \"two_sided\": "
+              "true, glTF doubleSided)");
   }
 
   // Emitters that light nothing, and emitters in a thin gap next to a parallel surface
@@ -724,6 +857,13 @@ class Checker {
   std::vector<Vec3> weldedPos_;
   std::vector<Face> faces_;
   std::vector<Edge> edges_;
+  // Connected parts of objects (faces joined by shared edges), with their open edges (not
+  // resting on another face) and all edges, from checkOpenBoundaries
+  struct Sheet {
+    std::vector<uint32_t> faces;
+    size_t open = 0, edges = 0;
+  };
+  std::vector<Sheet> sheets_;
   std::set<std::pair<uint32_t, uint32_t>> coincident_;
   std::vector<Diagnostic> found_;
   // Per emitter normal: the vertices least and farthest along it, for seesGeometry
