@@ -125,7 +125,7 @@ void runBake(const BakeCommand &c, int &exitCode) {
 void addBakeCommand(CLI::App &app, int &exitCode) {
   auto bc = std::make_shared<BakeCommand>();
   CLI::App *cmd = app.add_subcommand("bake", "solve a scene and bake light maps (EXR, PNG, glTF)");
-  cmd->add_option("scene", bc->scene, "scene (.obj or .json)")->required();
+  cmd->add_option("scene", bc->scene, "scene (.obj, .gltf, .glb or .json)")->required();
   cmd->add_option("-o,--output", bc->output, "output directory (created if missing)")->required();
   auto *size = cmd->add_option("--texel-size", bc->texelSize,
                                "texel edge in scene units (default: ~1M texels in all)")

@@ -113,7 +113,7 @@ void addMeshCommand(CLI::App &app, int &exitCode) {
   auto mc = std::make_shared<MeshCommand>();
   CLI::App *cmd = app.add_subcommand(
       "mesh", "solve a scene and export the mesh, links and a summary for inspection");
-  cmd->add_option("scene", mc->scene, "scene (.obj or .json)")->required();
+  cmd->add_option("scene", mc->scene, "scene (.obj, .gltf, .glb or .json)")->required();
   cmd->add_option("--export", mc->exports,
                   "output, repeatable: .ply (leaf mesh with per-face data), .gltf/.glb (glTF 2.0 "
                   "with vertex colours), .json (summary)");

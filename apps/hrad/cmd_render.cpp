@@ -311,7 +311,9 @@ int runCompare(const CompareCommand &c) {
 void addRenderCommand(CLI::App &app, int &exitCode) {
   auto rc = std::make_shared<RenderCommand>();
   CLI::App *render = app.add_subcommand("render", "solve a scene and render a still image");
-  render->add_option("scene", rc->scene, "scene (.obj or .json) or a saved solution (.hrad)")
+  render
+      ->add_option("scene", rc->scene,
+                   "scene (.obj, .gltf, .glb or .json) or a saved solution (.hrad)")
       ->required();
   render
       ->add_option("-o,--output", rc->outputs,

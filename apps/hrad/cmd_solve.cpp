@@ -89,7 +89,7 @@ std::vector<ProbePoint> readProbePoints(const std::string &path) {
 void addSolveCommands(CLI::App &app, int &exitCode) {
   auto solveCmd = std::make_shared<SolveCommand>();
   CLI::App *solve = app.add_subcommand("solve", "solve a scene's radiosity");
-  solve->add_option("scene", solveCmd->scene, "scene (.obj or .json)")->required();
+  solve->add_option("scene", solveCmd->scene, "scene (.obj, .gltf, .glb or .json)")->required();
   solve->add_option("--export-elements", solveCmd->elementsCsv,
                     "write one CSV row per leaf element");
   solve->add_option("--stats", solveCmd->statsJson,
@@ -117,7 +117,7 @@ void addSolveCommands(CLI::App &app, int &exitCode) {
 
   auto probeCmd = std::make_shared<ProbeCommand>();
   CLI::App *probe = app.add_subcommand("probe", "irradiance at given points of a solved scene");
-  probe->add_option("scene", probeCmd->scene, "scene (.obj or .json)")->required();
+  probe->add_option("scene", probeCmd->scene, "scene (.obj, .gltf, .glb or .json)")->required();
   CLI::Option *pointsOpt =
       probe->add_option("--points", probeCmd->points, "CSV with header x,y,z,nx,ny,nz");
   CLI::Option *gridOpt =
