@@ -394,6 +394,9 @@ TEST_CASE("gltf: bad JSON, a bad .glb and a bad hierarchy") {
   noBin[8] = char(noBin.size() & 255), noBin[9] = char(noBin.size() >> 8);
   expectError(dir.write("nobin.glb", noBin), {"buffers[0]", "BIN chunk, but the file has none"});
 
+  expectError(dir.write("empty.gltf", R"({"asset": {"version": "2.0"}})"),
+              {"empty scene", "glTF triangles"});
+
   GltfBuilder cyc;
   cyc.lightAndFloor();
   cyc.doc["nodes"][0]["children"] = {1};

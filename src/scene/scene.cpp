@@ -217,7 +217,8 @@ void finishScene(Loader &loader) {
   Scene &scene = loader.scene;
   const FileLoc whole{scene.path};
   if (scene.input.faces.empty())
-    throw Error(whole, "empty scene: no faces (no 'f' statements in the geometry)");
+    throw Error(whole,
+                "empty scene: no faces (no OBJ 'f' statements or glTF triangles in the geometry)");
 
   buildPatches(loader);
   splitAtContacts(loader);
