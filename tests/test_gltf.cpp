@@ -124,6 +124,10 @@ TEST_CASE("gltf: the same scene as .gltf with a .bin, as .glb, and listed in a J
   TempDir dir;
   GltfBuilder g;
   g.lightAndFloor();
+  g.doc["cameras"] = {{{"name", "view"},
+                       {"type", "perspective"},
+                       {"perspective", {{"yfov", 0.7}, {"znear", 0.01}}}}};
+  g.node({{"camera", 0}, {"translation", {0, 1, 3}}});
   const std::string a = dir.write("embedded.gltf", g.gltfText());
   dir.write("data.bin", g.bin);
   const std::string b = dir.write("external.gltf", g.gltfTextWithBin("data.bin"));
@@ -144,7 +148,8 @@ TEST_CASE("gltf: the same scene as .gltf with a .bin, as .glb, and listed in a J
     "geometry": [{"file": "binary.glb"},
                  {"file": "binary.glb", "transform": {"translate": [5000, 0, 0]}},
                  {"file": "box.obj"}],
-    "materials": {"white": {"reflectance": 0.25}}})");
+    "materials": {"white": {"reflectance": 0.25}},
+    "cameras": {"view": {"eye": [0, 1, 5], "target": [0, 0, 0]}}})");
   dir.write("box.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n");
   const Scene sj = loadScene(scene);
   REQUIRE(sj.input.faces.size() == 9);
@@ -153,6 +158,10 @@ TEST_CASE("gltf: the same scene as .gltf with a .bin, as .glb, and listed in a J
   CHECK(glm::length(sj.input.positions[sj.input.faces[4].vertices[0]] - Vec3(4000, 0, -1000)) <
         1e-9);
   CHECK(materialNamed(sj, "white").reflectance == RGB(0.25));  // the JSON override applies
+  // the glTF camera (once, with the first listing) is renamed: the JSON scene has a "view"
+  REQUIRE(sj.cameras.size() == 2);
+  CHECK(sj.cameras[1].name == "view#2");
+  CHECK(glm::length(sj.cameras[1].eye - Vec3(0, 1000, 3000)) < 1e-9);
 }
 
 TEST_CASE("gltf: strips and fans become triangles of the right winding") {

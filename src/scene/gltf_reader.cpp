@@ -511,6 +511,12 @@ tinygltf::Model loadGltfDocument(Loader &loader, const std::string &path) {
                 "not a valid glTF file: " + (err.empty() ? "(no reason given)" : err));
   }
   checkDocument(model, path);
+  while (!warn.empty() && (warn.back() == '\n' || warn.back() == ' ')) warn.pop_back();
+  if (!warn.empty()) {
+    std::replace(warn.begin(), warn.end(), '\n', ';');
+    loader.diagnose(Severity::Info, "gltf-reader-note", "tinygltf: " + warn.substr(0, 400),
+                    FileLoc{path});
+  }
   return model;
 }
 

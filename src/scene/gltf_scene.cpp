@@ -233,6 +233,7 @@ class GltfReader {
     const bool mirrors = glm::determinant(linear) < 0.0;
     if (!mesh.weights.empty()) ++morphed_;
     for (size_t p = 0; p < mesh.primitives.size(); ++p) {
+      loader_.poll();
       const tinygltf::Primitive &prim = mesh.primitives[p];
       const std::string what =
           gltfObject("meshes", m, mesh.name) + " primitives[" + std::to_string(p) + "]";
