@@ -398,6 +398,9 @@ TEST_CASE("gltf: bad JSON, a bad .glb and a bad hierarchy") {
 
   std::string glb = g.glb();
   expectError(dir.write("cut.glb", glb.substr(0, glb.size() / 2)), {"truncated .glb"});
+  std::string shortHeader = glb;  // a length field below the header's own size (a fuzz finding)
+  shortHeader[8] = 10, shortHeader[9] = shortHeader[10] = shortHeader[11] = 0;
+  expectError(dir.write("short.glb", shortHeader), {"less than a header"});
   std::string noBin = glb;
   noBin.resize(20 + size_t(uint8_t(glb[12])) + size_t(uint8_t(glb[13])) * 256);
   noBin[8] = char(noBin.size() & 255), noBin[9] = char(noBin.size() >> 8);

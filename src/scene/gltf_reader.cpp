@@ -321,6 +321,9 @@ Layout layoutOf(const std::string &path, const std::vector<unsigned char> &bytes
     const uint32_t version = le32(&bytes[4]), length = le32(&bytes[8]);
     if (version != 2)
       throw Error(loc, ".glb container version " + std::to_string(version) + " (hrad reads 2)");
+    if (length < 20)
+      throw Error(loc, ".glb: its header says the file has " + std::to_string(length) +
+                           " bytes, less than a header and a chunk header");
     if (length > bytes.size())
       throw Error(loc, "truncated .glb: its header says " + std::to_string(length) +
                            " bytes, the file has " + std::to_string(bytes.size()));
