@@ -164,6 +164,40 @@ TEST_CASE("gltf: the same scene as .gltf with a .bin, as .glb, and listed in a J
   CHECK(glm::length(sj.cameras[1].eye - Vec3(0, 1000, 3000)) < 1e-9);
 }
 
+TEST_CASE("gltf: KHR_texture_transform and texCoord select and transform the coordinates") {
+  TempDir dir;
+  GltfBuilder g;
+  g.lightAndFloor();
+  g.doc["textures"] = {json::object()};
+  size_t m = g.material({{"name", "atlas"},
+                         {"pbrMetallicRoughness",
+                          {{"baseColorTexture",
+                            {{"index", 0},
+                             {"extensions",
+                              {{"KHR_texture_transform",
+                                {{"offset", {0.5, 0.0}},
+                                 {"scale", {2.0, 2.0}},
+                                 {"rotation", kPi / 2},
+                                 {"texCoord", 1}}}}}}}}}});
+  size_t tri = g.mesh("tri", {{0, 1, 0}, {1, 1, 0}, {0, 1, 1}}, {}, int(m));
+  // TEXCOORD_0 is ignored: the transform names set 1
+  g.doc["meshes"][tri]["primitives"][0]["attributes"]["TEXCOORD_0"] =
+      g.uvs({{9, 9}, {9, 9}, {9, 9}});
+  g.doc["meshes"][tri]["primitives"][0]["attributes"]["TEXCOORD_1"] =
+      g.uvs({{0, 0}, {1, 0}, {0, 1}});
+  g.node({{"mesh", tri}});
+  const Scene s = loadScene(dir.write("transform.gltf", g.gltfText()));
+  const InputFace &f = s.input.faces.back();
+  REQUIRE(f.uvs.size() == 3);
+  // (u, v) scaled by 2, turned by 90 degrees ((u, v) -> (v, -u)), moved by (0.5, 0), then
+  // v' = 1 - v: (0, 0) -> (0.5, 1); (1, 0) -> (0.5, 3); (0, 1) -> (2.5, 1)
+  const Vec2 expected[3] = {{0.5, 1.0}, {0.5, 3.0}, {2.5, 1.0}};
+  for (int k = 0; k < 3; ++k) {
+    INFO(k);
+    CHECK(glm::length(s.input.uvs[f.uvs[size_t(k)]] - expected[k]) < 1e-12);
+  }
+}
+
 TEST_CASE("gltf: strips and fans become triangles of the right winding") {
   TempDir dir;
   GltfBuilder g;

@@ -442,7 +442,9 @@ class GltfReader {
         fail(what + ": KHR_texture_transform.texCoord must be an integer in [0, 7]");
       info.uvSet = c.GetNumberAsInt();
     }
-    // uv' = T * R * S * uv, as the extension defines (rotation counter-clockwise in uv)
+    // uv' = T * R * S * uv, rotation counter-clockwise in glTF's uv space (v down): the
+    // matrix of implementations and the extension's sample model, whose listing in the
+    // extension's text has the opposite sign (KhronosGroup/glTF#1563)
     const double c = std::cos(rotation), s = std::sin(rotation);
     const glm::dmat3 T(1, 0, 0, 0, 1, 0, offset.x, offset.y, 1);
     const glm::dmat3 R(c, -s, 0, s, c, 0, 0, 0, 1);
