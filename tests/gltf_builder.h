@@ -39,6 +39,25 @@ inline std::string base64(const std::string &bytes) {
   return out;
 }
 
+inline std::string fromBase64(const std::string &text) {
+  static const std::string k =
+      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  uint32_t acc = 0;
+  int bits = 0;
+  for (char c : text) {
+    const size_t v = k.find(c);
+    if (v == std::string::npos) continue;  // '=' padding
+    acc = acc << 6 | uint32_t(v);
+    bits += 6;
+    if (bits >= 8) {
+      bits -= 8;
+      out += char((acc >> bits) & 255);
+    }
+  }
+  return out;
+}
+
 class GltfBuilder {
  public:
   using json = nlohmann::json;
