@@ -278,6 +278,8 @@ TEST_CASE("check: thin single-sided sheets whose back is seen") {
   INFO(formatReport(r));
   REQUIRE(count(r, "single-sided-sheet") == 1);
   CHECK(first(r, "single-sided-sheet").object == "panel");
+  CHECK(first(r, "single-sided-sheet").message.find("an open sheet of 1 face,") !=
+        std::string::npos);
   CHECK(first(r, "single-sided-sheet").message.find("emitter face 1") != std::string::npos);
   CHECK(first(r, "single-sided-sheet").message.find("two_sided") != std::string::npos);
   CHECK(r.exitCode() == 1);
@@ -299,6 +301,13 @@ TEST_CASE("check: thin single-sided sheets whose back is seen") {
   twoSided.scene.materials[0].twoSided = true;
   twoSided.face({{0.3, 0.5, 0.3}, {0.7, 0.5, 0.3}, {0.7, 0.5, 0.7}, {0.3, 0.5, 0.7}}, "panel");
   CHECK(count(twoSided.check(), "single-sided-sheet") == 0);
+  // black, it is black on both sides anyway
+  Builder black;
+  black.floorAndLight();
+  black.scene.materials.push_back(Material{});
+  black.scene.materials.back().name = "black";
+  black.face({{0.3, 0.5, 0.3}, {0.7, 0.5, 0.3}, {0.7, 0.5, 0.7}, {0.3, 0.5, 0.7}}, "panel", 2);
+  CHECK(count(black.check(), "single-sided-sheet") == 0);
 
   // a panel hidden behind a wall from everything that lies behind it is not reported: a room's
   // floor, with a light, and a panel below the floor facing down (its back sees the floor's

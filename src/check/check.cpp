@@ -604,7 +604,12 @@ class Checker {
       bool single = true;
       double area = 0.0;
       for (uint32_t f : sheet.faces) {
-        single &= !faces_[f].twoSided && !faces_[f].emitter;
+        // (a black sheet is black on both sides anyway)
+        const uint32_t m = scene_.input.faces[f].material;
+        const bool black = m < scene_.materials.size() &&
+                           maxComponent(scene_.materials[m].reflectance) <= 1e-3 &&
+                           !scene_.materials[m].diffuseMap.present();
+        single &= !faces_[f].twoSided && !faces_[f].emitter && !black;
         area += faces_[f].area;
       }
       if (single) candidates.push_back({-area, k});
@@ -646,8 +651,9 @@ class Checker {
           "object '" + objectName(finding.face) + "' looks like thin single-sided geometry: " +
               (finding.sheets == 1 ? std::string("an open sheet of ")
                                    : std::to_string(finding.sheets) + " open sheets, ") +
-              std::to_string(finding.faces) + " faces, whose back is seen (the back of " +
-              describe(finding.face) + " by " + finding.seenBy +
+              std::to_string(finding.faces) + (finding.faces == 1 ? " face" : " faces") +
+              ", whose back is seen (the back of " + describe(finding.face) + " by " +
+              finding.seenBy +
               "); a single-sided face is black and absorbs all light on its back: if it is a "
               "panel, a leaf or a table top, make its material two-sided (JSON \"two_sided\": "
               "true, glTF doubleSided)");
