@@ -34,19 +34,20 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 # Layers, each linking only the layers below it:
 #   core -> light (photometric files, luminaires, sun and sky) -> scene
-#   core -> mesh (CGAL) -> scene -> check
-#   scene + mesh -> hierarchy -> visibility (Embree) -> radiosity -> render (+ image: OpenEXR, stb)
+#   core -> image (OpenEXR, stb: image files, texture decoding)
+#   core -> mesh (CGAL) -> scene (+ image) -> check
+#   scene + mesh -> hierarchy -> visibility (Embree) -> radiosity -> render (+ image)
 #   -> export (+ check) -> apps
 #   core -> gltf (nlohmann-json): the one glTF writer of export and bake
 add_subdirectory(src/core)
 add_subdirectory(src/light)
+add_subdirectory(src/image)
 add_subdirectory(mesh)
 add_subdirectory(src/scene)
 add_subdirectory(src/check)
 add_subdirectory(hierarchy)
 add_subdirectory(src/visibility)
 add_subdirectory(src/radiosity)
-add_subdirectory(src/image)
 add_subdirectory(src/render)
 add_subdirectory(src/gltf)
 add_subdirectory(src/export)

@@ -285,7 +285,9 @@ void appendPieces(const Patch &P, const std::vector<std::vector<Vec2>> &pieces,
     part.face = P.face;
     part.reversed = P.reversed;
     part.loc = P.loc;
-    if (makePatch(verts, 0.0, part)) out.push_back(std::move(part));
+    if (!makePatch(verts, 0.0, part)) continue;
+    inheritUvs(P, part);
+    out.push_back(std::move(part));
   }
 }
 

@@ -278,9 +278,111 @@ struct MtlMaterial {
   FileLoc ignoredLoc;
 };
 
+// The options of a texture statement (map_Kd -s 2 2 -o 0.5 0 file.png): their number of
+// arguments; -s and -o take 1 to 3 numbers and are applied, the others are read and ignored.
+struct TextureOption {
+  std::string_view name;
+  size_t minArgs, maxArgs;
+};
+constexpr std::array<TextureOption, 13> kTextureOptions = {{{"s", 1, 3},
+                                                            {"o", 1, 3},
+                                                            {"t", 1, 3},
+                                                            {"mm", 2, 2},
+                                                            {"bm", 1, 1},
+                                                            {"boost", 1, 1},
+                                                            {"texres", 1, 1},
+                                                            {"blendu", 1, 1},
+                                                            {"blendv", 1, 1},
+                                                            {"cc", 1, 1},
+                                                            {"clamp", 1, 1},
+                                                            {"imfchan", 1, 1},
+                                                            {"type", 1, 1}}};
+
+bool isNumberToken(std::string_view t) {
+  double v = 0.0;
+  if (!t.empty() && t[0] == '+') t.remove_prefix(1);
+  auto [p, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+  return !t.empty() && p == t.data() + t.size() && ec == std::errc();
+}
+
+// map_Kd / map_d: options, then the file name (the rest of the statement, which may hold
+// blanks), resolved against the MTL file's folder. An unreadable image is a warning and leaves
+// the map absent.
+TextureMap parseTextureStatement(Loader &loader, const std::string &stmt,
+                                 const std::vector<std::string_view> &tok, const fs::path &dir,
+                                 const FileLoc &loc) {
+  TextureMap map;
+  const std::string keyword(tok[0]);
+  size_t i = 1;
+  while (i < tok.size() && tok[i].size() > 1 && tok[i][0] == '-' &&
+         std::isalpha(static_cast<unsigned char>(tok[i][1]))) {
+    const std::string name = lower(tok[i].substr(1));
+    auto opt = std::find_if(kTextureOptions.begin(), kTextureOptions.end(),
+                            [&](const TextureOption &o) { return o.name == name; });
+    if (opt == kTextureOptions.end()) {
+      if (loader.ignoredTextureOptions.insert("-" + name).second)
+        loader.warn("ignored-texture-option",
+                    "unknown texture option " + inQuotes(tok[i]) + " ignored (reported once)", loc);
+      ++i;
+      continue;
+    }
+    size_t args = 0;
+    const bool numeric = name == "s" || name == "o" || name == "t" || name == "mm" ||
+                         name == "bm" || name == "boost" || name == "texres";
+    while (args < opt->maxArgs && i + 1 + args < tok.size() &&
+           (!numeric || isNumberToken(tok[i + 1 + args])))
+      ++args;
+    // The last token is the file name, never an argument
+    if (i + 1 + args >= tok.size()) args = std::min(args, tok.size() - i - 2);
+    if (args < opt->minArgs)
+      throw Error(loc, "'" + keyword + "' option " + inQuotes(tok[i]) + " needs " +
+                           std::to_string(opt->minArgs) +
+                           (opt->minArgs == opt->maxArgs ? "" : " or more") +
+                           " values before "
+                           "the file name");
+    if (name == "s" || name == "o") {
+      Vec2 v(parseNumber(tok[i + 1], loc, "'" + keyword + " -" + name + "'"));
+      if (args >= 2)
+        v.y = parseNumber(tok[i + 2], loc, "'" + keyword + " -" + name + "'");
+      else
+        v.y = name == "s" ? v.x : 0.0;
+      if (name == "s" && (v.x == 0.0 || v.y == 0.0))
+        throw Error(loc, "'" + keyword +
+                             " -s': a texture scale of 0 maps the surface onto one "
+                             "point");
+      (name == "s" ? map.scale : map.offset) = v;
+    } else if (loader.ignoredTextureOptions.insert("-" + name).second) {
+      loader.warn("ignored-texture-option",
+                  "texture option " + inQuotes("-" + name) +
+                      " is not supported and ignored "
+                      "(reported once; -s and -o are applied)",
+                  loc);
+    }
+    i += 1 + args;
+  }
+  if (i >= tok.size()) throw Error(loc, "'" + keyword + "' without a file name");
+  std::string name = stmt.substr(size_t(tok[i].data() - stmt.data()));
+  name.erase(name.find_last_not_of(" \t\r\v\f") + 1);
+  std::error_code ec;
+  fs::path file = (dir / name).lexically_normal();
+  if (!fs::exists(file, ec) && name.find('\\') != std::string::npos) {
+    std::string alt = name;
+    std::replace(alt.begin(), alt.end(), '\\', '/');
+    if (fs::exists(dir / alt, ec)) file = (dir / alt).lexically_normal();
+  }
+  map.texture = loader.textureFromFile(file.string(), loc);
+  return map;
+}
+
 void finishMaterial(Loader &loader, MtlMaterial &cur) {
   Material &m = cur.m;
-  if (!cur.hasKd) {
+  if (m.diffuseMap.present()) {
+    // The texture is the reflectance; Kd (often the texture's mean colour) is the fallback
+    // used when the image cannot be read
+    m.reflectance = RGB(1.0);
+    const Texture &t = loader.scene.textures[size_t(m.diffuseMap.texture)];
+    if (!m.alphaMap.present() && t.hasAlpha) m.alphaFromDiffuse = true;
+  } else if (!cur.hasKd) {
     m.reflectance = RGB(0.5);
     loader.diagnose(Severity::Warning, "missing-kd",
                     "material " + inQuotes(m.name) + " has no Kd; it gets reflectance 0.5", m.loc,
@@ -355,6 +457,11 @@ void readMtl(Loader &loader, const std::string &path, const FileLoc &from) {
       }
       continue;
     }
+    if (key == "map_kd" || key == "map_d") {
+      TextureMap map = parseTextureStatement(loader, stmt, tok, fs::path(path).parent_path(), loc);
+      (key == "map_kd" ? cur->m.diffuseMap : cur->m.alphaMap) = map;
+      continue;
+    }
     if (key == "ks" && tok.size() >= 2) {
       try {
         if (auto c = parseColor(tok, loc)) cur->ks = *c;
@@ -426,7 +533,7 @@ struct ObjParse {
   std::vector<Slot> slots;
   uint32_t slot = kInvalidId;
   std::map<std::string, Seen> unknown;
-  Seen pointsLines, freeForm, colors;
+  Seen pointsLines, freeForm, colors, partialUvs;
 };
 
 void parseObjVertex(ObjParse &st, const std::vector<std::string_view> &tok, const FileLoc &loc) {
@@ -442,8 +549,22 @@ void parseObjVertex(ObjParse &st, const std::vector<std::string_view> &tok, cons
   ++st.nVertices;
 }
 
-// Parses one v, v/vt, v//vn or v/vt/vn reference of a face and returns its vertex index.
-uint32_t parseObjFaceRef(const ObjParse &st, std::string_view ref, const FileLoc &loc) {
+void parseObjTexcoord(ObjParse &st, const std::vector<std::string_view> &tok, const FileLoc &loc) {
+  size_t n = tok.size() - 1;
+  if (n < 1 || n > 3)
+    throw Error(
+        loc, "texture coordinate 'vt' needs 1 to 3 numbers (u [v [w]]), got " + std::to_string(n));
+  Vec2 uv(parseNumber(tok[1], loc, "'vt'"), n >= 2 ? parseNumber(tok[2], loc, "'vt'") : 0.0);
+  if (n == 3) parseNumber(tok[3], loc, "'vt'");
+  if (st.model.uvs.size() >= kInvalidId - 1) throw Error(loc, "too many texture coordinates");
+  st.model.uvs.push_back(uv);
+  ++st.nTexcoords;
+}
+
+// Parses one v, v/vt, v//vn or v/vt/vn reference of a face and returns its vertex index; `uv` is
+// its texture coordinate index, or kInvalidId.
+uint32_t parseObjFaceRef(const ObjParse &st, std::string_view ref, const FileLoc &loc,
+                         uint32_t &uv) {
   std::array<std::string_view, 3> part;
   size_t nParts = 0;
   size_t start = 0;
@@ -460,8 +581,9 @@ uint32_t parseObjFaceRef(const ObjParse &st, std::string_view ref, const FileLoc
     throw Error(loc, "malformed vertex reference " + inQuotes(ref) +
                          " in a face (expected v, v/vt, v//vn or v/vt/vn)");
   size_t v = parseIndex(part[0], st.nVertices, loc, "vertex");
+  uv = kInvalidId;
   if (nParts >= 2 && !part[1].empty())
-    parseIndex(part[1], st.nTexcoords, loc, "texture coordinate");
+    uv = static_cast<uint32_t>(parseIndex(part[1], st.nTexcoords, loc, "texture coordinate"));
   if (nParts == 3) parseIndex(part[2], st.nNormals, loc, "normal");
   return static_cast<uint32_t>(v);
 }
@@ -470,7 +592,20 @@ void parseObjFace(Loader &loader, ObjParse &st, const std::vector<std::string_vi
                   const FileLoc &loc) {
   InputFace face;
   face.loc = loc;
-  for (size_t i = 1; i < tok.size(); ++i) face.vertices.push_back(parseObjFaceRef(st, tok[i], loc));
+  bool allUvs = true;
+  for (size_t i = 1; i < tok.size(); ++i) {
+    uint32_t uv = kInvalidId;
+    face.vertices.push_back(parseObjFaceRef(st, tok[i], loc, uv));
+    allUvs = allUvs && uv != kInvalidId;
+    face.uvs.push_back(uv);
+  }
+  // Texture coordinates on some corners only: the face has none
+  if (!allUvs) {
+    if (!face.uvs.empty() &&
+        std::any_of(face.uvs.begin(), face.uvs.end(), [](uint32_t t) { return t != kInvalidId; }))
+      if (st.partialUvs.count++ == 0) st.partialUvs.first = loc;
+    face.uvs.clear();
+  }
   if (face.vertices.size() < 3)
     throw Error(loc, "face with " + std::to_string(face.vertices.size()) +
                          " vertices (a face needs at least 3)");
@@ -512,7 +647,7 @@ void parseObjStatement(Loader &loader, ObjParse &st, const fs::path &dir, const 
   if (kw == "v") {
     parseObjVertex(st, tok, loc);
   } else if (kw == "vt") {
-    ++st.nTexcoords;
+    parseObjTexcoord(st, tok, loc);
   } else if (kw == "vn") {
     ++st.nNormals;
   } else if (kw == "f") {
@@ -582,6 +717,12 @@ void reportObjSkipped(Loader &loader, const ObjParse &st, const std::string &pat
                 std::to_string(st.freeForm.count) +
                     " free-form curve/surface statements ignored: hrad reads only polygons",
                 st.freeForm.first);
+  if (st.partialUvs.count > 0)
+    loader.warn("partial-texcoords",
+                std::to_string(st.partialUvs.count) +
+                    " faces give texture coordinates on some corners only; they are read "
+                    "without texture coordinates (first here)",
+                st.partialUvs.first);
   if (st.colors.count > 0)
     loader.diagnose(Severity::Info, "vertex-colors-ignored",
                     std::to_string(st.colors.count) + " vertices carry colours, which are ignored",
@@ -624,12 +765,20 @@ void addObjInstance(Loader &loader, const ObjModel &model, const std::string &pa
     throw Error(FileLoc{path}, "too many vertices in the scene");
   if (input.faces.size() + model.faces.size() >= kInvalidId - 1)
     throw Error(FileLoc{path}, "too many faces in the scene");
+  if (input.uvs.size() + model.uvs.size() >= kInvalidId - 1)
+    throw Error(FileLoc{path}, "too many texture coordinates in the scene");
   const auto base = static_cast<uint32_t>(input.positions.size());
+  const auto uvBase = static_cast<uint32_t>(input.uvs.size());
   for (const Vec3 &p : model.positions) input.positions.push_back(transform.apply(p));
+  input.uvs.insert(input.uvs.end(), model.uvs.begin(), model.uvs.end());
   for (const InputFace &f : model.faces) {
     InputFace face = f;
     for (uint32_t &v : face.vertices) v += base;
-    if (transform.mirrors()) std::reverse(face.vertices.begin(), face.vertices.end());
+    for (uint32_t &t : face.uvs) t += uvBase;
+    if (transform.mirrors()) {
+      std::reverse(face.vertices.begin(), face.vertices.end());
+      std::reverse(face.uvs.begin(), face.uvs.end());
+    }
     input.faces.push_back(std::move(face));
   }
 }

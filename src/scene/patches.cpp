@@ -154,7 +154,62 @@ bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch) 
   return patch.area > minArea && std::isfinite(patch.area);
 }
 
+bool fitUvMap(Patch &patch) {
+  if (patch.uvs.empty()) return true;
+  HRAD_CHECK(patch.uvs.size() == patch.polygon.size());
+  // Least squares uv = a + M q, centred on the means for conditioning
+  const size_t n = patch.polygon.size();
+  Vec2 qm(0.0), um(0.0);
+  for (size_t i = 0; i < n; ++i) {
+    qm += patch.polygon[i];
+    um += patch.uvs[i];
+  }
+  qm /= double(n);
+  um /= double(n);
+  double sxx = 0.0, sxy = 0.0, syy = 0.0;
+  Vec2 sxu(0.0), syu(0.0);
+  Vec2 uvLo = patch.uvs[0], uvHi = patch.uvs[0];
+  for (size_t i = 0; i < n; ++i) {
+    const Vec2 d = patch.polygon[i] - qm, e = patch.uvs[i] - um;
+    sxx += d.x * d.x;
+    sxy += d.x * d.y;
+    syy += d.y * d.y;
+    sxu += d.x * e;
+    syu += d.y * e;
+    uvLo = glm::min(uvLo, patch.uvs[i]);
+    uvHi = glm::max(uvHi, patch.uvs[i]);
+  }
+  const double det = sxx * syy - sxy * sxy;
+  if (!(std::abs(det) > 0.0) || !std::isfinite(det)) {
+    patch.uvDx = patch.uvDy = Vec2(0.0);
+  } else {
+    patch.uvDx = (syy * sxu - sxy * syu) / det;
+    patch.uvDy = (sxx * syu - sxy * sxu) / det;
+  }
+  patch.uvOrigin = um - qm.x * patch.uvDx - qm.y * patch.uvDy;
+  const double uvExtent = std::max(uvHi.x - uvLo.x, uvHi.y - uvLo.y);
+  const double tol = kUvAffineAbs + kUvAffineRel * uvExtent;
+  for (size_t i = 0; i < n; ++i) {
+    const Vec2 r = patch.uvAt(patch.polygon[i]) - patch.uvs[i];
+    if (!(std::max(std::abs(r.x), std::abs(r.y)) <= tol)) return false;
+  }
+  return true;
+}
+
+void inheritUvs(const Patch &parent, Patch &piece) {
+  piece.uvs.clear();
+  if (!parent.hasUvs()) return;
+  for (const Vec3 &v : piece.vertices) piece.uvs.push_back(parent.uvAt(v));
+  fitUvMap(piece);
+}
+
 namespace {
+
+// A planar piece of a face: its corners and their texture coordinates (parallel, or empty).
+struct Piece {
+  std::vector<Vec3> vertices;
+  std::vector<Vec2> uvs;
+};
 
 // Warns about one input face, naming it by index, line and object.
 struct FaceReporter {
@@ -180,8 +235,9 @@ struct FaceReporter {
 // Copies the face's positions into pts and sets the extent of their box; false when a
 // coordinate or the extent is not finite.
 bool faceVertices(const Scene &scene, const InputFace &face, std::vector<Vec3> &pts,
-                  double &extent) {
+                  std::vector<Vec2> &uvs, double &extent) {
   pts.clear();
+  uvs.clear();
   Bounds3 box;
   bool finite = true;
   for (uint32_t v : face.vertices) {
@@ -190,19 +246,33 @@ bool faceVertices(const Scene &scene, const InputFace &face, std::vector<Vec3> &
     pts.push_back(p);
     box.extend(p);
   }
+  if (face.uvs.size() == face.vertices.size())
+    for (uint32_t t : face.uvs) {
+      const Vec2 &uv = scene.input.uvs[t];
+      finite = finite && std::isfinite(uv.x) && std::isfinite(uv.y);
+      uvs.push_back(uv);
+    }
   extent = box.extent();
   return finite && std::isfinite(extent);
 }
 
-// Drop consecutive repeated vertices (also across the closing edge).
+// Drop consecutive repeated vertices (also across the closing edge), and their uvs with them.
 std::vector<Vec3> dropRepeatedVertices(const FaceReporter &report, const std::vector<Vec3> &pts,
-                                       double extent) {
+                                       std::vector<Vec2> &uvs, double extent) {
   const double same = kRepeatedVertexRel * extent;
   size_t before = pts.size();
   std::vector<Vec3> kept;
-  for (const Vec3 &p : pts)
-    if (kept.empty() || glm::length(p - kept.back()) > same) kept.push_back(p);
-  while (kept.size() > 1 && glm::length(kept.front() - kept.back()) <= same) kept.pop_back();
+  std::vector<Vec2> keptUvs;
+  for (size_t i = 0; i < pts.size(); ++i)
+    if (kept.empty() || glm::length(pts[i] - kept.back()) > same) {
+      kept.push_back(pts[i]);
+      if (!uvs.empty()) keptUvs.push_back(uvs[i]);
+    }
+  while (kept.size() > 1 && glm::length(kept.front() - kept.back()) <= same) {
+    kept.pop_back();
+    if (!keptUvs.empty()) keptUvs.pop_back();
+  }
+  uvs.swap(keptUvs);
   if (kept.size() < before)
     report("repeated-vertex",
            std::to_string(before - kept.size()) + " repeated consecutive vertices dropped",
@@ -226,42 +296,73 @@ double flattenFace(const std::vector<Vec3> &kept, const Vec3 &nh, std::vector<Ve
 }
 
 // The face as one piece, or as triangles when it is not planar.
-std::vector<std::vector<Vec3>> planarPieces(const FaceReporter &report, std::vector<Vec3> &kept,
-                                            const std::vector<Vec2> &flat, double deviation,
-                                            double extent) {
-  std::vector<std::vector<Vec3>> pieces;
+std::vector<Piece> planarPieces(const FaceReporter &report, std::vector<Vec3> &kept,
+                                std::vector<Vec2> &uvs, const std::vector<Vec2> &flat,
+                                double deviation, double extent) {
+  std::vector<Piece> pieces;
   if (deviation > kNonPlanarRel * extent) {
-    for (const auto &t : triangulate(flat)) pieces.push_back({kept[t[0]], kept[t[1]], kept[t[2]]});
+    for (const auto &t : triangulate(flat)) {
+      Piece piece{{kept[t[0]], kept[t[1]], kept[t[2]]}, {}};
+      if (!uvs.empty()) piece.uvs = {uvs[t[0]], uvs[t[1]], uvs[t[2]]};
+      pieces.push_back(std::move(piece));
+    }
     report("non-planar",
            "not planar (a vertex is " + fmtNumber(deviation) + " off its plane, " +
                fmtNumber(deviation / extent) + " of the face's extent); split into " +
                std::to_string(pieces.size()) + " triangles",
            deviation);
   } else {
-    pieces.push_back(std::move(kept));
+    pieces.push_back({std::move(kept), std::move(uvs)});
   }
   return pieces;
 }
 
-// Adds a patch per piece of face fi, and its back for a two-sided material.
-void addFacePatches(Scene &scene, const InputFace &face, size_t fi, double minArea,
-                    std::vector<std::vector<Vec3>> &pieces) {
-  const Material &material = scene.materials[face.material];
-  for (std::vector<Vec3> &piece : pieces) {
-    Patch patch;
-    patch.material = face.material;
-    patch.object = face.object;
-    patch.face = static_cast<uint32_t>(fi);
-    patch.loc = face.loc;
-    if (!makePatch(piece, minArea, patch)) continue;  // a sliver of a split face
-    for (const Vec3 &v : patch.vertices) scene.bounds.extend(v);
-    scene.patches.push_back(patch);
-    if (material.twoSided) {
-      std::reverse(piece.begin(), piece.end());
-      Patch back = patch;
-      back.reversed = true;
-      if (makePatch(piece, minArea, back)) scene.patches.push_back(std::move(back));
+// Adds one planar piece of a face as a patch, and its back for a two-sided material.
+void addPiecePatch(Scene &scene, const Patch &proto, bool twoSided, double minArea, Piece &piece) {
+  Patch patch = proto;
+  if (!makePatch(piece.vertices, minArea, patch)) return;  // a sliver of a split face
+  patch.uvs = piece.uvs;
+  fitUvMap(patch);
+  for (const Vec3 &v : patch.vertices) scene.bounds.extend(v);
+  scene.patches.push_back(patch);
+  if (twoSided) {
+    std::reverse(piece.vertices.begin(), piece.vertices.end());
+    Patch back = patch;
+    back.reversed = true;
+    if (makePatch(piece.vertices, minArea, back)) {
+      inheritUvs(patch, back);
+      scene.patches.push_back(std::move(back));
     }
+  }
+}
+
+// Adds a patch per piece of face fi, and its back for a two-sided material. A piece whose
+// texture coordinates are not an affine image of its plane is split into triangles, each of
+// which maps affinely.
+void addFacePatches(Scene &scene, const InputFace &face, size_t fi, double minArea,
+                    std::vector<Piece> &pieces) {
+  const bool twoSided = scene.materials[face.material].twoSided;
+  Patch proto;
+  proto.material = face.material;
+  proto.object = face.object;
+  proto.face = static_cast<uint32_t>(fi);
+  proto.loc = face.loc;
+  for (Piece &piece : pieces) {
+    if (piece.uvs.size() > 3) {
+      Patch probe = proto;
+      if (makePatch(piece.vertices, minArea, probe)) {
+        probe.uvs = piece.uvs;
+        if (!fitUvMap(probe)) {
+          for (const auto &t : triangulate(probe.polygon)) {
+            Piece tri{{piece.vertices[t[0]], piece.vertices[t[1]], piece.vertices[t[2]]},
+                      {piece.uvs[t[0]], piece.uvs[t[1]], piece.uvs[t[2]]}};
+            addPiecePatch(scene, proto, twoSided, minArea, tri);
+          }
+          continue;
+        }
+      }
+    }
+    addPiecePatch(scene, proto, twoSided, minArea, piece);
   }
 }
 
@@ -272,11 +373,12 @@ void buildFacePatches(Loader &loader, size_t fi, std::vector<Vec3> &pts, std::ve
   const FaceReporter report(loader, face, fi, scene.objects[face.object]);
 
   double extent = 0.0;
-  if (!faceVertices(scene, face, pts, extent)) {
+  std::vector<Vec2> uvs;
+  if (!faceVertices(scene, face, pts, uvs, extent)) {
     report("degenerate-face", "non-finite coordinates; dropped", 0.0);
     return;
   }
-  std::vector<Vec3> kept = dropRepeatedVertices(report, pts, extent);
+  std::vector<Vec3> kept = dropRepeatedVertices(report, pts, uvs, extent);
   if (kept.size() < 3) {
     report("degenerate-face", "fewer than 3 distinct vertices; dropped", 0.0);
     return;
@@ -295,7 +397,7 @@ void buildFacePatches(Loader &loader, size_t fi, std::vector<Vec3> &pts, std::ve
     report("self-intersecting-face", "the polygon crosses or touches itself; dropped", 0.0);
     return;
   }
-  std::vector<std::vector<Vec3>> pieces = planarPieces(report, kept, flat, deviation, extent);
+  std::vector<Piece> pieces = planarPieces(report, kept, uvs, flat, deviation, extent);
   addFacePatches(scene, face, fi, minArea, pieces);
 }
 

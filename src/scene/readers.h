@@ -31,6 +31,10 @@ inline constexpr double kRepeatedVertexRel = 1e-9;   // |p_i - p_i+1| at or belo
 inline constexpr double kDegenerateAreaRel = 1e-12;  // area at or below (x extent^2): dropped
 inline constexpr double kNonPlanarRel = 1e-6;        // distance to the Newell plane above: split
 inline constexpr size_t kMaxEarClipVertices = 256;   // larger non-planar faces: CDT
+// Texture coordinates of a face's corners are an affine image of its plane when the fitted map
+// reproduces each within this (plus this relative to the face's extent in texture space).
+inline constexpr double kUvAffineAbs = 1e-5;
+inline constexpr double kUvAffineRel = 1e-4;
 
 // Maps positions of one OBJ file into the scene: p' = scale * p + translate.
 struct Transform {
@@ -65,6 +69,8 @@ class Loader {
       throw LoadInterrupted(FileLoc{scene.path}, "interrupted while loading the scene");
   }
   std::vector<MaterialOverride> overrides;  // from the JSON scene file, in file order
+  // Texture statement options already reported as ignored (each is reported once per scene)
+  std::unordered_set<std::string> ignoredTextureOptions;
 
   void diagnose(Severity severity, const std::string &code, const std::string &message,
                 const FileLoc &loc, const std::string &object = {}, int64_t face = -1,
@@ -111,6 +117,12 @@ class Loader {
   std::unordered_map<std::string, uint32_t> materialIndex_;
   std::unordered_map<std::string, uint32_t> objectIndex_;
   std::unordered_set<std::string> loadedMtl_;
+  // Textures by canonical path (or embedded name): their index, or -1 with the reason they
+  // could not be decoded (each later reference warns again at its own line, without decoding).
+  std::unordered_map<std::string, int32_t> textureIndex_;
+  std::unordered_map<std::string, std::string> textureFailure_;
+  int32_t addTexture(const std::string &key, bool isFile, const FileLoc &loc,
+                     const unsigned char *data, size_t size);
   std::map<std::string, size_t> codeCount_;
   uint32_t defaultMaterial_ = kInvalidId;
 };
@@ -123,6 +135,7 @@ void checkReflectance(Loader &loader, RGB &reflectance, const std::string &mater
 // objects resolved to the loader's ids. Read once, it can be placed several times.
 struct ObjModel {
   std::vector<Vec3> positions;
+  std::vector<Vec2> uvs;  // vt
   std::vector<InputFace> faces;
 };
 
@@ -147,6 +160,14 @@ void buildPatches(Loader &loader);
 // Fills `patch` (plane, frame, 2D polygon, area) from planar CCW vertices. False if its area is
 // at most minArea or its frame is degenerate.
 bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch);
+
+// Sets patch's affine texture map (Patch::uvOrigin, uvDx, uvDy) from its vertices' uvs. False
+// if the corners' coordinates are not an affine image of the plane (then the map is the least-
+// squares fit); true for a patch without uvs.
+bool fitUvMap(Patch &patch);
+// A piece of `parent` (a split of it, or its reversed copy) takes its texture coordinates from
+// the parent's map.
+void inheritUvs(const Patch &parent, Patch &piece);
 
 // Splits patches along the lines where another surface stands on them (an edge of a
 // non-parallel patch lying inside the patch), so that no element straddles a wall's foot.

@@ -79,6 +79,12 @@ struct Patch {
   std::vector<Vec3> vertices;  // 3D, planar, CCW from the front
   // Texture coordinates per vertex (parallel to `vertices`); empty when the face had none.
   std::vector<Vec2> uvs;
+  // With uvs: the affine map of the patch frame onto texture coordinates that interpolates them,
+  // uv(q) = uvOrigin + q.x * uvDx + q.y * uvDy (a face whose corners do not map affinely is split
+  // into triangles while patches are built, so that the map is exact on every patch).
+  Vec2 uvOrigin{0.0};
+  Vec2 uvDx{0.0};
+  Vec2 uvDy{0.0};
   Vec3 normal{0.0, 0.0, 1.0};  // unit, front side
   Vec3 origin{0.0};            // 2D frame
   Vec3 tangent{1.0, 0.0, 0.0};
@@ -92,6 +98,9 @@ struct Patch {
     Vec3 d = p - origin;
     return {glm::dot(d, tangent), glm::dot(d, bitangent)};
   }
+  bool hasUvs() const { return !uvs.empty(); }
+  Vec2 uvAt(const Vec2 &q) const { return uvOrigin + q.x * uvDx + q.y * uvDy; }
+  Vec2 uvAt(const Vec3 &p) const { return uvAt(to2D(p)); }
 };
 
 struct Camera {
