@@ -240,6 +240,7 @@ LightMap bakeLightMap(const Solver &solver, const BakeOptions &options) {
     progress = std::make_unique<Progress>("bake", rows.size());
   const bool irradiance = options.quantity == BakeQuantity::Irradiance;
   const Visibility &vis = solver.visibility();
+  const SurfaceTextures *textures = solver.textures();
   tbb::parallel_for(size_t(0), rows.size(), [&](size_t r) {
     const uint32_t ci = rows[r].chart;
     const int j = rows[r].j;
@@ -251,13 +252,31 @@ LightMap bakeLightMap(const Solver &solver, const BakeOptions &options) {
       map.samples[ci][size_t(j) * size_t(c.width) + size_t(i)] = t;
       if (t.patch == kInvalidId) continue;
       RGB value(0.0);
+      // A radiosity map of a textured surface: the texture's mean reflectance over the texel
+      // (over its opaque part on a cut-out) times the irradiance
+      const Patch &P = scene.patches[t.patch];
+      const bool textured = !irradiance && textures && textures->textured(P);
+      RGB rho(0.0);
+      if (textured) {
+        const Vec2 centre = atlas.texelCenter(ci, i, j);
+        const double h = 0.5 * atlas.texelSize;
+        std::vector<std::vector<Vec2>> square(1);
+        for (const Vec2 &d : {Vec2(-h, -h), Vec2(h, -h), Vec2(h, h), Vec2(-h, h)})
+          square[0].push_back(P.to2D(c.to3D(centre + d)));
+        const TexelMean m = textures->mean(P, square);
+        rho = m.coverage > 0.0 ? m.reflectance / m.coverage : textures->at(P, t.q).reflectance;
+      }
       if (smooth) {
         SmoothRadiosity::Value v = smooth->lookup(t.patch, t.q);
-        value = irradiance ? v.irradiance : v.radiosity;
+        value = irradiance ? v.irradiance
+                : textured ? solver.emission(t.patch) + rho * v.irradiance
+                           : v.radiosity;
       } else {
-        const Vec3 n = scene.patches[t.patch].normal;
+        const Vec3 n = P.normal;
         RGB H = probeIrradiance(solver, t.p + n * vis.epsilon(), n, options.probe);
-        value = irradiance ? H : solver.emission(t.patch) + solver.reflectance(t.patch) * H;
+        value = irradiance
+                    ? H
+                    : solver.emission(t.patch) + (textured ? rho : solver.reflectance(t.patch)) * H;
       }
       const int x = map.pixelX(ci, i), y = map.pixelY(ci, j);
       page.setPixel(x, y, value);

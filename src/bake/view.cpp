@@ -29,6 +29,7 @@ Image renderLightMapView(const LightMap &map, const Solver &solver, const Pinhol
   const int k = std::max(1, int(std::lround(std::sqrt(double(spp)))));
   const bool irradiance = map.options.quantity == BakeQuantity::Irradiance;
   const Visibility &vis = solver.visibility();
+  const SurfaceTextures *textures = solver.textures();
   Image img(camera.width(), camera.height());
   tbb::parallel_for(0, img.height, [&](int y) {
     if (cancelRequested()) return;  // Ctrl-C: thrown below, once the workers stop
@@ -40,7 +41,14 @@ Image renderLightMapView(const LightMap &map, const Solver &solver, const Pinhol
           RayHit hit = vis.intersect(ray.origin, ray.dir);
           if (!hit.hit || !hit.frontFace) continue;
           RGB v = sampleLightMap(map, hit.patch, hit.point);
-          if (irradiance) v = solver.emission(hit.patch) + solver.reflectance(hit.patch) * v;
+          if (irradiance) {
+            // An irradiance map shown as an engine would: times the texel's reflectance
+            const Patch &P = solver.scene().patches[hit.patch];
+            const RGB rho = textures && textures->textured(P)
+                                ? textures->at(P, P.to2D(hit.point)).reflectance
+                                : solver.reflectance(hit.patch);
+            v = solver.emission(hit.patch) + rho * v;
+          }
           sum += v * kInvPi;
         }
       img.setPixel(x, y, sum / double(k * k));

@@ -86,7 +86,7 @@ void Solver::refineDirect() {
       const uint32_t first = hierarchy_[id].firstChild;
       for (int c = 0; c < n; ++c) next.push_back(first + uint32_t(c));
     }
-    growElementArrays(hierarchy_, state_, enclosure_);
+    growElementArrays(hierarchy_, state_, enclosure_, textures());
     level.swap(next);
     estimateDirect(*direct_, hierarchy_, level, options_.direct, points, kDecide, state_, est);
   }

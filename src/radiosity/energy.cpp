@@ -245,7 +245,7 @@ void Solver::computeEnergy() {
   for (uint32_t id = 0; id < n; ++id) {
     const Element &el = hierarchy_[id];
     if (!el.isLeaf()) continue;
-    RGB E = state_.emission[el.patch], rho = state_.reflectance[el.patch];
+    RGB E = state_.emission[el.patch], rho = state_.reflectanceOf(id, el.patch);
     e.emitted += el.area * E;
     if (!direct_->empty()) e.emitted += el.area * state_.HdirectDaylight[id];
     const RGB tau = glm::clamp(scene_->materialOf(scene_->patches[el.patch]).transmittance,
@@ -258,7 +258,9 @@ void Solver::computeEnergy() {
       e.escaped += el.area * tau * (state_.Hleaf[id] - state_.Hdirect[id]);
       rho += tau;
     }
-    e.absorbed += el.area * (RGB(1.0) - rho) * state_.Hleaf[id];
+    // (a cut-out's holes pass their light on to the surfaces behind: only the opaque part of
+    // the leaf absorbs)
+    e.absorbed += el.area * (RGB(state_.coverageOf(id)) - rho) * state_.Hleaf[id];
     // Nothing escapes from an enclosed leaf (its whole hemisphere is covered by front faces)
     if (state_.enclosed[id] != 1)
       e.escaped += el.area * state_.B[id] * (1.0 - state_.sendScale[id] * carried[id]);

@@ -148,7 +148,8 @@ struct LeafSystem {
     }
   }
   double rho(Eigen::Index k, int c) const {
-    return s.state().reflectance[h[order.leaves[size_t(k)]].patch][c];
+    const uint32_t leaf = order.leaves[size_t(k)];
+    return s.state().reflectanceOf(leaf, h[leaf].patch)[c];
   }
   double E(Eigen::Index k, int c) const {
     return s.state().emission[h[order.leaves[size_t(k)]].patch][c];

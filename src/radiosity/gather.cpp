@@ -61,7 +61,7 @@ RGB Solver::pushPullElement(uint32_t id, const PushedLight &down,
     if (!direct_->empty()) Htot += state_.Hdirect[id];  // (not normalised: it is not gathered)
     state_.Hleaf[id] = Htot;
     state_.FleafSum[id] = Ftot;
-    state_.B[id] = state_.emission[e.patch] + state_.reflectance[e.patch] * Htot;
+    state_.B[id] = state_.emission[e.patch] + state_.reflectanceOf(id, e.patch) * Htot;
     bmin = bmax = luminance(state_.B[id]);
     state_.spread[id] = 0.0;
     return state_.B[id];

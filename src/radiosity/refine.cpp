@@ -72,8 +72,33 @@ Link makeLink(const C &c, const LinkEstimate &e) {
 }
 }  // namespace
 
-void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enclosure) {
+void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enclosure,
+                       const SurfaceTextures *textures) {
   size_t old = s.B.size(), n = h.size();
+  if (textures && s.elementReflectance.size() < n) {
+    // Each new element's own footprint in its texture
+    const size_t from = s.elementReflectance.size();
+    s.elementReflectance.resize(n), s.elementCoverage.resize(n);
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(from, n, 256), [&](const tbb::blocked_range<size_t> &r) {
+          mesh::Region scratch;
+          for (size_t id = r.begin(); id != r.end(); ++id) {
+            const Element &e = h[uint32_t(id)];
+            const Patch &P = h.scene().patches[e.patch];
+            if (!textures->textured(P)) {
+              s.elementReflectance[id] = s.reflectance[e.patch];
+              s.elementCoverage[id] = 1.0;
+              continue;
+            }
+            const TexelMean m = textures->mean(P, h.region(uint32_t(id), scratch).rings);
+            s.elementReflectance[id] = m.reflectance;
+            s.elementCoverage[id] = m.coverage;
+          }
+        });
+    // A textured patch's own reflectance is its root's mean
+    for (size_t p = from; p < std::min(n, h.patchCount()); ++p)
+      if (textures->textured(h.scene().patches[p])) s.reflectance[p] = s.elementReflectance[p];
+  }
   s.B.resize(n), s.H.resize(n, RGB(0.0)), s.Hleaf.resize(n, RGB(0.0));
   s.Hdirect.resize(n, RGB(0.0)), s.HdirectDaylight.resize(n, RGB(0.0)), s.directDone.resize(n, 0);
   s.FleafSum.resize(n, 0.0), s.spread.resize(n, 0.0);
@@ -254,7 +279,8 @@ void RefinementPass::resolve(std::vector<Link> &links, const std::vector<uint32_
   links.resize(w);
   planOf_.clear();
   plans_.clear();
-  growElementArrays(hierarchy_, state_, enclosure_);
+  growElementArrays(hierarchy_, state_, enclosure_,
+                    visibility_.textures().empty() ? nullptr : &visibility_.textures());
 }
 
 void RefinementPass::linkAndEstimate(std::vector<ClusterLinks::NodePair> refined,

@@ -131,7 +131,7 @@ double ShootingSolver::pushDown(Solver &s, uint32_t id, const PushedLight &down)
     if (Hacc != RGB(0.0)) {
       SolverState &state = s.state();
       RGB dHleaf = st.g[id] * Hacc;
-      RGB dB = state.reflectance[e.patch] * dHleaf;
+      RGB dB = state.reflectanceOf(id, e.patch) * dHleaf;
       state.Hleaf[id] += dHleaf;
       state.B[id] += dB;
       st.U[id] += dB;

@@ -45,7 +45,7 @@ Solver::Solver(const Scene &scene, const SolverOptions &options)
   totalArea_ = scene.totalArea();
   state_.minArea = options_.minArea * totalArea_;
   clusterLinks_ = ClusterLinks(scene, hierarchy_, options_.clusterGroups);
-  growElementArrays(hierarchy_, state_, enclosure_);
+  growElementArrays(hierarchy_, state_, enclosure_, textures());
   for (uint32_t id = 0; id < hierarchy_.size(); ++id) state_.B[id] = emission(id);
 }
 
@@ -57,7 +57,7 @@ Solver::Solver(const Scene &scene, const SolverOptions &options, std::vector<Ele
   clusterLinks_.index(state_.clusterLinks);
   // Re-tested if the solution is refined further
   enclosure_ = EnclosureWeights{};
-  growElementArrays(hierarchy_, state_, enclosure_);
+  growElementArrays(hierarchy_, state_, enclosure_, textures());
   balanceEnclosures();
 }
 

@@ -154,7 +154,20 @@ struct SolverState {
   // Derived from the links and `enclosed` (not kept in solution files).
   std::vector<double> receiveScale, sendScale;
   std::vector<RGB> emission, reflectance;  // per patch: E = pi L_e, and rho clamped to [0, 1]
-  double emittedLuminance = 0.0;           // luminance of the emitted power, W
+  // Scenes with textured materials (scene/texturing.h), per element: the mean over its own
+  // footprint in the texture of reflectance times coverage, and of coverage (the opaque
+  // fraction; holes reflect nothing). Untextured patches' elements hold the patch's values; a
+  // textured patch's `reflectance` is its root's mean. Empty when no material is textured.
+  // Derived from the scene (not kept in solution files).
+  std::vector<RGB> elementReflectance;
+  std::vector<double> elementCoverage;
+  RGB reflectanceOf(uint32_t id, uint32_t patch) const {
+    return elementReflectance.empty() ? reflectance[patch] : elementReflectance[id];
+  }
+  double coverageOf(uint32_t id) const {
+    return elementCoverage.empty() ? 1.0 : elementCoverage[id];
+  }
+  double emittedLuminance = 0.0;  // luminance of the emitted power, W
   // Its part from the luminaires and the daylight (as estimated at the root patches)
   double directLuminance = 0.0;
   double minArea = 0.0;  // smallest element area, scene units^2
@@ -173,7 +186,9 @@ struct EnclosureWeights {
 
 // Grows the per-element arrays to the hierarchy's size; new elements start with their parent's
 // values (what a push would give them).
-void growElementArrays(const Hierarchy &h, SolverState &state, EnclosureWeights &enclosure);
+// With textures (a textured scene): the new elements' footprint means too.
+void growElementArrays(const Hierarchy &h, SolverState &state, EnclosureWeights &enclosure,
+                       const SurfaceTextures *textures = nullptr);
 
 class Solver;
 
@@ -282,7 +297,13 @@ class Solver {
   // True if the leaf's hemisphere is closed by front faces (see normalizeEnclosed).
   bool enclosed(uint32_t id) const { return state_.enclosed[id] == 1; }
   RGB emission(uint32_t id) const { return state_.emission[hierarchy_[id].patch]; }
-  RGB reflectance(uint32_t id) const { return state_.reflectance[hierarchy_[id].patch]; }
+  RGB reflectance(uint32_t id) const { return state_.reflectanceOf(id, hierarchy_[id].patch); }
+  // The opaque fraction of an element (1 but on cut-outs)
+  double coverage(uint32_t id) const { return state_.coverageOf(id); }
+  // The scene's textures, or null when no material is textured
+  const SurfaceTextures *textures() const {
+    return visibility_->textures().empty() ? nullptr : &visibility_->textures();
+  }
   // The reflectance the error oracle weighs the element's errors by: its luminance, but no less
   // than kMinErrorReflectance, so that the irradiance of black and dark surfaces (the exported
   // irradiance, the absorbed power) is as accurate as that of a dark grey one instead of

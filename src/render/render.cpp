@@ -112,6 +112,15 @@ Renderer::Renderer(const Solver &solver, const RenderOptions &options)
 
 Renderer::~Renderer() = default;
 
+const RGB *Renderer::texturedReflectance(uint32_t patch, const Vec3 &p, RGB &out) const {
+  const SurfaceTextures *textures = solver_->textures();
+  if (!textures) return nullptr;
+  const Patch &P = solver_->scene().patches[patch];
+  if (!textures->textured(P)) return nullptr;
+  out = textures->at(P, P.to2D(p)).reflectance;
+  return &out;
+}
+
 RGB Renderer::surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance,
                                uint32_t *leaf) const {
   Vec2 q = solver_->scene().patches[patch].to2D(p);
@@ -164,7 +173,8 @@ struct Renderer::Hit {
 
 // What shading one pixel needs besides its hits, reused from pixel to pixel by one thread
 struct Renderer::ShadeScratch {
-  std::vector<RGB> rho;             // per hit: the reflectance of its patch
+  std::vector<RGB> rho;             // per hit: the reflectance of its patch (or its texel)
+  RGB texel{0.0};                   // texturedReflectance()'s answer
   std::vector<uint32_t> perm;       // the order in which the hits take the pixel's rays
   std::vector<uint32_t> group;      // per hit: the index of its patch among the pixel's patches
   std::vector<double> kernel;       // per hit: the unoccluded kernel to the current emitter
@@ -185,18 +195,24 @@ void Renderer::shade(const Hit *hits, int count, uint64_t seed, ShadeScratch &sc
     for (int k = 0; k < count; ++k) {
       if (!hits[k].front) continue;
       RGB H;
-      radiance += surfaceRadiosity(hits[k].patch, hits[k].p, &H, nullptr) * (kInvPi * invCount);
+      RGB B = surfaceRadiosity(hits[k].patch, hits[k].p, &H, nullptr);
+      // A textured surface: its texel's reflectance of the solution's irradiance there
+      if (const RGB *rho = texturedReflectance(hits[k].patch, hits[k].p, scratch.texel))
+        B = solver_->emission(hits[k].patch) + *rho * H;
+      radiance += B * (kInvPi * invCount);
       irradiance += H * invCount;
     }
     return;
   }
 
-  // Emission of the hits, and their reflectance for the gathered light
+  // Emission of the hits, and their reflectance for the gathered light (a textured surface's
+  // texel's)
   scratch.rho.resize(size_t(count));
   for (int k = 0; k < count; ++k) {
     if (!hits[k].front) continue;
     radiance += solver_->emission(hits[k].patch) * (kInvPi * invCount);
-    scratch.rho[size_t(k)] = solver_->reflectance(hits[k].patch);
+    const RGB *rho = texturedReflectance(hits[k].patch, hits[k].p, scratch.texel);
+    scratch.rho[size_t(k)] = rho ? *rho : solver_->reflectance(hits[k].patch);
   }
   // The hits grouped by patch, for the shadow rays' ratio estimator
   scratch.group.assign(size_t(count), 0);
@@ -324,7 +340,7 @@ void Renderer::indirectLight(const Hit *hits, int count, uint64_t seed, ShadeScr
     else
       apart = false;
   }
-  RGB partSum[2] = {RGB(0.0), RGB(0.0)};
+  RGB partSum[2] = {RGB(0.0), RGB(0.0)}, partRho[2] = {RGB(0.0), RGB(0.0)};
   int partRays[2] = {0, 0};
   for (int j = 0; j < G; ++j) {
     int k = int(perm[size_t(j)] % uint32_t(count));
@@ -338,6 +354,7 @@ void Renderer::indirectLight(const Hit *hits, int count, uint64_t seed, ShadeScr
     if (apart) {
       const int s = hits[k].patch == partPatch[0] ? 0 : 1;
       partSum[s] += L * kPi, ++partRays[s];
+      partRho[s] += scratch.rho[size_t(k)];
     } else {
       radiance += scratch.rho[size_t(k)] * L / double(G);
     }
@@ -349,6 +366,11 @@ void Renderer::indirectLight(const Hit *hits, int count, uint64_t seed, ShadeScr
     part.patch = partPatch[s];
     part.share = float(double(partRays[s]) / G);
     for (int c = 0; c < 3; ++c) part.H[size_t(c)] = float(partSum[s][c] / partRays[s]);
+    // A textured patch's part reflects with its own hits' texels
+    const SurfaceTextures *textures = solver_->textures();
+    part.textured = textures && textures->textured(solver_->scene().patches[part.patch]);
+    if (part.textured)
+      for (int c = 0; c < 3; ++c) part.rho[size_t(c)] = float(partRho[s][c] / partRays[s]);
   }
 }
 
@@ -387,9 +409,9 @@ void Renderer::filterIndirect(Image &img, const std::vector<IndirectParts> &part
               weight += other.share;
             }
         const RGB Hind = sum / weight;
-        img.setPixel(x, y,
-                     img.pixel(x, y) +
-                         double(part.share) * solver_->reflectance(part.patch) * Hind * kInvPi);
+        const RGB rho = part.textured ? RGB(part.rho[0], part.rho[1], part.rho[2])
+                                      : solver_->reflectance(part.patch);
+        img.setPixel(x, y, img.pixel(x, y) + double(part.share) * rho * Hind * kInvPi);
         if (irrLayer)
           for (int c = 0; c < 3; ++c)
             irrLayer->at(x, y, W, c) += float(part.share * (Hind[c] - part.H[size_t(c)]));

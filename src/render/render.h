@@ -115,10 +115,15 @@ class Renderer {
   // The indirect light of the gather rays that left one patch of a pixel, for the filter.
   struct IndirectPart {
     uint32_t patch = kInvalidId;
-    float share = 0.0f;        // the part of the pixel's gather rays that left that patch
-    std::array<float, 3> H{};  // their mean indirect irradiance, W/m^2
+    float share = 0.0f;          // the part of the pixel's gather rays that left that patch
+    std::array<float, 3> H{};    // their mean indirect irradiance, W/m^2
+    bool textured = false;       // the patch is textured: it reflects with `rho`
+    std::array<float, 3> rho{};  // the mean texel reflectance of the hits the rays left
   };
   using IndirectParts = std::array<IndirectPart, 2>;  // a crease or a silhouette has two
+  // A textured patch's reflectance at point p (its texel's), stored in `out`; null for an
+  // untextured patch (which reflects with the solver's reflectance)
+  const RGB *texturedReflectance(uint32_t patch, const Vec3 &p, RGB &out) const;
   // Mean radiance and irradiance over the primary hits of one pixel (or one traced ray), with the
   // pixel's gather and shadow rays spread over the hits. With `parts`, when the hits lie on at
   // most two patches, the indirect light is returned there by patch and left out of `radiance`

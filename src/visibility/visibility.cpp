@@ -25,10 +25,43 @@ void embreeError(void *, RTCError code, const char *message) {
 
 }  // namespace
 
+namespace {
+
+// What the filter functions of the cut-out geometry read (its user data).
+struct CutOutGeometry {
+  const Scene *scene = nullptr;
+  const SurfaceTextures *textures = nullptr;
+  const std::vector<uint32_t> *triPatch = nullptr;  // of this geometry
+  Vec3 center{0.0};
+  double scale = 1.0;
+};
+
+// Rejects the hits that land in a hole, for intersection and occlusion queries alike.
+void cutOutFilter(const RTCFilterFunctionNArguments *args) {
+  const auto *g = static_cast<const CutOutGeometry *>(args->geometryUserPtr);
+  for (unsigned i = 0; i < args->N; ++i) {
+    if (args->valid[i] != -1) continue;
+    const uint32_t patch = (*g->triPatch)[RTCHitN_primID(args->hit, args->N, i)];
+    const float t = RTCRayN_tfar(args->ray, args->N, i);
+    const Vec3 o(RTCRayN_org_x(args->ray, args->N, i), RTCRayN_org_y(args->ray, args->N, i),
+                 RTCRayN_org_z(args->ray, args->N, i));
+    const Vec3 d(RTCRayN_dir_x(args->ray, args->N, i), RTCRayN_dir_y(args->ray, args->N, i),
+                 RTCRayN_dir_z(args->ray, args->N, i));
+    const Vec3 p = (o + double(t) * d) / g->scale + g->center;
+    const Patch &P = g->scene->patches[patch];
+    if (!g->textures->opaqueAt(P, P.to2D(p))) args->valid[i] = 0;
+  }
+}
+
+}  // namespace
+
 struct Visibility::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
-  std::vector<uint32_t> triPatch;  // Embree primitive id -> patch index
+  std::vector<uint32_t> triPatch;        // Embree primitive id -> patch index
+  std::vector<uint32_t> cutOutTriPatch;  // the same for the cut-out geometry (geometry 1)
+  CutOutGeometry cutOut;
+  unsigned cutOutGeomID = RTC_INVALID_GEOMETRY_ID;
   std::vector<Vec3> patchNormal;
   std::vector<uint32_t> backPatch;  // patch seen from behind: its reversed copy, or itself
   std::vector<RGB> patchTransmittance;
@@ -40,7 +73,19 @@ struct Visibility::Impl {
   }
 };
 
-Visibility::Visibility(const Scene &scene) : impl_(std::make_unique<Impl>()), shafts_(scene) {
+Visibility::Visibility(const Scene &scene)
+    : impl_(std::make_unique<Impl>()),
+      shafts_(scene),
+      textures_(std::make_shared<const SurfaceTextures>(scene)) {
+  if (!textures_->empty()) {
+    std::vector<uint8_t> holed(scene.patches.size(), 0);
+    bool any = false;
+    for (size_t p = 0; p < holed.size(); ++p) {
+      holed[p] = textures_->hasHoles(scene.patches[p]) ? 1 : 0;
+      any = any || holed[p];
+    }
+    if (any) holed_ = std::move(holed);
+  }
   // Normalise coordinates
   center_ = scene.bounds.center();
   double extent = scene.bounds.extent();
@@ -84,36 +129,50 @@ Visibility::Visibility(const Scene &scene) : impl_(std::make_unique<Impl>()), sh
     }
   }
 
-  std::vector<float> vertices;
-  std::vector<uint32_t> indices;
+  std::vector<float> vertices, cutVertices;
+  std::vector<uint32_t> indices, cutIndices;
   for (uint32_t p = 0; p < scene.patches.size(); ++p) {
     const Patch &patch = scene.patches[p];
     impl_->patchNormal.push_back(patch.normal);
     if (patch.reversed) continue;  // the front copy already blocks light
+    const bool cut = holed(p);
+    std::vector<float> &vs = cut ? cutVertices : vertices;
+    std::vector<uint32_t> &is = cut ? cutIndices : indices;
     for (const mesh::Triangle2 &t : mesh::triangulatePolygon(patch.polygon)) {
       for (const Vec2 &q : t) {
         Vec3 v = (patch.to3D(q) - center_) * scale_;
-        indices.push_back(uint32_t(vertices.size() / 3));
-        vertices.insert(vertices.end(), {float(v.x), float(v.y), float(v.z)});
+        is.push_back(uint32_t(vs.size() / 3));
+        vs.insert(vs.end(), {float(v.x), float(v.y), float(v.z)});
       }
-      impl_->triPatch.push_back(p);
+      (cut ? impl_->cutOutTriPatch : impl_->triPatch).push_back(p);
     }
   }
-  size_t nTris = impl_->triPatch.size();
-  if (nTris > 0) {
+  auto attach = [&](const std::vector<float> &verts, const std::vector<uint32_t> &idx, size_t nTris,
+                    bool cut) {
     RTCGeometry geom = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
     // Embree reads vertices with 16-byte loads: one float of padding at the end.
     auto *vb = static_cast<float *>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
                                                             RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                                                            vertices.size() / 3 + 1));
-    std::copy(vertices.begin(), vertices.end(), vb);
+                                                            verts.size() / 3 + 1));
+    std::copy(verts.begin(), verts.end(), vb);
     auto *ib = static_cast<uint32_t *>(rtcSetNewGeometryBuffer(
         geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nTris));
-    std::copy(indices.begin(), indices.end(), ib);
+    std::copy(idx.begin(), idx.end(), ib);
+    if (cut) {
+      impl_->cutOut = {&scene, textures_.get(), &impl_->cutOutTriPatch, center_, scale_};
+      rtcSetGeometryUserData(geom, &impl_->cutOut);
+      rtcSetGeometryIntersectFilterFunction(geom, cutOutFilter);
+      rtcSetGeometryOccludedFilterFunction(geom, cutOutFilter);
+    }
     rtcCommitGeometry(geom);
-    rtcAttachGeometry(impl_->scene, geom);
+    const unsigned id = rtcAttachGeometry(impl_->scene, geom);
+    if (cut) impl_->cutOutGeomID = id;
     rtcReleaseGeometry(geom);
-  }
+  };
+  // Geometry 0: the opaque patches (all of them in a scene without cut-outs), 1: the cut-outs
+  if (!impl_->triPatch.empty()) attach(vertices, indices, impl_->triPatch.size(), false);
+  if (!impl_->cutOutTriPatch.empty())
+    attach(cutVertices, cutIndices, impl_->cutOutTriPatch.size(), true);
   rtcCommitScene(impl_->scene);
 }
 
@@ -179,6 +238,8 @@ namespace {
 struct GlassContext {
   RTCIntersectContext context;  // first: Embree hands this pointer to the filter
   const std::vector<uint32_t> *triPatch;
+  const std::vector<uint32_t> *cutOutTriPatch;
+  unsigned cutOutGeomID;
   const std::vector<RGB> *patchTransmittance;
   RGB T{1.0};
   static constexpr int kSeen = 16;
@@ -190,7 +251,10 @@ void glassFilter(const RTCFilterFunctionNArguments *args) {
   auto *g = reinterpret_cast<GlassContext *>(args->context);
   for (unsigned i = 0; i < args->N; ++i) {
     if (args->valid[i] != -1) continue;
-    const uint32_t patch = (*g->triPatch)[RTCHitN_primID(args->hit, args->N, i)];
+    const uint32_t prim = RTCHitN_primID(args->hit, args->N, i);
+    const uint32_t patch = RTCHitN_geomID(args->hit, args->N, i) == g->cutOutGeomID
+                               ? (*g->cutOutTriPatch)[prim]
+                               : (*g->triPatch)[prim];
     const RGB &t = (*g->patchTransmittance)[patch];
     if (!(maxComponent(t) > 0.0)) continue;  // opaque: the ray is blocked
     args->valid[i] = 0;
@@ -222,6 +286,7 @@ RGB Visibility::transmittance(const Vec3 &from, const Vec3 &to) const {
   rtcInitIntersectContext(&g.context);
   g.context.filter = glassFilter;
   g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
+  g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
   rtcOccluded1(impl_->scene, &g.context, &r);
   rays_.fetch_add(1, std::memory_order_relaxed);
   return r.tfar == -std::numeric_limits<float>::infinity() ? RGB(0.0) : g.T;
@@ -241,6 +306,7 @@ RGB Visibility::transmittanceToInfinity(const Vec3 &origin, const Vec3 &dir) con
   rtcInitIntersectContext(&g.context);
   if (impl_->glass) g.context.filter = glassFilter;
   g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
+  g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
   rtcOccluded1(impl_->scene, &g.context, &r);
   rays_.fetch_add(1, std::memory_order_relaxed);
   return r.tfar == -std::numeric_limits<float>::infinity() ? RGB(0.0) : g.T;
@@ -270,7 +336,8 @@ RayHit Visibility::intersect(const Vec3 &origin, const Vec3 &dir, double tmin, d
   rays_.fetch_add(1, std::memory_order_relaxed);
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return result;
   result.hit = true;
-  result.patch = impl_->triPatch[rh.hit.primID];
+  result.patch = rh.hit.geomID == impl_->cutOutGeomID ? impl_->cutOutTriPatch[rh.hit.primID]
+                                                      : impl_->triPatch[rh.hit.primID];
   result.t = double(rh.ray.tfar) / scale_;
   result.point = origin + result.t * u;
   result.frontFace = glm::dot(impl_->patchNormal[result.patch], u) < 0.0;

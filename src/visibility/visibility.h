@@ -6,11 +6,17 @@
 // patch block light. Segment queries are shrunk at both ends by a small distance relative to the
 // scene extent, so a segment between two points lying on surfaces does not hit those surfaces.
 //
+// Cut-outs (materials whose coverage map has holes, scene/texturing.h) let every query pass
+// where the point hit is a hole: such patches are a geometry of their own whose Embree filter
+// functions reject those hits, and visible() with listed occluders leaves segments that may
+// cross them to Embree.
+//
 // All queries are const and thread-safe.
 #pragma once
 
 #include "core/math.h"
 #include "scene/scene.h"
+#include "scene/texturing.h"
 #include "visibility/shaft.h"
 
 #include <atomic>
@@ -47,8 +53,14 @@ class Visibility {
   static constexpr size_t kListedPieces = 12;
   // Whether visible() tests segments with these occluders itself (at most kListedPieces pieces).
   bool testsListed(std::span<const uint32_t> occluders) const {
-    return shafts_.pieceCount(occluders) <= kListedPieces;
+    return shafts_.pieceCount(occluders) <= kListedPieces && !anyHoles(occluders);
   }
+  // The scene's textured reflectance and cut-outs (shared with the solver and the renderer)
+  const SurfaceTextures &textures() const { return *textures_; }
+  std::shared_ptr<const SurfaceTextures> sharedTextures() const { return textures_; }
+  // Whether some patch has holes that rays pass through
+  bool hasCutOuts() const { return !holed_.empty(); }
+  bool holed(uint32_t patch) const { return !holed_.empty() && holed_[patch]; }
   // visible() with such occluders over one block of segments: open[s] 1 or 0 (as a double);
   // `rays` of them count as rays cast.
   void openSegments(std::span<const uint32_t> occluders, SegmentBlock &block, double *open,
@@ -89,8 +101,17 @@ class Visibility {
 
  private:
   struct Impl;
+  bool anyHoles(std::span<const uint32_t> occluders) const {
+    if (holed_.empty()) return false;
+    for (uint32_t p : occluders)
+      if (holed_[p]) return true;
+    return false;
+  }
+
   std::unique_ptr<Impl> impl_;
   ShaftCuller shafts_;
+  std::shared_ptr<const SurfaceTextures> textures_;
+  std::vector<uint8_t> holed_;  // per patch, empty when no patch has holes
   Vec3 center_{0.0};
   double scale_ = 1.0;  // normalised = (p - center) * scale
   double epsilon_ = 0.0;
