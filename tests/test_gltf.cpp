@@ -598,3 +598,66 @@ TEST_CASE("gltf: the fuzzer's seeds are valid scenes") {
     CHECK(s.input.uvs.size() == 4);
   }
 }
+
+TEST_CASE("gltf: base colour textures from a data URI, a buffer view and a file, cut-outs") {
+  // a 2 x 2 RGBA PNG: white and black on top, half-transparent red and transparent green below
+  const std::string png = test::fromBase64(
+      "iVBORw0KGgoAAAANSUhEUgAAAAIAAAACCAYAAABytg0kAAAAFUlEQVR4nGP4DwQMDAz/gZChAUQAAFU/B3rdP+d2AAAA"
+      "AElFTkSuQmCC");
+  TempDir dir;
+  dir.write("leaf.png", png);
+  GltfBuilder g;
+  g.lightAndFloor();
+  const size_t view = g.view(png);
+  g.doc["images"] = {{{"uri", "data:image/png;base64," + test::base64(png)}},
+                     {{"bufferView", view}, {"mimeType", "image/png"}},
+                     {{"uri", "leaf.png"}},
+                     {{"uri", "missing.png"}}};
+  g.doc["textures"] = {{{"source", 0}}, {{"source", 1}}, {{"source", 2}}, {{"source", 3}}};
+  auto textured = [&](const std::string &name, int texture, json extra) {
+    json m = {{"name", name},
+              {"pbrMetallicRoughness",
+               {{"baseColorFactor", {1, 1, 1, 0.8}}, {"baseColorTexture", {{"index", texture}}}}}};
+    m.update(extra);
+    return int(g.material(m));
+  };
+  const int a = textured("fromUri", 0, json::object());
+  const int b = textured("fromView", 1, {{"alphaMode", "MASK"}, {"alphaCutoff", 0.4}});
+  const int c = textured("fromFile", 2, json::object());
+  const int d = textured("missing", 3, json::object());
+  int k = 0;
+  for (int m : {a, b, c, d}) {
+    const double y = 0.5 + 0.1 * k++;
+    std::string meshName = "m";  // appended, not operator+: GCC 12 -Wrestrict false positive
+    meshName.append(std::to_string(m));
+    size_t mesh =
+        g.mesh(meshName, {{0, y, 0}, {1, y, 0}, {0, y, 1}}, {}, m, {{0, 0}, {1, 0}, {0, 1}});
+    g.node({{"mesh", mesh}});
+  }
+  for (const std::string name : {"textured.gltf", "textured.glb"}) {
+    INFO(name);
+    const std::string path = dir.write(name, name == "textured.glb" ? g.glb() : g.gltfText());
+    const Scene s = loadScene(path);
+    const Material &ma = materialNamed(s, "fromUri"), &mb = materialNamed(s, "fromView"),
+                   &mc = materialNamed(s, "fromFile"), &md = materialNamed(s, "missing");
+    REQUIRE(ma.diffuseMap.present());
+    REQUIRE(mb.diffuseMap.present());
+    REQUIRE(mc.diffuseMap.present());
+    CHECK_FALSE(md.diffuseMap.present());  // a warning, and the flat factor
+    CHECK(countCode(s, "missing-texture") == 1);
+    CHECK(s.textures[size_t(ma.diffuseMap.texture)].file == path + "#image0");
+    CHECK(s.textures[size_t(mb.diffuseMap.texture)].file == path + "#image1");
+    CHECK(s.textures[size_t(mc.diffuseMap.texture)].file == dir.path("leaf.png"));
+    const Texture &t = s.textures[size_t(ma.diffuseMap.texture)];
+    CHECK(t.width == 2);
+    CHECK(t.height == 2);
+    CHECK(t.hasAlpha);
+    // a factor of 1 with a texture is used as 0.999, without a reflectance-range warning
+    CHECK(ma.reflectance == RGB(0.999));
+    CHECK(md.reflectance == RGB(0.999));
+    // MASK: coverage = 0.8 x texture alpha < 0.4 <=> texture alpha < 0.5
+    CHECK_FALSE(ma.alphaFromDiffuse);
+    CHECK(mb.alphaFromDiffuse);
+    CHECK(test::relDiff(mb.alphaCutoff, 0.5) < 1e-15);
+  }
+}

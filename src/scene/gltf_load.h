@@ -22,6 +22,9 @@ inline constexpr size_t kMaxGltfBytes = size_t(1) << 30;  // a .gltf, .glb or .b
 // "meshes[2] 'Chair'": how messages name an object of the file (the name when it has one).
 std::string gltfObject(const char *array, size_t index, const std::string &name);
 
+// The file a relative URI of the glTF file at gltfPath names (%XX escapes decoded).
+std::string gltfUriPath(const std::string &gltfPath, const std::string &uri);
+
 // Reads and checks the file; throws hrad::Error naming the file and the object at fault.
 // Files read besides it (buffers) are added to Scene::inputFiles.
 tinygltf::Model loadGltfDocument(Loader &loader, const std::string &path);

@@ -484,6 +484,10 @@ std::string gltfObject(const char *array, size_t index, const std::string &name)
   return name.empty() ? s : s + " " + inQuotes(name, 60);
 }
 
+std::string gltfUriPath(const std::string &gltfPath, const std::string &uri) {
+  return (fs::path(gltfPath).parent_path() / uriDecode(uri)).lexically_normal().string();
+}
+
 tinygltf::Model loadGltfDocument(Loader &loader, const std::string &path) {
   const std::vector<unsigned char> bytes = readWholeFile(path, FileLoc{path}, "glTF file");
   const Layout layout = layoutOf(path, bytes);

@@ -340,7 +340,15 @@ class GltfReader {
     const std::vector<double> &base = g.pbrMetallicRoughness.baseColorFactor;
     if (base.size() != 4 || !finite(base)) fail(what + ": baseColorFactor needs 4 finite numbers");
     m.reflectance = RGB(base[0], base[1], base[2]);
-    checkReflectance(loader_, m.reflectance, m.name, loc_);
+    const tinygltf::TextureInfo &tex = g.pbrMetallicRoughness.baseColorTexture;
+    if (tex.index >= 0) readBaseColorTexture(tex, what, m, info);
+    // with a texture, the default factor 1 multiplies it: used as 0.999 without a warning
+    const bool inUnit = std::min({base[0], base[1], base[2]}) >= 0.0 &&
+                        std::max({base[0], base[1], base[2]}) <= 1.0;
+    if (m.diffuseMap.present() && inUnit)
+      m.reflectance = glm::min(m.reflectance, RGB(0.999));
+    else
+      checkReflectance(loader_, m.reflectance, m.name, loc_);
     const double alpha = std::clamp(base[3], 0.0, 1.0);
 
     RGB emissive(0.0);
@@ -366,9 +374,6 @@ class GltfReader {
                            "x emissiveStrength uniformly",
                        loc_, m.name);
     m.twoSided = g.doubleSided;
-
-    const tinygltf::TextureInfo &tex = g.pbrMetallicRoughness.baseColorTexture;
-    if (tex.index >= 0) readTextureInfo(tex, what, info);
 
     if (g.alphaMode == "MASK" || g.alphaMode == "BLEND") {
       double cutoff = 0.5;
@@ -403,6 +408,50 @@ class GltfReader {
     }
     info.id = loader_.addMaterial(std::move(m));
     return info;
+  }
+
+  // The base colour texture: its image (decoded once per image), coordinate set and transform
+  void readBaseColorTexture(const tinygltf::TextureInfo &tex, const std::string &what, Material &m,
+                            MaterialInfo &info) {
+    readTextureInfo(tex, what, info);
+    const tinygltf::Texture &t = doc_.textures[size_t(tex.index)];
+    const std::string name = gltfObject("textures", size_t(tex.index), t.name);
+    if (t.source < 0) {
+      loader_.warn("missing-texture",
+                   what + ": " + name +
+                       " has no image hrad reads (an extension's source, e.g. KTX2 or WebP); "
+                       "the material keeps its baseColorFactor",
+                   loc_);
+      return;
+    }
+    if (t.sampler >= 0 && size_t(t.sampler) < doc_.samplers.size()) {
+      const tinygltf::Sampler &s = doc_.samplers[size_t(t.sampler)];
+      if ((s.wrapS != TINYGLTF_TEXTURE_WRAP_REPEAT || s.wrapT != TINYGLTF_TEXTURE_WRAP_REPEAT) &&
+          wrapNoted_++ == 0)
+        loader_.diagnose(Severity::Info, "texture-wrap",
+                         name +
+                             ": its sampler's clamping or mirrored wrapping is read as "
+                             "repeat (hrad wraps every texture so)",
+                         loc_);
+    }
+    m.diffuseMap.texture = image(size_t(t.source));
+  }
+
+  int32_t image(size_t i) {
+    if (images_.empty()) images_.assign(doc_.images.size(), std::nullopt);
+    if (images_[i]) return *images_[i];
+    const tinygltf::Image &img = doc_.images[i];
+    int32_t id = -1;
+    if (!img.image.empty())
+      id = loader_.textureFromMemory(path_ + "#image" + std::to_string(i), img.image.data(),
+                                     img.image.size(), loc_);
+    else if (!img.uri.empty())
+      id = loader_.textureFromFile(gltfUriPath(path_, img.uri), loc_);
+    else
+      loader_.warn("missing-texture",
+                   gltfObject("images", i, img.name) + " has neither data nor a uri", loc_);
+    images_[i] = id;
+    return id;
   }
 
   // The base colour texture's coordinate set and transform (KHR_texture_transform)
@@ -575,6 +624,8 @@ class GltfReader {
   const FileLoc loc_;
   GltfModel out_;
   std::vector<std::optional<MaterialInfo>> materials_;
+  std::vector<std::optional<int32_t>> images_;  // per glTF image: its texture, -1 if missing
+  size_t wrapNoted_ = 0;
   std::set<std::string> ignoredExtensions_;
   size_t unmaterialled_ = 0, skinned_ = 0, morphed_ = 0, hiddenFaces_ = 0, rangeNoted_ = 0;
   std::string firstUnmaterialled_;
