@@ -287,7 +287,7 @@ TEST_CASE("mtl: Kd/Ke, ignored keys once per material, specular and range warnin
             "  Ka 1 1 1\n"         // 4
             "  Ks 0 0 0\n"         // 5
             "  Ka 0.5 0.5 0.5\n"   // 6
-            "  map_Kd tex.png\n"   // 7
+            "  map_Ks tex.png\n"   // 7
             "  illum 2\n"          // 8
             "newmtl mirror\n"      // 9
             "  Kd 0 0 0\n"         // 10
@@ -316,7 +316,7 @@ TEST_CASE("mtl: Kd/Ke, ignored keys once per material, specular and range warnin
   CHECK(ig->object == "a");
   CHECK(ig->loc.file == dir.path("m.mtl"));
   CHECK(ig->loc.line == 4);
-  CHECK(ig->message.find("Ka, Ks, map_Kd, illum") != std::string::npos);
+  CHECK(ig->message.find("Ka, Ks, map_Ks, illum") != std::string::npos);
   CHECK(ig->value == 4.0);
 
   REQUIRE(countCode(s, "specular-material") == 1);
