@@ -109,8 +109,10 @@ void Solver::sentRadiosity(std::vector<RGB> &out) const {
 std::vector<double> Solver::gatheredFractions(const std::vector<double> &send) {
   const uint32_t n = uint32_t(hierarchy_.size());
   std::vector<double> mean(n, 0.0);
+  // A cut-out covers only its opaque fraction of the receiver's hemisphere (what lies behind
+  // its holes is seen through them, on links of its own)
   for (uint32_t id = 0; id < n; ++id)
-    if (hierarchy_[id].isLeaf()) mean[id] = send[id];
+    if (hierarchy_[id].isLeaf()) mean[id] = send[id] * state_.coverageOf(id);
   leafAverages(hierarchy_, mean);
   std::vector<Moment<double>> moment;
   firstMoments(hierarchy_, mean, moment);
@@ -152,10 +154,17 @@ std::vector<double> Solver::deliveredFractions(const std::vector<double> *receiv
   const uint32_t n = uint32_t(hierarchy_.size());
   std::vector<double> mean;
   std::vector<Moment<double>> moment;
+  // A cut-out receiver takes only its opaque fraction of what arrives (the rest passes its holes
+  // to the surfaces behind, which have links of their own)
+  const bool cutOuts = visibility_->hasCutOuts();
+  if (cutOuts && !receive) receive = &state_.elementCoverage;  // (weighted below: coverage^1)
   if (receive) {
     mean.assign(n, 0.0);
     for (uint32_t id = 0; id < n; ++id)
-      if (hierarchy_[id].isLeaf()) mean[id] = (*receive)[id];
+      if (hierarchy_[id].isLeaf())
+        mean[id] = receive == &state_.elementCoverage
+                       ? state_.elementCoverage[id]
+                       : (*receive)[id] * (cutOuts ? state_.coverageOf(id) : 1.0);
     leafAverages(hierarchy_, mean);
     firstMoments(hierarchy_, mean, moment);
   }

@@ -21,6 +21,9 @@
 //                      or the sky and the ground where it leaves the model, and through thin
 //                      glass its transmittance of what lies beyond.
 //           An emitter seen directly thus shows its full B = E + rho H.
+// A textured surface (scene/texturing.h) shows its texel at x in every mode: E + rho(x) H(x)
+// replaces the element's B, with H the mode's irradiance at x (the leaf's, the smooth field's,
+// or the gather's); cut-out holes let every ray through.
 // The indirect term is the noisy one: by default it is averaged over a small window of pixels on
 // the same patch (filterRadius), which removes most of the grain without touching shadows. A
 // pixel on a crease or a silhouette keeps the light of each of its two patches apart, and each
