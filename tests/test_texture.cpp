@@ -513,3 +513,18 @@ TEST_CASE("cut-outs: a grille's holes let light and rays through, its shadow mat
       solver.irradiance(h.findLeaf(0, scene.patches[0].to2D(Vec3(0.875, 0.5, 0)))).r;
   CHECK(underHole > 3.0 * underBar);
 }
+
+TEST_CASE("cut-outs: the textured room balances its energy with light passing the grille") {
+  Scene scene = loadScene(test::sourceDir() + "/scenes/textured-room/textured-room.json");
+  Solver solver(scene, SolverOptions{});
+  REQUIRE(solver.visibility().hasCutOuts());
+  solver.solve();
+  const EnergyBalance &e = solver.energy();
+  for (int c = 0; c < 3; ++c) {
+    CAPTURE(c);
+    // A closed room: nearly all of it absorbed, and the books balanced (a cut-out counted with
+    // its whole area in the enclosure sums left 7% unaccounted)
+    CHECK(e.absorbed[c] > 0.99 * e.emitted[c]);
+    CHECK(std::abs(e.emitted[c] - e.absorbed[c] - e.escaped[c]) < 0.005 * e.emitted[c]);
+  }
+}
