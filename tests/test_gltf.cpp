@@ -652,9 +652,11 @@ TEST_CASE("gltf: base colour textures from a data URI, a buffer view and a file,
     CHECK(t.width == 2);
     CHECK(t.height == 2);
     CHECK(t.hasAlpha);
-    // a factor of 1 with a texture is used as 0.999, without a reflectance-range warning
-    CHECK(ma.reflectance == RGB(0.999));
+    // a factor of 1 with a texture multiplies it as it is; without one (the image is missing)
+    // it is clamped, with a warning
+    CHECK(ma.reflectance == RGB(1.0));
     CHECK(md.reflectance == RGB(0.999));
+    CHECK(countCode(s, "reflectance-range") == 1);  // 'missing'
     // MASK: coverage = 0.8 x texture alpha < 0.4 <=> texture alpha < 0.5
     CHECK_FALSE(ma.alphaFromDiffuse);
     CHECK(mb.alphaFromDiffuse);

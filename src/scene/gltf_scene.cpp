@@ -342,13 +342,11 @@ class GltfReader {
     m.reflectance = RGB(base[0], base[1], base[2]);
     const tinygltf::TextureInfo &tex = g.pbrMetallicRoughness.baseColorTexture;
     if (tex.index >= 0) readBaseColorTexture(tex, what, m, info);
-    // with a texture, the default factor 1 multiplies it: used as 0.999 without a warning
+    // with a texture the factor multiplies it (the product is clamped to [0, 0.999] where the
+    // texture is sampled, scene/texturing.h): the default factor 1 is no warning
     const bool inUnit = std::min({base[0], base[1], base[2]}) >= 0.0 &&
                         std::max({base[0], base[1], base[2]}) <= 1.0;
-    if (m.diffuseMap.present() && inUnit)
-      m.reflectance = glm::min(m.reflectance, RGB(0.999));
-    else
-      checkReflectance(loader_, m.reflectance, m.name, loc_);
+    if (!m.diffuseMap.present() || !inUnit) checkReflectance(loader_, m.reflectance, m.name, loc_);
     const double alpha = std::clamp(base[3], 0.0, 1.0);
 
     RGB emissive(0.0);
