@@ -588,7 +588,7 @@ TEST_CASE("gltf: the Cornell box exported as glTF and .glb solves as the OBJ doe
 }
 
 TEST_CASE("gltf: the fuzzer's seeds are valid scenes") {
-  for (const char *seed : {"embedded.gltf", "binary.glb"}) {
+  for (const char *seed : {"embedded.gltf", "binary.glb", "textured.gltf"}) {
     INFO(seed);
     const Scene s = loadScene(test::sourceDir() + "/fuzz/corpus/fuzz_gltf/" + seed);
     CHECK(s.input.faces.size() == 4);
@@ -596,6 +596,7 @@ TEST_CASE("gltf: the fuzzer's seeds are valid scenes") {
     CHECK_FALSE(s.daylight.sun.has_value());  // its directional light is placed by no node
     CHECK(s.cameras.size() == 1);
     CHECK(s.input.uvs.size() == 4);
+    CHECK(materialNamed(s, "white").diffuseMap.present() == (std::string(seed) == "textured.gltf"));
   }
 }
 
