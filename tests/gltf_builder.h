@@ -40,8 +40,7 @@ inline std::string base64(const std::string &bytes) {
 }
 
 inline std::string fromBase64(const std::string &text) {
-  static const std::string k =
-      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  static const std::string k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
   std::string out;
   uint32_t acc = 0;
   int bits = 0;
