@@ -21,6 +21,9 @@
 //                      or the sky and the ground where it leaves the model, and through thin
 //                      glass its transmittance of what lies beyond.
 //           An emitter seen directly thus shows its full B = E + rho H.
+// A textured surface (scene/texturing.h) shows its texel at x in every mode: E + rho(x) H(x)
+// replaces the element's B, with H the mode's irradiance at x (the leaf's, the smooth field's,
+// or the gather's); cut-out holes let every ray through.
 // The indirect term is the noisy one: by default it is averaged over a small window of pixels on
 // the same patch (filterRadius), which removes most of the grain without touching shadows. A
 // pixel on a crease or a silhouette keeps the light of each of its two patches apart, and each
@@ -115,10 +118,15 @@ class Renderer {
   // The indirect light of the gather rays that left one patch of a pixel, for the filter.
   struct IndirectPart {
     uint32_t patch = kInvalidId;
-    float share = 0.0f;        // the part of the pixel's gather rays that left that patch
-    std::array<float, 3> H{};  // their mean indirect irradiance, W/m^2
+    float share = 0.0f;          // the part of the pixel's gather rays that left that patch
+    std::array<float, 3> H{};    // their mean indirect irradiance, W/m^2
+    bool textured = false;       // the patch is textured: it reflects with `rho`
+    std::array<float, 3> rho{};  // the mean texel reflectance of the hits the rays left
   };
   using IndirectParts = std::array<IndirectPart, 2>;  // a crease or a silhouette has two
+  // A textured patch's reflectance at point p (its texel's), stored in `out`; null for an
+  // untextured patch (which reflects with the solver's reflectance)
+  const RGB *texturedReflectance(uint32_t patch, const Vec3 &p, RGB &out) const;
   // Mean radiance and irradiance over the primary hits of one pixel (or one traced ray), with the
   // pixel's gather and shadow rays spread over the hits. With `parts`, when the hits lie on at
   // most two patches, the indirect light is returned there by patch and left out of `radiance`

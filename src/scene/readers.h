@@ -31,6 +31,10 @@ inline constexpr double kRepeatedVertexRel = 1e-9;   // |p_i - p_i+1| at or belo
 inline constexpr double kDegenerateAreaRel = 1e-12;  // area at or below (x extent^2): dropped
 inline constexpr double kNonPlanarRel = 1e-6;        // distance to the Newell plane above: split
 inline constexpr size_t kMaxEarClipVertices = 256;   // larger non-planar faces: CDT
+// Texture coordinates of a face's corners are an affine image of its plane when the fitted map
+// reproduces each within this (plus this relative to the face's extent in texture space).
+inline constexpr double kUvAffineAbs = 1e-5;
+inline constexpr double kUvAffineRel = 1e-4;
 
 // Maps positions of one OBJ file into the scene: p' = scale * p + translate.
 struct Transform {
@@ -74,6 +78,8 @@ class Loader {
   }
   std::vector<MaterialOverride> overrides;   // from the JSON scene file, in file order
   std::vector<LightGroupEntry> lightGroups;  // JSON "light_groups", in file order
+  // Texture statement options already reported as ignored (each is reported once per scene)
+  std::unordered_set<std::string> ignoredTextureOptions;
 
   void diagnose(Severity severity, const std::string &code, const std::string &message,
                 const FileLoc &loc, const std::string &object = {}, int64_t face = -1,
@@ -90,6 +96,8 @@ class Loader {
   // The material `usemtl name` refers to: one from an MTL file, or a new one from the JSON scene
   // file's "materials" (created on first use).
   std::optional<uint32_t> findMaterial(const std::string &name);
+  // True if a material of that name exists (defined by a file or created by findMaterial).
+  bool hasMaterial(const std::string &name) const { return materialIndex_.count(name) > 0; }
   uint32_t defaultMaterial();  // white Kd 0.5, for faces without usemtl
 
   // Texture loading, shared by the MTL and glTF readers: decodes an image file once per
@@ -123,6 +131,12 @@ class Loader {
   std::unordered_map<std::string, uint32_t> materialIndex_;
   std::unordered_map<std::string, uint32_t> objectIndex_;
   std::unordered_set<std::string> loadedMtl_;
+  // Textures by canonical path (or embedded name): their index, or -1 with the reason they
+  // could not be decoded (each later reference warns again at its own line, without decoding).
+  std::unordered_map<std::string, int32_t> textureIndex_;
+  std::unordered_map<std::string, std::string> textureFailure_;
+  int32_t addTexture(const std::string &key, bool isFile, const FileLoc &loc,
+                     const unsigned char *data, size_t size);
   std::map<std::string, size_t> codeCount_;
   uint32_t defaultMaterial_ = kInvalidId;
 };
@@ -135,6 +149,7 @@ void checkReflectance(Loader &loader, RGB &reflectance, const std::string &mater
 // objects resolved to the loader's ids. Read once, it can be placed several times.
 struct ObjModel {
   std::vector<Vec3> positions;
+  std::vector<Vec2> uvs;  // vt
   std::vector<InputFace> faces;
 };
 
@@ -150,6 +165,38 @@ void addObjInstance(Loader &loader, const ObjModel &model, const std::string &pa
 // parseObj, then addObjInstance.
 void readObj(Loader &loader, const std::string &path, const Transform &transform);
 
+// One glTF 2.0 file as read (docs/scene-format.md#gltf): the triangles of its scene with the
+// node transforms applied (metres, glTF's frame), materials and objects resolved to the loader's
+// ids, texture coordinates in hrad's convention (v up), and its perspective cameras and lights in
+// the same frame. Read once, it can be placed several times.
+struct GltfModel {
+  std::vector<Vec3> positions;
+  std::vector<Vec2> uvs;
+  std::vector<InputFace> faces;
+  std::vector<Camera> cameras;
+  std::vector<light::Luminaire> luminaires;  // KHR_lights_punctual point and spot lights
+  struct Sun {                               // the first directional light
+    Vec3 toward;                             // unit, toward the light
+    double illuminance = 0.0;                // lux
+    RGB color{1.0};
+    std::string what;  // how messages name the light
+  };
+  std::optional<Sun> sun;
+};
+
+// Reads a .gltf (with its buffers) or .glb file; materials go to loader.scene.materials.
+GltfModel parseGltf(Loader &loader, const std::string &path);
+
+// Appends a placed copy of a model: its positions converted from metres to scene units
+// (Scene::metresPerUnit), then transformed (faces reversed if the transform mirrors); its lights
+// to Scene::luminaires and Scene::daylight.sun, and, if withCameras, its cameras (names made
+// unique).
+void addGltfInstance(Loader &loader, const GltfModel &model, const std::string &path,
+                     const Transform &transform, bool withCameras);
+
+// parseGltf, then addGltfInstance with the cameras.
+void readGltf(Loader &loader, const std::string &path, const Transform &transform);
+
 // Reads a JSON scene file: settings, cameras, material overrides, then its geometry.
 void readJsonScene(Loader &loader, const std::string &path);
 
@@ -159,6 +206,14 @@ void buildPatches(Loader &loader);
 // Fills `patch` (plane, frame, 2D polygon, area) from planar CCW vertices. False if its area is
 // at most minArea or its frame is degenerate.
 bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch);
+
+// Sets patch's affine texture map (Patch::uvOrigin, uvDx, uvDy) from its vertices' uvs. False
+// if the corners' coordinates are not an affine image of the plane (then the map is the least-
+// squares fit); true for a patch without uvs.
+bool fitUvMap(Patch &patch);
+// A piece of `parent` (a split of it, or its reversed copy) takes its texture coordinates from
+// the parent's map.
+void inheritUvs(const Patch &parent, Patch &piece);
 
 // Splits patches along the lines where another surface stands on them (an edge of a
 // non-parallel patch lying inside the patch), so that no element straddles a wall's foot.

@@ -267,7 +267,8 @@ void finishScene(Loader &loader) {
   Scene &scene = loader.scene;
   const FileLoc whole{scene.path};
   if (scene.input.faces.empty())
-    throw Error(whole, "empty scene: no faces (no 'f' statements in the geometry)");
+    throw Error(whole,
+                "empty scene: no faces (no OBJ 'f' statements or glTF triangles in the geometry)");
 
   buildPatches(loader);
   splitAtContacts(loader);
@@ -302,9 +303,11 @@ Scene loadScene(const std::string &path, const LoadOptions &options) {
       detail::readJsonScene(loader, path);
     } else if (ext == ".obj") {
       detail::readObj(loader, path, detail::Transform{});
+    } else if (ext == ".gltf" || ext == ".glb") {
+      detail::readGltf(loader, path, detail::Transform{});
     } else {
-      throw Error(FileLoc{path},
-                  "unknown scene file type " + detail::inQuotes(ext) + " (expected .obj or .json)");
+      throw Error(FileLoc{path}, "unknown scene file type " + detail::inQuotes(ext) +
+                                     " (expected .obj, .gltf, .glb or .json)");
     }
     loader.applyOverrides();
     detail::finishScene(loader);
