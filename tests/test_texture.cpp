@@ -171,7 +171,8 @@ TEST_CASE("mtl: map_Kd and map_d with -s and -o, other options ignored once, nam
                                                  "usemtl b\nf 1/1 2/2 3/3\n"
                                                  "usemtl c\nf 1/1 2/2 3/3\n"));
   Scene scene = loadScene(obj);
-  REQUIRE(scene.materials.size() == 4);
+  REQUIRE(scene.materials.size() == 5);  // a, b, c, the light and the light's black back
+  CHECK(scene.materials.back().emitterBack);
   REQUIRE(scene.textures.size() == 2);  // one decode of tex.png for two materials
   const Material &a = scene.materials[0], &b = scene.materials[1], &c = scene.materials[2];
   CHECK(a.diffuseMap.present());
@@ -277,9 +278,9 @@ TEST_CASE("obj: vt per face corner reach the patches through splits, copies and 
   "geometry": [{"file": "two.obj"},
                {"file": "two.obj", "transform": {"scale": [-1, 1, 1], "translate": [10, 0, 0]}}]})");
   Scene s2 = loadScene(json);
-  REQUIRE(s2.patches.size() == 6);
+  REQUIRE(s2.patches.size() == 8);  // and the two lamps' black backs, which have no texture
   for (const Patch &p : s2.patches) {
-    if (s2.materialOf(p).isEmitter()) continue;
+    if (s2.materialOf(p).isEmitter() || s2.materialOf(p).emitterBack) continue;
     REQUIRE(p.hasUvs());
     // A point's uv does not depend on which copy it is read from: u = x / 2 (or mirrored)
     const bool mirrored = p.vertices[0].x > 5.0;
