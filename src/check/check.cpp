@@ -804,7 +804,9 @@ class Checker {
     report.faces = scene_.input.faces.size();
     report.vertices = scene_.input.positions.size();
     report.objects = scene_.objects.size();
-    report.materials = scene_.materials.size();
+    // the materials read (the loader's black backs of emitters are not the model's)
+    report.materials = size_t(std::count_if(scene_.materials.begin(), scene_.materials.end(),
+                                            [](const Material &m) { return !m.emitterBack; }));
     report.extent = extent_;
     report.triangles = triangles_;
 
