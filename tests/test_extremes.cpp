@@ -367,3 +367,46 @@ TEST_CASE("sealed box with a hanging one-sided lamp: its back absorbs, nothing e
     CHECK(balanceError(s) < balance);
   }
 }
+
+TEST_CASE("two-sided plate lit from both sides: each side its closed form, no leak between them") {
+  // A two-sided unit plate at y = 0 between two black unit lamps directly opposed to it at
+  // y = +c (facing down, L = 1) and y = -c (facing up, L = 3). The lamps reflect nothing, so
+  // each side's mean irradiance is the lamp's radiosity pi L times the form factor between
+  // parallel, directly opposed squares, and neither side sees the other lamp.
+  const double c = 0.5;
+  test::ObjBuilder b;
+  b.material("plate", V(0.5));
+  b.material("top", V(0.0), V(1.0));
+  b.material("bottom", V(0.0), V(3.0));
+  b.rect("plate", V(0, 0, 0), V(0, 0, 1), V(1, 0, 0));    // front faces +y
+  b.rect("top", V(0, c, 0), V(1, 0, 0), V(0, 0, 1));      // faces -y
+  b.rect("bottom", V(0, -c, 0), V(0, 0, 1), V(1, 0, 0));  // faces +y
+  const std::string obj = b.write("two_sided_plate");
+  const std::string json = test::writeFile(
+      "two_sided_plate.json", R"({"hrad_scene": 1, "geometry": [{"file": ")" + obj +
+                                  R"("}], "materials": {"plate": {"two_sided": true}}})");
+  Scene scene = loadScene(json);
+  // The plate and its reversed copy, and the lamps (whose backs face nothing: no black backs)
+  REQUIRE(scene.patches.size() == 4);
+  Solver s(scene, SolverOptions{});
+  s.solve();
+  requireFinite(s);
+  // Parallel, directly opposed squares of side a at distance c (X = Y = a / c)
+  const double X = 1.0 / c, Y = X;
+  const double F = 2.0 / (kPi * X * Y) *
+                   (std::log(std::sqrt((1 + X * X) * (1 + Y * Y) / (1 + X * X + Y * Y))) +
+                    X * std::sqrt(1 + Y * Y) * std::atan(X / std::sqrt(1 + Y * Y)) +
+                    Y * std::sqrt(1 + X * X) * std::atan(Y / std::sqrt(1 + X * X)) -
+                    X * std::atan(X) - Y * std::atan(Y));
+  for (uint32_t p = 0; p < 2; ++p) {
+    const Patch &P = scene.patches[p];
+    REQUIRE(scene.materialOf(P).name == "plate");
+    const double L = P.reversed ? 3.0 : 1.0;
+    const double H = meanIrradiance(s, p);
+    MESSAGE(std::string(P.reversed ? "bottom" : "top")
+            << " side: " << H << ", closed form " << kPi * L * F << ", relative error "
+            << test::relDiff(H, kPi * L * F));
+    CHECK(test::relDiff(H, kPi * L * F) < 1e-4);
+  }
+  CHECK(luminance(s.energy().absorbedBack) == 0.0);
+}
