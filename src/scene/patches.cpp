@@ -496,9 +496,11 @@ void addEmitterBacks(Loader &loader) {
   if (backs.empty()) return;
   loader.diagnose(Severity::Info, "emitter-back",
                   std::to_string(backs.size()) +
-                      (backs.size() == 1 ? " patch of a one-sided emitter faces"
-                                         : " patches of one-sided emitters face") +
-                      " other geometry with its back: each gets a black back, so the light "
+                      (backs.size() == 1 ? " patch of a one-sided emitter faces other "
+                                           "geometry with its back"
+                                         : " patches of one-sided emitters face other "
+                                           "geometry with their backs") +
+                      ": each gets a black back, so the light "
                       "reaching it is absorbed there and reported apart (absorbed by back "
                       "faces), not lost",
                   FileLoc{scene.path}, {}, -1, double(backs.size()));
