@@ -639,29 +639,12 @@ GltfModel parseGltf(Loader &loader, const std::string &path) {
 void addGltfInstance(Loader &loader, const GltfModel &model, const std::string &path,
                      const Transform &transform, bool withCameras) {
   Scene &scene = loader.scene;
-  InputMesh &input = scene.input;
-  if (input.positions.size() + model.positions.size() >= kInvalidId - 1 ||
-      input.uvs.size() + model.uvs.size() >= kInvalidId - 1)
-    throw Error(FileLoc{path}, "too many vertices in the scene");
-  if (input.faces.size() + model.faces.size() >= kInvalidId - 1)
-    throw Error(FileLoc{path}, "too many faces in the scene");
   // glTF lengths are metres; the listing's transform is in scene units
   const double toUnits = 1.0 / scene.metresPerUnit;
   auto place = [&](const Vec3 &p) { return transform.apply(p * toUnits); };
   auto turn = [&](const Vec3 &d) { return glm::normalize(transform.scale * d); };
-  const auto base = uint32_t(input.positions.size()), uvBase = uint32_t(input.uvs.size());
-  for (const Vec3 &p : model.positions) input.positions.push_back(place(p));
-  input.uvs.insert(input.uvs.end(), model.uvs.begin(), model.uvs.end());
-  for (const InputFace &f : model.faces) {
-    InputFace face = f;
-    for (uint32_t &v : face.vertices) v += base;
-    for (uint32_t &t : face.uvs) t += uvBase;
-    if (transform.mirrors()) {
-      std::reverse(face.vertices.begin(), face.vertices.end());
-      std::reverse(face.uvs.begin(), face.uvs.end());
-    }
-    input.faces.push_back(std::move(face));
-  }
+  appendInputFaces(loader, path, model.positions, model.uvs, model.faces, place,
+                   transform.mirrors());
   for (const light::Luminaire &l : model.luminaires) {
     light::Luminaire lum = l;
     lum.position = place(l.position);

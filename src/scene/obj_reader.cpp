@@ -758,29 +758,37 @@ ObjModel parseObj(Loader &loader, const std::string &path) {
   return std::move(st.model);
 }
 
-void addObjInstance(Loader &loader, const ObjModel &model, const std::string &path,
-                    const Transform &transform) {
+void appendInputFaces(Loader &loader, const std::string &path, const std::vector<Vec3> &positions,
+                      const std::vector<Vec2> &uvs, const std::vector<InputFace> &faces,
+                      const std::function<Vec3(const Vec3 &)> &place, bool mirrors) {
   InputMesh &input = loader.scene.input;
-  if (input.positions.size() + model.positions.size() >= kInvalidId - 1)
+  if (input.positions.size() + positions.size() >= kInvalidId - 1)
     throw Error(FileLoc{path}, "too many vertices in the scene");
-  if (input.faces.size() + model.faces.size() >= kInvalidId - 1)
+  if (input.faces.size() + faces.size() >= kInvalidId - 1)
     throw Error(FileLoc{path}, "too many faces in the scene");
-  if (input.uvs.size() + model.uvs.size() >= kInvalidId - 1)
+  if (input.uvs.size() + uvs.size() >= kInvalidId - 1)
     throw Error(FileLoc{path}, "too many texture coordinates in the scene");
   const auto base = static_cast<uint32_t>(input.positions.size());
   const auto uvBase = static_cast<uint32_t>(input.uvs.size());
-  for (const Vec3 &p : model.positions) input.positions.push_back(transform.apply(p));
-  input.uvs.insert(input.uvs.end(), model.uvs.begin(), model.uvs.end());
-  for (const InputFace &f : model.faces) {
+  for (const Vec3 &p : positions) input.positions.push_back(place(p));
+  input.uvs.insert(input.uvs.end(), uvs.begin(), uvs.end());
+  for (const InputFace &f : faces) {
     InputFace face = f;
     for (uint32_t &v : face.vertices) v += base;
     for (uint32_t &t : face.uvs) t += uvBase;
-    if (transform.mirrors()) {
+    if (mirrors) {
       std::reverse(face.vertices.begin(), face.vertices.end());
       std::reverse(face.uvs.begin(), face.uvs.end());
     }
     input.faces.push_back(std::move(face));
   }
+}
+
+void addObjInstance(Loader &loader, const ObjModel &model, const std::string &path,
+                    const Transform &transform) {
+  appendInputFaces(
+      loader, path, model.positions, model.uvs, model.faces,
+      [&](const Vec3 &p) { return transform.apply(p); }, transform.mirrors());
 }
 
 void readObj(Loader &loader, const std::string &path, const Transform &transform) {

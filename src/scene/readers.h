@@ -9,6 +9,7 @@
 #include "scene/scene.h"
 
 #include <cstddef>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -156,6 +157,13 @@ struct ObjModel {
 // Reads one OBJ file (and the MTL files it names, into loader.scene.materials); its findings go
 // to the loader's diagnostics.
 ObjModel parseObj(Loader &loader, const std::string &path);
+
+// Appends faces indexing `positions` and `uvs` to loader.scene.input, each position mapped by
+// `place`, each face reversed if `mirrors`; an error naming `path` if the scene's indices would
+// overflow. Shared by the OBJ and glTF instances.
+void appendInputFaces(Loader &loader, const std::string &path, const std::vector<Vec3> &positions,
+                      const std::vector<Vec2> &uvs, const std::vector<InputFace> &faces,
+                      const std::function<Vec3(const Vec3 &)> &place, bool mirrors);
 
 // Appends a placed copy of a model to loader.scene.input (faces reversed if the transform
 // mirrors).
