@@ -24,7 +24,7 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "bench"))
-from scaling import quads, write_obj  # noqa: E402
+from scaling import quads, room_walls, write_obj  # noqa: E402
 
 
 def write_lit_room(path, n):
@@ -35,15 +35,7 @@ def write_lit_room(path, n):
     for mat, x, z in lights:
         quad(mat, [(x - 0.05, 0.95, z - 0.05), (x + 0.05, 0.95, z - 0.05),
                    (x + 0.05, 0.95, z + 0.05), (x - 0.05, 0.95, z + 0.05)])
-    faces = [((0, 0, 0), (0, 0, 1), (1, 0, 0), "white"), ((0, 1, 0), (1, 0, 0), (0, 0, 1), "white"),
-             ((0, 0, 0), (1, 0, 0), (0, 1, 0), "red"), ((0, 0, 1), (0, 1, 0), (1, 0, 0), "white"),
-             ((0, 0, 0), (0, 1, 0), (0, 0, 1), "white"), ((1, 0, 0), (0, 0, 1), (0, 1, 0), "white")]
-    for o, du, dv, mat in faces:
-        for i in range(n):
-            for j in range(n):
-                pts = [tuple(o[k] + du[k] * a / n + dv[k] * b / n for k in range(3))
-                       for a, b in ((i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1))]
-                quad(mat, pts)
+    room_walls(quad, n)
     mtl = "".join("newmtl %s\nKd 0 0 0\nKe %s\n" % (m, ke) for (m, _, _), ke in
                   zip(lights, ["20 20 20", "15 12 10", "10 12 15", "25 25 25"]))
     mtl += "newmtl white\nKd 0.7 0.7 0.7\nnewmtl red\nKd 0.7 0.1 0.1\n"

@@ -79,9 +79,8 @@ def write_scene(path, n, dim_walls):
                      "newmtl floor\nKd 0.5 0.5 0.5\n")
 
 
-def write_room(path, n):
-    v, f, quad = quads()
-    quad("light", [(0.4, 0.95, 0.4), (0.6, 0.95, 0.4), (0.6, 0.95, 0.6), (0.4, 0.95, 0.6)])
+def room_walls(quad, n):
+    """The six inward faces of the closed unit room as n x n quads each (one wall red)."""
     faces = [((0, 0, 0), (0, 0, 1), (1, 0, 0), "white"), ((0, 1, 0), (1, 0, 0), (0, 0, 1), "white"),
              ((0, 0, 0), (1, 0, 0), (0, 1, 0), "red"), ((0, 0, 1), (0, 1, 0), (1, 0, 0), "white"),
              ((0, 0, 0), (0, 1, 0), (0, 0, 1), "white"), ((1, 0, 0), (0, 0, 1), (0, 1, 0), "white")]
@@ -91,6 +90,12 @@ def write_room(path, n):
                 pts = [tuple(o[k] + du[k] * a / n + dv[k] * b / n for k in range(3))
                        for a, b in ((i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1))]
                 quad(mat, pts)
+
+
+def write_room(path, n):
+    v, f, quad = quads()
+    quad("light", [(0.4, 0.95, 0.4), (0.6, 0.95, 0.4), (0.6, 0.95, 0.6), (0.4, 0.95, 0.6)])
+    room_walls(quad, n)
     return write_obj(path, v, f, "newmtl light\nKd 0 0 0\nKe 10 10 10\nnewmtl white\nKd 0.7 0.7 0.7\n"
                      "newmtl red\nKd 0.7 0.1 0.1\n")
 
