@@ -320,8 +320,7 @@ void printSolveSummary(const Solver &s) {
     const BalanceCause c = s.balanceCause();
     auto where = [&](uint32_t p) {
       const Patch &P = s.scene().patches[p];
-      return "material " + std::string("'") + s.scene().materialOf(P).name + "' (" + P.loc.str() +
-             ")";
+      return "material '" + s.scene().materialOf(P).name + "' (" + P.loc.str() + ")";
     };
     const double pc = 100.0 / emitted;
     if (off < 0.0 && c.createdPatch != kInvalidId && c.created > -0.25 * off * emitted)

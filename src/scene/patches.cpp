@@ -434,14 +434,10 @@ void addEmitterBacks(Loader &loader) {
   // not face each other's backs. Occlusion is not tested: a back that is seen from nowhere only
   // adds a patch that receives nothing.
   const double tol = kNonPlanarRel * extent;
-  auto behind = [&](const Patch &plane, const Patch &q) {
+  // True if a vertex of q lies farther than tol on the `side` (+1 front, -1 back) of plane's plane
+  auto onSide = [&](const Patch &plane, const Patch &q, double side) {
     for (const Vec3 &v : q.vertices)
-      if (glm::dot(v - plane.origin, plane.normal) < -tol) return true;
-    return false;
-  };
-  auto inFront = [&](const Patch &plane, const Patch &q) {
-    for (const Vec3 &v : q.vertices)
-      if (glm::dot(v - plane.origin, plane.normal) > tol) return true;
+      if (side * glm::dot(v - plane.origin, plane.normal) > tol) return true;
     return false;
   };
   // The pairwise test costs (emitter patches) x (patches); past this many pairs, a back counts
@@ -463,7 +459,8 @@ void addEmitterBacks(Loader &loader) {
       return false;
     }
     for (size_t j = 0; j < n; ++j)
-      if (j != i && behind(P, scene.patches[j]) && inFront(scene.patches[j], P)) return true;
+      if (j != i && onSide(P, scene.patches[j], -1.0) && onSide(scene.patches[j], P, 1.0))
+        return true;
     return false;
   };
 
