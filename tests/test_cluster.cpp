@@ -99,7 +99,12 @@ TEST_CASE("cluster tree: every patch in one leaf, nodes bound their patches") {
   Hierarchy h(scene);
   ClusterTree t(scene, h);
   const uint32_t n = uint32_t(scene.patches.size());
-  REQUIRE(t.size() == 2 * size_t(n) - 1);
+  REQUIRE(t.spatialSize() == 2 * size_t(n) - 1);
+  // A room's six walls: nodes of several walls have class nodes, one per wall they reach
+  REQUIRE(t.size() > t.spatialSize());
+  REQUIRE(t.bottomUp().size() == t.size());
+  std::vector<uint32_t> at(t.size());
+  for (size_t k = 0; k < t.size(); ++k) at[t.bottomUp()[k]] = uint32_t(k);
   std::vector<int> seen(n, 0);
   for (uint32_t id = 0; id < t.size(); ++id) {
     const ClusterNode &node = t[id];
@@ -115,6 +120,34 @@ TEST_CASE("cluster tree: every patch in one leaf, nodes bound their patches") {
         CHECK(glm::dot(scene.patches[p].normal, node.coneAxis) >= node.coneCos);
     }
     CHECK(test::relDiff(area, node.area) < 1e-12);
+    // Which nodes hold which patches, as the patch lists say
+    for (uint32_t p = 0; p < n; ++p) {
+      const std::span<const uint32_t> list = t.patches(id);
+      CHECK(t.contains(id, p) == (std::find(list.begin(), list.end(), p) != list.end()));
+    }
+    if (id >= t.spatialSize()) {
+      // A class node: its patches share a normal, and its children split them
+      for (uint32_t p : t.patches(id)) CHECK(t.classOf(p) == t.nodeClass(id));
+      CHECK(node.oneNormal());
+      REQUIRE(!node.isLeaf());
+      CHECK(t[node.child[0]].count + t[node.child[1]].count == node.count);
+      for (uint32_t c : node.child) CHECK(t.nodeClass(c) == t.nodeClass(id));
+      continue;
+    }
+    // A node's classes hold its patches between them, each patch once
+    const std::span<const uint32_t> classes = t.classes(id);
+    if (!classes.empty()) {
+      CHECK(classes.size() <= size_t(ClusterTree::kMaxClasses));
+      uint32_t held = 0;
+      for (uint32_t c : classes) held += t[c].count;
+      CHECK(held == node.count);
+      for (uint32_t p : t.patches(id))
+        CHECK(std::count_if(classes.begin(), classes.end(),
+                            [&](uint32_t c) { return t.contains(c, p); }) == 1);
+    }
+    // Children come before their parents bottom up
+    if (!node.isLeaf())
+      for (uint32_t c : node.child) CHECK(at[c] < at[id]);
     if (node.isLeaf()) {
       REQUIRE(node.count == 1);
       const uint32_t p = t.patches(id)[0];

@@ -4,8 +4,10 @@
 #include "radiosity/formfactor.h"
 
 #include <algorithm>
+#include <array>
 #include <climits>
 #include <cmath>
+#include <map>
 #include <numeric>
 
 namespace hrad {
@@ -78,6 +80,146 @@ ClusterTree::ClusterTree(const Scene &scene, const Hierarchy &h) {
     moments.second[p] = polygonSecondMoment(scene.patches[p], moments.centroid[p], area);
   }
   if (n > 0) build(scene, h, moments, 0, n, kInvalidId);
+  buildClasses(scene);
+}
+
+size_t ClusterTree::memoryBytes() const {
+  return nodes_.capacity() * sizeof(ClusterNode) +
+         (second_.capacity() + first_.capacity()) * sizeof(glm::dmat3) +
+         reach_.capacity() * sizeof(double) +
+         (order_.capacity() + classOrder_.capacity() + classBegin_.capacity() +
+          classList_.capacity() + classOf_.capacity() + nodeClass_.capacity() +
+          position_.capacity() + anchor_.capacity() + bottomUp_.capacity() + leafOf_.capacity()) *
+             sizeof(uint32_t);
+}
+
+bool ClusterTree::contains(uint32_t node, uint32_t patch) const {
+  const ClusterNode &A = nodes_[anchor_[node]];
+  const uint32_t at = position_[patch];
+  if (at < A.first || at >= A.first + A.count) return false;
+  return node < spatial_ || nodeClass_[node] == classOf_[patch];
+}
+
+uint32_t ClusterTree::joinClass(uint32_t a, uint32_t b, uint32_t cls) {
+  const uint32_t id = uint32_t(nodes_.size());
+  nodes_.emplace_back();
+  ClusterNode &Q = nodes_[id];
+  const ClusterNode &A = nodes_[a], &B = nodes_[b];
+  Q.child[0] = a, Q.child[1] = b;
+  Q.area = A.area + B.area;
+  Q.areaNormal = A.areaNormal + B.areaNormal;
+  Q.bounds = A.bounds;
+  Q.bounds.extend(B.bounds);
+  Q.center = Q.area > 0.0 ? (A.area * A.center + B.area * B.center) / Q.area : Q.bounds.center();
+  Q.radius = 0.5 * Q.bounds.extent();
+  // The cone about the mean normal holding both children's cones
+  const double len = glm::length(Q.areaNormal);
+  Q.coneAxis = len > 0.0 ? Q.areaNormal / len : A.coneAxis;
+  double angle = 0.0;
+  for (const ClusterNode *C : {&A, &B})
+    angle = std::max(angle, std::acos(std::clamp(glm::dot(Q.coneAxis, C->coneAxis), -1.0, 1.0)) +
+                                std::acos(std::clamp(C->coneCos, -1.0, 1.0)));
+  Q.coneCos = angle >= kPi ? -1.0 : std::max(-1.0, std::cos(angle) - 1e-12);
+  // Its own patch list: a's then b's
+  Q.first = uint32_t(classOrder_.size()), Q.count = A.count + B.count;
+  std::vector<uint32_t> list;
+  list.reserve(Q.count);
+  for (uint32_t c : {a, b}) {
+    const std::span<const uint32_t> p = patches(c);
+    list.insert(list.end(), p.begin(), p.end());
+  }
+  classOrder_.insert(classOrder_.end(), list.begin(), list.end());
+  // Moments about its center, by parallel axes from the children's
+  glm::dmat3 second(0.0), first(0.0);
+  for (uint32_t c : {a, b}) {
+    const Vec3 d = nodes_[c].center - Q.center;
+    second += second_[c] + nodes_[c].area * glm::outerProduct(d, d);
+    first += first_[c] + glm::outerProduct(nodes_[c].areaNormal, d);
+  }
+  second_.push_back(second);
+  first_.push_back(first);
+  reach_.push_back(Q.radius + glm::length(Q.center - Q.bounds.center()));
+  nodeClass_.push_back(cls);
+  anchor_.push_back(kInvalidId);  // set by the caller
+  bottomUp_.push_back(id);
+  return id;
+}
+
+void ClusterTree::buildClasses(const Scene &scene) {
+  spatial_ = nodes_.size();
+  const uint32_t n = uint32_t(scene.patches.size());
+  position_.assign(n, 0);
+  for (uint32_t k = 0; k < n; ++k) position_[order_[k]] = k;
+  // Classes: normals on a grid of kClassTolerance, numbered as first met in patch order
+  std::map<std::array<long long, 3>, uint32_t> ids;
+  classOf_.assign(n, 0);
+  for (uint32_t p = 0; p < n; ++p) {
+    const Vec3 &v = scene.patches[p].normal;
+    const std::array<long long, 3> key{std::llround(v.x / kClassTolerance),
+                                       std::llround(v.y / kClassTolerance),
+                                       std::llround(v.z / kClassTolerance)};
+    classOf_[p] = ids.emplace(key, uint32_t(ids.size())).first->second;
+  }
+  anchor_.resize(spatial_);
+  std::iota(anchor_.begin(), anchor_.end(), 0u);
+  nodeClass_.assign(spatial_, kInvalidId);
+  bottomUp_.resize(spatial_);
+  for (uint32_t i = 0; i < spatial_; ++i) bottomUp_[i] = uint32_t(spatial_ - 1 - i);
+  // Per spatial node, (class, node holding its patches of that class) sorted by class, while
+  // at most kMaxClasses; `full` past that (and then for every ancestor)
+  using ClassMap = std::vector<std::pair<uint32_t, uint32_t>>;
+  std::vector<ClassMap> held(spatial_);
+  std::vector<uint8_t> full(spatial_, 0);
+  std::vector<std::vector<uint32_t>> lists(spatial_);
+  for (uint32_t i = 0; i < spatial_; ++i) {
+    const uint32_t id = uint32_t(spatial_ - 1 - i);  // children before their parents
+    const ClusterNode &X = nodes_[id];
+    if (X.isLeaf()) {
+      const uint32_t c = classOf_[patches(id)[0]];
+      held[id] = {{c, id}}, nodeClass_[id] = c;
+      continue;
+    }
+    const uint32_t a = X.child[0], b = X.child[1];
+    ClassMap merged;
+    if (!full[a] && !full[b]) {
+      const ClassMap &A = held[a], &B = held[b];
+      size_t i0 = 0, i1 = 0;
+      while (i0 < A.size() || i1 < B.size()) {
+        if (i1 == B.size() || (i0 < A.size() && A[i0].first < B[i1].first)) {
+          merged.push_back(A[i0++]);
+        } else if (i0 == A.size() || B[i1].first < A[i0].first) {
+          merged.push_back(B[i1++]);
+        } else {
+          merged.push_back({A[i0].first, kInvalidId});  // in both: joined below
+          ++i0, ++i1;
+        }
+      }
+    }
+    if (full[a] || full[b] || merged.size() > size_t(kMaxClasses)) {
+      full[id] = 1;
+    } else if (merged.size() == 1) {
+      held[id] = {{merged[0].first, id}}, nodeClass_[id] = merged[0].first;
+    } else {
+      for (auto &[c, node] : merged) {
+        if (node != kInvalidId) continue;
+        auto find = [&](const ClassMap &m) {
+          return std::lower_bound(m.begin(), m.end(), std::make_pair(c, 0u))->second;
+        };
+        node = joinClass(find(held[a]), find(held[b]), c);
+        anchor_[node] = id;
+      }
+      for (const auto &[c, node] : merged) lists[id].push_back(node);
+      held[id] = std::move(merged);
+    }
+    ClassMap().swap(held[a]), ClassMap().swap(held[b]);
+  }
+  classBegin_.assign(spatial_ + 1, 0);
+  for (uint32_t id = 0; id < spatial_; ++id)
+    classBegin_[id + 1] = classBegin_[id] + uint32_t(lists[id].size());
+  classList_.clear();
+  classList_.reserve(classBegin_[spatial_]);
+  for (uint32_t id = 0; id < spatial_; ++id)
+    classList_.insert(classList_.end(), lists[id].begin(), lists[id].end());
 }
 
 uint32_t ClusterTree::build(const Scene &scene, const Hierarchy &h, const PatchMoments &moments,
@@ -164,7 +306,7 @@ double ClusterTree::boxDistance(uint32_t a, uint32_t b) const {
 
 double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t source, const Vec3 &x,
                      const Vec3 &nr) {
-  uint32_t stack[128];
+  uint32_t stack[kSplitStack];
   int top = 0;
   stack[top++] = source;
   double sum = 0.0;
@@ -211,8 +353,7 @@ double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t sourc
         continue;
       }
     }
-    HRAD_CHECK(top + 2 <= 128);
-    stack[top++] = Q.child[1], stack[top++] = Q.child[0];
+    top = pushSplit(tree, q, stack, top);
   }
   return sum;
 }

@@ -28,6 +28,7 @@
 // quadrature points see from the front).
 #pragma once
 
+#include "core/error.h"
 #include "core/math.h"
 #include "hierarchy/hierarchy.h"
 #include "scene/scene.h"
@@ -67,14 +68,45 @@ class ClusterTree {
   // Depends only on the scene, so a loaded solution rebuilds the same tree.
   ClusterTree(const Scene &scene, const Hierarchy &h);
 
+  // Every node: the spatial tree's, then the class nodes (below)
   size_t size() const { return nodes_.size(); }
+  // The nodes of the spatial tree, ids [0, spatialSize()): links join these alone
+  size_t spatialSize() const { return spatial_; }
   const ClusterNode &operator[](uint32_t id) const { return nodes_[id]; }
   static constexpr uint32_t root() { return 0; }
   // The single-patch node of a patch.
   uint32_t leafOf(uint32_t patch) const { return leafOf_[patch]; }
   std::span<const uint32_t> patches(uint32_t node) const {
-    return {order_.data() + nodes_[node].first, nodes_[node].count};
+    const std::vector<uint32_t> &order = node < spatial_ ? order_ : classOrder_;
+    return {order.data() + nodes_[node].first, nodes_[node].count};
   }
+  // Normal classes. The spatial tree splits by position alone, and a node of a real model
+  // (blocks, furniture, a room's walls) holds patches facing several ways: its normal cone
+  // straddles most directions, and a descent that needs pieces whose patches face one way
+  // (forEachSourcePiece, closedFormSum) went nearly down to single patches, a cost that grew
+  // with the source's size. Patches are grouped by their normal (the same to kClassTolerance
+  // per component), and a node of at most kMaxClasses classes has, per class, a node holding
+  // its patches of that class: a spatial node if one of its children holds them all, else a
+  // class node, whose children are the class's nodes of the two children. A descent splits
+  // such a node into its classes at once. Class nodes have ids from spatialSize() on, no
+  // parent, and their own patch lists; nodes of one class, and those of more than kMaxClasses,
+  // have none.
+  static constexpr int kMaxClasses = 8;
+  static constexpr double kClassTolerance = 1e-4;
+  std::span<const uint32_t> classes(uint32_t node) const {
+    if (node >= spatial_) return {};
+    return {classList_.data() + classBegin_[node], classBegin_[node + 1] - classBegin_[node]};
+  }
+  // The normal class of a patch, and of a node of one class (kInvalidId: several)
+  uint32_t classOf(uint32_t patch) const { return classOf_[patch]; }
+  uint32_t nodeClass(uint32_t node) const { return nodeClass_[node]; }
+  // Whether a node holds a patch
+  bool contains(uint32_t node, uint32_t patch) const;
+  // Every node with its children before it (the spatial tree's from the last up, then the
+  // class nodes as made), for sums from the patches up; reversed, parents come first
+  const std::vector<uint32_t> &bottomUp() const { return bottomUp_; }
+  // What the nodes and their arrays take
+  size_t memoryBytes() const;
   // Distance between the boxes of two nodes (0 if they overlap).
   double boxDistance(uint32_t a, uint32_t b) const;
   // Second moment of a node's patches' area about its center: the integral of
@@ -95,8 +127,19 @@ class ClusterTree {
   };
   uint32_t build(const Scene &scene, const Hierarchy &h, const PatchMoments &moments,
                  uint32_t first, uint32_t count, uint32_t parent);
+  void buildClasses(const Scene &scene);
+  // A class node over nodes a and b (of one class), from their sums
+  uint32_t joinClass(uint32_t a, uint32_t b, uint32_t cls);
   std::vector<ClusterNode> nodes_;
-  std::vector<uint32_t> order_;     // patches, grouped by node
+  size_t spatial_ = 0;
+  std::vector<uint32_t> order_;                   // patches, grouped by spatial node
+  std::vector<uint32_t> classOrder_;              // patches, grouped by class node
+  std::vector<uint32_t> classBegin_, classList_;  // per spatial node + 1, its class nodes
+  std::vector<uint32_t> classOf_;                 // per patch
+  std::vector<uint32_t> nodeClass_;               // per node
+  std::vector<uint32_t> position_;                // per patch, its index in order_
+  std::vector<uint32_t> anchor_;  // per node, the spatial node whose class it holds (itself)
+  std::vector<uint32_t> bottomUp_;
   std::vector<uint32_t> leafOf_;    // patch -> node
   std::vector<glm::dmat3> second_;  // per node, secondMoment()
   std::vector<glm::dmat3> first_;   // per node, firstMoment()
@@ -270,6 +313,20 @@ inline PieceStep pieceStep(const ClusterTree &tree, uint32_t q, const Vec3 &cr, 
   return PieceStep::Piece;
 }
 
+// Pushes what a descent splits node q into: its classes if it has them, else its children.
+// Returns the new top; stack holds kSplitStack entries.
+inline constexpr int kSplitStack = 256;
+inline int pushSplit(const ClusterTree &tree, uint32_t q, uint32_t *stack, int top) {
+  const std::span<const uint32_t> classes = tree.classes(q);
+  HRAD_CHECK(top + int(std::max<size_t>(classes.size(), 2)) <= kSplitStack);
+  if (!classes.empty()) {
+    for (size_t i = classes.size(); i-- > 0;) stack[top++] = classes[i];
+  } else {
+    stack[top++] = tree[q].child[1], stack[top++] = tree[q].child[0];
+  }
+  return top;
+}
+
 // The pieces of a source node seen from a receiving point c_r of normal n_r: calls
 // piece(q, K) for nodes q that together hold every patch of the source that can face c_r,
 // with K the piece's kernel (PieceKernel: u the unit direction from q's center to c_r); every
@@ -283,9 +340,9 @@ inline PieceStep pieceStep(const ClusterTree &tree, uint32_t q, const Vec3 &cr, 
 template <class Fn>
 void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr, const Vec3 &nr,
                         Fn &&piece) {
-  // Depth first: at most the tree's depth plus four entries (a median-split tree over 2^32
-  // patches is 33 levels deep)
-  uint32_t stack[128];
+  // Depth first: at most twice the tree's depth plus kMaxClasses entries (a median-split tree
+  // over 2^32 patches is 33 levels deep)
+  uint32_t stack[kSplitStack];
   int top = 0;
   const ClusterNode &S = tree[source];
   if (S.isLeaf()) {
@@ -309,7 +366,7 @@ void forEachSourcePiece(const ClusterTree &tree, uint32_t source, const Vec3 &cr
         piece(q, K);
         break;
       case PieceStep::Split:
-        stack[top++] = tree[q].child[1], stack[top++] = tree[q].child[0];
+        top = pushSplit(tree, q, stack, top);
     }
   }
 }
@@ -335,24 +392,32 @@ void forEachSourcePatch(const ClusterTree &tree, const Scene &scene, uint32_t so
 // patches.
 inline uint32_t sourcePatchPiece(const ClusterTree &tree, uint32_t source, uint32_t s,
                                  const Vec3 &cr, const Vec3 &nr, PieceKernel &K) {
-  // The path from the source down to s's node
-  uint32_t path[128];
-  int depth = 0;
-  for (uint32_t q = tree.leafOf(s); q != source; q = tree[q].parent) {
-    if (q == kInvalidId || depth == 127) return kInvalidId;  // s is not in the source
-    path[depth++] = q;
-  }
-  path[depth++] = source;
-  std::reverse(path, path + depth);
+  if (!tree.contains(source, s)) return kInvalidId;
   // Where forEachSourcePiece starts: the source if a leaf, else its children, non-leaf children
-  // replaced by theirs
-  int at = 0;
-  if (!tree[source].isLeaf()) at = tree[path[1]].isLeaf() ? 1 : 2;
-  for (; at < depth; ++at) {
-    const uint32_t q = path[at];
+  // replaced by theirs; then down the splits that hold s
+  auto holding = [&](uint32_t q) {
+    const ClusterNode &Q = tree[q];
+    return tree.contains(Q.child[0], s) ? Q.child[0] : Q.child[1];
+  };
+  uint32_t q = source;
+  if (!tree[q].isLeaf()) {
+    q = holding(q);
+    if (!tree[q].isLeaf()) q = holding(q);
+  }
+  for (int depth = 0; depth < kSplitStack; ++depth) {
     const PieceStep step = pieceStep(tree, q, cr, nr, K);
     if (step == PieceStep::Skip) return kInvalidId;
     if (step == PieceStep::Piece) return q;
+    const std::span<const uint32_t> classes = tree.classes(q);
+    if (classes.empty()) {
+      q = holding(q);
+    } else {
+      const auto it = std::find_if(classes.begin(), classes.end(), [&](uint32_t c) {
+        return tree.nodeClass(c) == tree.classOf(s);
+      });
+      if (it == classes.end()) return kInvalidId;
+      q = *it;
+    }
   }
   return kInvalidId;
 }

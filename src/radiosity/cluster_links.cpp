@@ -52,7 +52,7 @@ struct NodeLight {
 
   NodeLight(const ClusterTree &tree, const Scene &scene, const std::vector<RGB> &B)
       : flat(tree.size()), mixed(tree.size()) {
-    for (uint32_t id = uint32_t(tree.size()); id-- > 0;) {  // children before their parents
+    for (uint32_t id : tree.bottomUp()) {  // children before their parents
       const ClusterNode &n = tree[id];
       if (n.isLeaf()) {
         const uint32_t p = tree.patches(id)[0];
@@ -145,9 +145,7 @@ ClusterLinks::ClusterLinks(const Scene &scene, const Hierarchy &hierarchy, bool 
 }
 
 size_t ClusterLinks::memoryBytes() const {
-  return tree_.size() * (sizeof(ClusterNode) + 2 * sizeof(glm::dmat3) + sizeof(double) +
-                         2 * sizeof(uint32_t)) +
-         F_.capacity() * sizeof(double);
+  return tree_.memoryBytes() + F_.capacity() * sizeof(double);
 }
 
 void ClusterLinks::index(std::vector<ClusterLink> &links) {
@@ -157,7 +155,7 @@ void ClusterLinks::index(std::vector<ClusterLink> &links) {
   groupReceivers_ = false;
   for (const ClusterLink &l : links)
     if (!tree_[l.receiver].isLeaf()) groupBelow_[l.receiver] = 1, groupReceivers_ = true;
-  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;)  // children before their parents
+  for (uint32_t id : tree_.bottomUp())  // children before their parents
     if (groupBelow_[id] && tree_[id].parent != kInvalidId) groupBelow_[tree_[id].parent] = 1;
   // The patches' form-factor sums over their cluster links, to be found by the next gather
   F_.clear();
@@ -189,7 +187,7 @@ std::vector<double> ClusterLinks::patchRadiosity(const SolverState &state, bool 
 std::vector<double> ClusterLinks::nodePower(const std::vector<double> &radiosity) const {
   // Luminance of the power leaving each node's patches
   std::vector<double> power(tree_.size(), 0.0);
-  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children after their parents
+  for (uint32_t id : tree_.bottomUp()) {  // children after their parents
     const ClusterNode &n = tree_[id];
     if (n.isLeaf()) {
       const uint32_t p = tree_.patches(id)[0];
@@ -205,7 +203,7 @@ void ClusterLinks::setImportance(const std::vector<float> &perElement) {
   weight_.clear();
   if (perElement.empty()) return;
   weight_.assign(tree_.size(), 0.0);
-  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children before their parents
+  for (uint32_t id : tree_.bottomUp()) {  // children before their parents
     const ClusterNode &n = tree_[id];
     weight_[id] = n.isLeaf() ? double(perElement[tree_.patches(id)[0]])
                              : std::max(weight_[n.child[0]], weight_[n.child[1]]);
@@ -454,7 +452,7 @@ uint64_t ClusterLinks::estimateVisibility(std::vector<ClusterLink> &links,
   // piece's light toward a point is K.sum of those (PieceKernel)
   std::vector<Vec3> moment(tree_.size(), Vec3(0.0));
   std::vector<glm::dmat3> first(tree_.size(), glm::dmat3(0.0));
-  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {
+  for (uint32_t id : tree_.bottomUp()) {
     const ClusterNode &n = tree_[id];
     if (n.isLeaf()) {
       const uint32_t p = tree_.patches(id)[0];
@@ -584,7 +582,7 @@ std::vector<double> ClusterLinks::normalizationBound(const SolverState &state) c
     if (!normalised[p]) out[p] = 0.0;
   // Per node, the sum over its patches
   std::vector<double> node(tree_.size(), 0.0);
-  for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children before their parents
+  for (uint32_t id : tree_.bottomUp()) {  // children before their parents
     const ClusterNode &n = tree_[id];
     node[id] = n.isLeaf() ? out[tree_.patches(id)[0]] : node[n.child[0]] + node[n.child[1]];
   }
@@ -610,7 +608,7 @@ std::vector<uint8_t> ClusterLinks::proportionalNodes(const std::vector<double> &
   const uint32_t nodes = uint32_t(tree_.size());
   std::vector<double> lo(nodes, std::numeric_limits<double>::infinity()), hi(nodes, 0.0);
   std::vector<uint8_t> out(nodes, 1);
-  for (uint32_t id = nodes; id-- > 0;) {  // children after their parents
+  for (uint32_t id : tree_.bottomUp()) {  // children after their parents
     const ClusterNode &n = tree_[id];
     if (n.isLeaf()) {
       const uint32_t p = tree_.patches(id)[0];
@@ -859,7 +857,7 @@ void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
   std::vector<Vec3> scaledNormal;
   if (groupReceivers_) {
     scaledNormal.assign(tree_.size(), Vec3(0.0));
-    for (uint32_t id = uint32_t(tree_.size()); id-- > 0;) {  // children before their parents
+    for (uint32_t id : tree_.bottomUp()) {  // children before their parents
       const ClusterNode &n = tree_[id];
       if (n.isLeaf()) {
         const uint32_t r = tree_.patches(id)[0];
@@ -897,16 +895,19 @@ void ClusterLinks::addCarried(const std::vector<ClusterLink> &links,
       slope[q] += scale * K.gradient();
     });
   }
-  for (uint32_t q = 0; q < tree_.size(); ++q) {  // parents before their children
+  // Parents before their children (a class node's children have a spatial parent too)
+  const std::vector<uint32_t> &order = tree_.bottomUp();
+  for (auto it = order.rbegin(); it != order.rend(); ++it) {
+    const uint32_t q = *it;
     const ClusterNode &node = tree_[q];
-    if (node.parent != kInvalidId) {
-      const uint32_t p = node.parent;
-      collected[q] += collected[p] + slope[p] * (node.center - tree_[p].center);
-      slope[q] += slope[p];
-    }
     if (node.isLeaf()) {
       const uint32_t s = tree_.patches(q)[0];
       carried[s] += std::max(0.0, glm::dot(scene_->patches[s].normal, collected[q]));
+      continue;
+    }
+    for (uint32_t c : node.child) {
+      collected[c] += collected[q] + slope[q] * (tree_[c].center - node.center);
+      slope[c] += slope[q];
     }
   }
 }

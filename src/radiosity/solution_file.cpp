@@ -735,9 +735,11 @@ std::unique_ptr<Solver> SolutionFile::restore(Contents &&c, const Scene &scene,
     if (c.header.clusterNodes != tree.size())
       throw Error(FileLoc{path},
                   "inconsistent solution file: " + std::to_string(c.header.clusterNodes) +
-                      " cluster nodes saved, the scene builds " + std::to_string(tree.size()));
+                      " cluster nodes saved, the scene builds " + std::to_string(tree.size()) +
+                      " (a solution saved by a build that grouped the patches otherwise, or "
+                      "for another scene: solve it again)");
     for (const ClusterLink &l : c.state.clusterLinks) {
-      if (l.receiver >= tree.size() || l.source >= tree.size())
+      if (l.receiver >= tree.spatialSize() || l.source >= tree.spatialSize())
         throw Error(FileLoc{path},
                     "inconsistent solution file: a cluster link refers to a missing node");
       if (!c.options.clusterGroups && !tree[l.receiver].isLeaf())
