@@ -142,6 +142,12 @@ struct GroupField {
 ClusterLinks::ClusterLinks(const Scene &scene, const Hierarchy &hierarchy, bool groups)
     : scene_(&scene), hierarchy_(&hierarchy), tree_(scene, hierarchy), groups_(groups) {
   offset_.assign(tree_.size() + 1, 0);
+  const uint32_t spatial = uint32_t(tree_.spatialSize()), n = uint32_t(tree_.size());
+  std::vector<uint8_t> inner(n, 0);
+  for (uint32_t q = spatial; q < n; ++q)
+    for (uint32_t c : tree_[q].child) inner[c] = 1;
+  for (uint32_t q = spatial; q < n; ++q)
+    if (!inner[q]) classRoots_.push_back(q);
 }
 
 size_t ClusterLinks::memoryBytes() const {
@@ -156,7 +162,9 @@ void ClusterLinks::index(std::vector<ClusterLink> &links) {
   for (const ClusterLink &l : links)
     if (!tree_[l.receiver].isLeaf()) groupBelow_[l.receiver] = 1, groupReceivers_ = true;
   for (uint32_t id : tree_.bottomUp())  // children before their parents
-    if (groupBelow_[id] && tree_[id].parent != kInvalidId) groupBelow_[tree_[id].parent] = 1;
+    if (!tree_[id].isLeaf())
+      for (uint32_t c : tree_[id].child)
+        if (groupBelow_[c]) groupBelow_[id] = 1;
   // The patches' form-factor sums over their cluster links, to be found by the next gather
   F_.clear();
 }
@@ -230,6 +238,21 @@ bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> 
   return bound * farFieldError(r, s) <= threshold * (1.0 - kTie);
 }
 
+bool ClusterLinks::behind(uint32_t r, uint32_t s) const {
+  // A receiver of one normal n (a patch, a class) sees nothing of a source whose box lies
+  // wholly behind the plane through its lowest point along n (or in it, to rounding: a
+  // scaled scene decides alike)
+  const ClusterNode &R = tree_[r];
+  if (!R.oneNormal()) return false;
+  const Vec3 &n = R.coneAxis;
+  auto along = [&](const Bounds3 &b, double side) {
+    const Vec3 c = b.center(), h = 0.5 * (b.hi - b.lo);
+    return glm::dot(n, c) +
+           side * (std::abs(n.x) * h.x + std::abs(n.y) * h.y + std::abs(n.z) * h.z);
+  };
+  return along(tree_[s].bounds, 1.0) <= along(R.bounds, -1.0) + 1e-9 / hierarchy_->inverseExtent();
+}
+
 ClusterLinks::Frame ClusterLinks::frame(uint32_t node) const {
   const ClusterNode &n = tree_[node];
   if (!n.isLeaf()) return {n.center, n.coneAxis};
@@ -238,6 +261,10 @@ ClusterLinks::Frame ClusterLinks::frame(uint32_t node) const {
 }
 
 bool ClusterLinks::receives(uint32_t r, uint32_t s) const {
+  return receives(r, s, true);
+}
+
+bool ClusterLinks::receives(uint32_t r, uint32_t s, bool whole) const {
   // A group receives as a whole only where every normal of it faces every point of the source:
   // the angle between its cone's axis and the direction to the source's center, plus the
   // cone's half-angle, plus the angle under which both nodes' reaches are seen, below 90
@@ -249,7 +276,7 @@ bool ClusterLinks::receives(uint32_t r, uint32_t s) const {
   const Vec3 d = S.center - R.center;
   const double dc = glm::length(d);
   if (!(dc > 0.0)) return false;
-  const double seen = (tree_.reach(r) + tree_.reach(s)) / dc;
+  const double seen = (tree_.reach(r) + (whole ? tree_.reach(s) : 0.0)) / dc;
   if (!(seen < 1.0)) return false;
   const double axis = std::acos(std::clamp(glm::dot(R.coneAxis, d) / dc, -1.0, 1.0));
   const double half = std::acos(std::min(1.0, R.coneCos));
@@ -291,28 +318,41 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
                         Progress *progress) const {
   const auto &patches = scene_->patches;
   std::vector<NodePair> roots;
-  // The pairs given are split (the caller decided so); the pairs that produces are tested. The
-  // receiver is split first, down to single patches, so that each patch links to the largest
-  // groups of sources it may; `ceiling` is the receiver of the given pair a pair comes from
+  // The pairs given are split (the caller decided so); the pairs that produces are tested.
+  // Without groups of receivers the receiver is split first, down to single patches, so that
+  // each patch links to the largest groups of sources it may
   struct Pending {
-    uint32_t r, s, ceiling;
+    uint32_t r, s;
   };
   std::vector<Pending> stack;
-  std::vector<uint32_t> ceilings;  // per link made, as `out` past `first`
-  const size_t first = out.size();
-  auto splitPair = [&](uint32_t r, uint32_t s, uint32_t ceiling) {
+  auto splitPair = [&](uint32_t r, uint32_t s) {
     const ClusterNode &R = tree_[r], &S = tree_[s];
+    if (groups_ && !(R.isLeaf() && S.isLeaf())) {
+      // Groups of receivers: a receiver of several normals first into its classes (no group
+      // of mixed normals receives), then the larger of the two nodes into its children (the
+      // receiver where it cannot take even the source's center), so that each link joins the
+      // largest nodes it may
+      const std::span<const uint32_t> classes = tree_.classes(r);
+      if (!classes.empty()) {
+        for (size_t i = classes.size(); i-- > 0;) stack.push_back({classes[i], s});
+      } else if (!R.isLeaf() &&
+                 (S.isLeaf() || R.radius >= S.radius * (1.0 - 1e-9) || !receives(r, s, false))) {
+        stack.push_back({R.child[1], s}), stack.push_back({R.child[0], s});
+      } else {
+        stack.push_back({r, S.child[1]}), stack.push_back({r, S.child[0]});
+      }
+      return;
+    }
     if (!R.isLeaf()) {
-      stack.push_back({R.child[1], s, ceiling}), stack.push_back({R.child[0], s, ceiling});
+      stack.push_back({R.child[1], s}), stack.push_back({R.child[0], s});
     } else if (!S.isLeaf()) {
-      stack.push_back({r, S.child[1], ceiling}), stack.push_back({r, S.child[0], ceiling});
+      stack.push_back({r, S.child[1]}), stack.push_back({r, S.child[0]});
     } else {
       const uint32_t pr = tree_.patches(r)[0], ps = tree_.patches(s)[0];
       if (pr != ps && mayExchange(patches[pr], patches[ps])) roots.push_back({pr, ps});
     }
   };
-  for (auto it = pairs.rbegin(); it != pairs.rend(); ++it)
-    splitPair(it->first, it->second, it->first);
+  for (auto it = pairs.rbegin(); it != pairs.rend(); ++it) splitPair(it->first, it->second);
   for (uint64_t pops = 0; !stack.empty(); ++pops) {
     if (pops % 4096 == 0) {
       if (poll && poll->stop()) throw Interrupted();
@@ -320,71 +360,18 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
     }
     const Pending p = stack.back();
     stack.pop_back();
+    if (groups_ && behind(p.r, p.s)) continue;
     if (!tree_[p.s].isLeaf() && acceptable(p.r, p.s, power, threshold)) {
       // Far apart and negligible: one link, unless nothing of the source faces the receiver
       const Frame f = frame(p.r);
-      if (farFieldSum(tree_, p.s, f.c, f.n) > 0.0)
-        out.push_back(ClusterLink{p.r, p.s}), ceilings.push_back(p.ceiling);
+      if (farFieldSum(tree_, p.s, f.c, f.n) > 0.0) out.push_back(ClusterLink{p.r, p.s});
       continue;
     }
-    splitPair(p.r, p.s, p.ceiling);
+    splitPair(p.r, p.s);
   }
-  if (groups_) mergeReceivers(out, first, ceilings, power, threshold);
   // Root pairs in the order of the pairwise loop, so element ids do not depend on the tree
   std::sort(roots.begin(), roots.end());
   rootPairs.insert(rootPairs.end(), roots.begin(), roots.end());
-}
-
-void ClusterLinks::mergeReceivers(std::vector<ClusterLink> &out, size_t first,
-                                  const std::vector<uint32_t> &ceilings,
-                                  const std::vector<double> &power, double threshold) const {
-  // Two sibling receivers linked to the same source become one link from their parent, where
-  // the parent may take that source as a group (acceptable()), up the tree as far as it holds.
-  // Never up to a pair's ceiling (the receiver of the pair it was split from): a group that was
-  // split is not made again. The merges are local (a node merges only with its sibling), so
-  // the result does not depend on their order.
-  auto key = [](uint32_t r, uint32_t s) { return (uint64_t(s) << 32) | r; };
-  std::unordered_map<uint64_t, uint32_t> live;  // (receiver, source) -> ceiling
-  for (size_t i = first; i < out.size(); ++i)
-    live.emplace(key(out[i].receiver, out[i].source), ceilings[i - first]);
-  std::vector<uint64_t> work;
-  work.reserve(live.size());
-  for (size_t i = first; i < out.size(); ++i) work.push_back(key(out[i].receiver, out[i].source));
-  std::vector<uint64_t> made;
-  auto below = [&](uint32_t a, uint32_t ceiling) {  // a strictly inside ceiling
-    const ClusterNode &A = tree_[a], &C = tree_[ceiling];
-    return a != ceiling && A.first >= C.first && A.first + A.count <= C.first + C.count;
-  };
-  while (!work.empty()) {
-    const uint64_t k = work.back();
-    work.pop_back();
-    const auto it = live.find(k);
-    if (it == live.end()) continue;
-    const uint32_t r = uint32_t(k), s = uint32_t(k >> 32), P = tree_[r].parent;
-    if (P == kInvalidId) continue;
-    const uint32_t sibling = tree_[P].child[0] == r ? tree_[P].child[1] : tree_[P].child[0];
-    const auto other = live.find(key(sibling, s));
-    if (other == live.end()) continue;
-    const uint32_t c0 = it->second, c1 = other->second;
-    if (!below(P, c0) || !below(P, c1) || live.count(key(P, s))) continue;
-    if (!acceptable(P, s, power, threshold)) continue;
-    const Frame f = frame(P);
-    if (!(farFieldSum(tree_, s, f.c, f.n) > 0.0)) continue;
-    live.erase(it), live.erase(other);
-    // The deeper of the two ceilings (both hold P) bounds further merges
-    live.emplace(key(P, s), tree_[c0].count <= tree_[c1].count ? c0 : c1);
-    made.push_back(key(P, s));
-    work.push_back(key(P, s));
-  }
-  if (made.empty()) return;
-  // The links that stayed, in their order, then the merged ones that stayed, in key order
-  size_t w = first;
-  for (size_t i = first; i < out.size(); ++i)
-    if (live.count(key(out[i].receiver, out[i].source))) out[w++] = out[i];
-  out.resize(w);
-  std::sort(made.begin(), made.end());
-  for (uint64_t k : made)
-    if (live.count(k)) out.push_back(ClusterLink{uint32_t(k), uint32_t(k >> 32)});
 }
 
 float ClusterLinks::visibleFraction(uint32_t r, bool byPower, uint64_t seed,
@@ -733,31 +720,50 @@ void ClusterLinks::gatherGroups(const std::vector<ClusterLink> &links, const Nod
   };
   // Depth first from the root, skipping subtrees that neither hold a group's link nor inherit
   // one; large subtrees in parallel (each node's sum depends on its path alone)
-  std::function<void(uint32_t, const GroupField &, bool)> visit =
-      [&](uint32_t a, const GroupField &inherited, bool any) {
+  // The spatial tree from its root first; then each class tree from its top class nodes, which
+  // hold disjoint sets of patches, taking the links of class nodes alone (the spatial nodes
+  // below them gave theirs in the first visit)
+  const uint32_t spatial = uint32_t(tree_.spatialSize());
+  std::function<void(uint32_t, const GroupField &, bool, bool)> visit =
+      [&](uint32_t a, const GroupField &inherited, bool any, bool classes) {
         if (!any && !groupBelow_[a]) return;
         const ClusterNode &n = tree_[a];
         GroupField total = inherited;
-        if (!n.isLeaf() && offset_[a] != offset_[a + 1]) own(a, total), any = true;
+        if (!n.isLeaf() && offset_[a] != offset_[a + 1] && (!classes || a >= spatial))
+          own(a, total), any = true;
         if (n.isLeaf()) {
+          if (!any) return;
           const uint32_t p = tree_.patches(a)[0];
           const Vec3 &nr = patches[p].normal;
           const Vec3 delta = (*hierarchy_)[p].centroid - n.center;
           double v[4];
           for (size_t i = 0; i < 4; ++i)
             v[i] = std::max(0.0, glm::dot(nr, total.W[i] + total.G[i] * delta));
-          H[p] = RGB(v[0], v[1], v[2]), F[p] = v[3];
+          H[p] += RGB(v[0], v[1], v[2]), F[p] += v[3];
           return;
         }
         GroupField child[2];
         for (int c = 0; c < 2; ++c) child[c].addShifted(total, tree_[n.child[c]].center - n.center);
         if (n.count > 4096)
-          tbb::parallel_invoke([&] { visit(n.child[0], child[0], any); },
-                               [&] { visit(n.child[1], child[1], any); });
+          tbb::parallel_invoke([&] { visit(n.child[0], child[0], any, classes); },
+                               [&] { visit(n.child[1], child[1], any, classes); });
         else
-          visit(n.child[0], child[0], any), visit(n.child[1], child[1], any);
+          visit(n.child[0], child[0], any, classes), visit(n.child[1], child[1], any, classes);
       };
-  visit(ClusterTree::root(), GroupField{}, false);
+  visit(ClusterTree::root(), GroupField{}, false, false);
+  tbb::parallel_for(size_t(0), classRoots_.size(),
+                    [&](size_t i) { visit(classRoots_[i], GroupField{}, false, true); });
+}
+
+template <class Fn>
+void ClusterLinks::forEachReceiverOf(uint32_t patch, Fn &&fn) const {
+  // Its spatial nodes, and the class nodes of its class below them
+  const uint32_t spatial = uint32_t(tree_.spatialSize());
+  for (uint32_t a = tree_.leafOf(patch); a != kInvalidId; a = tree_[a].parent) {
+    fn(a);
+    for (uint32_t c : tree_.classes(a))
+      if (c >= spatial && tree_.nodeClass(c) == tree_.classOf(patch)) fn(c);
+  }
 }
 
 double ClusterLinks::formFactor(const ClusterLink &l, uint32_t patch) const {
@@ -773,16 +779,16 @@ double ClusterLinks::formFactor(const ClusterLink &l, uint32_t patch) const {
 std::vector<uint32_t> ClusterLinks::linksReaching(uint32_t patch) const {
   std::vector<uint32_t> out;
   if (offset_.empty()) return out;
-  for (uint32_t a = tree_.leafOf(patch); a != kInvalidId; a = tree_[a].parent)
+  forEachReceiverOf(patch, [&](uint32_t a) {
     for (uint32_t k = offset_[a]; k < offset_[a + 1]; ++k) out.push_back(k);
+  });
   return out;
 }
 
 uint32_t ClusterLinks::countReaching(uint32_t patch) const {
   uint32_t n = 0;
   if (offset_.empty()) return n;
-  for (uint32_t a = tree_.leafOf(patch); a != kInvalidId; a = tree_[a].parent)
-    n += offset_[a + 1] - offset_[a];
+  forEachReceiverOf(patch, [&](uint32_t a) { n += offset_[a + 1] - offset_[a]; });
   return n;
 }
 
@@ -797,7 +803,7 @@ double ClusterLinks::addFormFactors(const std::vector<ClusterLink> &links, uint3
   // The links of the patch's own node, then its groups' (each reaching this patch by its
   // normal's share of their summed weight, as gather() shares them out)
   Vec3 w(0.0);
-  for (uint32_t a = tree_.leafOf(patch); a != kInvalidId; a = tree_[a].parent) {
+  forEachReceiverOf(patch, [&](uint32_t a) {
     for (uint32_t k = offset_[a]; k < offset_[a + 1]; ++k) {
       const ClusterLink &l = links[k];
       if (tree_[a].isLeaf()) {
@@ -809,7 +815,7 @@ double ClusterLinks::addFormFactors(const std::vector<ClusterLink> &links, uint3
         w += l.geometricFactor() * pieceFormFactorWeight(tree_, q, K);
       });
     }
-  }
+  });
   return f + std::max(0.0, glm::dot(scene_->patches[patch].normal, w));
 }
 

@@ -89,6 +89,8 @@ class ClusterLinks {
   // Whether node r may receive from node s along one link: a single patch, or a group whose
   // every normal faces every point of s
   bool receives(uint32_t r, uint32_t s) const;
+  // ... and, `whole` false, from the source's center alone
+  bool receives(uint32_t r, uint32_t s, bool whole) const;
   // Whether a link's estimated visibility lets it stand: all or nothing, or the whole transfer
   // negligible (a partly occluded link is split otherwise)
   bool visibleEnough(const ClusterLink &l, const std::vector<double> &power,
@@ -173,10 +175,12 @@ class ClusterLinks {
   // the patches' light per node
   void gatherGroups(const std::vector<ClusterLink> &links, const NodeLight &light, bool formFactors,
                     bool geometric, std::vector<RGB> &H, std::vector<double> &F) const;
-  // Merges the links out[first..] of sibling receivers into links of their parents (link())
-  void mergeReceivers(std::vector<ClusterLink> &out, size_t first,
-                      const std::vector<uint32_t> &ceilings, const std::vector<double> &power,
-                      double threshold) const;
+  // A receiver of one normal with the source's box wholly behind its plane (link())
+  bool behind(uint32_t r, uint32_t s) const;
+  // fn(node) for every node that holds the patch and may receive: its spatial ancestors and
+  // the class nodes among their classes
+  template <class Fn>
+  void forEachReceiverOf(uint32_t patch, Fn &&fn) const;
   // The field of one group's link (light from `light` if given, and the form factor if
   // `formFactors`), unscaled by the link's factors
   GroupField groupField(const ClusterLink &l, const NodeLight *light, bool formFactors) const;
@@ -191,6 +195,7 @@ class ClusterLinks {
   bool groups_ = false;              // links may land on groups of patches
   bool groupReceivers_ = false;      // some indexed link lands on a group of patches
   std::vector<uint8_t> groupBelow_;  // per node: a group's link at it or below
+  std::vector<uint32_t> classRoots_;  // class nodes that are no class node's child
   std::vector<uint32_t> offset_;     // per node + 1, into the indexed links
   std::vector<double> F_;            // per patch, its cluster links' form factors (empty: to find)
   // Patch radiosities (luminance) visibilities were drawn by, by generation

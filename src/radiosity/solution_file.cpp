@@ -739,7 +739,7 @@ std::unique_ptr<Solver> SolutionFile::restore(Contents &&c, const Scene &scene,
                       " (a solution saved by a build that grouped the patches otherwise, or "
                       "for another scene: solve it again)");
     for (const ClusterLink &l : c.state.clusterLinks) {
-      if (l.receiver >= tree.spatialSize() || l.source >= tree.spatialSize())
+      if (l.receiver >= tree.size() || l.source >= tree.spatialSize())
         throw Error(FileLoc{path},
                     "inconsistent solution file: a cluster link refers to a missing node");
       if (!c.options.clusterGroups && !tree[l.receiver].isLeaf())
