@@ -106,7 +106,8 @@ void Solver::sentRadiosity(std::vector<RGB> &out) const {
   leafAverages(hierarchy_, out);
 }
 
-std::vector<double> Solver::gatheredFractions(const std::vector<double> &send) {
+std::vector<double> Solver::gatheredFractions(const std::vector<double> &send,
+                                              std::vector<double> *clusters) {
   const uint32_t n = uint32_t(hierarchy_.size());
   std::vector<double> mean(n, 0.0);
   // A cut-out covers only its opaque fraction of the receiver's hemisphere (what lies behind
@@ -129,11 +130,18 @@ std::vector<double> Solver::gatheredFractions(const std::vector<double> &send) {
   });
   if (!state_.clusterLinks.empty()) {
     const uint32_t patches = uint32_t(hierarchy_.patchCount());
-    std::vector<RGB> B(patches);
-    for (uint32_t p = 0; p < patches; ++p) B[p] = RGB(mean[p]);
-    std::vector<PushedLight> gathered(patches);
-    clusterLinks_.gather(state_.clusterLinks, B, nullptr, gathered, true);
-    for (uint32_t p = 0; p < patches; ++p) f[p] += gathered[p].H.r;
+    if (!clusters || clusters->empty()) {
+      std::vector<RGB> B(patches);
+      for (uint32_t p = 0; p < patches; ++p) B[p] = RGB(mean[p]);
+      std::vector<PushedLight> gathered(patches);
+      clusterLinks_.gather(state_.clusterLinks, B, nullptr, gathered, true);
+      std::vector<double> part(patches);
+      for (uint32_t p = 0; p < patches; ++p) part[p] = gathered[p].H.r;
+      if (clusters) *clusters = part;
+      for (uint32_t p = 0; p < patches; ++p) f[p] += part[p];
+    } else {
+      for (uint32_t p = 0; p < patches; ++p) f[p] += (*clusters)[p];
+    }
   }
   for (uint32_t id = 0; id < n; ++id) {  // parents have smaller ids
     const uint32_t p = hierarchy_[id].parent;
@@ -144,8 +152,8 @@ std::vector<double> Solver::gatheredFractions(const std::vector<double> &send) {
   return f;
 }
 
-std::vector<double> Solver::deliveredFractions(const std::vector<double> *receive,
-                                               bool geometric) const {
+std::vector<double> Solver::deliveredFractions(const std::vector<double> *receive, bool geometric,
+                                               std::vector<double> *clusters) const {
   // A link l = (r <- s) carries A_r F_l w_l(j) A_j / A_s B_j from leaf j below s to the leaves
   // i below r in proportion to their factor r_l(i), each weighted by receive(i): the fraction is
   // the sum over the links of j and its ancestors of (A_r F_l / A_s) w_l(j) times the mean of
@@ -180,7 +188,17 @@ std::vector<double> Solver::deliveredFractions(const std::vector<double> *receiv
     gradient[l.source] += c * Vec2(l.sourceSlopeX, l.sourceSlopeY);
   }
   // and the cluster links their share of each source patch's light (cluster_links.h)
-  clusterLinks_.addCarried(state_.clusterLinks, receive ? &mean : nullptr, carried, geometric);
+  if (!clusters) {
+    clusterLinks_.addCarried(state_.clusterLinks, receive ? &mean : nullptr, carried, geometric);
+  } else if (!state_.clusterLinks.empty()) {
+    const size_t patches = hierarchy_.patchCount();
+    if (clusters->empty()) {
+      clusters->assign(patches, 0.0);
+      clusterLinks_.addCarried(state_.clusterLinks, receive ? &mean : nullptr, *clusters,
+                               geometric);
+    }
+    for (size_t p = 0; p < patches; ++p) carried[p] += (*clusters)[p];
+  }
   for (uint32_t id = 0; id < n; ++id) {
     const uint32_t p = hierarchy_[id].parent;
     if (p == kInvalidId) continue;
@@ -224,18 +242,30 @@ void Solver::balanceEnclosures() {
   // kBalanceSweepsPerPass of them; small enclosures (the integrating cube) converge within them
   constexpr int kBalanceSweepsPerPass = 8;
   const int sweeps = std::min(kBalanceSweeps, kBalanceSweepsPerPass);
+  // The cluster links' part of both sums is found in the first sweep and kept through the
+  // others, and the gather scales are found once more with it at the end. Cluster links join
+  // distant groups, each bringing less than one link's threshold, so the scales' changes move
+  // their part at second order; finding it again every sweep made the sweeps most of the time
+  // of a large model's solve (a 23 684-quad cut of lost-empire: 62 of 128 s)
+  std::vector<double> clusterF, clusterC;
+  bool converged = false;
   for (int it = 0;; ++it) {
-    const std::vector<double> F = gatheredFractions(h);
+    const bool last = it == sweeps || converged;
+    std::vector<double> fresh;
+    const std::vector<double> F = gatheredFractions(h, last ? &fresh : &clusterF);
     for (uint32_t id : enclosed) g[id] = inRange(F[id]) ? 1.0 / F[id] : 1.0;
-    if (it == sweeps) break;
-    const std::vector<double> C = deliveredFractions(&g, true);
+    if (last) break;
+    const std::vector<double> C = deliveredFractions(&g, true, &clusterC);
     double worst = 0.0;
     for (uint32_t id : enclosed) {
       if (!sends[hierarchy_[id].patch]) continue;
       worst = std::max(worst, std::abs(h[id] * C[id] - 1.0));
       h[id] = inRange(C[id]) ? 1.0 / C[id] : 1.0;
     }
-    if (worst < kBalanceTolerance) break;
+    if (worst < kBalanceTolerance) {
+      if (clusterF.empty() || it == 0) break;  // (the gather scales' sums are not stale)
+      converged = true;
+    }
   }
   for (uint32_t id : enclosed) sendScaled_ = sendScaled_ || h[id] != 1.0;
 }

@@ -398,12 +398,16 @@ class Solver {
   void balanceEnclosures();
   // Per element (leaves meaningful): the form-factor sum a leaf gathers, each source weighted
   // by the mean of `send` over it (per leaf), with each link's geometric visibility
-  std::vector<double> gatheredFractions(const std::vector<double> &send);
+  // `clusters` (per root patch): the cluster links' part, found here if null or empty (and
+  // kept there if empty), else taken as given
+  std::vector<double> gatheredFractions(const std::vector<double> &send,
+                                        std::vector<double> *clusters = nullptr);
   // Per element (leaves meaningful): the fraction of a leaf's light that the links deliver to
   // receivers, each receiver leaf's share weighted by `receive` (per leaf; null: 1)
-  // (`geometric`: the cluster links with their geometric visibility, as gatheredFractions)
-  std::vector<double> deliveredFractions(const std::vector<double> *receive,
-                                         bool geometric = false) const;
+  // (`geometric`: the cluster links with their geometric visibility, as gatheredFractions;
+  // `clusters` as there)
+  std::vector<double> deliveredFractions(const std::vector<double> *receive, bool geometric = false,
+                                         std::vector<double> *clusters = nullptr) const;
   // The radiosity the links carry: B times sendScale on the leaves, area averages above
   void sentRadiosity(std::vector<RGB> &out) const;
   RGB pushPullElement(uint32_t id, const PushedLight &down,
