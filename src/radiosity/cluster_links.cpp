@@ -317,16 +317,17 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
                         std::vector<NodePair> &rootPairs, CancelPoll *poll,
                         Progress *progress) const {
   const auto &patches = scene_->patches;
-  std::vector<NodePair> roots;
   // The pairs given are split (the caller decided so); the pairs that produces are tested.
   // Without groups of receivers the receiver is split first, down to single patches, so that
   // each patch links to the largest groups of sources it may
-  struct Pending {
-    uint32_t r, s;
+  struct Split {
+    NodePair pair[ClusterTree::kMaxClasses];
+    int count = 0;
   };
-  std::vector<Pending> stack;
-  auto splitPair = [&](uint32_t r, uint32_t s) {
+  auto split = [&](uint32_t r, uint32_t s, Split &out2, std::vector<NodePair> &roots) {
     const ClusterNode &R = tree_[r], &S = tree_[s];
+    out2.count = 0;
+    auto add = [&](uint32_t a, uint32_t b) { out2.pair[out2.count++] = {a, b}; };
     if (groups_ && !(R.isLeaf() && S.isLeaf())) {
       // Groups of receivers: a receiver of several normals first into its classes (no group
       // of mixed normals receives), then the larger of the two nodes into its children (the
@@ -334,40 +335,84 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
       // largest nodes it may
       const std::span<const uint32_t> classes = tree_.classes(r);
       if (!classes.empty()) {
-        for (size_t i = classes.size(); i-- > 0;) stack.push_back({classes[i], s});
+        for (uint32_t c : classes) add(c, s);
       } else if (!R.isLeaf() &&
                  (S.isLeaf() || R.radius >= S.radius * (1.0 - 1e-9) || !receives(r, s, false))) {
-        stack.push_back({R.child[1], s}), stack.push_back({R.child[0], s});
+        add(R.child[0], s), add(R.child[1], s);
       } else {
-        stack.push_back({r, S.child[1]}), stack.push_back({r, S.child[0]});
+        add(r, S.child[0]), add(r, S.child[1]);
       }
-      return;
-    }
-    if (!R.isLeaf()) {
-      stack.push_back({R.child[1], s}), stack.push_back({R.child[0], s});
+    } else if (!R.isLeaf()) {
+      add(R.child[0], s), add(R.child[1], s);
     } else if (!S.isLeaf()) {
-      stack.push_back({r, S.child[1]}), stack.push_back({r, S.child[0]});
+      add(r, S.child[0]), add(r, S.child[1]);
     } else {
       const uint32_t pr = tree_.patches(r)[0], ps = tree_.patches(s)[0];
       if (pr != ps && mayExchange(patches[pr], patches[ps])) roots.push_back({pr, ps});
     }
   };
-  for (auto it = pairs.rbegin(); it != pairs.rend(); ++it) splitPair(it->first, it->second);
-  for (uint64_t pops = 0; !stack.empty(); ++pops) {
-    if (pops % 4096 == 0) {
-      if (poll && poll->stop()) throw Interrupted();
-      if (progress) progress->update(4096);
-    }
-    const Pending p = stack.back();
-    stack.pop_back();
-    if (groups_ && behind(p.r, p.s)) continue;
-    if (!tree_[p.s].isLeaf() && acceptable(p.r, p.s, power, threshold)) {
+  // A pair is dropped, linked (true) or split (false, into `parts`)
+  auto test = [&](const NodePair &p, std::vector<ClusterLink> &links) {
+    if (groups_ && behind(p.first, p.second)) return true;
+    if (!tree_[p.second].isLeaf() && acceptable(p.first, p.second, power, threshold)) {
       // Far apart and negligible: one link, unless nothing of the source faces the receiver
-      const Frame f = frame(p.r);
-      if (farFieldSum(tree_, p.s, f.c, f.n) > 0.0) out.push_back(ClusterLink{p.r, p.s});
-      continue;
+      const Frame f = frame(p.first);
+      if (farFieldSum(tree_, p.second, f.c, f.n) > 0.0)
+        links.push_back(ClusterLink{p.first, p.second});
+      return true;
     }
-    splitPair(p.r, p.s);
+    return false;
+  };
+  // Breadth first until the pairs to test are many, then those in chunks in parallel, each
+  // depth first; links and root pairs in the order of the chunks, so that the result does not
+  // depend on the threads
+  std::vector<NodePair> roots, frontier, next;
+  Split parts;
+  for (const NodePair &p : pairs) {
+    split(p.first, p.second, parts, roots);
+    frontier.insert(frontier.end(), parts.pair, parts.pair + parts.count);
+  }
+  constexpr size_t kWide = 16384, kChunk = 256;
+  while (!frontier.empty() && frontier.size() < kWide) {
+    if (poll && poll->stop()) throw Interrupted();
+    if (progress) progress->update(frontier.size());
+    next.clear();
+    for (const NodePair &p : frontier) {
+      if (test(p, out)) continue;
+      split(p.first, p.second, parts, roots);
+      next.insert(next.end(), parts.pair, parts.pair + parts.count);
+    }
+    frontier.swap(next);
+  }
+  const size_t chunks = (frontier.size() + kChunk - 1) / kChunk;
+  std::vector<std::vector<ClusterLink>> chunkLinks(chunks);
+  std::vector<std::vector<NodePair>> chunkRoots(chunks);
+  std::atomic<bool> stopped{false};
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks), [&](const auto &range) {
+    std::vector<NodePair> stack;
+    Split local;
+    for (size_t c = range.begin(); c != range.end(); ++c) {
+      if (stopped.load(std::memory_order_relaxed) || (poll && poll->stop())) {
+        stopped = true;
+        return;
+      }
+      const size_t end = std::min(frontier.size(), (c + 1) * kChunk);
+      for (size_t i = end; i-- > c * kChunk;) stack.push_back(frontier[i]);
+      uint64_t pops = 0;
+      while (!stack.empty()) {
+        const NodePair p = stack.back();
+        stack.pop_back();
+        if (++pops % 4096 == 0 && progress) progress->update(4096);
+        if (test(p, chunkLinks[c])) continue;
+        split(p.first, p.second, local, chunkRoots[c]);
+        for (int k = local.count; k-- > 0;) stack.push_back(local.pair[k]);
+      }
+    }
+  });
+  if (stopped) throw Interrupted();
+  for (size_t c = 0; c < chunks; ++c) {
+    out.insert(out.end(), chunkLinks[c].begin(), chunkLinks[c].end());
+    roots.insert(roots.end(), chunkRoots[c].begin(), chunkRoots[c].end());
   }
   // Root pairs in the order of the pairwise loop, so element ids do not depend on the tree
   std::sort(roots.begin(), roots.end());

@@ -192,12 +192,12 @@ class ClusterLinks {
   const Scene *scene_ = nullptr;
   const Hierarchy *hierarchy_ = nullptr;
   ClusterTree tree_;
-  bool groups_ = false;              // links may land on groups of patches
-  bool groupReceivers_ = false;      // some indexed link lands on a group of patches
-  std::vector<uint8_t> groupBelow_;  // per node: a group's link at it or below
+  bool groups_ = false;               // links may land on groups of patches
+  bool groupReceivers_ = false;       // some indexed link lands on a group of patches
+  std::vector<uint8_t> groupBelow_;   // per node: a group's link at it or below
   std::vector<uint32_t> classRoots_;  // class nodes that are no class node's child
-  std::vector<uint32_t> offset_;     // per node + 1, into the indexed links
-  std::vector<double> F_;            // per patch, its cluster links' form factors (empty: to find)
+  std::vector<uint32_t> offset_;      // per node + 1, into the indexed links
+  std::vector<double> F_;             // per patch, its cluster links' form factors (empty: to find)
   // Patch radiosities (luminance) visibilities were drawn by, by generation
   // (ClusterLink::weights)
   std::vector<std::vector<double>> weights_;
