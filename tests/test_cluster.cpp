@@ -449,11 +449,12 @@ TEST_CASE("clusters: far fewer links than pairwise linking, the same light") {
     CHECK(diff < 5e-3);
     CHECK(std::abs(balanceError(clustered)) < 5e-3);
     // Every cluster link comes from a group and lands on one patch or on a group whose every
-    // patch faces the source's center
+    // patch faces the source's center, or comes from one patch to a group
     const ClusterTree &tree = clustered.clusters();
     size_t groups = 0;
     for (const ClusterLink &l : clustered.clusterLinks()) {
-      CHECK(!tree[l.source].isLeaf());
+      CHECK(!(tree[l.source].isLeaf() && tree[l.receiver].isLeaf()));
+      CHECK(l.source < tree.spatialSize());
       if (!tree[l.receiver].isLeaf()) {
         ++groups;
         for (uint32_t p : tree.patches(l.receiver))

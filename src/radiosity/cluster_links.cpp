@@ -354,7 +354,10 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
   // A pair is dropped, linked (true) or split (false, into `parts`)
   auto test = [&](const NodePair &p, std::vector<ClusterLink> &links) {
     if (groups_ && behind(p.first, p.second)) return true;
-    if (!tree_[p.second].isLeaf() && acceptable(p.first, p.second, power, threshold)) {
+    // (a single patch sends to a group on a cluster link, to a patch on an element link)
+    const bool single = tree_[p.first].isLeaf() && tree_[p.second].isLeaf();
+    if (!(single || (!groups_ && tree_[p.second].isLeaf())) &&
+        acceptable(p.first, p.second, power, threshold)) {
       // Far apart and negligible: one link, unless nothing of the source faces the receiver
       const Frame f = frame(p.first);
       if (farFieldSum(tree_, p.second, f.c, f.n) > 0.0)
@@ -410,9 +413,15 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
     }
   });
   if (stopped) throw Interrupted();
-  for (size_t c = 0; c < chunks; ++c) {
+  size_t links = out.size(), rootCount = roots.size();
+  for (size_t c = 0; c < chunks; ++c)
+    links += chunkLinks[c].size(), rootCount += chunkRoots[c].size();
+  out.reserve(links), roots.reserve(rootCount);
+  for (size_t c = 0; c < chunks; ++c) {  // each chunk's freed once moved
     out.insert(out.end(), chunkLinks[c].begin(), chunkLinks[c].end());
     roots.insert(roots.end(), chunkRoots[c].begin(), chunkRoots[c].end());
+    std::vector<ClusterLink>().swap(chunkLinks[c]);
+    std::vector<NodePair>().swap(chunkRoots[c]);
   }
   // Root pairs in the order of the pairwise loop, so element ids do not depend on the tree
   std::sort(roots.begin(), roots.end());
