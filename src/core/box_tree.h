@@ -38,6 +38,28 @@ class BoxTree {
     }
   }
 
+  // Whether test(i) holds for some box i, visiting only the nodes (and boxes) for which
+  // enter(box) holds; stops at the first i found.
+  template <typename Enter, typename Test>
+  bool any(Enter &&enter, Test &&test) const {
+    if (nodes_.empty()) return false;
+    uint32_t stack[64];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+      const Node &node = nodes_[stack[--top]];
+      if (!enter(node.box)) continue;
+      if (node.count > 0) {
+        for (uint32_t k = node.first; k < node.first + node.count; ++k)
+          if (enter(items_[k].box) && test(items_[k].id)) return true;
+        continue;
+      }
+      stack[top++] = node.first;  // right child
+      stack[top++] = uint32_t(&node - nodes_.data()) + 1;
+    }
+    return false;
+  }
+
   size_t size() const { return items_.size(); }
 
  private:

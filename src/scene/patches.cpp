@@ -2,6 +2,7 @@
 // split (ear clipping in the Newell plane), 2D frame, two-sided copies, black backs of emitters.
 #include "scene/readers.h"
 
+#include "core/box_tree.h"
 #include "core/log.h"
 #include "mesh/polygon2d.h"
 
@@ -440,28 +441,26 @@ void addEmitterBacks(Loader &loader) {
       if (side * glm::dot(v - plane.origin, plane.normal) > tol) return true;
     return false;
   };
-  // The pairwise test costs (emitter patches) x (patches); past this many pairs, a back counts
-  // as seen when any vertex of the scene box lies behind the emitter's plane (more backs).
-  constexpr double kMaxPairs = 2e7;
+  // Candidates Q from a tree over the patches' boxes, entering only boxes that reach farther than
+  // tol behind P's plane: the cost follows what lies behind each emitter, not the patch count
   const size_t n = scene.patches.size();
-  size_t emitterPatches = 0;
-  for (const Patch &P : scene.patches) emitterPatches += scene.materials[P.material].isEmitter();
-  const bool pairwise = double(emitterPatches) * double(n) <= kMaxPairs;
+  std::vector<Bounds3> boxes(n);
+  for (size_t j = 0; j < n; ++j)
+    for (const Vec3 &v : scene.patches[j].vertices) boxes[j].extend(v);
+  const BoxTree tree(boxes);
   auto backSeen = [&](size_t i) {
     const Patch &P = scene.patches[i];
-    if (!pairwise) {
-      for (int c = 0; c < 8; ++c) {
-        const Vec3 corner((c & 1) ? scene.bounds.hi.x : scene.bounds.lo.x,
-                          (c & 2) ? scene.bounds.hi.y : scene.bounds.lo.y,
-                          (c & 4) ? scene.bounds.hi.z : scene.bounds.lo.z);
-        if (glm::dot(corner - P.origin, P.normal) < -tol) return true;
-      }
-      return false;
-    }
-    for (size_t j = 0; j < n; ++j)
-      if (j != i && onSide(P, scene.patches[j], -1.0) && onSide(scene.patches[j], P, 1.0))
-        return true;
-    return false;
+    const Vec3 &nP = P.normal;
+    const double offset = glm::dot(P.origin, nP);
+    auto reachesBehind = [&](const Bounds3 &b) {
+      const Vec3 c = b.center(), h = 0.5 * (b.hi - b.lo);
+      const double lowest = glm::dot(c, nP) - offset -
+                            (std::abs(nP.x) * h.x + std::abs(nP.y) * h.y + std::abs(nP.z) * h.z);
+      return lowest < -0.5 * tol;  // (looser than the exact test: rounding)
+    };
+    return tree.any(reachesBehind, [&](uint32_t j) {
+      return j != i && onSide(P, scene.patches[j], -1.0) && onSide(scene.patches[j], P, 1.0);
+    });
   };
 
   std::unordered_map<uint32_t, uint32_t> backMaterial;  // emitter material -> its black back
