@@ -81,6 +81,10 @@ ClusterTree::ClusterTree(const Scene &scene, const Hierarchy &h) {
   }
   if (n > 0) build(scene, h, moments, 0, n, kInvalidId);
   buildClasses(scene);
+  slot_.resize(nodes_.size());
+  uint32_t others = 0;
+  for (size_t id = 0; id < nodes_.size(); ++id)
+    slot_[id] = nodes_[id].oneNormal() ? uint32_t(oneNormalCount_++) : others++;
 }
 
 size_t ClusterTree::memoryBytes() const {
@@ -89,7 +93,8 @@ size_t ClusterTree::memoryBytes() const {
          reach_.capacity() * sizeof(double) +
          (order_.capacity() + classOrder_.capacity() + classBegin_.capacity() +
           classList_.capacity() + classOf_.capacity() + nodeClass_.capacity() +
-          position_.capacity() + anchor_.capacity() + bottomUp_.capacity() + leafOf_.capacity()) *
+          position_.capacity() + anchor_.capacity() + bottomUp_.capacity() + leafOf_.capacity() +
+          slot_.capacity()) *
              sizeof(uint32_t);
 }
 

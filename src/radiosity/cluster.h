@@ -107,6 +107,10 @@ class ClusterTree {
   const std::vector<uint32_t> &bottomUp() const { return bottomUp_; }
   // What the nodes and their arrays take
   size_t memoryBytes() const;
+  // Per node, its index among the nodes of one normal (oneNormal()) or among the others, for
+  // arrays that keep a different record for each kind; how many are of one normal
+  uint32_t slot(uint32_t node) const { return slot_[node]; }
+  size_t oneNormalCount() const { return oneNormalCount_; }
   // Distance between the boxes of two nodes (0 if they overlap).
   double boxDistance(uint32_t a, uint32_t b) const;
   // Second moment of a node's patches' area about its center: the integral of
@@ -140,6 +144,8 @@ class ClusterTree {
   std::vector<uint32_t> position_;                // per patch, its index in order_
   std::vector<uint32_t> anchor_;  // per node, the spatial node whose class it holds (itself)
   std::vector<uint32_t> bottomUp_;
+  std::vector<uint32_t> slot_;
+  size_t oneNormalCount_ = 0;
   std::vector<uint32_t> leafOf_;    // patch -> node
   std::vector<glm::dmat3> second_;  // per node, secondMoment()
   std::vector<glm::dmat3> first_;   // per node, firstMoment()

@@ -51,54 +51,56 @@ struct NodeLight {
   std::vector<Mixed> mixed;
 
   NodeLight(const ClusterTree &tree, const Scene &scene, const std::vector<RGB> &B)
-      : flat(tree.size()), mixed(tree.size()) {
+      : flat(tree.oneNormalCount()), mixed(tree.size() - tree.oneNormalCount()) {
     for (uint32_t id : tree.bottomUp()) {  // children before their parents
       const ClusterNode &n = tree[id];
       if (n.isLeaf()) {
         const uint32_t p = tree.patches(id)[0];
-        flat[id].S = scene.patches[p].area * B[p];
+        flat[tree.slot(id)].S = scene.patches[p].area * B[p];
         continue;
       }
       if (tree[id].oneNormal()) {
-        Flat &L = flat[id];
+        Flat &L = flat[tree.slot(id)];
         for (uint32_t c : n.child) {
-          const Flat &C = flat[c];
+          const Flat &C = flat[tree.slot(c)];
           const Vec3 dc = tree[c].center - n.center;
           L.S += C.S;
           for (int ch = 0; ch < 3; ++ch) L.D[ch] += C.D[ch] + C.S[ch] * dc;
         }
       } else {
-        Mixed &L = mixed[id];
+        Mixed &L = mixed[tree.slot(id)];
         for (uint32_t c : n.child) {
           const glm::dmat3 mc = momentOf(tree, c);
           const Vec3 dc = tree[c].center - n.center;
           L.m += mc;
           for (int ch = 0; ch < 3; ++ch)
-            L.N[ch] += (tree[c].oneNormal() ? glm::outerProduct(tree[c].coneAxis, flat[c].D[ch])
-                                            : mixed[c].N[ch]) +
-                       glm::outerProduct(mc[ch], dc);
+            L.N[ch] +=
+                (tree[c].oneNormal() ? glm::outerProduct(tree[c].coneAxis, flat[tree.slot(c)].D[ch])
+                                     : mixed[tree.slot(c)].N[ch]) +
+                glm::outerProduct(mc[ch], dc);
         }
       }
     }
   }
   glm::dmat3 momentOf(const ClusterTree &tree, uint32_t id) const {
-    if (!tree[id].oneNormal()) return mixed[id].m;
+    if (!tree[id].oneNormal()) return mixed[tree.slot(id)].m;
     const Vec3 &n = tree[id].coneAxis;
-    return glm::dmat3(n * flat[id].S.r, n * flat[id].S.g, n * flat[id].S.b);
+    return glm::dmat3(n * flat[tree.slot(id)].S.r, n * flat[tree.slot(id)].S.g,
+                      n * flat[tree.slot(id)].S.b);
   }
   // What piece q sends toward the receiver of kernel K
   RGB sent(const ClusterTree &tree, uint32_t q, const PieceKernel &K) const {
     if (tree[q].oneNormal()) {
       // k u . m - w . D with m = n S^T, N = n D^T
       const Vec3 &n = tree[q].coneAxis;
-      const Flat &L = flat[q];
+      const Flat &L = flat[tree.slot(q)];
       const double ku = K.k * glm::dot(n, K.u);
       const Vec3 w = K.flatWeight(n);
       return RGB(std::max(0.0, ku * L.S.r - glm::dot(w, L.D[0])),
                  std::max(0.0, ku * L.S.g - glm::dot(w, L.D[1])),
                  std::max(0.0, ku * L.S.b - glm::dot(w, L.D[2])));
     }
-    const Mixed &L = mixed[q];
+    const Mixed &L = mixed[tree.slot(q)];
     return RGB(std::max(0.0, K.sum(L.m[0], L.N[0])), std::max(0.0, K.sum(L.m[1], L.N[1])),
                std::max(0.0, K.sum(L.m[2], L.N[2])));
   }
@@ -108,19 +110,19 @@ struct NodeLight {
   void sums(const ClusterTree &tree, uint32_t q, int ch, Vec3 &m, glm::dmat3 &N) const {
     if (tree[q].oneNormal()) {
       const Vec3 &n = tree[q].coneAxis;
-      m = n * flat[q].S[ch], N = glm::outerProduct(n, flat[q].D[size_t(ch)]);
+      m = n * flat[tree.slot(q)].S[ch], N = glm::outerProduct(n, flat[tree.slot(q)].D[size_t(ch)]);
     } else {
-      m = mixed[q].m[ch], N = mixed[q].N[size_t(ch)];
+      m = mixed[tree.slot(q)].m[ch], N = mixed[tree.slot(q)].N[size_t(ch)];
     }
   }
   std::array<Vec3, 3> sentWeight(const ClusterTree &tree, uint32_t q, const PieceKernel &K) const {
     std::array<Vec3, 3> w;
     if (tree[q].oneNormal()) {
       const Vec3 &n = tree[q].coneAxis;
-      const Flat &L = flat[q];
+      const Flat &L = flat[tree.slot(q)];
       for (int ch = 0; ch < 3; ++ch) w[size_t(ch)] = K.flatNormalWeight(n, L.S[ch], L.D[ch]);
     } else {
-      const Mixed &L = mixed[q];
+      const Mixed &L = mixed[tree.slot(q)];
       for (int ch = 0; ch < 3; ++ch) w[size_t(ch)] = K.normalWeight(L.m[ch], L.N[ch]);
     }
     return w;
