@@ -14,6 +14,8 @@
 #include <CGAL/box_intersection_d.h>
 #include <CGAL/intersections.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <boost/variant/get.hpp>
 
 #include <algorithm>
@@ -144,9 +146,32 @@ Vec3 toVec3(const Epeck::Point_3 &p) {
   return {CGAL::to_double(p.x()), CGAL::to_double(p.y()), CGAL::to_double(p.z())};
 }
 
+// True if triangle t lies on one side of the plane of triangle p (touching it, not crossing it)
+// and meets that plane at a single vertex or along an edge that lies on its face's outline.
+bool touchesOnOutline(const Epick::Triangle_3 &p, const Epick::Triangle_3 &t,
+                      const std::array<bool, 3> &outline) {
+  int below = 0, above = 0, on = 0, onMask = 0;
+  for (int k = 0; k < 3; ++k) {
+    const CGAL::Orientation o = CGAL::orientation(p[0], p[1], p[2], t[k]);
+    if (o == CGAL::NEGATIVE)
+      ++below;
+    else if (o == CGAL::POSITIVE)
+      ++above;
+    else
+      ++on, onMask |= 1 << k;
+  }
+  if (below > 0 && above > 0) return false;
+  if (on == 1) return true;
+  if (on != 2) return false;
+  // The edge between the two vertices in the plane: edge k runs from vertex k to k + 1
+  const int edge = onMask == 3 ? 0 : onMask == 6 ? 1 : 2;
+  return outline[size_t(edge)];
+}
+
 // Do the interiors of two non-coplanar triangles of different faces cross? If so, piece is
 // where.
-bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b, std::array<Vec3, 2> &piece) {
+bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b, const CrossingFilter &matters,
+                    std::array<Vec3, 2> &piece) {
   Epick::Triangle_3 ta = triangle<Epick>(a.v), tb = triangle<Epick>(b.v);
 
   // Shared vertices (the common case of neighbours in a mesh) decide with predicates only
@@ -177,6 +202,12 @@ bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b, std::array<Vec
   if (CGAL::coplanar(ta[0], ta[1], ta[2], tb[0]) && CGAL::coplanar(ta[0], ta[1], ta[2], tb[1]) &&
       CGAL::coplanar(ta[0], ta[1], ta[2], tb[2]))
     return false;
+  // A triangle that reaches the other's plane without crossing it meets that plane at one of its
+  // vertices or along one of its edges only: where that is a vertex or an outline edge, the
+  // intersection lies on its outline (what the exact construction below would find, at the
+  // cost of exact arithmetic on points that are degenerate by construction)
+  if (touchesOnOutline(ta, tb, b.outline) || touchesOnOutline(tb, ta, a.outline)) return false;
+  if (matters && !matters(a, b)) return false;
 
   // General position: construct the intersection exactly and compare it with the outlines
   std::array<Epeck::Point_3, 3> pa{point<Epeck>(a.v[0]), point<Epeck>(a.v[1]),
@@ -462,7 +493,8 @@ std::vector<FaceTriangle> triangulateFace(const std::vector<Vec3> &polygon, uint
   return tris;
 }
 
-std::vector<FaceCrossing> crossingFaces(const std::vector<FaceTriangle> &triangles) {
+std::vector<FaceCrossing> crossingFaces(const std::vector<FaceTriangle> &triangles,
+                                        const CrossingFilter &matters) {
   std::vector<Bounds3> boxes(triangles.size());
   for (size_t i = 0; i < triangles.size(); ++i) {
     const Triangle3 &t = triangles[i].v;
@@ -473,16 +505,34 @@ std::vector<FaceCrossing> crossingFaces(const std::vector<FaceTriangle> &triangl
 
   const std::vector<IndexPair> pairs = otherFacePairs(triangles, boxes);
 
+  // The pairs are tested in parallel, a block at a time, and the crossings gathered in pair
+  // order: the same result for any number of threads
   std::map<IndexPair, std::vector<std::array<Vec3, 2>>> faces;
-  std::array<Vec3, 2> piece;
-  for (auto [i, j] : pairs) {
-    const FaceTriangle &a = triangles[i], &b = triangles[j];
-    bool swapped = a.face > b.face;
-    if (!trianglesCross(swapped ? b : a, swapped ? a : b, piece)) continue;
-    faces[IndexPair(std::min(a.face, b.face), std::max(a.face, b.face))].push_back(piece);
+  constexpr size_t kBlock = size_t(1) << 16;
+  std::vector<uint8_t> crossed;
+  std::vector<std::array<Vec3, 2>> pieces;
+  for (size_t start = 0; start < pairs.size(); start += kBlock) {
+    const size_t count = std::min(kBlock, pairs.size() - start);
+    crossed.assign(count, 0);
+    pieces.resize(count);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 256), [&](const auto &range) {
+      for (size_t k = range.begin(); k != range.end(); ++k) {
+        const FaceTriangle &a = triangles[pairs[start + k].first],
+                           &b = triangles[pairs[start + k].second];
+        const bool swapped = a.face > b.face;
+        crossed[k] = trianglesCross(swapped ? b : a, swapped ? a : b, matters, pieces[k]);
+      }
+    });
+    for (size_t k = 0; k < count; ++k) {
+      if (!crossed[k]) continue;
+      const FaceTriangle &a = triangles[pairs[start + k].first],
+                         &b = triangles[pairs[start + k].second];
+      faces[IndexPair(std::min(a.face, b.face), std::max(a.face, b.face))].push_back(pieces[k]);
+    }
   }
   std::vector<FaceCrossing> crossings;
-  for (auto &[pair, pieces] : faces) crossings.push_back({pair.first, pair.second, pieces});
+  for (auto &[pair, found] : faces)
+    crossings.push_back({pair.first, pair.second, std::move(found)});
   return crossings;
 }
 

@@ -13,6 +13,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <utility>
 #include <vector>
 
@@ -70,7 +71,15 @@ struct FaceCrossing {
 // and the faces are not coplanar there. Touching at outline edges or vertices, or a face's
 // outline resting on another face, is not a crossing; coplanar overlaps are not either (see
 // coplanarOverlapArea). Triangles of the same face are never paired. Sorted by (a, b).
-std::vector<FaceCrossing> crossingFaces(const std::vector<FaceTriangle> &triangles);
+//
+// `matters`, if given, is asked about each pair of triangles (of faces a < b, in that order) that
+// meet in a segment or point off their common plane, before that intersection is constructed
+// exactly (the costly step): a pair for which it returns false is taken as not crossing. It is
+// called from several threads at once. The pairs are tested in parallel (TBB); the result is the
+// same for any number of threads.
+using CrossingFilter = std::function<bool(const FaceTriangle &, const FaceTriangle &)>;
+std::vector<FaceCrossing> crossingFaces(const std::vector<FaceTriangle> &triangles,
+                                        const CrossingFilter &matters = {});
 
 // Area of the overlap of two triangles after projecting both onto the plane with unit normal n
 // (use it for triangles that lie in nearly the same plane). Orientation does not matter.

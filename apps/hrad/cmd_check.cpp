@@ -6,9 +6,14 @@
 #include "outputs.h"
 #include "scene/scene.h"
 
+#include <tbb/global_control.h>
+#include <chrono>
+
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <thread>
 
 namespace hrad::cli {
 
@@ -18,6 +23,7 @@ struct CheckArgs {
   std::string scene;
   std::string json;
   size_t maxPerCode = 50;
+  int threads = 0;
 };
 
 }  // namespace
@@ -32,7 +38,14 @@ void addCheckCommand(CLI::App &app, int &exitCode) {
   cmd->add_option("--max-per-code", args->maxPerCode,
                   "Findings listed per code on stdout (0: all; the JSON has all)")
       ->capture_default_str();
+  cmd->add_option("--threads", args->threads,
+                  "Worker threads (0: all cores); the report is the same for any number")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->callback([args, &exitCode] {
+    const size_t threads = args->threads > 0 ? size_t(args->threads)
+                                             : std::max(1u, std::thread::hardware_concurrency());
+    const tbb::global_control control(tbb::global_control::max_allowed_parallelism, threads);
     Scene scene = loadScene(args->scene);
     guardOutputs(scene, {{"--json", args->json}});
     scene.patches = {};  // the check reads the faces as read, not the patches made of them

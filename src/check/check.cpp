@@ -353,7 +353,22 @@ class Checker {
     std::vector<mesh::FaceTriangle> tris;
     for (uint32_t f = 0; f < faces_.size(); ++f)
       if (usable(f)) tris.insert(tris.end(), faces_[f].tris.begin(), faces_[f].tris.end());
-    for (const mesh::FaceCrossing &c : mesh::crossingFaces(tris)) {
+    // A pair of triangles matters unless its faces coincide (they are reported as such) or every
+    // point of its intersection is provably within the tolerance of one face's outline (the depth
+    // below would not pass it): bounds in doubles, with a slack far above their rounding errors
+    double scale = extent_;
+    for (const mesh::FaceTriangle &t : tris)
+      for (const Vec3 &p : t.v)
+        scale = std::max({scale, std::abs(p.x), std::abs(p.y), std::abs(p.z)});
+    const double slack = 1e-9 * scale;
+    auto matters = [&](const mesh::FaceTriangle &a, const mesh::FaceTriangle &b) {
+      if (coincident_.count({a.face, b.face})) return false;
+      if (!(tol_ > 0.0)) return true;
+      const double reach = std::min(outlineReach(a, b, faces_[a.face], slack),
+                                    outlineReach(b, a, faces_[b.face], slack));
+      return !(reach + slack <= tol_);
+    };
+    for (const mesh::FaceCrossing &c : mesh::crossingFaces(tris, matters)) {
       if (coincident_.count({c.a, c.b})) continue;
       double depth = 0.0;
       for (const auto &piece : c.pieces)
@@ -365,6 +380,54 @@ class Checker {
           describe(c.b) + " intersects " + describeOther(c.a) + ": their interiors cross, up to " +
               num(depth) + " from the faces' outlines (light leaks through the cut)");
     }
+  }
+
+  // An upper bound on the distance to the outline of `face` (which t is part of) of every point of
+  // triangle t that lies in the plane of triangle o: t is clipped to the slab within `slack` of
+  // that plane, and the distance to one outline edge, a convex function, is largest at a corner
+  // of the clipped part. Infinity when no bound is found cheaply.
+  static double outlineReach(const mesh::FaceTriangle &t, const mesh::FaceTriangle &o,
+                             const Face &face, double slack) {
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    const size_t n = face.pts.size();
+    if (n > 64) return kInf;
+    const Vec3 normal = glm::cross(o.v[1] - o.v[0], o.v[2] - o.v[0]);
+    const double len = glm::length(normal);
+    if (!(len > 0.0) || !std::isfinite(len)) return kInf;
+    const Vec3 unit = normal / len;
+    std::array<Vec3, 8> ring, next;
+    size_t count = 3;
+    for (int k = 0; k < 3; ++k) ring[size_t(k)] = t.v[size_t(k)];
+    // Keeps the part of the ring where side * (height - offset) <= 0
+    auto clip = [&](double side, double offset) {
+      size_t m = 0;
+      for (size_t i = 0; i < count; ++i) {
+        const Vec3 &p = ring[i], &q = ring[(i + 1) % count];
+        const double fp = side * (glm::dot(unit, p - o.v[0]) - offset),
+                     fq = side * (glm::dot(unit, q - o.v[0]) - offset);
+        if (fp <= 0.0) next[m++] = p;
+        if ((fp < 0.0 && fq > 0.0) || (fp > 0.0 && fq < 0.0))
+          next[m++] = p + (fp / (fp - fq)) * (q - p);
+      }
+      count = m;
+      ring = next;
+    };
+    clip(1.0, slack);
+    clip(-1.0, -slack);
+    if (count == 0) return kInf;
+    double best = kInf;
+    for (size_t i = 0; i < n; ++i) {
+      const Vec3 &a = face.pts[i], d = face.pts[(i + 1) % n] - a;
+      double far = 0.0;
+      for (size_t k = 0; k < count; ++k) {
+        const Vec3 &p = ring[k];
+        const double s =
+            std::clamp(glm::dot(p - a, d) / std::max(glm::dot(d, d), 1e-300), 0.0, 1.0);
+        far = std::max(far, glm::length(a + s * d - p));
+      }
+      best = std::min(best, far);
+    }
+    return std::isfinite(best) ? best : kInf;
   }
 
   // Distance from p to the outline of a face
@@ -835,24 +898,34 @@ class Checker {
     std::vector<Diagnostic> all = std::move(found_);
     for (size_t i = 0; i < loaded.size(); ++i)
       if (!known[i]) all.push_back(loaded[i]);
-    std::stable_sort(all.begin(), all.end(), [](const Diagnostic &a, const Diagnostic &b) {
-      int ra = codeRank(a.code), rb = codeRank(b.code);
-      if (ra != rb) return ra < rb;
+    // Stable order by code rank, code, file, line and face: an order of indices (ties by
+    // index), each code's rank found once per finding rather than once per comparison
+    std::vector<int> rank(all.size());
+    for (size_t i = 0; i < all.size(); ++i) rank[i] = codeRank(all[i].code);
+    std::vector<uint32_t> order(all.size());
+    std::iota(order.begin(), order.end(), 0u);
+    std::sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) {
+      const Diagnostic &a = all[x], &b = all[y];
+      if (rank[x] != rank[y]) return rank[x] < rank[y];
       if (a.code != b.code) return a.code < b.code;
       if (a.loc.file != b.loc.file) return a.loc.file < b.loc.file;
       if (a.loc.line != b.loc.line) return a.loc.line < b.loc.line;
-      return a.face < b.face;
+      if (a.face != b.face) return a.face < b.face;
+      return x < y;
     });
-    for (const Diagnostic &d : all) {
+    report.findings.reserve(all.size());
+    for (uint32_t i : order) {
+      Diagnostic &d = all[i];
       bool repeat = !report.findings.empty() && report.findings.back().code == d.code &&
                     report.findings.back().message == d.message &&
                     report.findings.back().loc.file == d.loc.file &&
                     report.findings.back().loc.line == d.loc.line;
       if (repeat) continue;
-      report.findings.push_back(d);
-      (d.severity == Severity::Error     ? report.errors
-       : d.severity == Severity::Warning ? report.warnings
-                                         : report.infos)++;
+      report.findings.push_back(std::move(d));
+      const Severity severity = report.findings.back().severity;
+      (severity == Severity::Error     ? report.errors
+       : severity == Severity::Warning ? report.warnings
+                                       : report.infos)++;
     }
     return report;
   }

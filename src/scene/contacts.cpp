@@ -28,6 +28,10 @@
 #include "core/box_tree.h"
 #include "core/log.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -246,7 +250,7 @@ std::vector<Line2> contactCuts(const ContactEdges &index, const Patch &P, double
 }
 
 // Cuts the polygon along each line in turn
-std::vector<std::vector<Vec2>> cutPolygon(Loader &loader, const Patch &P, double size,
+std::vector<std::vector<Vec2>> cutPolygon(const Loader &loader, const Patch &P, double size,
                                           const std::vector<Line2> &cuts) {
   std::vector<std::vector<Vec2>> pieces{P.polygon};
   for (size_t c = 0; c < cuts.size(); ++c) {
@@ -301,35 +305,51 @@ void splitAtContacts(Loader &loader) {
   const size_t n = scene.patches.size();
 
   const ContactEdges index = ContactEdges::build(scene.patches);
-  std::vector<Candidate> candidates;
 
+  // The patches are cut in parallel, a block at a time (each from the scene's patches as read,
+  // which the block's cutting does not change), then moved out in patch order
+  struct Cut {
+    bool split = false;
+    std::vector<Patch> pieces;
+  };
+  constexpr size_t kBlock = 4096;
+  std::vector<Cut> cut(std::min(n, kBlock));
+  tbb::enumerable_thread_specific<std::vector<Candidate>> candidateLists;
   std::vector<Patch> out;
   out.reserve(n);
   size_t splitPatches = 0;
   Progress progress("contact splitting", n);
-  for (size_t i = 0; i < n; ++i) {
+  for (size_t start = 0; start < n; start += kBlock) {
     loader.poll();
-    if (i % 1024 == 0) progress.update(std::min<size_t>(1024, n - i));
-    Patch &P = scene.patches[i];
-    const double size = std::sqrt(P.area);
-    if (!convex(P.polygon)) {
-      out.push_back(std::move(P));
-      continue;
+    const size_t count = std::min(kBlock, n - start);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 16), [&](const auto &range) {
+      std::vector<Candidate> &candidates = candidateLists.local();
+      for (size_t k = range.begin(); k != range.end(); ++k) {
+        const size_t i = start + k;
+        const Patch &P = scene.patches[i];
+        Cut &c = cut[k];
+        c = Cut{};
+        if (!convex(P.polygon)) continue;
+        const double size = std::sqrt(P.area);
+        const double inPlane = std::min(planeTol, kContactPlaneRel * size);
+        contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, candidates);
+        const std::vector<Line2> cuts = contactCuts(index, P, size, candidates);
+        if (cuts.empty()) continue;
+        const std::vector<std::vector<Vec2>> pieces = cutPolygon(loader, P, size, cuts);
+        if (pieces.size() == 1) continue;
+        c.split = true;
+        appendPieces(P, pieces, c.pieces);
+      }
+    });
+    for (size_t k = 0; k < count; ++k) {
+      if (!cut[k].split) {
+        out.push_back(std::move(scene.patches[start + k]));
+        continue;
+      }
+      ++splitPatches;
+      for (Patch &piece : cut[k].pieces) out.push_back(std::move(piece));
     }
-    const double inPlane = std::min(planeTol, kContactPlaneRel * size);
-    contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, candidates);
-    const std::vector<Line2> cuts = contactCuts(index, P, size, candidates);
-    if (cuts.empty()) {
-      out.push_back(std::move(P));
-      continue;
-    }
-    std::vector<std::vector<Vec2>> pieces = cutPolygon(loader, P, size, cuts);
-    if (pieces.size() == 1) {
-      out.push_back(std::move(P));
-      continue;
-    }
-    ++splitPatches;
-    appendPieces(P, pieces, out);
+    progress.update(count);
   }
   if (splitPatches > 0) {
     loader.diagnose(Severity::Info, "contact-split",
