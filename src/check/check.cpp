@@ -4,6 +4,8 @@
 #include "core/union_find.h"
 #include "mesh/intersect3d.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -63,6 +65,7 @@ struct Face {
   bool duplicate = false;  // same vertices as an earlier face: left out of later checks
   bool crossing = false;   // a large face whose edges cross: not triangulated, left out likewise
   bool emitter = false, twoSided = false;
+  bool triangulate = false;  // valid and not crossing itself: cut into tris
   std::vector<mesh::FaceTriangle> tris;
 };
 
@@ -112,6 +115,12 @@ class Checker {
 
     faces_.resize(scene_.input.faces.size());
     for (size_t f = 0; f < faces_.size(); ++f) prepareFace(uint32_t(f));
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, faces_.size(), 1024), [&](const auto &range) {
+      for (size_t f = range.begin(); f != range.end(); ++f)
+        if (faces_[f].triangulate)
+          faces_[f].tris = mesh::triangulateFace(faces_[f].pts, uint32_t(f));
+    });
+    for (const Face &face : faces_) triangles_ += face.tris.size();
   }
 
   void weld(const Bounds3 &all) {
@@ -224,8 +233,7 @@ class Checker {
               " edges cross; it is left out of the checks between faces (the loader drops it)");
       return;
     }
-    face.tris = mesh::triangulateFace(face.pts, f);
-    triangles_ += face.tris.size();
+    face.triangulate = true;  // in parallel, once every face is prepared
   }
 
   // Non-planar and sliver faces
@@ -332,10 +340,20 @@ class Checker {
     std::vector<Bounds3> boxes(faces_.size());
     for (size_t f = 0; f < faces_.size(); ++f)
       if (usable(uint32_t(f))) boxes[f] = grown(faces_[f].box, tol_);
-    for (auto [f, g] : mesh::overlappingBoxes(boxes)) {
+    // The overlaps in parallel, then reported in pair order
+    const std::vector<mesh::IndexPair> pairs = mesh::overlappingBoxes(boxes);
+    std::vector<double> overlaps(pairs.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, pairs.size(), 256), [&](const auto &range) {
+      for (size_t k = range.begin(); k != range.end(); ++k) {
+        const Face &a = faces_[pairs[k].first], &b = faces_[pairs[k].second];
+        overlaps[k] = inPlaneOf(a, b) && inPlaneOf(b, a) ? overlapArea(a, b, a.normal) : -1.0;
+      }
+    });
+    for (size_t k = 0; k < pairs.size(); ++k) {
+      const auto [f, g] = pairs[k];
       const Face &a = faces_[f], &b = faces_[g];
-      if (!inPlaneOf(a, b) || !inPlaneOf(b, a)) continue;
-      double overlap = overlapArea(a, b, a.normal);
+      if (overlaps[k] < 0.0) continue;
+      const double overlap = overlaps[k];
       double smaller = std::min(a.area, b.area);
       if (overlap <= 1e-6 * smaller) continue;
       coincident_.insert({f, g});
