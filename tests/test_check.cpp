@@ -4,11 +4,14 @@
 #include "mesh/intersect3d.h"
 
 #include <doctest/doctest.h>
+#include <tbb/global_control.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <random>
 #include <string>
 
 using namespace hrad;
@@ -224,6 +227,61 @@ TEST_CASE("check: faces whose interiors cross, but not faces that touch") {
   REQUIRE(count(r, "intersecting-faces") == 1);
   CHECK(first(r, "intersecting-faces").object == "piercing");
   CHECK(first(r, "intersecting-faces").value == doctest::Approx(0.2));
+}
+
+TEST_CASE("check: crossings just deeper and just shallower than the tolerance") {
+  // The scene spans 1 x 1.1 x 1 (the light 1 above the floor, the deepest quad 0.1 below it), so
+  // its extent E is sqrt(3.21) and the tolerance 1e-5 E. Quads
+  // piercing the floor, one at each depth: those deeper than the tolerance are reported with
+  // their depth, those shallower are not (their exact intersection is not even constructed)
+  Builder b;
+  b.floorAndLight();
+  const double tol = 1e-5 * std::sqrt(3.21);
+  const std::vector<double> depths{0.5 * tol, 0.99 * tol, 1.01 * tol, 2.0 * tol, 0.1};
+  for (size_t i = 0; i < depths.size(); ++i) {
+    const double z = 0.1 + 0.15 * double(i), d = depths[i];
+    b.face({{0.2, -d, z}, {0.8, -d, z}, {0.8, 0.2, z}, {0.2, 0.2, z}},
+           "pierce" + std::to_string(i));
+  }
+  // A thin sliver crossing the floor with its whole triangle within the tolerance of an outline
+  b.face({{0.3, -0.5 * tol, 0.95}, {0.9, -0.5 * tol, 0.95}, {0.6, 0.5 * tol, 0.95}}, "sliver");
+  CheckReport r = checkScene(b.scene);
+  std::vector<std::string> objects;
+  std::vector<double> values;
+  for (const Diagnostic &d : r.findings)
+    if (d.code == "intersecting-faces") objects.push_back(d.object), values.push_back(d.value);
+  INFO(objects.size());
+  REQUIRE(objects == std::vector<std::string>{"pierce2", "pierce3", "pierce4"});
+  CHECK(values[0] == doctest::Approx(1.01 * tol));
+  CHECK(values[1] == doctest::Approx(2.0 * tol));
+  CHECK(values[2] == doctest::Approx(0.1));
+}
+
+TEST_CASE("check: the report is the same for any number of threads") {
+  // A soup of random quads crossing, touching and overlapping one another, some coplanar
+  Builder b;
+  b.floorAndLight();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int i = 0; i < 400; ++i) {
+    const Vec3 o(u(rng), 0.5 * u(rng), u(rng));
+    Vec3 du(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5), dv(u(rng) - 0.5, u(rng) - 0.5, 0.0);
+    if (i % 5 == 0) du.y = dv.y = 0.0;  // in planes y = const, some of them coplanar
+    if (i % 5 == 0) du.y = 0.0, dv = Vec3(0.0, 0.0, 0.3);
+    du *= 0.3;
+    dv *= 0.3;
+    b.face({o, o + du, o + du + dv, o + dv}, "quad" + std::to_string(i % 7));
+  }
+  auto reports = [&](int threads) {
+    const tbb::global_control control(tbb::global_control::max_allowed_parallelism,
+                                      size_t(threads));
+    const CheckReport r = checkScene(b.scene);
+    return formatReport(r, 0) + reportToJson(r);
+  };
+  const std::string one = reports(1);
+  CHECK(one.find("intersecting-faces") != std::string::npos);
+  CHECK(reports(2) == one);
+  CHECK(reports(4) == one);
 }
 
 TEST_CASE("check: T-junctions are reported once per vertex and edge") {
@@ -483,6 +541,29 @@ TEST_CASE("intersect3d: crossing faces versus faces that touch") {
   CHECK(faces({square, {{0, 0.5, -1e-9}, {1, 0.5, -1e-9}, {1, 0.5, 1}, {0, 0.5, 1}}}).size() == 1);
   // A face crossing only at the square's diagonal (interior of the face, not of a triangle)
   CHECK(faces({square, {{-0.5, -0.5, -1}, {1.5, 1.5, -1}, {0.5, 0.5, 1}}}).size() == 1);
+
+  // The filter is asked only about pairs that meet off their common plane and not at a vertex or
+  // along an outline edge of one of them; a pair it turns down is not crossing
+  auto filtered = [](const std::vector<std::vector<Vec3>> &polys, bool verdict) {
+    std::vector<mesh::FaceTriangle> tris;
+    for (uint32_t f = 0; f < polys.size(); ++f) {
+      auto t = mesh::triangulateFace(polys[f], f);
+      tris.insert(tris.end(), t.begin(), t.end());
+    }
+    std::atomic<int> asked{0};
+    const size_t found =
+        mesh::crossingFaces(tris, [&](const mesh::FaceTriangle &a, const mesh::FaceTriangle &b) {
+          CHECK(a.face < b.face);
+          ++asked;
+          return verdict;
+        }).size();
+    return std::pair<int, size_t>(asked.load(), found);
+  };
+  const std::vector<Vec3> piercing{{0.2, 0.5, -1}, {0.8, 0.5, -1}, {0.5, 0.5, 1}};
+  CHECK(filtered({square, piercing}, true) == std::pair<int, size_t>(2, 1));
+  CHECK(filtered({square, piercing}, false) == std::pair<int, size_t>(2, 0));
+  CHECK(filtered({square, {{0.5, 0.5, 0}, {0.2, 0.5, 1}, {0.8, 0.5, 1}}}, true).first == 0);
+  CHECK(filtered({square, {{0.2, 0.5, 0}, {0.8, 0.5, 0}, {0.5, 0.5, 1}}}, true).first == 0);
 }
 
 TEST_CASE("check: McGuire's Cornell box (non-planar wall, duplicate bottoms, light gap)") {
