@@ -306,8 +306,9 @@ void splitAtContacts(Loader &loader) {
 
   const ContactEdges index = ContactEdges::build(scene.patches);
 
-  // The patches are cut in parallel, a block at a time (each from the scene's patches as read,
-  // which the block's cutting does not change), then moved out in patch order
+  // The patches are cut in parallel, a block at a time, then moved out in patch order (of the
+  // other patches, the cutting reads only the areas, which a patch moved out keeps): the same
+  // patches for any number of threads
   struct Cut {
     bool split = false;
     std::vector<Patch> pieces;
