@@ -107,6 +107,21 @@ TEST_CASE("index: BoxTree finds exactly the overlapping boxes") {
   }
   CHECK(hits > 1000);  // the soup is dense enough to test something
   CHECK(BoxTree().size() == 0);
+
+  // Pruning the nodes wholly above a plane z = c keeps every box that reaches below it
+  for (const Bounds3 &q : queries) {
+    const double c = q.lo.z + 0.5 * (q.hi.z - q.lo.z);
+    std::vector<uint32_t> found;
+    tree.query(
+        q, [&](const Bounds3 &b) { return b.lo.z > c; }, [&](uint32_t i) { found.push_back(i); });
+    std::vector<uint32_t> wanted, expected;
+    for (uint32_t i : found)
+      if (boxes[i].lo.z <= c) wanted.push_back(i);
+    std::sort(wanted.begin(), wanted.end());
+    for (uint32_t i = 0; i < boxes.size(); ++i)
+      if (overlap(boxes[i], q) && boxes[i].lo.z <= c) expected.push_back(i);
+    REQUIRE(wanted == expected);
+  }
 }
 
 TEST_CASE("index: overlappingBoxes finds exactly the overlapping pairs") {

@@ -38,6 +38,26 @@ class BoxTree {
     }
   }
 
+  // Like query, but also passing over every node whose bounding box `prune` is true for: a test
+  // that holds only for boxes none of whose contents the caller wants.
+  template <typename Prune, typename F>
+  void query(const Bounds3 &q, Prune &&prune, F &&f) const {
+    if (nodes_.empty() || q.empty()) return;
+    uint32_t stack[64];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+      const Node &node = nodes_[stack[--top]];
+      if (!overlaps(node.box, q) || prune(node.box)) continue;
+      if (node.count > 0) {
+        for (uint32_t k = node.first; k < node.first + node.count; ++k)
+          if (overlaps(items_[k].box, q)) f(items_[k].id);
+        continue;
+      }
+      stack[top++] = node.first;  // right child
+      stack[top++] = uint32_t(&node - nodes_.data()) + 1;
+    }
+  }
   size_t size() const { return items_.size(); }
 
  private:

@@ -192,14 +192,22 @@ struct Candidate {
 // parallel patches in front of P across a narrow gap (kGapRel), in the order of their first such
 // patch and edge
 void contactCandidates(const std::vector<Patch> &patches, const ContactEdges &index, const Patch &P,
-                       size_t i, double inPlane, double maxGap,
+                       size_t i, double inPlane, double maxGap, double margin,
                        std::vector<Candidate> &candidates) {
   Bounds3 box;
   for (const Vec3 &v : P.vertices) box.extend(v);
   box.lo -= Vec3(2.0 * inPlane), box.hi += Vec3(2.0 * inPlane);
   box.extend(box.lo + maxGap * P.normal), box.extend(box.hi + maxGap * P.normal);
   candidates.clear();
-  index.tree.query(box, [&](uint32_t e) {
+  // An edge is wanted only with both ends between -inPlane and maxGap from P's plane: a node of
+  // the tree whose box lies wholly outside that slab (by more than `margin`, far above the
+  // rounding of these dot products) holds none
+  auto outsideSlab = [&](const Bounds3 &b) {
+    const Vec3 centre = 0.5 * (b.lo + b.hi), half = 0.5 * (b.hi - b.lo);
+    const double d = glm::dot(centre - P.origin, P.normal), r = glm::dot(half, glm::abs(P.normal));
+    return d - r > maxGap + margin || d + r < -inPlane - margin;
+  };
+  index.tree.query(box, outsideSlab, [&](uint32_t e) {
     const ContactEdge &edge = index.edges[e];
     const double da = glm::dot(edge.a - P.origin, P.normal),
                  db = glm::dot(edge.b - P.origin, P.normal);
@@ -302,6 +310,8 @@ void splitAtContacts(Loader &loader) {
   const double extent = scene.bounds.extent();
   if (!(extent > 0.0)) return;
   const double planeTol = 1e-6 * extent;
+  const Vec3 far = glm::max(glm::abs(scene.bounds.lo), glm::abs(scene.bounds.hi));
+  const double margin = 1e-9 * (extent + std::max({far.x, far.y, far.z}));
   const size_t n = scene.patches.size();
 
   const ContactEdges index = ContactEdges::build(scene.patches);
@@ -333,7 +343,7 @@ void splitAtContacts(Loader &loader) {
         if (!convex(P.polygon)) continue;
         const double size = std::sqrt(P.area);
         const double inPlane = std::min(planeTol, kContactPlaneRel * size);
-        contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, candidates);
+        contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, margin, candidates);
         const std::vector<Line2> cuts = contactCuts(index, P, size, candidates);
         if (cuts.empty()) continue;
         const std::vector<std::vector<Vec2>> pieces = cutPolygon(loader, P, size, cuts);
