@@ -28,6 +28,10 @@
 #include "core/box_tree.h"
 #include "core/log.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -188,14 +192,22 @@ struct Candidate {
 // parallel patches in front of P across a narrow gap (kGapRel), in the order of their first such
 // patch and edge
 void contactCandidates(const std::vector<Patch> &patches, const ContactEdges &index, const Patch &P,
-                       size_t i, double inPlane, double maxGap,
+                       size_t i, double inPlane, double maxGap, double margin,
                        std::vector<Candidate> &candidates) {
   Bounds3 box;
   for (const Vec3 &v : P.vertices) box.extend(v);
   box.lo -= Vec3(2.0 * inPlane), box.hi += Vec3(2.0 * inPlane);
   box.extend(box.lo + maxGap * P.normal), box.extend(box.hi + maxGap * P.normal);
   candidates.clear();
-  index.tree.query(box, [&](uint32_t e) {
+  // An edge is wanted only with both ends between -inPlane and maxGap from P's plane: a node of
+  // the tree whose box lies wholly outside that slab (by more than `margin`, far above the
+  // rounding of these dot products) holds none
+  auto outsideSlab = [&](const Bounds3 &b) {
+    const Vec3 centre = 0.5 * (b.lo + b.hi), half = 0.5 * (b.hi - b.lo);
+    const double d = glm::dot(centre - P.origin, P.normal), r = glm::dot(half, glm::abs(P.normal));
+    return d - r > maxGap + margin || d + r < -inPlane - margin;
+  };
+  index.tree.query(box, outsideSlab, [&](uint32_t e) {
     const ContactEdge &edge = index.edges[e];
     const double da = glm::dot(edge.a - P.origin, P.normal),
                  db = glm::dot(edge.b - P.origin, P.normal);
@@ -246,7 +258,7 @@ std::vector<Line2> contactCuts(const ContactEdges &index, const Patch &P, double
 }
 
 // Cuts the polygon along each line in turn
-std::vector<std::vector<Vec2>> cutPolygon(Loader &loader, const Patch &P, double size,
+std::vector<std::vector<Vec2>> cutPolygon(const Loader &loader, const Patch &P, double size,
                                           const std::vector<Line2> &cuts) {
   std::vector<std::vector<Vec2>> pieces{P.polygon};
   for (size_t c = 0; c < cuts.size(); ++c) {
@@ -298,38 +310,57 @@ void splitAtContacts(Loader &loader) {
   const double extent = scene.bounds.extent();
   if (!(extent > 0.0)) return;
   const double planeTol = 1e-6 * extent;
+  const Vec3 far = glm::max(glm::abs(scene.bounds.lo), glm::abs(scene.bounds.hi));
+  const double margin = 1e-9 * (extent + std::max({far.x, far.y, far.z}));
   const size_t n = scene.patches.size();
 
   const ContactEdges index = ContactEdges::build(scene.patches);
-  std::vector<Candidate> candidates;
 
+  // The patches are cut in parallel, a block at a time, then moved out in patch order (of the
+  // other patches, the cutting reads only the areas, which a patch moved out keeps): the same
+  // patches for any number of threads
+  struct Cut {
+    bool split = false;
+    std::vector<Patch> pieces;
+  };
+  constexpr size_t kBlock = 4096;
+  std::vector<Cut> cut(std::min(n, kBlock));
+  tbb::enumerable_thread_specific<std::vector<Candidate>> candidateLists;
   std::vector<Patch> out;
   out.reserve(n);
   size_t splitPatches = 0;
   Progress progress("contact splitting", n);
-  for (size_t i = 0; i < n; ++i) {
+  for (size_t start = 0; start < n; start += kBlock) {
     loader.poll();
-    if (i % 1024 == 0) progress.update(std::min<size_t>(1024, n - i));
-    Patch &P = scene.patches[i];
-    const double size = std::sqrt(P.area);
-    if (!convex(P.polygon)) {
-      out.push_back(std::move(P));
-      continue;
+    const size_t count = std::min(kBlock, n - start);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 16), [&](const auto &range) {
+      std::vector<Candidate> &candidates = candidateLists.local();
+      for (size_t k = range.begin(); k != range.end(); ++k) {
+        const size_t i = start + k;
+        const Patch &P = scene.patches[i];
+        Cut &c = cut[k];
+        c = Cut{};
+        if (!convex(P.polygon)) continue;
+        const double size = std::sqrt(P.area);
+        const double inPlane = std::min(planeTol, kContactPlaneRel * size);
+        contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, margin, candidates);
+        const std::vector<Line2> cuts = contactCuts(index, P, size, candidates);
+        if (cuts.empty()) continue;
+        const std::vector<std::vector<Vec2>> pieces = cutPolygon(loader, P, size, cuts);
+        if (pieces.size() == 1) continue;
+        c.split = true;
+        appendPieces(P, pieces, c.pieces);
+      }
+    });
+    for (size_t k = 0; k < count; ++k) {
+      if (!cut[k].split) {
+        out.push_back(std::move(scene.patches[start + k]));
+        continue;
+      }
+      ++splitPatches;
+      for (Patch &piece : cut[k].pieces) out.push_back(std::move(piece));
     }
-    const double inPlane = std::min(planeTol, kContactPlaneRel * size);
-    contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, candidates);
-    const std::vector<Line2> cuts = contactCuts(index, P, size, candidates);
-    if (cuts.empty()) {
-      out.push_back(std::move(P));
-      continue;
-    }
-    std::vector<std::vector<Vec2>> pieces = cutPolygon(loader, P, size, cuts);
-    if (pieces.size() == 1) {
-      out.push_back(std::move(P));
-      continue;
-    }
-    ++splitPatches;
-    appendPieces(P, pieces, out);
+    progress.update(count);
   }
   if (splitPatches > 0) {
     loader.diagnose(Severity::Info, "contact-split",
