@@ -48,7 +48,6 @@ void runSolverChoice(Solver &solver, const SolverChoice &c, const std::string &e
   // Before solving: these solve emitting polygons only
   if (c.kind == "shoot") solver.requirePatchLightsOnly("shooting (--solver shoot)");
   if (c.kind == "exact") solver.requirePatchLightsOnly("the exact solve (--solver exact)");
-  if (!c.savePath.empty()) solver.requirePatchLightsOnly("a saved solution (--save)");
   if (c.kind == "shoot") {
     ShootOptions so;
     so.tolerance = c.shootTolerance;
@@ -214,6 +213,12 @@ EmissionChange resolveEmission(const EmissionSpec &e, const Scene &scene,
     }
   for (const LightGroup &g : scene.lightGroups)
     if (g.name == e.name) {
+      if (!g.luminaires.empty() || g.sun || g.sky)
+        failEmission(e.spec, "light group '" + e.name +
+                                 "' holds luminaires, the sun or the sky, which a mix of the "
+                                 "solution's light groups relights, and the solution has " +
+                                 (groups.empty() ? std::string("none")
+                                                 : "only these: " + lightGroupNames(groups)));
       c.materials = g.materials;
       c.scale = true;  // (three values: per channel)
       return c;

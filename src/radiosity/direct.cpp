@@ -1,5 +1,6 @@
 #include "radiosity/direct.h"
 
+#include "core/error.h"
 #include "core/random.h"
 #include "core/sampling.h"
 
@@ -35,6 +36,7 @@ DirectLight::DirectLight(const Scene &scene, const Visibility &visibility)
   up_ = day.frame.up();
   if (day.sun) sunDir_ = glm::normalize(day.frame.toScene(day.sun->direction));
   inverseMetres2_ = 1.0 / (scene.metresPerUnit * scene.metresPerUnit);
+  weights_.luminaires.assign(scene.luminaires.size(), RGB(1.0));
   if (!hasDaylight()) return;
   // The unobstructed sky of each distinct patch normal, computed once
   std::map<std::array<double, 3>, uint32_t> index;
@@ -54,8 +56,19 @@ DirectLight::DirectLight(const Scene &scene, const Visibility &visibility)
   for (size_t p = 0; p < of.size(); ++p) patchSky_[p] = sky[of[p]];
 }
 
+void DirectLight::setWeights(SourceWeights w) {
+  HRAD_CHECK(w.luminaires.size() == scene_->luminaires.size());
+  weights_ = std::move(w);
+}
+
+bool DirectLight::unitWeights() const {
+  for (const RGB &w : weights_.luminaires)
+    if (w != RGB(1.0)) return false;
+  return weights_.sun == RGB(1.0) && weights_.sky == RGB(1.0);
+}
+
 RGB DirectLight::skyRadiance(const Vec3 &dir) const {
-  return scene_->daylight.radianceFrom(dir);
+  return weights_.sky * scene_->daylight.radianceFrom(dir);
 }
 
 RGB DirectLight::unoccludedSky(const Vec3 &n) const {
@@ -113,7 +126,10 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
     else
       out.someBlocked = true;
   };
-  for (const light::Luminaire &l : scene_->luminaires) {
+  for (size_t i = 0; i < scene_->luminaires.size(); ++i) {
+    const light::Luminaire &l = scene_->luminaires[i];
+    const RGB &weight = weights_.luminaires[i];
+    if (!(maxComponent(weight) > 0.0)) continue;
     const Vec3 d = l.position - x;
     const double r2 = glm::dot(d, d);
     if (!(r2 > 0.0)) continue;
@@ -124,10 +140,10 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
     if (!(maxComponent(I) > 0.0)) continue;
     const RGB T = vis.transmittance(o, l.position);
     count(T);
-    out.luminaires += I * T * (c / r2 * inverseMetres2_);
+    out.luminaires += weight * (I * T * (c / r2 * inverseMetres2_));
   }
   const light::Daylight &day = scene_->daylight;
-  if (day.sun && sampling.sunRays > 0) {
+  if (day.sun && sampling.sunRays > 0 && maxComponent(weights_.sun) > 0.0) {
     const double c = glm::dot(n, sunDir_);
     if (c > 0.0) {
       const uint64_t h = hashIds(seed, kSunSeed);
@@ -139,12 +155,13 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
         count(t);
         T += t;
       }
-      out.sun = day.sun->normalIrradiance() * T * (c / sampling.sunRays);
+      out.sun = weights_.sun * (day.sun->normalIrradiance() * T * (c / sampling.sunRays));
     }
   }
   // (The unobstructed sky only when rays are to be cast: its quadrature costs thousands of
   // radiance evaluations where no patch has it ready)
-  if ((day.sky || maxComponent(day.groundReflectance) > 0.0) && sampling.skyRays > 0) {
+  if ((day.sky || maxComponent(day.groundReflectance) > 0.0) && sampling.skyRays > 0 &&
+      maxComponent(weights_.sky) > 0.0) {
     const RGB Hu =
         patch != kInvalidId && patch < patchSky_.size() ? patchSky_[patch] : skyQuadrature(n);
     if (maxComponent(Hu) > 0.0) {
@@ -161,6 +178,7 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
       }
       for (int c = 0; c < 3; ++c)
         out.sky[c] = Hu[c] * (sumL[c] > 0.0 ? sumLT[c] / sumL[c] : sumT[c] / sampling.skyRays);
+      out.sky = weights_.sky * out.sky;
     }
   }
   return out;
@@ -211,12 +229,25 @@ ElementDirect DirectLight::element(const Hierarchy &h, uint32_t id, int points,
 
 RGB DirectLight::luminairePower() const {
   RGB sum(0.0);
-  for (const light::Luminaire &l : scene_->luminaires)
-    sum += light::radiometricFromPhotometric(l.flux(), l.color);
+  for (size_t i = 0; i < scene_->luminaires.size(); ++i) {
+    const light::Luminaire &l = scene_->luminaires[i];
+    sum += weights_.luminaires[i] * light::radiometricFromPhotometric(l.flux(), l.color);
+  }
   return sum * inverseMetres2_;
 }
 
 RGB DirectLight::luminaireEscaped() const {
+  const auto &lums = scene_->luminaires;
+  if (!escapedFraction_) escapedFraction_ = escapedFractions();
+  const std::vector<double> &fraction = *escapedFraction_;
+  RGB sum(0.0);
+  for (size_t i = 0; i < lums.size(); ++i)
+    sum += weights_.luminaires[i] *
+           (fraction[i] * light::radiometricFromPhotometric(lums[i].flux(), lums[i].color));
+  return sum * inverseMetres2_;
+}
+
+std::vector<double> DirectLight::escapedFractions() const {
   const auto &lums = scene_->luminaires;
   std::vector<double> fraction(lums.size(), 0.0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, lums.size()), [&](const auto &range) {
@@ -244,10 +275,7 @@ RGB DirectLight::luminaireEscaped() const {
       fraction[i] = all > 0.0 ? escaped / all : 0.0;
     }
   });
-  RGB sum(0.0);
-  for (size_t i = 0; i < lums.size(); ++i)
-    sum += fraction[i] * light::radiometricFromPhotometric(lums[i].flux(), lums[i].color);
-  return sum * inverseMetres2_;
+  return fraction;
 }
 
 }  // namespace hrad

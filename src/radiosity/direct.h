@@ -14,6 +14,10 @@
 //                 (1 - n . up) / 2 for the ground). The ratio estimator is exact where the whole
 //                 hemisphere is clear or blocked, whatever the sample count.
 // Every direction and point is drawn from a seed, so repeated calls agree.
+// Each source's light is multiplied by its weight (SourceWeights, 1 by default): the light
+// groups (light_groups.h) solve each group with its own sources alone (weight 1, the others 0)
+// and relight with a mix of them. Every luminaire's, the sun's and the sky's term is a sum of its
+// own rays, so the terms of the groups add up to the light of all of them to round-off.
 #pragma once
 
 #include "core/color.h"
@@ -23,6 +27,7 @@
 #include "visibility/visibility.h"
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 namespace hrad {
@@ -33,6 +38,13 @@ struct DirectSampling {
   int skyRays = 32;
   // Directions on the sun's disc per point. Typical 4..64; higher: smoother penumbrae.
   int sunRays = 4;
+};
+
+// The weights of the sources' light, per channel: one per luminaire (Scene::luminaires), the
+// sun's and the sky's (with the ground below the horizon). A source of weight 0 casts no rays.
+struct SourceWeights {
+  std::vector<RGB> luminaires;
+  RGB sun{1.0}, sky{1.0};
 };
 
 struct DirectSample {
@@ -64,6 +76,12 @@ class DirectLight {
   // Direct irradiance at x (on patch `patch`, or kInvalidId for any point) facing unit n.
   DirectSample at(const Vec3 &x, const Vec3 &n, const DirectSampling &sampling, uint64_t seed,
                   uint32_t patch = kInvalidId) const;
+  // The weights every answer below is multiplied by (all 1 after construction); `w.luminaires`
+  // must have one entry per luminaire.
+  void setWeights(SourceWeights w);
+  const SourceWeights &weights() const { return weights_; }
+  bool unitWeights() const;
+
   // The mean over `points` stratified points of element `id`, all with the same directions (so
   // that the spread between them is the light's variation, not the sampling's); `salt` selects
   // independent points and directions.
@@ -78,13 +96,15 @@ class DirectLight {
   // The sky's and the ground's irradiance on an unobstructed plane facing unit n, W/m^2.
   RGB unoccludedSky(const Vec3 &n) const;
   // What a ray leaving the model in scene direction dir (unit) sees: the sky above the
-  // horizon, the ground below (the sun's disc excluded).
+  // horizon, the ground below (the sun's disc excluded), times the sky's weight.
   RGB skyRadiance(const Vec3 &dir) const;
   // The luminaires' emitted power in the energy report's unit: their flux in watts
-  // (683 lm/W x Y) divided by metresPerUnit^2, so that it adds to sums of W/m^2 x scene areas.
+  // (683 lm/W x Y) divided by metresPerUnit^2, so that it adds to sums of W/m^2 x scene areas
+  // (weighted).
   RGB luminairePower() const;
   // The part of it that meets no front face (leaves the model or lands on a back face), from a
-  // grid of directions around each luminaire weighted by its intensity.
+  // grid of directions around each luminaire weighted by its intensity (the rays are cast
+  // once; later calls weigh the fractions found).
   RGB luminaireEscaped() const;
 
   // Rays of the luminaires' escape estimate: kEscapeZ x kEscapePhi per luminaire.
@@ -92,6 +112,7 @@ class DirectLight {
 
  private:
   RGB skyQuadrature(const Vec3 &n) const;
+  std::vector<double> escapedFractions() const;
 
   const Scene *scene_;
   const Visibility *visibility_;
@@ -99,6 +120,9 @@ class DirectLight {
   Vec3 sunDir_{0.0};           // scene frame
   Vec3 up_{0.0, 1.0, 0.0};
   double inverseMetres2_ = 1.0;  // 1 / metresPerUnit^2
+  SourceWeights weights_;
+  // Per luminaire: the part of its light that meets no front face (luminaireEscaped)
+  mutable std::optional<std::vector<double>> escapedFraction_;
 };
 
 }  // namespace hrad

@@ -1,6 +1,7 @@
 // The direct light of luminaires, sun and sky in the solve: the elements it is computed on,
 // refined where it varies over them, before the first linking (Solver::refineDirect), and
 // computed on the leaves later passes make (Solver::updateDirect).
+#include "core/error.h"
 #include "core/stats.h"
 #include "radiosity/solver.h"
 
@@ -42,9 +43,11 @@ void estimateDirect(const DirectLight &direct, const Hierarchy &h, const std::ve
   tbb::parallel_for(tbb::blocked_range<size_t>(0, ids.size(), 4), [&](const auto &range) {
     for (size_t i = range.begin(); i != range.end(); ++i) {
       const uint32_t id = ids[i];
-      out[i] = direct.element(h, id, points(id), sampling, salt);
+      const int n = points(id);
+      out[i] = direct.element(h, id, n, sampling, salt);
       state.Hdirect[id] = out[i].H, state.HdirectDaylight[id] = out[i].daylight;
       state.directDone[id] = uint8_t(salt);
+      state.directPointCount[id] = uint16_t(n);
     }
   });
 }
@@ -111,6 +114,23 @@ void Solver::updateDirect() {
   const double threshold = linkThreshold();
   const std::function<int(uint32_t)> points = [&](uint32_t id) {
     return directPoints(id, threshold);
+  };
+  std::vector<ElementDirect> est;
+  estimateDirect(*direct_, hierarchy_, ids, options_.direct, points, kFinal, state_, est);
+}
+
+void Solver::recomputeDirect() {
+  std::vector<uint32_t> ids;
+  for (uint32_t id = 0; id < hierarchy_.size(); ++id) {
+    if (!hierarchy_[id].isLeaf()) continue;
+    if (state_.directDone[id] != kFinal || state_.directPointCount[id] == 0)
+      throw Error("element " + std::to_string(id) +
+                  " has no direct light estimate to draw its light groups' from (a solution "
+                  "saved by an older hrad, or not solved): solve the scene again");
+    ids.push_back(id);
+  }
+  const std::function<int(uint32_t)> points = [&](uint32_t id) {
+    return int(state_.directPointCount[id]);
   };
   std::vector<ElementDirect> est;
   estimateDirect(*direct_, hierarchy_, ids, options_.direct, points, kFinal, state_, est);

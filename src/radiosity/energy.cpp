@@ -339,9 +339,8 @@ void Solver::computeEnergy() {
   e.absorbedBack = backAbsorption();
   if (!direct_->scene().luminaires.empty()) {
     // The luminaires' power, and their light that meets no front face
-    if (!luminaireEscaped_) luminaireEscaped_ = direct_->luminaireEscaped();
     e.emitted += direct_->luminairePower();
-    e.escaped += *luminaireEscaped_;
+    e.escaped += direct_->luminaireEscaped();
   }
   state_.energy = e;
 }

@@ -14,11 +14,10 @@ namespace hrad {
 
 namespace {
 
-// The light groups of the solver's emission: the scene's groups, then one per material that
-// emits in the solver and in no group (lit by relighting)
+// The light groups of the solver's emission and direct light: the scene's groups, then one per
+// material that emits in the solver and in no group (lit by relighting)
 struct Groups {
-  std::vector<std::string> names;
-  std::vector<bool> material;
+  std::vector<LightGroup> groups;
   std::vector<std::vector<RGB>> E;  // per group, per patch
 };
 
@@ -26,24 +25,19 @@ Groups groupEmissions(const Solver &solver) {
   const Scene &scene = solver.scene();
   const SolverState &s = solver.state();
   Groups out;
+  out.groups = scene.lightGroups;
   std::vector<int> groupOf(scene.materials.size(), -1);
-  for (size_t g = 0; g < scene.lightGroups.size(); ++g) {
-    const LightGroup &lg = scene.lightGroups[g];
-    out.names.push_back(lg.name);
-    out.material.push_back(lg.materials.size() == 1 &&
-                           scene.materials[lg.materials[0]].name == lg.name);
-    for (uint32_t m : lg.materials) groupOf[m] = int(g);
-  }
+  for (size_t g = 0; g < out.groups.size(); ++g)
+    for (uint32_t m : out.groups[g].materials) groupOf[m] = int(g);
   for (uint32_t p = 0; p < scene.patches.size(); ++p) {
     if (!(maxComponent(s.emission[p]) > 0.0)) continue;
     const uint32_t m = scene.patches[p].material;
     if (groupOf[m] < 0) {
-      groupOf[m] = int(out.names.size());
-      out.names.push_back(scene.materials[m].name);
-      out.material.push_back(true);
+      groupOf[m] = int(out.groups.size());
+      out.groups.push_back(LightGroup{scene.materials[m].name, {m}, {}, false, false});
     }
   }
-  out.E.assign(out.names.size(), std::vector<RGB>(scene.patches.size(), RGB(0.0)));
+  out.E.assign(out.groups.size(), std::vector<RGB>(scene.patches.size(), RGB(0.0)));
   for (uint32_t p = 0; p < scene.patches.size(); ++p)
     if (maxComponent(s.emission[p]) > 0.0)
       out.E[size_t(groupOf[scene.patches[p].material])][p] = s.emission[p];
@@ -56,17 +50,55 @@ RGB patchPower(const Hierarchy &h, const std::vector<RGB> &emission) {
   return sum;
 }
 
+// The luminaires' power and the daylight arriving on the leaves (as the energy report counts it)
+RGB directPower(const Solver &solver) {
+  const Hierarchy &h = solver.hierarchy();
+  const SolverState &s = solver.state();
+  RGB sum = solver.directLight().luminairePower();
+  if (solver.directLight().hasDaylight())
+    for (uint32_t id = 0; id < h.size(); ++id)
+      if (h[id].isLeaf()) sum += h[id].area * s.HdirectDaylight[id];
+  return sum;
+}
+
+// The weights that light the sources of group `g` alone, at the weights `base` give them
+SourceWeights sourcesOf(const LightGroup &g, const SourceWeights &base) {
+  SourceWeights w;
+  w.luminaires.assign(base.luminaires.size(), RGB(0.0));
+  for (uint32_t l : g.luminaires) w.luminaires[l] = base.luminaires[l];
+  w.sun = g.sun ? base.sun : RGB(0.0);
+  w.sky = g.sky ? base.sky : RGB(0.0);
+  return w;
+}
+
 }  // namespace
 
 void solveLightGroups(Solver &solver) {
-  solver.requirePatchLightsOnly("light groups (kept by a saved solution)");
   Timer timer;
   const Hierarchy &h = solver.hierarchy();
   SolverState &s = solver.state();
   const Groups groups = groupEmissions(solver);
   const std::vector<std::vector<RGB>> &E = groups.E;
+  const bool direct = !solver.directLight().empty();
+  // A solution relit by a mix holds its sources at the mix's weights: their groups would be
+  // solved at those, which the groups' weights (relative to the scene's lights) cannot say
+  if (direct && !solver.directLight().unitWeights())
+    throw Error(
+        "the luminaires, sun or sky of this solution were relit by a mix of light groups: its "
+        "light groups cannot be solved again on it (relight the solution saved by hrad solve, "
+        "or solve the scene again)");
   auto solution = [&](size_t g) {
-    return GroupSolution{groups.names[g], groups.material[g], E[g], s.B, s.H, s.Hleaf, s.energy};
+    const LightGroup &lg = groups.groups[g];
+    const bool material =
+        lg.singleMaterial() && solver.scene().materials[lg.materials[0]].name == lg.name;
+    GroupSolution out;
+    out.name = lg.name, out.material = material, out.emission = E[g];
+    out.B = s.B, out.H = s.H, out.Hleaf = s.Hleaf;
+    out.luminaires = lg.luminaires, out.sun = lg.sun, out.sky = lg.sky;
+    if (direct) out.Hdirect = s.Hdirect, out.HdirectDaylight = s.HdirectDaylight;
+    out.directPower = direct ? directPower(solver) : RGB(0.0);
+    out.energy = s.energy;
+    return out;
   };
   s.groups.clear();
   if (E.size() == 1) {
@@ -75,14 +107,21 @@ void solveLightGroups(Solver &solver) {
   }
   // The solver's solution, restored after the groups' solves
   const std::vector<RGB> emission = s.emission, B = s.B, H = s.H, Hleaf = s.Hleaf;
+  const std::vector<RGB> Hdirect = s.Hdirect, HdirectDaylight = s.HdirectDaylight;
   const std::vector<double> spread = s.spread;
   const EnergyBalance energy = s.energy;
   const bool converged = s.stats.converged;
-  const RGB total = patchPower(h, emission);
+  const SourceWeights weights = solver.directLight().weights();
+  const RGB total = patchPower(h, emission) + (direct ? directPower(solver) : RGB(0.0));
   for (size_t g = 0; g < E.size(); ++g) {
+    // The group's own direct light, from the same points and rays as the solve's
+    if (direct) {
+      solver.setSourceWeights(sourcesOf(groups.groups[g], weights));
+      solver.recomputeDirect();
+    }
     // From the group's emission plus its share (by power, per channel) of the reflected light
     RGB share(0.0);
-    const RGB power = patchPower(h, E[g]);
+    const RGB power = patchPower(h, E[g]) + (direct ? directPower(solver) : RGB(0.0));
     for (int c = 0; c < 3; ++c) share[c] = total[c] > 0.0 ? power[c] / total[c] : 0.0;
     s.emission = E[g];
     for (uint32_t id = 0; id < h.size(); ++id)
@@ -95,8 +134,10 @@ void solveLightGroups(Solver &solver) {
     s.groups.push_back(solution(g));
     if (interrupted) break;
   }
+  if (direct) solver.setSourceWeights(weights);
   const bool cancelled = s.stats.cancelled;
   s.emission = emission, s.B = B, s.H = H, s.Hleaf = Hleaf, s.spread = spread, s.energy = energy;
+  s.Hdirect = Hdirect, s.HdirectDaylight = HdirectDaylight;
   s.stats.converged = converged;
   // An interrupted group solve leaves groups that are not solutions: none are kept
   if (cancelled) s.groups.clear();
@@ -161,6 +202,11 @@ void combineLightGroups(const std::vector<Element> &h, const GroupWeights &weigh
   mix(s.groups, weights, &GroupSolution::B, s.B);
   mix(s.groups, weights, &GroupSolution::H, s.H);
   mix(s.groups, weights, &GroupSolution::Hleaf, s.Hleaf);
+  // The direct light of luminaires, sun and sky (every group has it, or none)
+  if (!s.groups[0].Hdirect.empty()) {
+    mix(s.groups, weights, &GroupSolution::Hdirect, s.Hdirect);
+    mix(s.groups, weights, &GroupSolution::HdirectDaylight, s.HdirectDaylight);
+  }
   // The spread of the leaves' luminance below each element (children follow their parents)
   const uint32_t n = uint32_t(h.size());
   std::vector<double> lo(n, std::numeric_limits<double>::infinity()),
@@ -189,13 +235,32 @@ void combineLightGroups(const std::vector<Element> &h, const GroupWeights &weigh
   }
   s.energy = e;
   for (size_t g = 0; g < s.groups.size(); ++g) s.groups[g].weight = weights[g];
+  if (!s.groups[0].Hdirect.empty()) {
+    RGB direct(0.0);
+    for (size_t g = 0; g < s.groups.size(); ++g) direct += weights[g] * s.groups[g].directPower;
+    s.directLuminance = luminance(direct);
+  }
   s.emittedLuminance = s.directLuminance;
   for (uint32_t p = 0; p < s.emission.size(); ++p)
     s.emittedLuminance += h[p].area * luminance(s.emission[p]);
 }
 
+SourceWeights groupSourceWeights(const std::vector<GroupSolution> &groups, size_t luminaires) {
+  SourceWeights w;
+  w.luminaires.assign(luminaires, RGB(1.0));
+  for (const GroupSolution &g : groups) {
+    for (uint32_t l : g.luminaires)
+      if (l < luminaires) w.luminaires[l] = g.weight;
+    if (g.sun) w.sun = g.weight;
+    if (g.sky) w.sky = g.weight;
+  }
+  return w;
+}
+
 void setGroupWeights(Solver &solver, const GroupWeights &weights) {
   combineLightGroups(solver.hierarchy().elements(), weights, solver.state());
+  solver.setSourceWeights(
+      groupSourceWeights(solver.state().groups, solver.scene().luminaires.size()));
 }
 
 }  // namespace hrad

@@ -1,12 +1,16 @@
 // Light groups: one solution per group of emitters on one shared mesh and link set, combined
 // linearly to relight without iterating.
 //
-// The transfer B = E + rho (F B) on fixed links is linear in the emission E. Each light group g
-// of the scene (Scene::lightGroups: the emitting materials of a JSON "light_groups" entry, or one
-// emitting material) emits E_g, the sum of the groups' E_g being the scene's emission; solving
-// once per group on the final links of a solve gives B_g, and any mix of weights w_g (one per
-// channel) then has the radiosity
-//   B(w) = sum_g w_g B_g,   the solution for the emission sum_g w_g E_g on the same links,
+// The transfer B = E + rho (H_direct + F B) on fixed links is linear in the emission E and the
+// direct light H_direct of luminaires, sun and sky. Each light group g of the scene
+// (Scene::lightGroups: the emitting materials, luminaires, sun and sky of a JSON "light_groups"
+// entry, or one emitting material, one luminaire, the sun, or the sky with its ground) emits
+// E_g and gives the direct light H_direct,g (DirectLight with the group's sources alone, from the
+// same points and rays as the solve's own estimate, so that the groups' add up to it to
+// round-off); solving once per group on the final links of a solve gives B_g, and any mix of
+// weights w_g (one per channel) then has the radiosity
+//   B(w) = sum_g w_g B_g,   the solution for sum_g w_g E_g and sum_g w_g H_direct,g on the
+//                           same links,
 // and so have the irradiances H, Hleaf and the energy report. A mix costs one pass over the
 // elements per group (no rays, no iterations). The links were refined for the sum of all groups
 // at weight 1 (the solve's own emission), so every group's light is resolved where its share of
@@ -15,8 +19,11 @@
 // Each group's solve iterates to the solver's tolerance (SolverOptions::tolerance), so a mix
 // agrees with a fresh iteration for its emission to within that tolerance, and to round-off when
 // both are iterated to a tight one (tests/test_light_groups.cpp: 1e-9 at tolerance 1e-13).
-// Groups hold emitting patches only: luminaires, the sun and the sky are not kept apart (a scene
-// with them is refused, as a saved solution refuses them).
+// The ground below the horizon is lit by the sun and the sky; it belongs to the sky's group
+// (the sky's estimate weighs its rays by the radiance of sky and ground together), so scaling
+// the sun alone leaves the ground's light as it was.
+// A renderer that draws the luminaires', the sun's and the sky's light itself (render.h) takes
+// the mix's weights of them from the solver (setGroupWeights, and a loaded solution's).
 #pragma once
 
 #include "radiosity/solver.h"
@@ -30,7 +37,7 @@ namespace hrad {
 // and stores them in state().groups. The solver's own arrays (its solution for all groups at
 // weight 1) are left as they were; the group solves' iterations and time are added to its
 // stats. A scene with a single group takes the solver's solution as that group's, without
-// iterating. Throws hrad::Error if the scene has luminaires, a sun or a sky.
+// iterating. Throws hrad::Error for a solver whose luminaires, sun or sky were relit by a mix.
 void solveLightGroups(Solver &solver);
 
 // The index of the group named `name` in `groups`, or -1.
@@ -57,9 +64,14 @@ void combineRadiosity(const std::vector<GroupSolution> &groups, const GroupWeigh
 void combineLightGroups(const std::vector<Element> &elements, const GroupWeights &weights,
                         SolverState &state);
 
+// The weights of the luminaires, the sun and the sky that the groups' weights give them (1 for
+// a light in no group), for DirectLight::setWeights.
+SourceWeights groupSourceWeights(const std::vector<GroupSolution> &groups, size_t luminaires);
+
 // For a viewer or renderer holding a solver (a loaded solution, loadSolution): sets the group
 // weights, after which every accessor the renderer reads (radiosity, irradiance, emission,
-// radiositySpread, energy) gives the mix. Cheap enough to call per frame.
+// radiositySpread, energy, and the luminaires', sun's and sky's light) gives the mix. Cheap
+// enough to call per frame.
 void setGroupWeights(Solver &solver, const GroupWeights &weights);
 
 }  // namespace hrad

@@ -101,6 +101,7 @@ void growElementArrays(const Hierarchy &h, SolverState &s, EnclosureWeights &enc
   }
   s.B.resize(n), s.H.resize(n, RGB(0.0)), s.Hleaf.resize(n, RGB(0.0));
   s.Hdirect.resize(n, RGB(0.0)), s.HdirectDaylight.resize(n, RGB(0.0)), s.directDone.resize(n, 0);
+  s.directPointCount.resize(n, 0);
   s.FleafSum.resize(n, 0.0), s.spread.resize(n, 0.0);
   s.enclosed.resize(n, 0);
   s.receiveScale.resize(n, 1.0), s.sendScale.resize(n, 1.0);

@@ -229,6 +229,8 @@ void metaFields(Ar &ar, Header &h, O &o, S &s) {
   ar(h.scenePath, h.sceneHash, h.patchCount, h.materialCount);
   optionFields(ar, o);
   ar(s.emittedLuminance, s.minArea);
+  // Version 9: the part of it from luminaires, sun and sky
+  if (ar.version() >= 9) ar(s.directLuminance);
   auto &st = s.stats;
   ar(st.secondsLinking, st.secondsSolving, st.secondsTotal, st.rays, st.linkEstimates,
      st.refinePasses, st.iterations, st.converged, st.cancelled);
@@ -294,8 +296,32 @@ void radiosityFields(Ar &ar, S &s) {
   ar.count(np, 2 * 24);
   if constexpr (Ar::kReading) s.emission.resize(np), s.reflectance.resize(np);
   for (size_t p = 0; p < np; ++p) ar(s.emission[p], s.reflectance[p]);
+  // Version 9: the direct light of luminaires, sun and sky per element, and the points it was
+  // estimated from (a scene with such lights)
+  bool direct = false;
+  if constexpr (!Ar::kReading)
+    direct = std::any_of(s.directPointCount.begin(), s.directPointCount.end(),
+                         [](uint16_t k) { return k != 0; });
+  if (ar.version() >= 9) {
+    ar(direct);
+    if (direct) {
+      if constexpr (Ar::kReading)
+        s.Hdirect.resize(n), s.HdirectDaylight.resize(n), s.directPointCount.resize(n),
+            s.directDone.resize(n);
+      for (size_t id = 0; id < n; ++id) {
+        uint32_t points = 0;
+        if constexpr (!Ar::kReading) points = s.directPointCount[id];
+        ar(s.Hdirect[id], s.HdirectDaylight[id], points, s.directDone[id]);
+        if constexpr (Ar::kReading) {
+          if (points > 0xffff) ar.fail("an element's direct light has too many points");
+          s.directPointCount[id] = uint16_t(points);
+        }
+      }
+    }
+  }
   // Version 8: the light groups' solutions (light_groups.h), each with its name, its per-patch
-  // emission, its per-element B, H and Hleaf and its energy report
+  // emission, its per-element B, H and Hleaf and its energy report; version 9: its luminaires,
+  // sun and sky, their power and (a scene with such lights) its per-element direct light
   if (ar.version() < 8) return;
   uint64_t groups = s.groups.size();
   ar.count(groups, 5 + np * 24 + n * 3 * 24 + 5 * 24);
@@ -307,6 +333,12 @@ void radiosityFields(Ar &ar, S &s) {
     for (size_t p = 0; p < np; ++p) ar(g.emission[p]);
     for (size_t id = 0; id < n; ++id) ar(g.B[id], g.H[id], g.Hleaf[id]);
     ar(g.energy.emitted, g.energy.absorbed, g.energy.escaped, g.energy.unconverged, g.weight);
+    if (ar.version() < 9) continue;
+    ar.sequence(g.luminaires, 4, [&](auto &l) { ar(l); });
+    ar(g.sun, g.sky, g.directPower);
+    if (!direct) continue;
+    if constexpr (Ar::kReading) g.Hdirect.resize(n), g.HdirectDaylight.resize(n);
+    for (size_t id = 0; id < n; ++id) ar(g.Hdirect[id], g.HdirectDaylight[id]);
   }
 }
 
@@ -331,9 +363,16 @@ std::string encodeFields(const SolutionHeader &header, const SolverOptions &o,
   if (version < 3 && !s.clusterLinks.empty())
     throw Error("solution file format version " + std::to_string(version) +
                 " cannot hold cluster links");
+  const bool direct = std::any_of(s.directPointCount.begin(), s.directPointCount.end(),
+                                  [](uint16_t k) { return k != 0; });
+  if (direct)
+    HRAD_CHECK(s.Hdirect.size() == s.B.size() && s.HdirectDaylight.size() == s.B.size() &&
+               s.directPointCount.size() == s.B.size() && s.directDone.size() == s.B.size());
   for (const GroupSolution &g : s.groups)
     HRAD_CHECK(g.emission.size() == s.emission.size() && g.B.size() == s.B.size() &&
-               g.H.size() == s.B.size() && g.Hleaf.size() == s.B.size());
+               g.H.size() == s.B.size() && g.Hleaf.size() == s.B.size() &&
+               (!direct ||
+                (g.Hdirect.size() == s.B.size() && g.HdirectDaylight.size() == s.B.size())));
   std::vector<Writer> sec(kSectionCount, Writer(version));
   metaFields(sec[0], header, o, s);
   elementSection(sec[1], elements);
@@ -530,6 +569,11 @@ void checkRadiosity(Reader &r, const SolutionFile::Contents &c) {
         !std::isfinite(s.FleafSum[id]) || !std::isfinite(s.spread[id]) ||
         (s.enclosed[id] != 0 && s.enclosed[id] != 1))
       r.fail("element " + std::to_string(id) + " has a radiosity that is not finite");
+  for (size_t id = 0; id < s.Hdirect.size(); ++id)
+    if (!finite(s.Hdirect[id]) || !finite(s.HdirectDaylight[id]) || s.directDone[id] > 2)
+      r.fail("element " + std::to_string(id) + " has a direct irradiance that is not finite");
+  if (!std::isfinite(s.directLuminance) || s.directLuminance < 0.0)
+    r.fail("the direct light's luminance is not a finite number >= 0");
   for (size_t p = 0; p < s.emission.size(); ++p)
     if (!finite(s.emission[p]) || !finite(s.reflectance[p]) ||
         glm::any(glm::lessThan(s.emission[p], RGB(0.0))) ||
@@ -548,6 +592,14 @@ void checkRadiosity(Reader &r, const SolutionFile::Contents &c) {
     for (size_t id = 0; id < gs.B.size(); ++id)
       if (!finite(gs.B[id]) || !finite(gs.H[id]) || !finite(gs.Hleaf[id]))
         r.fail(which + " has a radiosity that is not finite");
+    for (size_t id = 0; id < gs.Hdirect.size(); ++id)
+      if (!finite(gs.Hdirect[id]) || !finite(gs.HdirectDaylight[id]))
+        r.fail(which + " has a direct irradiance that is not finite");
+    if (!finite(gs.directPower) || glm::any(glm::lessThan(gs.directPower, RGB(0.0))))
+      r.fail(which + " has a direct power out of range");
+    for (size_t k = 0; k < gs.luminaires.size(); ++k)
+      for (size_t j = 0; j < k; ++j)
+        if (gs.luminaires[j] == gs.luminaires[k]) r.fail(which + " repeats a luminaire");
     const EnergyBalance &e = gs.energy;
     if (!finite(e.emitted) || !finite(e.absorbed) || !finite(e.escaped) || !finite(e.unconverged))
       r.fail(which + " has an energy that is not finite");
@@ -748,6 +800,28 @@ std::unique_ptr<Solver> SolutionFile::restore(Contents &&c, const Scene &scene,
                     "a solution made without them");
     }
   }
+  // The luminaires, sun and sky the direct light was computed for
+  const bool sceneDirect = !scene.luminaires.empty() || scene.daylight.sky || scene.daylight.sun;
+  const bool savedDirect = std::any_of(c.state.directPointCount.begin(),
+                                       c.state.directPointCount.end(),
+                                       [](uint16_t k) { return k != 0; });
+  if (sceneDirect && !savedDirect)
+    throw Error(FileLoc{path}, "the scene '" + scene.path + "' is lit by its " +
+                                   scene.nonPolygonLights() +
+                                   ", and the solution holds no light of them (saved before the "
+                                   "scene had them): solve it again");
+  if (!sceneDirect && savedDirect)
+    throw Error(FileLoc{path}, "the solution holds the light of luminaires, a sun or a sky that "
+                               "the scene '" +
+                                   scene.path + "' no longer has: solve it again");
+  for (const GroupSolution &g : c.state.groups) {
+    bool bad = (g.sun && !scene.daylight.sun) || (g.sky && !scene.hasSkyLight());
+    for (uint32_t l : g.luminaires) bad = bad || l >= scene.luminaires.size();
+    if (bad)
+      throw Error(FileLoc{path}, "light group '" + g.name +
+                                     "' holds a luminaire, sun or sky that the scene '" +
+                                     scene.path + "' no longer has: solve it again");
+  }
   // A solver built on the scene (visibility, root elements, cluster tree), then the saved state
   // over it
   SolverOptions options = c.options;
@@ -804,7 +878,6 @@ class FileBytes {
 }  // namespace
 
 void saveSolution(const Solver &solver, const std::string &path) {
-  solver.requirePatchLightsOnly("a saved solution (--save)");
   std::string bytes = SolutionFile::encode(solver);
   writeFileAtomically(
       path, [&](std::ostream &out) { out.write(bytes.data(), std::streamsize(bytes.size())); },

@@ -1,7 +1,7 @@
 // Saved solutions (.hrad): the hierarchy, links and radiosities of a solve, for relighting and
 // rendering without re-meshing or recomputing form factors.
 //
-// Format (little-endian, version 7; versions 2 to 6 are read too): a 24-byte header
+// Format (little-endian, version 9; versions 2 to 8 are read too): a 24-byte header
 //   "HRADSOL\0" | u32 version | u32 flags (0) | u32 section count | u32 reserved (0)
 // then the sections, each a 24-byte header
 //   char[4] tag | u32 reserved (0) | u64 payload size | u64 FNV-1a 64 of the payload
@@ -66,7 +66,9 @@ class SolutionFile {
   // 6: cluster links on groups of patches (clusterGroups)
   // 7: the views a solve was refined for (SolverState::views)
   // 8: the light groups' solutions (SolverState::groups, at the end of RADI)
-  static constexpr uint32_t kVersion = 8;
+  // 9: the direct light of luminaires, sun and sky per element and per light group, and the
+  //    groups' luminaires, sun and sky
+  static constexpr uint32_t kVersion = 9;
   // 2: the links' transfer slopes (version 1 is refused)
   static constexpr uint32_t kOldestVersion = 2;
   // What a file holds besides the solver state: the scene it was solved on

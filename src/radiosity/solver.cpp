@@ -2,6 +2,8 @@
 // method (solve()), relighting (iterateOnly()), and the solver's accessors.
 #include "radiosity/solver.h"
 
+#include "radiosity/light_groups.h"
+
 #include "core/error.h"
 #include "core/stats.h"
 #include "radiosity/refine.h"
@@ -54,6 +56,9 @@ Solver::Solver(const Scene &scene, const SolverOptions &options, std::vector<Ele
     : Solver(scene, options) {
   hierarchy_.restore(std::move(elements), std::move(regions));
   state_ = std::move(state);
+  // The luminaires', sun's and sky's light at the weights of the mix the state holds
+  if (!direct_->empty())
+    direct_->setWeights(groupSourceWeights(state_.groups, scene.luminaires.size()));
   clusterLinks_.index(state_.clusterLinks);
   // Re-tested if the solution is refined further
   enclosure_ = EnclosureWeights{};

@@ -148,7 +148,7 @@ struct SolveStats {
 };
 
 // One light group's solution on the solver's links (radiosity/light_groups.h): the radiosity and
-// irradiance its emission alone gives, at weight 1.
+// irradiance its emission and its direct light alone give, at weight 1.
 struct GroupSolution {
   std::string name;  // Scene::lightGroups' name
   // The group is the one material of that name (a group of its own, or a JSON group named after
@@ -157,6 +157,16 @@ struct GroupSolution {
   bool material = false;
   std::vector<RGB> emission;     // per patch: E = pi L_e of the group's patches, 0 elsewhere
   std::vector<RGB> B, H, Hleaf;  // per element, as SolverState's
+  // Its luminaires (indices into Scene::luminaires), and whether it holds the sun and the sky
+  // (with the ground)
+  std::vector<uint32_t> luminaires;
+  bool sun = false, sky = false;
+  // Per element, its direct light (as SolverState's Hdirect, HdirectDaylight); empty when the
+  // scene has no luminaire, sun or sky
+  std::vector<RGB> Hdirect, HdirectDaylight;
+  // The luminaires' power and the daylight arriving on the surfaces (as EnergyBalance::emitted
+  // counts them): what SolverState::directLuminance is the luminance of
+  RGB directPower{0.0};
   EnergyBalance energy;
   // The weight of the group in the state's own arrays: 1 after a solve, the mix's weight after
   // combineLightGroups (so that relighting a relit file scales its current light)
@@ -179,6 +189,9 @@ struct SolverState {
   // refinement decided on)
   std::vector<RGB> Hdirect, HdirectDaylight;
   std::vector<uint8_t> directDone;
+  // The number of points of each element's last direct estimate (DirectLight::element), so that
+  // the light groups' direct light is drawn from the same points and rays (0: none yet)
+  std::vector<uint16_t> directPointCount;
   std::vector<double> FleafSum;  // leaves: form-factor sum (own links and ancestors')
   std::vector<double> spread;    // radiosity spread (luminance) over the leaves below
   std::vector<int8_t> enclosed;  // leaves: 1 if enclosed by front faces (normalised)
@@ -316,8 +329,15 @@ class Solver {
   // Luminaires, sun and sky (empty() when the scene has none)
   const DirectLight &directLight() const { return *direct_; }
   // Throws hrad::Error naming `what` if the scene has such lights: for the parts of hrad that
-  // solve emitting patches only (shooting, the exact solve, saved solutions, relighting)
+  // solve emitting patches only (shooting, the exact solve)
   void requirePatchLightsOnly(const std::string &what) const;
+  // The weights of the luminaires', the sun's and the sky's light (DirectLight::setWeights): in
+  // every direct estimate from now on, and in what the renderer reads of them
+  void setSourceWeights(SourceWeights w) { direct_->setWeights(std::move(w)); }
+  // The direct light of every leaf (state().Hdirect, HdirectDaylight) again with the current
+  // weights, from the points and rays of its last estimate (SolverState::directPointCount), so
+  // that a weight w gives w times the light. Throws hrad::Error if a leaf has no estimate yet.
+  void recomputeDirect();
   const SolverOptions &options() const { return options_; }
   const SolverState &state() const { return state_; }
   // For the iteration methods: they move light on the links (B, Hleaf, energy, stats)
@@ -418,8 +438,7 @@ class Solver {
   Hierarchy hierarchy_;
   std::unique_ptr<Visibility> visibility_;
   std::unique_ptr<DirectLight> direct_;
-  double totalArea_ = 0.0;               // of the scene's patches
-  std::optional<RGB> luminaireEscaped_;  // DirectLight::luminaireEscaped(), once computed
+  double totalArea_ = 0.0;  // of the scene's patches
   SolverState state_;
   ClusterLinks clusterLinks_;
   EnclosureWeights enclosure_;

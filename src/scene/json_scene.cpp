@@ -784,7 +784,8 @@ void readMaterials(Loader &loader, const Walker &w, const JVal &v) {
   }
 }
 
-// "light_groups": {"NAME": ["material", ...], ...}, resolved against the materials later
+// "light_groups": {"NAME": ["material" | "luminaire N" | "sun" | "sky", ...], ...}, resolved
+// against the materials and lights later
 // (Loader::resolveLightGroups).
 void readLightGroups(Loader &loader, const Walker &w, const JVal &v) {
   const std::string path = "light_groups";
@@ -792,7 +793,9 @@ void readLightGroups(Loader &loader, const Walker &w, const JVal &v) {
     const std::string gp = Walker::member(path, g.key);
     if (g.key.empty()) w.fail(g, gp, "a light group needs a non-empty name");
     if (g.kind != JVal::Kind::Array || g.items.empty())
-      w.expected(g, gp, "a non-empty array of emitting material names");
+      w.expected(g, gp,
+                 "a non-empty array of names of emitting materials, luminaires (\"luminaire N\"), "
+                 "\"sun\" or \"sky\"");
     LightGroupEntry entry;
     entry.name = g.key;
     entry.loc = w.at(g);

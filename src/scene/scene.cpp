@@ -157,48 +157,95 @@ void Loader::resolveLightGroups() {
   for (const Patch &p : scene.patches)
     if (scene.materialOf(p).isEmitter()) used[p.material] = 1;
   std::vector<uint32_t> groupOf(scene.materials.size(), kInvalidId);
+  std::vector<uint32_t> luminaireGroup(scene.luminaires.size(), kInvalidId);
+  uint32_t sunGroup = kInvalidId, skyGroup = kInvalidId;
+  const bool hasSun = bool(scene.daylight.sun), hasSky = scene.hasSkyLight();
+  // The names a group may list besides materials
+  auto lightNames = [&] {
+    std::string s;
+    for (size_t i = 0; i < scene.luminaires.size(); ++i)
+      s += (s.empty() ? "" : ", ") + inQuotes(Scene::luminaireGroupName(i));
+    if (hasSun) s += (s.empty() ? "" : ", ") + inQuotes(Scene::kSunGroup);
+    if (hasSky) s += (s.empty() ? "" : ", ") + inQuotes(Scene::kSkyGroup);
+    return s.empty() ? std::string("none") : s;
+  };
+  auto luminaireIndex = [&](const std::string &name) -> uint32_t {
+    for (uint32_t i = 0; i < scene.luminaires.size(); ++i)
+      if (Scene::luminaireGroupName(i) == name) return i;
+    return kInvalidId;
+  };
   std::unordered_set<std::string> names;
   for (const LightGroupEntry &entry : lightGroups) {
     LightGroup g;
     g.name = entry.name;
+    const uint32_t index = uint32_t(scene.lightGroups.size());
+    auto already = [&](const std::string &name, uint32_t other, const FileLoc &loc) {
+      if (other != kInvalidId)
+        throw Error(loc, "light group " + inQuotes(entry.name) + ": " + inQuotes(name) +
+                             " is already in group " + inQuotes(scene.lightGroups[other].name) +
+                             " (a light is in one group)");
+    };
     for (const auto &[name, loc] : entry.materials) {
       auto it = materialIndex_.find(name);
-      if (it == materialIndex_.end())
-        throw Error(loc, "light group " + inQuotes(entry.name) + ": no material " + inQuotes(name) +
-                             " in the scene (materials: " + materialNames() + ")");
+      if (it == materialIndex_.end()) {
+        // A luminaire, the sun or the sky
+        const uint32_t l = luminaireIndex(name);
+        if (l != kInvalidId) {
+          already(name, luminaireGroup[l], loc);
+          luminaireGroup[l] = index, g.luminaires.push_back(l);
+        } else if (name == Scene::kSunGroup && hasSun) {
+          already(name, sunGroup, loc);
+          sunGroup = index, g.sun = true;
+        } else if (name == Scene::kSkyGroup && hasSky) {
+          already(name, skyGroup, loc);
+          skyGroup = index, g.sky = true;
+        } else {
+          throw Error(loc, "light group " + inQuotes(entry.name) + ": no material " + inQuotes(name) +
+                               " and no luminaire, sun or sky of that name in the scene "
+                               "(materials: " +
+                               materialNames() + "; luminaires, sun and sky: " + lightNames() +
+                               ")");
+        }
+        continue;
+      }
       const uint32_t m = it->second;
       if (!used[m])
         throw Error(loc,
                     "light group " + inQuotes(entry.name) + ": material " + inQuotes(name) +
                         (scene.materials[m].isEmitter() ? " lights no face" : " does not emit") +
                         " (a group holds emitting materials)");
-      if (groupOf[m] != kInvalidId)
-        throw Error(loc, "light group " + inQuotes(entry.name) + ": material " + inQuotes(name) +
-                             " is already in group " +
-                             inQuotes(scene.lightGroups[groupOf[m]].name) +
-                             " (a material is in one group)");
-      groupOf[m] = uint32_t(scene.lightGroups.size());
+      already(name, groupOf[m], loc);
+      groupOf[m] = index;
       g.materials.push_back(m);
     }
     // A group named after a material must be that material alone: --emission NAME names either
     auto same = materialIndex_.find(g.name);
-    if (same != materialIndex_.end() &&
-        !(g.materials.size() == 1 && g.materials[0] == same->second))
+    if (same != materialIndex_.end() && !(g.singleMaterial() && g.materials[0] == same->second))
       throw Error(entry.loc, "light group " + inQuotes(entry.name) +
                                  " has the name of a material it is not made of alone: give it "
                                  "another name");
     names.insert(g.name);
     scene.lightGroups.push_back(std::move(g));
   }
-  for (uint32_t m = 0; m < scene.materials.size(); ++m) {
-    if (!used[m] || groupOf[m] != kInvalidId) continue;
-    if (!names.insert(scene.materials[m].name).second)
-      throw Error(scene.materials[m].loc,
-                  "emitting material " + inQuotes(scene.materials[m].name) +
-                      " is in no light group and a group has its name: add it to a group or "
-                      "rename the group");
-    scene.lightGroups.push_back(LightGroup{scene.materials[m].name, {m}});
-  }
+  // The lights in no group, each a group of its own
+  auto own = [&](LightGroup g, const FileLoc &loc, const std::string &what) {
+    if (!names.insert(g.name).second)
+      throw Error(loc, what + " is in no light group and a group has its name " +
+                           inQuotes(g.name) + ": add it to a group or rename the group");
+    scene.lightGroups.push_back(std::move(g));
+  };
+  for (uint32_t m = 0; m < scene.materials.size(); ++m)
+    if (used[m] && groupOf[m] == kInvalidId)
+      own(LightGroup{scene.materials[m].name, {m}, {}, false, false}, scene.materials[m].loc,
+          "emitting material " + inQuotes(scene.materials[m].name));
+  for (uint32_t l = 0; l < scene.luminaires.size(); ++l)
+    if (luminaireGroup[l] == kInvalidId)
+      own(LightGroup{Scene::luminaireGroupName(l), {}, {l}, false, false}, FileLoc{scene.path},
+          "luminaire " + std::to_string(l + 1));
+  if (hasSun && sunGroup == kInvalidId)
+    own(LightGroup{Scene::kSunGroup, {}, {}, true, false}, FileLoc{scene.path}, "the sun");
+  if (hasSky && skyGroup == kInvalidId)
+    own(LightGroup{Scene::kSkyGroup, {}, {}, false, true}, FileLoc{scene.path}, "the sky");
 }
 
 void Loader::applyTransmittance(Material &m, const RGB &t, const FileLoc &loc) {
@@ -319,6 +366,12 @@ Scene loadScene(const std::string &path, const LoadOptions &options) {
   } catch (const std::exception &e) {
     throw Error(FileLoc{path}, std::string("cannot load the scene: ") + e.what());
   }
+}
+
+bool Scene::hasSkyLight() const {
+  // (the ground is lit by the sun and the sky: without either it is black)
+  return bool(daylight.sky) ||
+         (bool(daylight.sun) && maxComponent(daylight.groundReflectance) > 0.0);
 }
 
 std::string Scene::nonPolygonLights() const {

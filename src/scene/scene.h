@@ -174,13 +174,18 @@ struct EnvironmentMapSettings {
   FileLoc loc;
 };
 
-// A named set of emitting materials whose light a saved solution keeps apart from the others
+// A named set of lights whose light a saved solution keeps apart from the others
 // (radiosity/light_groups.h), so that `hrad relight` can dim, colour or switch it off by a weight
-// without iterating. JSON "light_groups" names some; every emitting material in none of them is a
-// group of its own, named after it.
+// without iterating: emitting materials, luminaires, the sun, the sky (with the ground below the
+// horizon). JSON "light_groups" names some; every emitting material in none of them is a group of
+// its own, named after it, then every luminaire ("luminaire N", N counted from 1 in the JSON
+// order), the sun ("sun") and the sky with its ground ("sky").
 struct LightGroup {
   std::string name;
-  std::vector<uint32_t> materials;  // indices into Scene::materials, all emitting
+  std::vector<uint32_t> materials;   // indices into Scene::materials, all emitting
+  std::vector<uint32_t> luminaires;  // indices into Scene::luminaires
+  bool sun = false, sky = false;
+  bool singleMaterial() const { return materials.size() == 1 && luminaires.empty() && !sun && !sky; }
 };
 
 struct Scene {
@@ -208,9 +213,14 @@ struct Scene {
   std::optional<EnvironmentMapSettings> environmentMap;
   std::vector<light::Luminaire> luminaires;
   // The light groups (LightGroup): those of JSON "light_groups" in file order, then one per
-  // emitting material left out of them, in material order. Every emitting material is in
-  // exactly one.
+  // emitting material left out of them, in material order, then one per luminaire, the sun and
+  // the sky left out of them. Every emitting material, luminaire, sun and sky is in exactly one.
   std::vector<LightGroup> lightGroups;
+  // The light group names of luminaire i, the sun and the sky
+  static std::string luminaireGroupName(size_t i) { return "luminaire " + std::to_string(i + 1); }
+  static constexpr const char *kSunGroup = "sun", *kSkyGroup = "sky";
+  // Whether the scene has a sky group's light: a sky, or a lit ground below the horizon
+  bool hasSkyLight() const;
 
   double totalArea() const;  // of all patches, a two-sided face's back copy included
   RGB emittedPower() const;  // sum over patches of pi * L * area, W
