@@ -134,6 +134,16 @@ void Solver::recomputeDirect() {
   };
   std::vector<ElementDirect> est;
   estimateDirect(*direct_, hierarchy_, ids, options_.direct, points, kFinal, state_, est);
+  // Interior elements: the area averages of their leaves (children follow their parents)
+  for (uint32_t id = uint32_t(hierarchy_.size()); id-- > 0;) {
+    const Element &e = hierarchy_[id];
+    if (e.isLeaf()) continue;
+    RGB H(0.0), daylight(0.0);
+    for (uint32_t c = e.firstChild; c < e.firstChild + e.childCount; ++c)
+      H += hierarchy_[c].area * state_.Hdirect[c],
+          daylight += hierarchy_[c].area * state_.HdirectDaylight[c];
+    state_.Hdirect[id] = H / e.area, state_.HdirectDaylight[id] = daylight / e.area;
+  }
 }
 
 }  // namespace hrad

@@ -187,7 +187,7 @@ void extrapolateLeaves(const Hierarchy &h, std::vector<RGB> &B, const std::vecto
 }
 }  // namespace
 
-void Solver::iterate() {
+void Solver::iterate(bool extrapolate) {
   Timer timer;
   std::vector<RGB> Bprev(state_.B.begin(), state_.B.end());
   auto totalPower = [&]() {
@@ -218,7 +218,7 @@ void Solver::iterate() {
       state_.stats.converged = true;
       break;
     }
-    if (history.extrapolationDue(w, it)) {
+    if (extrapolate && history.extrapolationDue(w, it)) {
       extrapolateLeaves(hierarchy_, state_.B, Bprev, w.lambda);
       for (uint32_t p = 0; p < hierarchy_.patchCount(); ++p) pullUp(p);
       history.restart(totalPower());

@@ -124,11 +124,22 @@ void solveLightGroups(Solver &solver) {
     const RGB power = patchPower(h, E[g]) + (direct ? directPower(solver) : RGB(0.0));
     for (int c = 0; c < 3; ++c) share[c] = total[c] > 0.0 ? power[c] / total[c] : 0.0;
     s.emission = E[g];
-    for (uint32_t id = 0; id < h.size(); ++id)
-      if (h[id].isLeaf()) s.B[id] = E[g][h[id].patch] + share * (B[id] - emission[h[id].patch]);
+    // A group with luminaires, the sun or the sky starts from its first bounce: its share of the
+    // power may be right while its light lies elsewhere than the others', and the iteration
+    // stops on the change of the total power
+    const LightGroup &lg = groups.groups[g];
+    const bool lights = !lg.luminaires.empty() || lg.sun || lg.sky;
+    for (uint32_t id = 0; id < h.size(); ++id) {
+      if (!h[id].isLeaf()) continue;
+      const uint32_t p = h[id].patch;
+      s.B[id] = lights ? E[g][p] + s.reflectanceOf(id, p) * s.Hdirect[id]
+                       : E[g][p] + share * (B[id] - emission[p]);
+    }
     for (uint32_t p = 0; p < h.patchCount(); ++p) solver.pullUp(p);
     s.energy.unconverged = RGB(0.0);
-    solver.iterate();
+    // (the extrapolation, exact for one mode, may end a group whose light is not in that mode
+    // short of the fixed point, where the mix must agree with any solve of it)
+    solver.iterate(!lights);
     solver.computeEnergy();
     const bool interrupted = s.stats.cancelled;
     s.groups.push_back(solution(g));

@@ -369,10 +369,10 @@ std::string encodeFields(const SolutionHeader &header, const SolverOptions &o,
     HRAD_CHECK(s.Hdirect.size() == s.B.size() && s.HdirectDaylight.size() == s.B.size() &&
                s.directPointCount.size() == s.B.size() && s.directDone.size() == s.B.size());
   for (const GroupSolution &g : s.groups)
-    HRAD_CHECK(g.emission.size() == s.emission.size() && g.B.size() == s.B.size() &&
-               g.H.size() == s.B.size() && g.Hleaf.size() == s.B.size() &&
-               (!direct ||
-                (g.Hdirect.size() == s.B.size() && g.HdirectDaylight.size() == s.B.size())));
+    HRAD_CHECK(
+        g.emission.size() == s.emission.size() && g.B.size() == s.B.size() &&
+        g.H.size() == s.B.size() && g.Hleaf.size() == s.B.size() &&
+        (!direct || (g.Hdirect.size() == s.B.size() && g.HdirectDaylight.size() == s.B.size())));
   std::vector<Writer> sec(kSectionCount, Writer(version));
   metaFields(sec[0], header, o, s);
   elementSection(sec[1], elements);
@@ -802,18 +802,19 @@ std::unique_ptr<Solver> SolutionFile::restore(Contents &&c, const Scene &scene,
   }
   // The luminaires, sun and sky the direct light was computed for
   const bool sceneDirect = !scene.luminaires.empty() || scene.daylight.sky || scene.daylight.sun;
-  const bool savedDirect = std::any_of(c.state.directPointCount.begin(),
-                                       c.state.directPointCount.end(),
-                                       [](uint16_t k) { return k != 0; });
+  const bool savedDirect =
+      std::any_of(c.state.directPointCount.begin(), c.state.directPointCount.end(),
+                  [](uint16_t k) { return k != 0; });
   if (sceneDirect && !savedDirect)
     throw Error(FileLoc{path}, "the scene '" + scene.path + "' is lit by its " +
                                    scene.nonPolygonLights() +
                                    ", and the solution holds no light of them (saved before the "
                                    "scene had them): solve it again");
   if (!sceneDirect && savedDirect)
-    throw Error(FileLoc{path}, "the solution holds the light of luminaires, a sun or a sky that "
-                               "the scene '" +
-                                   scene.path + "' no longer has: solve it again");
+    throw Error(FileLoc{path},
+                "the solution holds the light of luminaires, a sun or a sky that "
+                "the scene '" +
+                    scene.path + "' no longer has: solve it again");
   for (const GroupSolution &g : c.state.groups) {
     bool bad = (g.sun && !scene.daylight.sun) || (g.sky && !scene.hasSkyLight());
     for (uint32_t l : g.luminaires) bad = bad || l >= scene.luminaires.size();

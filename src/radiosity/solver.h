@@ -309,7 +309,9 @@ class Solver {
   void gatherPushPull();
   // Jacobi steps until the estimated remaining change of total power is below the tolerance
   // (or cancelled), with geometric extrapolation once the decay rate has settled;
-  void iterate();
+  // `extrapolate` false: without the geometric extrapolation (slower; for solves that must end
+  // on the fixed point whatever its modes, e.g. the light groups of luminaires, sun and sky)
+  void iterate(bool extrapolate = true);
   // interior radiosities as area averages of the leaves below root patch `id` (after the leaves
   // moved);
   void pullUp(uint32_t id);

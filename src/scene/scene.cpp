@@ -200,11 +200,11 @@ void Loader::resolveLightGroups() {
           already(name, skyGroup, loc);
           skyGroup = index, g.sky = true;
         } else {
-          throw Error(loc, "light group " + inQuotes(entry.name) + ": no material " + inQuotes(name) +
-                               " and no luminaire, sun or sky of that name in the scene "
-                               "(materials: " +
-                               materialNames() + "; luminaires, sun and sky: " + lightNames() +
-                               ")");
+          throw Error(loc,
+                      "light group " + inQuotes(entry.name) + ": no material " + inQuotes(name) +
+                          " and no luminaire, sun or sky of that name in the scene "
+                          "(materials: " +
+                          materialNames() + "; luminaires, sun and sky: " + lightNames() + ")");
         }
         continue;
       }
@@ -230,8 +230,8 @@ void Loader::resolveLightGroups() {
   // The lights in no group, each a group of its own
   auto own = [&](LightGroup g, const FileLoc &loc, const std::string &what) {
     if (!names.insert(g.name).second)
-      throw Error(loc, what + " is in no light group and a group has its name " +
-                           inQuotes(g.name) + ": add it to a group or rename the group");
+      throw Error(loc, what + " is in no light group and a group has its name " + inQuotes(g.name) +
+                           ": add it to a group or rename the group");
     scene.lightGroups.push_back(std::move(g));
   };
   for (uint32_t m = 0; m < scene.materials.size(); ++m)

@@ -185,7 +185,9 @@ struct LightGroup {
   std::vector<uint32_t> materials;   // indices into Scene::materials, all emitting
   std::vector<uint32_t> luminaires;  // indices into Scene::luminaires
   bool sun = false, sky = false;
-  bool singleMaterial() const { return materials.size() == 1 && luminaires.empty() && !sun && !sky; }
+  bool singleMaterial() const {
+    return materials.size() == 1 && luminaires.empty() && !sun && !sky;
+  }
 };
 
 struct Scene {
