@@ -8,8 +8,9 @@
 # prints each difference otherwise. Used to check refactorings that must not change any result.
 # A scene OLD cannot solve (one with light sources or keys older binaries do not know) is listed
 # as skipped and compared no further; every other scene is compared in full, NEW included. Where a
-# binary refuses an output (shooting, the exact solve or a saved solution of a scene lit by sky,
-# sun or luminaires), "refused" stands in its place and is compared like any output.
+# binary refuses an output (shooting or the exact solve of a scene lit by sky, sun or luminaires;
+# before solution format 9, also a saved solution of such a scene), "refused" stands in its place
+# and is compared like any output.
 set -euo pipefail
 old=$(realpath "$1") new=$(realpath "$2")
 work=${3:-$(mktemp -d)}
