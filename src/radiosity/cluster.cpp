@@ -205,13 +205,14 @@ void ClusterTree::buildClasses(const Scene &scene) {
     } else if (merged.size() == 1) {
       held[id] = {{merged[0].first, id}}, nodeClass_[id] = merged[0].first;
     } else {
-      for (auto &[c, node] : merged) {
-        if (node != kInvalidId) continue;
+      for (auto &entry : merged) {
+        if (entry.second != kInvalidId) continue;
+        const uint32_t c = entry.first;
         auto find = [&](const ClassMap &m) {
           return std::lower_bound(m.begin(), m.end(), std::make_pair(c, 0u))->second;
         };
-        node = joinClass(find(held[a]), find(held[b]), c);
-        anchor_[node] = id;
+        entry.second = joinClass(find(held[a]), find(held[b]), c);
+        anchor_[entry.second] = id;
       }
       for (const auto &[c, node] : merged) lists[id].push_back(node);
       held[id] = std::move(merged);
