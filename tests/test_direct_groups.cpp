@@ -9,6 +9,7 @@
 #include "radiosity/solution_file.h"
 #include "radiosity/solver.h"
 #include "render/render.h"
+#include "solver_compare.h"
 #include "solver_fixtures.h"
 
 #include <algorithm>
@@ -46,21 +47,8 @@ Scene roomWithLuminaire(const std::string &name, double intensity) {
           std::to_string(intensity) + "}]");
 }
 
-double worstRelative(const std::vector<RGB> &a, const std::vector<RGB> &b, double scale) {
-  REQUIRE(a.size() == b.size());
-  double worst = 0.0;
-  for (size_t i = 0; i < a.size(); ++i)
-    for (int c = 0; c < 3; ++c)
-      worst =
-          std::max(worst, std::abs(a[i][c] - b[i][c]) / std::max(std::abs(b[i][c]), 1e-6 * scale));
-  return worst;
-}
-
-std::vector<RGB> leafIrradiances(const Solver &s) {
-  std::vector<RGB> out;
-  for (uint32_t id : s.hierarchy().leaves()) out.push_back(s.irradiance(id));
-  return out;
-}
+using test::leafIrradiances;
+using test::worstRelative;
 
 // A solver on `scene` over the links, mesh and state of `s` (without its groups), its direct
 // light drawn again for that scene's lights

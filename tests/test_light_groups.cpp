@@ -7,6 +7,7 @@
 #include "radiosity/light_groups.h"
 #include "radiosity/solution_file.h"
 #include "radiosity/solver.h"
+#include "solver_compare.h"
 #include "solver_fixtures.h"
 
 #include <algorithm>
@@ -45,22 +46,8 @@ std::string groupRoom(const std::string &name, const RGB &light = kLight, const 
   return b.write(name);
 }
 
-// |a - b| relative to b per channel, with a floor of 1e-6 of `scale` for (nearly) black values
-double worstRelative(const std::vector<RGB> &a, const std::vector<RGB> &b, double scale) {
-  REQUIRE(a.size() == b.size());
-  double worst = 0.0;
-  for (size_t i = 0; i < a.size(); ++i)
-    for (int c = 0; c < 3; ++c)
-      worst =
-          std::max(worst, std::abs(a[i][c] - b[i][c]) / std::max(std::abs(b[i][c]), 1e-6 * scale));
-  return worst;
-}
-
-std::vector<RGB> leafIrradiances(const Solver &s) {
-  std::vector<RGB> out;
-  for (uint32_t id : s.hierarchy().leaves()) out.push_back(s.irradiance(id));
-  return out;
-}
+using test::leafIrradiances;
+using test::worstRelative;
 
 }  // namespace
 

@@ -21,21 +21,8 @@ class BoxTree {
   // Calls f(i) for each box i overlapping q, in no particular order.
   template <typename F>
   void query(const Bounds3 &q, F &&f) const {
-    if (nodes_.empty() || q.empty()) return;
-    uint32_t stack[64];
-    int top = 0;
-    stack[top++] = 0;
-    while (top > 0) {
-      const Node &node = nodes_[stack[--top]];
-      if (!overlaps(node.box, q)) continue;
-      if (node.count > 0) {
-        for (uint32_t k = node.first; k < node.first + node.count; ++k)
-          if (overlaps(items_[k].box, q)) f(items_[k].id);
-        continue;
-      }
-      stack[top++] = node.first;  // right child
-      stack[top++] = uint32_t(&node - nodes_.data()) + 1;
-    }
+    query(
+        q, [](const Bounds3 &) { return false; }, f);
   }
 
   // Whether test(i) holds for some box i, visiting only the nodes (and boxes) for which
