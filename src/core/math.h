@@ -114,6 +114,11 @@ struct Bounds3 {
   Vec3 center() const { return 0.5 * (lo + hi); }
   Vec3 diagonal() const { return empty() ? Vec3(0.0) : hi - lo; }
   double extent() const { return glm::length(diagonal()); }
+  // Half the box's width along direction n: its points p have |n . (p - center())| at most this
+  double halfWidth(const Vec3 &n) const {
+    const Vec3 h = 0.5 * (hi - lo);
+    return std::abs(n.x) * h.x + std::abs(n.y) * h.y + std::abs(n.z) * h.z;
+  }
 };
 
 // Axis-aligned box in 2D (a quadtree cell in a patch's frame).

@@ -303,9 +303,7 @@ inline PieceStep pieceStep(const ClusterTree &tree, uint32_t q, const Vec3 &cr, 
     // standing on a floor does, is split if its box reaches behind that plane
     const double reach = tree.reach(q);
     if (!(reach < dist * cosr)) {
-      const Vec3 c = Q.bounds.center(), h = 0.5 * (Q.bounds.hi - Q.bounds.lo);
-      const double front = glm::dot(nr, c - cr) -
-                           (std::abs(nr.x) * h.x + std::abs(nr.y) * h.y + std::abs(nr.z) * h.z);
+      const double front = glm::dot(nr, Q.bounds.center() - cr) - Q.bounds.halfWidth(nr);
       if (front < -1e-9 * reach) return PieceStep::Split;
     }
   }

@@ -247,12 +247,10 @@ bool ClusterLinks::behind(uint32_t r, uint32_t s) const {
   const ClusterNode &R = tree_[r];
   if (!R.oneNormal()) return false;
   const Vec3 &n = R.coneAxis;
-  auto along = [&](const Bounds3 &b, double side) {
-    const Vec3 c = b.center(), h = 0.5 * (b.hi - b.lo);
-    return glm::dot(n, c) +
-           side * (std::abs(n.x) * h.x + std::abs(n.y) * h.y + std::abs(n.z) * h.z);
-  };
-  return along(tree_[s].bounds, 1.0) <= along(R.bounds, -1.0) + 1e-9 / hierarchy_->inverseExtent();
+  const Bounds3 &S = tree_[s].bounds;
+  return glm::dot(n, S.center()) + S.halfWidth(n) <= glm::dot(n, R.bounds.center()) -
+                                                         R.bounds.halfWidth(n) +
+                                                         1e-9 / hierarchy_->inverseExtent();
 }
 
 ClusterLinks::Frame ClusterLinks::frame(uint32_t node) const {
@@ -353,7 +351,7 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
       if (pr != ps && mayExchange(patches[pr], patches[ps])) roots.push_back({pr, ps});
     }
   };
-  // A pair is dropped, linked (true) or split (false, into `parts`)
+  // Whether a pair is settled: dropped or linked (else the caller splits it)
   auto test = [&](const NodePair &p, std::vector<ClusterLink> &links) {
     if (groups_ && behind(p.first, p.second)) return true;
     // (a single patch sends to a group on a cluster link, to a patch on an element link)

@@ -251,8 +251,7 @@ void Solver::balanceEnclosures() {
   bool converged = false;
   for (int it = 0;; ++it) {
     const bool last = it == sweeps || converged;
-    std::vector<double> fresh;
-    const std::vector<double> F = gatheredFractions(h, last ? &fresh : &clusterF);
+    const std::vector<double> F = gatheredFractions(h, last ? nullptr : &clusterF);
     for (uint32_t id : enclosed) g[id] = inRange(F[id]) ? 1.0 / F[id] : 1.0;
     if (last) break;
     const std::vector<double> C = deliveredFractions(&g, true, &clusterC);

@@ -453,9 +453,7 @@ void addEmitterBacks(Loader &loader) {
     const Vec3 &nP = P.normal;
     const double offset = glm::dot(P.origin, nP);
     auto reachesBehind = [&](const Bounds3 &b) {
-      const Vec3 c = b.center(), h = 0.5 * (b.hi - b.lo);
-      const double lowest = glm::dot(c, nP) - offset -
-                            (std::abs(nP.x) * h.x + std::abs(nP.y) * h.y + std::abs(nP.z) * h.z);
+      const double lowest = glm::dot(b.center(), nP) - offset - b.halfWidth(nP);
       return lowest < -0.5 * tol;  // (looser than the exact test: rounding)
     };
     return tree.any(reachesBehind, [&](uint32_t j) {
