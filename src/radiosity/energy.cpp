@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace hrad {
 
@@ -226,22 +227,40 @@ void Solver::balanceEnclosures() {
     if (hierarchy_[id].isLeaf() && state_.enclosed[id] == 1) enclosed.push_back(id);
   if (enclosed.empty()) return;
   receiveScaled_ = true;
-  auto inRange = [](double f) { return f > 0.5 && f < 2.0; };
+  // Scales stay within [1/2, 2]: a sum farther off is that of links that are not meant to
+  // carry the light whole (a black lamp back's few links, which carry nothing). Clamped, not
+  // left at 1 as it once was: a leaf whose sum moved across the limit between sweeps switched
+  // its scale on and off, and the sweeps cycled instead of converging (a lamp 1 cm under the
+  // ceiling, 100 of them: a balance off by 5%)
+  auto scale = [](double f) { return f > 0.0 ? std::clamp(1.0 / f, 0.5, 2.0) : 1.0; };
+  auto clamped = [](double f) { return !(f > 0.5 && f < 2.0); };
   std::vector<double> &g = state_.receiveScale, &h = state_.sendScale;
   // Each leaf's own delivery is balanced: the links carry a coarse source's light to its leaves
   // with linear weights, so a leaf's share of what they deliver is 10-30% off its own light
   // even where a patch's is within 1e-5 (the integrating cube), and radiosity varying over the
-  // patch then gains or loses light at every bounce. Surfaces that send nothing (black, not
-  // emitting) need no send scale: theirs would only move the gather scales of their viewers.
-  std::vector<uint8_t> sends(hierarchy_.patchCount());
-  for (uint32_t p = 0; p < sends.size(); ++p)
-    sends[p] = maxComponent(state_.emission[p]) > 0.0 || maxComponent(state_.reflectance[p]) > 0.0;
-  // Each sweep costs about two gathers. The worst delivery falls from a few 10^-1 to a few
-  // 10^-3 in the first two or three sweeps and then by only about 4% a sweep on a subdivided
-  // room (3457 quads: 100 sweeps per pass made linking 40x slower), so a pass takes at most
-  // kBalanceSweepsPerPass of them; small enclosures (the integrating cube) converge within them
+  // patch then gains or loses light at every bounce. Every enclosed leaf has a send scale, black
+  // ones too (a lamp's black back, whose radiosity is 0): without theirs, the gather scales of
+  // their viewers must make up for what the links carry from them, and the sums over the other
+  // leaves cannot all reach 1. What is left then biases every leaf's delivery the same way (in
+  // a sealed box at rho 0.99 by 2e-5, created at every bounce: a balance off by 1.8e-3)
+  //
+  // What a delivery error d_j costs: leaf j's light gains d_j at every bounce, so with the
+  // enclosure's radiosity about uniform the balance is off by about sum A_j |d_j| / (S (1 -
+  // rho)), S the enclosed area and rho its mean reflectance. Each sweep costs about two gathers,
+  // so a pass takes kBalanceSweepsPerPass, and more (up to kBalanceSweeps) only while that
+  // estimate is above a tenth of the solver's tolerance and still falls by 1% a sweep: 100
+  // lamps hung 1 cm under a ceiling fall about 4% a sweep for 20 sweeps, then 20%, and their
+  // balance went from 1.9% after 8 sweeps to 1.5e-4; where the sums have settled as far as
+  // they can (a subdivided room whose cluster links' part is held through the sweeps) it stops
+  // at 8
   constexpr int kBalanceSweepsPerPass = 8;
-  const int sweeps = std::min(kBalanceSweeps, kBalanceSweepsPerPass);
+  double S = 0.0, rhoS = 0.0;
+  for (uint32_t id : enclosed) {
+    const Element &e = hierarchy_[id];
+    S += e.area, rhoS += e.area * luminance(state_.reflectanceOf(id, e.patch));
+  }
+  const double amplification = 1.0 / std::max(1.0 - rhoS / S, 1e-6);
+  const double settled = 0.1 * options_.tolerance;
   // The cluster links' part of both sums is found in the first sweep and kept through the
   // others, and the gather scales are found once more with it at the end. Cluster links join
   // distant groups, each bringing less than one link's threshold, so the scales' changes move
@@ -249,20 +268,30 @@ void Solver::balanceEnclosures() {
   // of a large model's solve (a 23 684-quad cut of lost-empire: 62 of 128 s)
   std::vector<double> clusterF, clusterC;
   bool converged = false;
+  double previous = std::numeric_limits<double>::infinity();
   for (int it = 0;; ++it) {
-    const bool last = it == sweeps || converged;
-    const std::vector<double> F = gatheredFractions(h, last ? nullptr : &clusterF);
-    for (uint32_t id : enclosed) g[id] = inRange(F[id]) ? 1.0 / F[id] : 1.0;
-    if (last) break;
+    const std::vector<double> F = gatheredFractions(h, converged ? nullptr : &clusterF);
+    for (uint32_t id : enclosed) g[id] = scale(F[id]);
+    if (converged) break;
     const std::vector<double> C = deliveredFractions(&g, true, &clusterC);
-    double worst = 0.0;
+    double worst = 0.0, off = 0.0;
     for (uint32_t id : enclosed) {
-      if (!sends[hierarchy_[id].patch]) continue;
-      worst = std::max(worst, std::abs(h[id] * C[id] - 1.0));
-      h[id] = inRange(C[id]) ? 1.0 / C[id] : 1.0;
+      if (!clamped(C[id])) {
+        const double d = std::abs(h[id] * C[id] - 1.0);
+        worst = std::max(worst, d), off += hierarchy_[id].area * d;
+      }
+      h[id] = scale(C[id]);
     }
-    if (worst < kBalanceTolerance) {
-      if (clusterF.empty() || it == 0) break;  // (the gather scales' sums are not stale)
+    const double estimate = off / S * amplification;
+    const bool enough =
+        it + 1 >= kBalanceSweepsPerPass && (estimate < settled || !(estimate < 0.99 * previous));
+    previous = estimate;
+    if (worst < kBalanceTolerance || enough || it + 1 == kBalanceSweeps) {
+      if (clusterF.empty()) {  // (the gather scales' sums are not stale)
+        const std::vector<double> Fh = gatheredFractions(h);
+        for (uint32_t id : enclosed) g[id] = scale(Fh[id]);
+        break;
+      }
       converged = true;
     }
   }
