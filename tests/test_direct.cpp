@@ -251,27 +251,7 @@ TEST_CASE("direct: a point under a skylight in a closed black roof, both skies")
   CHECK(relDiff(lux(probeDirect(so, x, up, po)), Eo) < 0.01);
 }
 
-namespace {
-// A closed box room [0, 4] x [0, 3] x [0, 4] facing in, with a window x in [1.5, 2.5], y in
-// [1, 2] in the wall z = 0; the sky is on the side z < 0
-void writeWindowRoom(const std::string &name, double rho) {
-  ObjBuilder b;
-  b.material("floor", V(rho));
-  b.material("wall", V(rho));
-  const double s = 4.0, h = 3.0;
-  b.rect("floor", V(0, 0, 0), V(0, 0, s), V(s, 0, 0));
-  b.rect("wall", V(0, h, 0), V(s, 0, 0), V(0, 0, s));  // ceiling, down
-  b.rect("wall", V(0, 0, s), V(0, h, 0), V(s, 0, 0));  // z = s, -z
-  b.rect("wall", V(0, 0, 0), V(0, h, 0), V(0, 0, s));  // x = 0, +x
-  b.rect("wall", V(s, 0, 0), V(0, 0, s), V(0, h, 0));  // x = s, -x
-  // The wall z = 0 (facing +z) around the window
-  b.rect("wall", V(0, 0, 0), V(s, 0, 0), V(0, 1, 0));
-  b.rect("wall", V(0, 2, 0), V(s, 0, 0), V(0, 1, 0));
-  b.rect("wall", V(0, 1, 0), V(1.5, 0, 0), V(0, 1, 0));
-  b.rect("wall", V(2.5, 1, 0), V(1.5, 0, 0), V(0, 1, 0));
-  b.write(name);
-}
-}  // namespace
+using test::writeWindowRoom;
 
 TEST_CASE("direct: the sun through a window onto a floor, E_sun cos inside, edges in place") {
   writeWindowRoom("sun_room", 0.0);

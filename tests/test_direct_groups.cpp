@@ -5,7 +5,9 @@
 
 #include "cli_util.h"
 #include "direct_fixtures.h"
+#include "radiosity/exact.h"
 #include "radiosity/light_groups.h"
+#include "radiosity/shooting.h"
 #include "radiosity/solution_file.h"
 #include "radiosity/solver.h"
 #include "render/render.h"
@@ -230,6 +232,55 @@ TEST_CASE("direct groups: the daylit room's sun and sky mixed equal a fresh solv
   checkEnergy(s.energy(), apart->energy());
 }
 
+TEST_CASE("direct groups: the groups of an exact and of a shot daylit solution add up to it") {
+  const Scene scene = loadScene(daylitRoom("dg_solvers", 1.0));
+  const SolverOptions o = daylitOptions();
+  {
+    // Each group solved exactly too (as hrad solve --solver exact --save does)
+    Solver s(scene, o);
+    s.solve();
+    ExactSolver::solve(s, ExactOptions{});
+    const std::vector<RGB> exact = radiosities(s);
+    solveLightGroups(s, [](Solver &g) { ExactSolver::solve(g, ExactOptions{}); });
+    REQUIRE(s.state().groups.size() == 2);
+    CHECK(radiosities(s) == exact);
+    std::vector<RGB> all;
+    combineRadiosity(s.state().groups, GroupWeights(2, RGB(1.0)), all);
+    const double worst = worstRelative(all, exact, meanLeafLuminance(s));
+    MESSAGE("daylit room, exact: the groups' sum vs the solution, worst relative " << worst);
+    CHECK(worst < 1e-9);
+    // Every group's energy report balances, and they add up to the solution's
+    RGB emitted(0.0), absorbed(0.0), escaped(0.0);
+    for (const GroupSolution &g : s.state().groups) {
+      emitted += g.energy.emitted, absorbed += g.energy.absorbed, escaped += g.energy.escaped;
+      CHECK(g.energy.unconverged == RGB(0.0));
+    }
+    for (int c = 0; c < 3; ++c) {
+      CHECK(std::abs(emitted[c] - s.energy().emitted[c]) < 1e-9 * s.energy().emitted[c]);
+      CHECK(std::abs(absorbed[c] - s.energy().absorbed[c]) < 1e-9 * s.energy().absorbed[c]);
+      CHECK(std::abs(escaped[c] - s.energy().escaped[c]) < 1e-9 * s.energy().escaped[c]);
+    }
+  }
+  {
+    // Shooting: the groups are iterated on the shooter's links, to the shooting's tolerance
+    Solver s(scene, o);
+    ShootOptions so;
+    so.tolerance = 1e-7;
+    REQUIRE(ShootingSolver::solve(s, so).converged);
+    const std::vector<RGB> shot = radiosities(s);
+    solveLightGroups(s);
+    std::vector<RGB> all;
+    combineRadiosity(s.state().groups, GroupWeights(2, RGB(1.0)), all);
+    const double mean = meanLeafLuminance(s);
+    double worst = 0.0;
+    for (uint32_t id : s.hierarchy().leaves())
+      worst = std::max(worst, std::abs(luminance(all[id]) - luminance(shot[id])));
+    MESSAGE("daylit room, shoot: the groups' sum vs the solution, worst " << worst / mean
+                                                                          << " of the mean");
+    CHECK(worst < 1e-3 * mean);
+  }
+}
+
 TEST_CASE("direct groups: a saved daylit solution renders as the solved one, mixed or not") {
   const Scene scene = loadScene(daylitRoom("dg_render", 1.0));
   SolverOptions o = daylitOptions();
@@ -293,8 +344,15 @@ TEST_CASE("hrad relight: a daylit solution's groups, and the groups it lacks nam
   Run render = runHrad("render " + sol + " -q -o " + png + " --spp 1");
   CHECK(render.exitCode == 0);
   CHECK(fs::exists(png));
-  // Shooting and the exact solve still take emitting polygons only
-  Run shoot = runHrad("solve " + json + " -q --quality draft --solver shoot");
-  CHECK(shoot.exitCode != 0);
-  CHECK(shoot.output.find("solves emitting polygons only") != std::string::npos);
+  // Shooting and the exact solve take the sun and the sky too, and save their groups
+  for (const char *solver : {"shoot", "exact"}) {
+    CAPTURE(solver);
+    const std::string saved = tempPath(std::string("dg_cli_") + solver + ".hrad");
+    Run run =
+        runHrad("solve " + json + " -q --quality draft --solver " + solver + " --save " + saved);
+    CHECK_MESSAGE(run.exitCode == 0, run.output);
+    Run relit = runHrad("relight " + saved + " --emission sun=0.5");
+    CHECK(relit.exitCode == 0);
+    CHECK(relit.output.find("relit by mixing 2 light groups") != std::string::npos);
+  }
 }

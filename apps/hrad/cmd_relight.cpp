@@ -45,9 +45,6 @@ void addSolverChoiceOptions(CLI::App *cmd, SolverChoice &c) {
 void runSolverChoice(Solver &solver, const SolverChoice &c, const std::string &elementsCsv) {
   if (c.snapshotEvery > 0 && (c.kind != "shoot" || elementsCsv.empty()))
     throw Error("--snapshot-every needs --solver shoot and --export-elements");
-  // Before solving: these solve emitting polygons only
-  if (c.kind == "shoot") solver.requirePatchLightsOnly("shooting (--solver shoot)");
-  if (c.kind == "exact") solver.requirePatchLightsOnly("the exact solve (--solver exact)");
   if (c.kind == "shoot") {
     ShootOptions so;
     so.tolerance = c.shootTolerance;
@@ -65,15 +62,18 @@ void runSolverChoice(Solver &solver, const SolverChoice &c, const std::string &e
     if (!st.converged && !solver.stats().cancelled)
       logWarning("shooting stopped after " + std::to_string(st.shots) +
                  " shots before reaching --shoot-tolerance");
-  } else {
+  }
+  ExactOptions eo;
+  eo.maxLeaves = c.exactMaxLeaves;
+  bool exact = false;
+  if (c.kind != "shoot") {
     solver.solve();
     if (c.kind == "exact") {
       if (solver.stats().cancelled) {
         logWarning("interrupted: the exact solve was skipped");
       } else {
-        ExactOptions eo;
-        eo.maxLeaves = c.exactMaxLeaves;
         ExactStats st = ExactSolver::solve(solver, eo);
+        exact = true;
         char buf[256];
         std::snprintf(buf, sizeof buf,
                       "exact: %zu leaves, %s, %.3f s, relative residual %.2g, about %.1f MiB",
@@ -89,6 +89,13 @@ void runSolverChoice(Solver &solver, const SolverChoice &c, const std::string &e
     // An interrupted gather may stop between a refinement and its gather
     if (solver.stats().cancelled)
       makeConsistent(solver);
+    else if (exact)
+      // Each group solved exactly too, so that they add up to the exact solution
+      solveLightGroups(solver, [&](Solver &s) {
+        const double total = s.state().stats.secondsTotal;  // (counted by solveLightGroups)
+        ExactSolver::solve(s, eo);
+        s.state().stats.secondsTotal = total;
+      });
     else
       solveLightGroups(solver);  // (each group's light on the final links)
     saveSolution(solver, c.savePath);

@@ -151,9 +151,14 @@ struct LeafSystem {
     const uint32_t leaf = order.leaves[size_t(k)];
     return s.state().reflectanceOf(leaf, h[leaf].patch)[c];
   }
-  double E(Eigen::Index k, int c) const {
-    return s.state().emission[h[order.leaves[size_t(k)]].patch][c];
+  // The right-hand side: the emission, plus the reflected direct light of luminaires, sun and
+  // sky (not scaled by the gather scale, as the gather adds it)
+  double b(Eigen::Index k, int c) const {
+    const uint32_t leaf = order.leaves[size_t(k)];
+    const double E = s.state().emission[h[leaf].patch][c];
+    return direct ? E + rho(k, c) * s.state().Hdirect[leaf][c] : E;
   }
+  bool direct = !s.directLight().empty();
 };
 
 // Dense LU of A = I - diag(rho g) M per channel, assembled column by column of each link's
@@ -168,7 +173,7 @@ void solveDense(const LeafSystem &sys, Eigen::MatrixXd &X) {
   for (int c = 0; c < 3; ++c) {
     for (Eigen::Index k = 0; k < L; ++k) {
       coef[k] = sys.rho(k, c) * sys.g[size_t(k)];
-      b[k] = sys.E(k, c);
+      b[k] = sys.b(k, c);
     }
     A.setIdentity();
     for (const Link &l : sys.links) {
@@ -219,7 +224,7 @@ void solveSparse(const LeafSystem &sys, const ExactOptions &o, Eigen::MatrixXd &
   for (int c = 0; c < 3; ++c) {
     for (Eigen::Index k = 0; k < L; ++k) {
       rho[k] = sys.rho(k, c);
-      b[k] = sys.E(k, c);
+      b[k] = sys.b(k, c);
       guess[k] = sys.s.state().B[order.leaves[size_t(k)]][c];
     }
     SparseMatrix A = I - SparseMatrix(rho.asDiagonal() * M);
@@ -240,11 +245,11 @@ void solveSparse(const LeafSystem &sys, const ExactOptions &o, Eigen::MatrixXd &
 double residual(const LeafSystem &sys, const Eigen::MatrixXd &X) {
   double worst = 0.0;
   for (int c = 0; c < 3; ++c) {
-    Eigen::VectorXd x = X.col(c), E(sys.L), rho(sys.L);
-    for (Eigen::Index k = 0; k < sys.L; ++k) E[k] = sys.E(k, c), rho[k] = sys.rho(k, c);
+    Eigen::VectorXd x = X.col(c), b(sys.L), rho(sys.L);
+    for (Eigen::Index k = 0; k < sys.L; ++k) b[k] = sys.b(k, c), rho[k] = sys.rho(k, c);
     Eigen::VectorXd r =
-        E - x + rho.cwiseProduct(applyM(sys.s, sys.links, sys.order, sys.g, sys.sent, x));
-    double norm = E.norm();
+        b - x + rho.cwiseProduct(applyM(sys.s, sys.links, sys.order, sys.g, sys.sent, x));
+    double norm = b.norm();
     if (norm > 0.0) worst = std::max(worst, r.norm() / norm);
   }
   return worst;
@@ -252,7 +257,6 @@ double residual(const LeafSystem &sys, const Eigen::MatrixXd &X) {
 }  // namespace
 
 ExactStats ExactSolver::solve(Solver &s, const ExactOptions &o) {
-  s.requirePatchLightsOnly("the exact solve (--solver exact)");
   Timer timer;
   ExactStats st = estimate(s, o);
   auto need = [&]() {

@@ -2,9 +2,11 @@
 // iterative solvers are checked against.
 //
 // With leaves i, j and links l = (a <- s), the gather solver's fixed point is, per channel,
-//   B_i = E_i + rho_i g_i sum over links l whose receiver a is i or an ancestor of i of
-//         F_l sum over leaves j of s of (A_j / A_s) B_j,
-// g_i = Solver::gatherScale(i). That is (I - diag(rho) M) B = E with M_ij = g_i sum F_l A_j/A_s,
+//   B_i = E_i + rho_i H_direct,i + rho_i g_i sum over links l whose receiver a is i or an
+//         ancestor of i of F_l sum over leaves j of s of (A_j / A_s) B_j,
+// g_i = Solver::gatherScale(i), H_direct,i the leaf's direct light from luminaires, sun and sky
+// (SolverState::Hdirect, 0 without them). That is (I - diag(rho) M) B = b, b = E + rho H_direct,
+// with M_ij = g_i sum F_l A_j/A_s,
 // assembled from the final links and solved directly: dense LU (Eigen::PartialPivLU, in place)
 // up to `denseMaxLeaves` leaves, sparse BiCGSTAB beyond. Note that hierarchical links couple whole
 // subtrees, so even the "sparse" matrix has up to leaves^2 entries: the size limits matter.
@@ -35,7 +37,7 @@ struct ExactStats {
   size_t bytes = 0;    // estimated memory of the system
   bool dense = true;
   int iterations = 0;     // sparse solver iterations (largest over the channels); 0 for dense
-  double residual = 0.0;  // largest relative residual |E - A B| / |E| over the channels
+  double residual = 0.0;  // largest relative residual |b - A B| / |b| over the channels
   double seconds = 0.0;
 };
 

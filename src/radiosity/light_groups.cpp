@@ -73,7 +73,7 @@ SourceWeights sourcesOf(const LightGroup &g, const SourceWeights &base) {
 
 }  // namespace
 
-void solveLightGroups(Solver &solver) {
+void solveLightGroups(Solver &solver, const GroupSolve &solveGroup) {
   Timer timer;
   const Hierarchy &h = solver.hierarchy();
   SolverState &s = solver.state();
@@ -139,7 +139,10 @@ void solveLightGroups(Solver &solver) {
     s.energy.unconverged = RGB(0.0);
     // (the extrapolation, exact for one mode, may end a group whose light is not in that mode
     // short of the fixed point, where the mix must agree with any solve of it)
-    solver.iterate(!lights);
+    if (solveGroup)
+      solveGroup(solver);
+    else
+      solver.iterate(!lights);
     solver.computeEnergy();
     const bool interrupted = s.stats.cancelled;
     s.groups.push_back(solution(g));

@@ -28,6 +28,7 @@
 
 #include "radiosity/solver.h"
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -38,7 +39,12 @@ namespace hrad {
 // weight 1) are left as they were; the group solves' iterations and time are added to its
 // stats. A scene with a single group takes the solver's solution as that group's, without
 // iterating. Throws hrad::Error for a solver whose luminaires, sun or sky were relit by a mix.
-void solveLightGroups(Solver &solver);
+// Each group is iterated (Solver::iterate) to the solver's tolerance, or solved by `solveGroup`
+// when given (called with the group's emission, direct light and first radiosities in the
+// solver's state; the energy report is computed after it): the exact solve, so that the groups
+// of an exact solution add up to it to round-off.
+using GroupSolve = std::function<void(Solver &solver)>;
+void solveLightGroups(Solver &solver, const GroupSolve &solveGroup = {});
 
 // The index of the group named `name` in `groups`, or -1.
 int findLightGroup(const std::vector<GroupSolution> &groups, const std::string &name);

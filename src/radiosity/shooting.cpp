@@ -70,9 +70,12 @@ void ShootingSolver::prepare(Solver &s) {
   st.patchUnshot.assign(nPatches, 0.0);
   for (uint32_t id = 0; id < n; ++id)
     if (h[id].isLeaf()) st.patchUnshot[h[id].patch] += h[id].area * luminanceAbs(st.U[id]);
+  // The emitted power: the patches' emission, the luminaires' power and the daylight arriving
+  // on the surfaces (0 without luminaires, sun or sky), as the gather's threshold counts it
   st.emitted = 0.0;
   for (uint32_t p = 0; p < nPatches; ++p)
     st.emitted += h[p].area * luminance(s.state().emission[p]);
+  st.emitted += s.state().directLuminance;
 }
 
 // One Jacobi step B' = E + M B with the current links; the change B' - B is the new unshot
@@ -244,10 +247,23 @@ void ShootingSolver::round(Solver &s) {
 }
 
 void ShootingSolver::start(Solver &s) {
-  // Before any light has moved, the unshot radiosity is the emission (and B = E)
-  st_->U.assign(s.hierarchy().size(), RGB(0.0));
-  for (uint32_t id = 0; id < s.hierarchy().size(); ++id)
-    if (s.hierarchy()[id].isLeaf()) st_->U[id] = s.emission(id);
+  // Before any light has moved along the links, the unshot radiosity is the emission (and
+  // B = E); with luminaires, sun or sky, every leaf's emission plus its reflected direct light,
+  // B = E + rho H_direct (the leaves the first linking made have their own direct light by now)
+  const Hierarchy &h = s.hierarchy();
+  SolverState &state = s.state();
+  const bool direct = !s.directLight().empty();
+  st_->U.assign(h.size(), RGB(0.0));
+  for (uint32_t id = 0; id < h.size(); ++id) {
+    if (!h[id].isLeaf()) continue;
+    if (direct) {
+      state.Hleaf[id] = state.Hdirect[id];
+      state.B[id] = s.emission(id) + s.reflectance(id) * state.Hdirect[id];
+    }
+    st_->U[id] = direct ? state.B[id] : s.emission(id);
+  }
+  if (direct)
+    for (uint32_t p = 0; p < h.patchCount(); ++p) s.pullUp(p);
   round(s);
 }
 
@@ -272,7 +288,6 @@ void ShootingSolver::finish(Solver &s) {
 }
 
 ShootStats ShootingSolver::solve(Solver &s, const ShootOptions &o) {
-  s.requirePatchLightsOnly("shooting (--solver shoot)");
   if (!(o.tolerance > 0.0 && o.tolerance < 1.0))
     throw Error("the shooting tolerance must be in (0, 1), got " + std::to_string(o.tolerance));
   ShootingSolver shooting(o);

@@ -1,17 +1,20 @@
 // Progressive refinement ("shooting") on the element hierarchy and its links.
 //
-// Each leaf keeps unshot radiosity U (W/m^2), initially its emission E. A shot picks the root
+// Each leaf keeps unshot radiosity U (W/m^2), initially its emission E plus its reflected direct
+// light rho * H_direct from luminaires, sun and sky (Solver::directLight). A shot picks the root
 // patch P with the most unshot power sum A |lum(U)| over its leaves and sends it along every link
 // whose source lies in P's subtree: the receiver r gains dH = F * (area average of U over the
 // source) of irradiance, pushed down to r's leaves, where B and U grow by rho * gatherScale * dH.
-// P's unshot radiosity is then zero. Invariant: B = E + rho * Hleaf on every leaf, and B - U is
-// what the links have delivered so far, so at U = 0 the solution is the gather solver's fixed
-// point B = E + rho * gatherScale * sum F B_source.
+// P's unshot radiosity is then zero. Invariant: B = E + rho * Hleaf on every leaf (Hleaf holds
+// H_direct), and B - U is what the links have delivered so far, so at U = 0 the solution is the
+// gather solver's fixed point B = E + rho * (H_direct + gatherScale * sum F B_source).
 //
 // Links are refined with the gather solver's oracle between rounds. After a refinement the
 // residual of the new links, U = (E + M B) - B, becomes the unshot radiosity (it may be negative;
 // shooting it solves the correction equation), so no work is thrown away. A round ends when the
-// remaining unshot power sum A |lum(U)| falls below `tolerance` times the emitted power.
+// remaining unshot power sum A |lum(U)| falls below `tolerance` times the emitted power (the
+// patches' emission, the luminaires' power and the daylight arriving on the surfaces, as
+// SolverState::emittedLuminance counts it).
 #pragma once
 
 #include "radiosity/solver.h"

@@ -151,13 +151,6 @@ void Solver::setMaterialEmission(uint32_t material, const RGB &radiance) {
     state_.emittedLuminance += scene_->patches[p].area * luminance(state_.emission[p]);
 }
 
-void Solver::requirePatchLightsOnly(const std::string &what) const {
-  if (direct_->empty()) return;
-  throw Error(FileLoc{scene_->path},
-              what + " solves emitting polygons only, and this scene is lit by its " +
-                  scene_->nonPolygonLights() + " (the default gather solve takes them)");
-}
-
 size_t Solver::memoryBytes() const {
   size_t perElement = 5 * sizeof(RGB) + 1 + 2 * sizeof(double) + sizeof(uint32_t) +
                       2 * sizeof(int8_t) + 2 * sizeof(float);  // enclosure_.share, enclosure_.H

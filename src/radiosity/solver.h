@@ -330,9 +330,6 @@ class Solver {
   const Visibility &visibility() const { return *visibility_; }
   // Luminaires, sun and sky (empty() when the scene has none)
   const DirectLight &directLight() const { return *direct_; }
-  // Throws hrad::Error naming `what` if the scene has such lights: for the parts of hrad that
-  // solve emitting patches only (shooting, the exact solve)
-  void requirePatchLightsOnly(const std::string &what) const;
   // The weights of the luminaires', the sun's and the sky's light (DirectLight::setWeights): in
   // every direct estimate from now on, and in what the renderer reads of them
   void setSourceWeights(SourceWeights w) { direct_->setWeights(std::move(w)); }
