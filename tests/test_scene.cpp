@@ -344,6 +344,101 @@ TEST_CASE("mtl: Kd/Ke, ignored keys once per material, specular and range warnin
   CHECK(rr->message.find("clamped to [0, 0.999]") != std::string::npos);
 }
 
+TEST_CASE("mtl: d, Tr and Tf as thin glass: (1 - d) Tf passes, d Kd reflects") {
+  TempDir dir;
+  dir.write("g.mtl",
+            "newmtl glass\n"         // 1
+            "  Kd 0.1 0.1 0.1\n"     // 2
+            "  d 0.2\n"              // 3
+            "  Tf 0.9 0.8 0.7\n"     // 4
+            "newmtl max\n"           // 5: as 3ds Max writes every opaque material
+            "  Kd 0.5 0.5 0.5\n"     // 6
+            "  d 1.000000\n"         // 7
+            "  Tr 0.000000\n"        // 8
+            "  Tf 1 1 1\n"           // 9
+            "newmtl sponza\n"        // 10: Crytek Sponza's: a filter but no dissolve
+            "  illum 4\n"            // 11
+            "  Kd 0.59 0.59 0.59\n"  // 12
+            "  Tf 1.00 1.00 1.00\n"  // 13
+            "newmtl mitsuba\n"       // 14: a dielectric written as Tr 1 (and no d)
+            "  Kd 0 0 0\n"           // 15
+            "  Tr 1\n"               // 16
+            "newmtl conflict\n"      // 17: Tr as an opacity beside d
+            "  Kd 0.6\n"             // 18
+            "  d 1\n"                // 19
+            "  Tr 1\n"               // 20
+            "newmtl halo\n"          // 21
+            "  Kd 0.4 0.2 0.2\n"     // 22
+            "  d -halo 0.5\n");      // 23
+  std::string path = dir.write("g.obj",
+                               "mtllib g.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n"
+                               "usemtl glass\nf 1 2 3\nusemtl max\nf 1 2 3\n"
+                               "usemtl sponza\nf 1 2 3\nusemtl mitsuba\nf 1 2 3\n"
+                               "usemtl conflict\nf 1 2 3\nusemtl halo\nf 1 2 3\n");
+  Scene s = loadScene(path);
+  auto near3 = [](const RGB &a, const RGB &b) { return glm::length(a - b) < 1e-12; };
+  CHECK(near3(material(s, "glass").transmittance, RGB(0.72, 0.64, 0.56)));
+  CHECK(near3(material(s, "glass").reflectance, RGB(0.02)));
+  // d 1 (or no d at all) is opaque, whatever Tf says
+  for (const char *opaque : {"max", "sponza", "conflict"}) {
+    CAPTURE(opaque);
+    CHECK(material(s, opaque).transmittance == RGB(0.0));
+  }
+  CHECK(material(s, "max").reflectance == RGB(0.5));
+  CHECK(material(s, "sponza").reflectance == RGB(0.59));
+  CHECK(material(s, "conflict").reflectance == RGB(0.6));
+  CHECK(material(s, "mitsuba").transmittance == RGB(1.0));
+  CHECK(material(s, "mitsuba").reflectance == RGB(0.0));
+  CHECK(near3(material(s, "halo").transmittance, RGB(0.5)));
+  CHECK(near3(material(s, "halo").reflectance, RGB(0.2, 0.1, 0.1)));
+  for (const Material &m : s.materials) CHECK(maxComponent(m.reflectance + m.transmittance) <= 1.0);
+
+  // One info per transmitting material, at its d (or Tr) line
+  CHECK(countCode(s, "mtl-transmittance") == 3);
+  const Diagnostic *t = findCode(s, "mtl-transmittance");
+  REQUIRE(t);
+  CHECK(t->object == "glass");
+  CHECK(t->loc.file == dir.path("g.mtl"));
+  CHECK(t->loc.line == 3);
+  CHECK(t->severity == Severity::Info);
+  CHECK(t->message.find("(0.72, 0.64, 0.56)") != std::string::npos);
+  REQUIRE(countCode(s, "mtl-dissolve-conflict") == 1);
+  const Diagnostic *c = findCode(s, "mtl-dissolve-conflict");
+  CHECK(c->object == "conflict");
+  CHECK(c->loc.line == 20);
+  CHECK(c->severity == Severity::Warning);
+  CHECK(c->message.find("d is taken") != std::string::npos);
+  REQUIRE(countCode(s, "mtl-dissolve-halo") == 1);
+  CHECK(findCode(s, "mtl-dissolve-halo")->loc.line == 23);
+  // d, Tr and Tf are read, no longer ignored keys (illum still is)
+  for (const Diagnostic &d : s.diagnostics)
+    if (d.code == "ignored-key") {
+      CAPTURE(d.message);
+      CHECK(d.object == "sponza");
+      CHECK(d.message.find("Tf") == std::string::npos);
+    }
+}
+
+TEST_CASE("mtl: a JSON reflectance must leave room for the MTL's transmittance") {
+  TempDir dir;
+  dir.write("w.mtl", "newmtl pane\nKd 0.1\nd 0.3\nnewmtl light\nKd 0.5\nKe 10\n");
+  dir.write("w.obj",
+            "mtllib w.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl pane\nf 1 2 3\n"
+            "usemtl light\nf 1 2 3\n");
+  auto scene = [&](const std::string &pane) {
+    return dir.write("w.json", R"({"hrad_scene": 1, "geometry": [{"file": "w.obj"}],
+  "materials": {"pane": )" + pane + "}}");
+  };
+  // 0.5 + 0.7 > 1: refused, naming the JSON line and the MTL definition
+  const std::string refused = scene(R"({"reflectance": 0.5})");
+  expectError(refused, refused, 2,
+              "transmittance its MTL definition (" + dir.path("w.mtl") + ":1)");
+  // 0.2 + 0.7, or a transmittance given with it: accepted
+  CHECK(material(loadScene(scene(R"({"reflectance": 0.2})")), "pane").reflectance == RGB(0.2));
+  const Scene both = loadScene(scene(R"({"reflectance": 0.5, "transmittance": 0.4})"));
+  CHECK(material(both, "pane").transmittance == RGB(0.4));
+}
+
 TEST_CASE("obj: faces without usemtl get the default white material and one warning") {
   TempDir dir;
   std::string path = lightObj(dir, "usemtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nf -1 -2 -3\n");
@@ -900,6 +995,16 @@ const std::vector<Malformed> &malformedInputs() {
        std::string("newmtl light\n\0\0\0", 16)},
       {"newmtl without a name", "mtllib noname.mtl\n", 1, "'newmtl' without a material name", true,
        "noname.mtl", "newmtl\n"},
+      {"an opacity above 1", "mtllib d.mtl\n", 3, "'d 1.5' is outside [0, 1]", true, "d.mtl",
+       "newmtl light\nKe 1 1 1\nd 1.5\n"},
+      {"a negative Tr", "mtllib tr.mtl\n", 2, "'Tr -0.1' is outside [0, 1]", true, "tr.mtl",
+       "newmtl light\nTr -0.1\nKe 1 1 1\n"},
+      {"a Tf channel above 1", "mtllib tf.mtl\n", 2, "'Tf' has 1.2, outside [0, 1]", true, "tf.mtl",
+       "newmtl light\nTf 0.5 1.2 0.5\nKe 1 1 1\n"},
+      {"a d without a number", "mtllib dn.mtl\n", 2, "'d' needs one number, got 0", true, "dn.mtl",
+       "newmtl light\nd\nKe 1 1 1\n"},
+      {"a bad number in d", "mtllib db.mtl\n", 2, "bad number 'half' in 'd'", true, "db.mtl",
+       "newmtl light\nd half\nKe 1 1 1\n"},
   };
   return cases;
 }

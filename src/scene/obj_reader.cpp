@@ -274,6 +274,11 @@ struct MtlMaterial {
   Material m;
   bool hasKd = false;
   RGB ks{0.0};
+  // Thin glass (finishMaterial): the opacity `d` (dissolve) or `Tr` (its complement, read when
+  // there is no `d`), and the transmission filter `Tf`, each with its line
+  std::optional<double> d, tr;
+  std::optional<RGB> tf;
+  FileLoc dLoc, trLoc;
   std::vector<std::string> ignored;
   FileLoc ignoredLoc;
 };
@@ -374,6 +379,55 @@ TextureMap parseTextureStatement(Loader &loader, const std::string &stmt,
   return map;
 }
 
+// A value of d, Tr or Tf: in [0, 1], or an error at its line
+double unitFraction(double v, const std::string &material, const std::string &key,
+                    const FileLoc &loc) {
+  if (v >= 0.0 && v <= 1.0) return v;
+  throw Error(loc, "material " + inQuotes(material) + ": " +
+                       (key == "Tf" ? "'Tf' has " + fmtNumber(v) + ", "
+                                    : "'" + key + " " + fmtNumber(v) + "' is ") +
+                       "outside [0, 1] (" +
+                       (key == "Tf"  ? std::string("the fraction of each channel that passes")
+                        : key == "d" ? std::string("the opacity: 1 opaque, 0 clear")
+                                     : std::string("the transparency, 1 - d")) +
+                       ")");
+}
+
+// Dissolve as thin glass: a material of opacity d reflects d Kd and passes (1 - d) Tf straight
+// through (Material::transmittance), so reflectance + transmittance stays within 1.
+void applyDissolve(Loader &loader, MtlMaterial &cur) {
+  Material &m = cur.m;
+  double d = 1.0;
+  FileLoc loc = cur.dLoc;
+  if (cur.d) {
+    d = *cur.d;
+    if (cur.tr && std::abs(*cur.tr - (1.0 - d)) > 1e-6)
+      loader.diagnose(Severity::Warning, "mtl-dissolve-conflict",
+                      "material " + inQuotes(m.name) + ": 'Tr " + fmtNumber(*cur.tr) +
+                          "' disagrees with 'd " + fmtNumber(d) + "' (line " +
+                          std::to_string(cur.dLoc.line) +
+                          "; Tr = 1 - d); exporters differ on Tr, so d is taken",
+                      cur.trLoc, m.name, -1, *cur.tr);
+  } else if (cur.tr) {
+    d = 1.0 - *cur.tr;
+    loc = cur.trLoc;
+  }
+  if (d >= 1.0) return;
+  const RGB tf = cur.tf.value_or(RGB(1.0));
+  const RGB rho = d * m.reflectance;
+  m.reflectance = rho;
+  m.transmittance = (1.0 - d) * tf;
+  const RGB &t = m.transmittance;
+  loader.diagnose(Severity::Info, "mtl-transmittance",
+                  "material " + inQuotes(m.name) + ": opacity " + fmtNumber(d) +
+                      (cur.d ? " ('d')" : " (1 - 'Tr')") +
+                      " makes it thin glass passing (1 - d) Tf = (" + fmtNumber(t.r) + ", " +
+                      fmtNumber(t.g) + ", " + fmtNumber(t.b) + ") and reflecting d Kd = (" +
+                      fmtNumber(rho.r) + ", " + fmtNumber(rho.g) + ", " + fmtNumber(rho.b) +
+                      (m.diffuseMap.present() ? ") times its texture" : ")"),
+                  loc, m.name, -1, d);
+}
+
 void finishMaterial(Loader &loader, MtlMaterial &cur) {
   Material &m = cur.m;
   if (m.diffuseMap.present()) {
@@ -394,6 +448,7 @@ void finishMaterial(Loader &loader, MtlMaterial &cur) {
                         fmtNumber(maxComponent(cur.ks)) +
                         "): a diffuse engine does not model Ks, so it renders black",
                     m.loc, m.name, -1, maxComponent(cur.ks));
+  applyDissolve(loader, cur);
   if (!cur.ignored.empty()) {
     std::string keys;
     for (const std::string &k : cur.ignored) keys += (keys.empty() ? "" : ", ") + k;
@@ -455,6 +510,41 @@ void readMtl(Loader &loader, const std::string &path, const FileLoc &from) {
           throw Error(loc, "material " + inQuotes(cur->m.name) + ": negative emission 'Ke'");
         cur->m.emission = *c;
       }
+      continue;
+    }
+    if (key == "d" || key == "tr") {
+      // d [-halo] v: the opacity; Tr v: its complement
+      size_t i = 1;
+      const bool halo = key == "d" && tok.size() >= 2 && lower(tok[1]) == "-halo";
+      if (halo) ++i;
+      const std::string name = key == "d" ? "d" : "Tr";
+      if (tok.size() != i + 1)
+        throw Error(loc, "material " + inQuotes(cur->m.name) + ": '" + name +
+                             "' needs one number, got " + std::to_string(tok.size() - i));
+      const double v =
+          unitFraction(parseNumber(tok[i], loc, "'" + name + "'"), cur->m.name, name, loc);
+      if (halo)
+        loader.diagnose(Severity::Warning, "mtl-dissolve-halo",
+                        "material " + inQuotes(cur->m.name) +
+                            ": 'd -halo' (dissolve that grows toward the silhouette) is read as "
+                            "a uniform opacity d " +
+                            fmtNumber(v),
+                        loc, cur->m.name, -1, v);
+      (key == "d" ? cur->d : cur->tr) = v;
+      (key == "d" ? cur->dLoc : cur->trLoc) = loc;
+      continue;
+    }
+    if (key == "tf") {
+      std::optional<RGB> c = parseColor(tok, loc);
+      if (!c) {
+        loader.diagnose(Severity::Warning, "unsupported-color",
+                        "material " + inQuotes(cur->m.name) + ": '" + std::string(tok[0]) + " " +
+                            std::string(tok[1]) + "' is not supported; the key is ignored",
+                        loc, cur->m.name);
+        continue;
+      }
+      for (int ch = 0; ch < 3; ++ch) unitFraction((*c)[ch], cur->m.name, "Tf", loc);
+      cur->tf = *c;
       continue;
     }
     if (key == "map_kd" || key == "map_d") {

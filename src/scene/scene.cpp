@@ -148,7 +148,18 @@ void Loader::applyOverrides() {
     if (o.reflectance) m.reflectance = *o.reflectance;
     if (o.emission) m.emission = *o.emission;
     if (o.twoSided) m.twoSided = *o.twoSided;
-    if (o.transmittance) applyTransmittance(m, *o.transmittance, o.loc);
+    if (o.transmittance) {
+      applyTransmittance(m, *o.transmittance, o.loc);
+    } else if (o.reflectance && maxComponent(m.reflectance + m.transmittance) > 1.0) {
+      // The MTL's dissolve made it glass (d, Tr, Tf): the new reflectance must leave room
+      const RGB sum = m.reflectance + m.transmittance;
+      throw Error(o.loc, "material " + inQuotes(m.name) +
+                             ": the reflectance given here and the "
+                             "transmittance its MTL definition (" +
+                             m.loc.str() + ") gives by 'd' / 'Tr' and 'Tf' add up to (" +
+                             fmtNumber(sum.r) + ", " + fmtNumber(sum.g) + ", " + fmtNumber(sum.b) +
+                             "), more than 1: give a \"transmittance\" too");
+    }
   }
 }
 
