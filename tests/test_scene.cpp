@@ -369,12 +369,14 @@ TEST_CASE("mtl: d, Tr and Tf as thin glass: (1 - d) Tf passes, d Kd reflects") {
             "  Tr 1\n"               // 20
             "newmtl halo\n"          // 21
             "  Kd 0.4 0.2 0.2\n"     // 22
-            "  d -halo 0.5\n");      // 23
+            "  d -halo 0.5\n"        // 23
+            "newmtl lamp\nKd 0.5\nKe 1\n");
   std::string path = dir.write("g.obj",
                                "mtllib g.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n"
                                "usemtl glass\nf 1 2 3\nusemtl max\nf 1 2 3\n"
                                "usemtl sponza\nf 1 2 3\nusemtl mitsuba\nf 1 2 3\n"
-                               "usemtl conflict\nf 1 2 3\nusemtl halo\nf 1 2 3\n");
+                               "usemtl conflict\nf 1 2 3\nusemtl halo\nf 1 2 3\n"
+                               "usemtl lamp\nf 1 2 3\n");
   Scene s = loadScene(path);
   auto near3 = [](const RGB &a, const RGB &b) { return glm::length(a - b) < 1e-12; };
   CHECK(near3(material(s, "glass").transmittance, RGB(0.72, 0.64, 0.56)));
