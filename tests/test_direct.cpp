@@ -431,35 +431,48 @@ TEST_CASE("direct: hrad render --false-color illuminance shows lux on its scale"
 
 TEST_CASE("direct: thin glass over the skylight passes its transmittance of the sky") {
   writeSkylightBox("glass_box");
-  // The pane closes the opening (facing up, to the sky); its material is made by the scene file
+  // The pane closes the opening (facing up, to the sky); its material is made by the scene file,
+  // or by its MTL's dissolve: d 0.2 with Tf (1, 0.875, 0.75) passes 0.8 Tf and reflects
+  // d Kd = 0.08, the same glass
   {
     ObjBuilder b;
     b.material("pane", V(0.0));
     b.rect("pane", V(1.5, 3, 1.5), V(0, 0, 1), V(1, 0, 0));
     b.write("glass_pane");
+    test::writeFile("glass_pane_mtl.mtl", "newmtl pane\nKd 0.4\nd 0.2\nTf 1 0.875 0.75\n");
+    test::writeFile("glass_pane_mtl.obj",
+                    "mtllib glass_pane_mtl.mtl\nv 1.5 3 1.5\nv 1.5 3 2.5\nv 2.5 3 2.5\n"
+                    "v 2.5 3 1.5\nusemtl pane\nf 1 2 3 4\n");
   }
-  const std::string path = test::writeFile("glass.json", R"({"hrad_scene": 1,
+  const char *kSky = R"("sky": {"type": "uniform", "zenith_luminance": 1000}})";
+  const std::string json = test::writeFile("glass.json", std::string(R"({"hrad_scene": 1,
     "geometry": [{"file": "glass_box.obj"}, {"file": "glass_pane.obj"}],
     "materials": {"pane": {"reflectance": 0.08, "transmittance": [0.8, 0.7, 0.6]}},
-    "sky": {"type": "uniform", "zenith_luminance": 1000}})");
-  const Scene scene = loadScene(path);
-  Solver solver(scene, fastOptions());
-  solver.solve();
-  CHECK(solver.visibility().hasGlass());
-  const V x(2, 0, 2), up(0, 1, 0);
-  ProbeOptions po;
-  po.direct.skyRays = 16384;
-  const std::vector<V> opening = {V(1.5, 3, 1.5), V(2.5, 3, 1.5), V(2.5, 3, 2.5), V(1.5, 3, 2.5)};
-  const double F = pointToPolygon(x, up, opening, V(0, -1, 0));
-  const RGB E = probeDirect(solver, x, up, po) * light::kLumensPerWatt;
-  CHECK(relDiff(E.r, 0.8 * kPi * 1000.0 * F) < 0.01);
-  CHECK(relDiff(E.b, 0.6 * kPi * 1000.0 * F) < 0.01);
-  // Energy: the sky's pi L over the pane's 1 m^2 is counted once (on the pane, and what it
-  // passes on where it lands); the black box absorbs that, what the pane reflects goes back
-  const EnergyBalance &e = solver.energy();
-  CHECK(relDiff(e.emitted.g, kPi * 1000.0 / light::kLumensPerWatt) < 0.01);
-  CHECK(relDiff(e.escaped.g, 0.08 * e.emitted.g) < 0.01);
-  CHECK(std::abs(e.emitted.g - e.absorbed.g - e.escaped.g) < 0.01 * e.emitted.g);
+    )") + kSky);
+  const std::string mtl = test::writeFile("glass_mtl.json", std::string(R"({"hrad_scene": 1,
+    "geometry": [{"file": "glass_box.obj"}, {"file": "glass_pane_mtl.obj"}],
+    )") + kSky);
+  for (const std::string &path : {json, mtl}) {
+    CAPTURE(path);
+    const Scene scene = loadScene(path);
+    Solver solver(scene, fastOptions());
+    solver.solve();
+    CHECK(solver.visibility().hasGlass());
+    const V x(2, 0, 2), up(0, 1, 0);
+    ProbeOptions po;
+    po.direct.skyRays = 16384;
+    const std::vector<V> opening = {V(1.5, 3, 1.5), V(2.5, 3, 1.5), V(2.5, 3, 2.5), V(1.5, 3, 2.5)};
+    const double F = pointToPolygon(x, up, opening, V(0, -1, 0));
+    const RGB E = probeDirect(solver, x, up, po) * light::kLumensPerWatt;
+    CHECK(relDiff(E.r, 0.8 * kPi * 1000.0 * F) < 0.01);
+    CHECK(relDiff(E.b, 0.6 * kPi * 1000.0 * F) < 0.01);
+    // Energy: the sky's pi L over the pane's 1 m^2 is counted once (on the pane, and what it
+    // passes on where it lands); the black box absorbs that, what the pane reflects goes back
+    const EnergyBalance &e = solver.energy();
+    CHECK(relDiff(e.emitted.g, kPi * 1000.0 / light::kLumensPerWatt) < 0.01);
+    CHECK(relDiff(e.escaped.g, 0.08 * e.emitted.g) < 0.01);
+    CHECK(std::abs(e.emitted.g - e.absorbed.g - e.escaped.g) < 0.01 * e.emitted.g);
+  }
 }
 
 TEST_CASE("direct: hrad probe --grid writes lux, the daylight factor and a summary") {
