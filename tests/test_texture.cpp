@@ -384,6 +384,19 @@ TEST_CASE("solver: each element reflects the analytic mean of the checkerboard o
   CHECK(solver.reflectance(0).r == doctest::Approx(0.5 * (a + b)).epsilon(1e-9));
 }
 
+TEST_CASE("solver: a textured MTL material of opacity d reflects d times its texels") {
+  TempDir dir;
+  const int n = 8;
+  Scene scene = loadScene(checkerFloor(dir, n, 40, 220, "d 0.25\nTf 1 0.8 0.6\n"));
+  const double a = float(srgbToLinear(40 / 255.0)), b = float(srgbToLinear(220 / 255.0));
+  const Material &floor = scene.materials[scene.patches[0].material];
+  CHECK(floor.reflectance == RGB(0.25));  // the texture's factor
+  CHECK(glm::length(floor.transmittance - RGB(0.75, 0.6, 0.45)) < 1e-12);
+  CHECK(hasDiagnostic(scene, "mtl-transmittance", "reflecting 0.25 times its texture"));
+  Solver solver(scene, SolverOptions{});
+  CHECK(solver.reflectance(0).r == doctest::Approx(0.25 * 0.5 * (a + b)).epsilon(1e-9));
+}
+
 TEST_CASE("texturing: footprint means at coarse mip levels, repeats and the scale/offset map") {
   TempDir dir;
   const int n = 64;

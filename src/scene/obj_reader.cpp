@@ -418,14 +418,15 @@ void applyDissolve(Loader &loader, MtlMaterial &cur) {
   m.reflectance = rho;
   m.transmittance = (1.0 - d) * tf;
   const RGB &t = m.transmittance;
-  loader.diagnose(Severity::Info, "mtl-transmittance",
-                  "material " + inQuotes(m.name) + ": opacity " + fmtNumber(d) +
-                      (cur.d ? " ('d')" : " (1 - 'Tr')") +
-                      " makes it thin glass passing (1 - d) Tf = (" + fmtNumber(t.r) + ", " +
-                      fmtNumber(t.g) + ", " + fmtNumber(t.b) + ") and reflecting d Kd = (" +
-                      fmtNumber(rho.r) + ", " + fmtNumber(rho.g) + ", " + fmtNumber(rho.b) +
-                      (m.diffuseMap.present() ? ") times its texture" : ")"),
-                  loc, m.name, -1, d);
+  loader.diagnose(
+      Severity::Info, "mtl-transmittance",
+      "material " + inQuotes(m.name) + ": opacity " + fmtNumber(d) +
+          (cur.d ? " ('d')" : " (1 - 'Tr')") + " makes it thin glass passing (1 - d) Tf = (" +
+          fmtNumber(t.r) + ", " + fmtNumber(t.g) + ", " + fmtNumber(t.b) + ") and reflecting " +
+          (m.diffuseMap.present() ? fmtNumber(d) + " times its texture"
+                                  : "d Kd = (" + fmtNumber(rho.r) + ", " + fmtNumber(rho.g) + ", " +
+                                        fmtNumber(rho.b) + ")"),
+      loc, m.name, -1, d);
 }
 
 void finishMaterial(Loader &loader, MtlMaterial &cur) {
