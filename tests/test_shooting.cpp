@@ -37,6 +37,39 @@ TEST_CASE("shooting: snapshots, and an interrupt leaves consistent arrays") {
   }
 }
 
+TEST_CASE("shooting: a daylit room starts from its first bounce, E + rho H_direct") {
+  const Scene scene = loadScene(test::sourceDir() + "/scenes/daylit-room/daylit-room.json");
+  SolverOptions opts = testOptions();
+  opts.eps = 1e-2, opts.minArea = 1e-3, opts.direct.skyRays = 16;
+  std::atomic<bool> cancel{false};
+  opts.cancel = &cancel;
+  Solver s(scene, opts);
+  ShootOptions so;
+  so.tolerance = 1e-8;
+  so.snapshotEvery = 1;
+  // The first snapshot: one patch has shot; every other leaf still holds its first bounce
+  std::vector<RGB> first;
+  so.snapshot = [&](const Solver &solver, uint64_t) {
+    if (first.empty()) first = radiosities(solver);
+    cancel.store(true);
+  };
+  ShootingSolver::solve(s, so);
+  CHECK(s.stats().cancelled);
+  const Hierarchy &h = s.hierarchy();
+  size_t lit = 0, firstBounce = 0;
+  for (uint32_t id : h.leaves()) {
+    const RGB bounce = s.emission(id) + s.reflectance(id) * s.state().Hdirect[id];
+    // Shooting only adds light to the first bounce (no negative residual yet)
+    for (int c = 0; c < 3; ++c) CHECK(first[id][c] >= bounce[c] * (1.0 - 1e-12));
+    if (luminance(bounce) > 0.0) ++lit;
+    if (first[id] == bounce && luminance(bounce) > 0.0) ++firstBounce;
+    // After the interrupt, the arrays are consistent: B = E + rho Hleaf, Hleaf holding H_direct
+    CHECK(s.radiosity(id) == s.emission(id) + s.reflectance(id) * s.irradiance(id));
+  }
+  CHECK(lit > h.leafCount() / 2);
+  CHECK(firstBounce > 0);  // the leaves nothing has shot to yet
+}
+
 TEST_CASE("shooting: a diverging solve is an error, never NaN") {
   // As the gather's case (test_solver.cpp): 200 coincident reflecting quads under a reflecting
   // lamp pass its light back 200 times over
