@@ -332,8 +332,9 @@ TEST_CASE("sealed box with a hanging one-sided lamp: its back absorbs, nothing e
   // A closed unit box and a one-sided 0.2 x 0.2 lamp facing down 5 cm under its ceiling. The
   // light reaching the lamp's back is absorbed there (a black back face): emitted = absorbed
   // (by the fronts and by the back), and a sealed box lets nothing escape.
-  // The balance: what the enclosure normalisation's capped sweeps leave (docs/numerics.md)
-  for (auto [rho, balance] : {std::pair{0.5, 1e-3}, {0.9, 1e-3}, {0.99, 2e-3}}) {
+  // The balance holds to the solver's tolerance (1e-4) at every rho: measured 5e-6, 1.2e-5
+  // and 1.6e-6 (docs/numerics.md; 0.999 and 0.9999, slower to solve, in bench/enclosures.py)
+  for (double rho : {0.5, 0.9, 0.99}) {
     CAPTURE(rho);
     test::ObjBuilder b;
     b.material("wall", V(rho));
@@ -364,8 +365,45 @@ TEST_CASE("sealed box with a hanging one-sided lamp: its back absorbs, nothing e
     CHECK(luminance(e.escaped) == 0.0);
     CHECK(backShare > 0.0);
     CHECK(backShare < luminance(e.absorbed) / emitted);
-    CHECK(balanceError(s) < balance);
+    CHECK(balanceError(s) < 1e-4);
   }
+}
+
+TEST_CASE("100 lamps hung 1 cm under a ceiling: their backs absorb, the balance closes") {
+  // The room of bench/many_lights.py: a closed 4 x 3 x 4 room of reflectance 0.7, a 10 x 10
+  // grid of one-sided 16 cm lamps facing down 1 cm under its ceiling, each with a black back
+  // across the gap. Their sums are far off at first and cross the scales' limits between
+  // sweeps; the balance was off by 5% while those leaves switched their scales on and off
+  test::ObjBuilder b;
+  b.material("wall", V(0.7));
+  b.material("lamp", V(0.0), V(10.0));
+  const double W = 4.0, H = 3.0, D = 4.0;
+  b.rect("wall", V(0, 0, 0), V(0, 0, D), V(W, 0, 0));  // floor, faces +y
+  b.rect("wall", V(0, H, 0), V(W, 0, 0), V(0, 0, D));  // ceiling, faces -y
+  b.rect("wall", V(0, 0, 0), V(W, 0, 0), V(0, H, 0));
+  b.rect("wall", V(0, 0, D), V(0, H, 0), V(W, 0, 0));
+  b.rect("wall", V(0, 0, 0), V(0, H, 0), V(0, 0, D));
+  b.rect("wall", V(W, 0, 0), V(0, 0, D), V(0, H, 0));
+  const int n = 10;
+  const double side = 1.6 / n, pitch = 2.4 / n;
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < n; ++k)
+      b.rect(
+          "lamp",
+          V(0.8 + i * pitch + (pitch - side) / 2, H - 0.01, 0.8 + k * pitch + (pitch - side) / 2),
+          V(side, 0, 0), V(0, 0, side));  // faces -y
+  Scene scene = loadScene(b.write("hung_lamps"));
+  REQUIRE(scene.patches.size() == 6 + 2 * n * n);
+  Solver s(scene, SolverOptions{});
+  s.solve();
+  requireFinite(s);
+  const EnergyBalance &e = s.energy();
+  const double backShare = luminance(e.absorbedBack) / luminance(e.emitted);
+  MESSAGE("back " << backShare << ", balance " << balanceError(s));
+  CHECK(luminance(e.escaped) == 0.0);
+  CHECK(backShare > 0.01);
+  CHECK(backShare < 0.1);
+  CHECK(balanceError(s) < 1e-3);  // measured 1.5e-4
 }
 
 TEST_CASE("two-sided plate lit from both sides: each side its closed form, no leak between them") {
