@@ -127,7 +127,10 @@ class ObjBuilder {
 };
 
 // A closed box [0,s]^3 whose six faces face inwards, each split into n x n quads.
-inline void addClosedBox(ObjBuilder &b, const std::string &material, double s, int n) {
+// The closed box of addClosedBox below with the material of each quad chosen by
+// material(face, i, j) (faces in its order: floor, ceiling, z=0, z=s, x=0, x=s)
+template <class MaterialOf>
+void addClosedBoxOf(ObjBuilder &b, MaterialOf material, double s, int n) {
   using V = glm::dvec3;
   struct Face {
     V o, u, v;
@@ -140,11 +143,18 @@ inline void addClosedBox(ObjBuilder &b, const std::string &material, double s, i
       {V(0, 0, 0), V(0, s, 0), V(0, 0, s)},  // x=0, normal +x
       {V(s, 0, 0), V(0, 0, s), V(0, s, 0)},  // x=s, normal -x
   };
-  for (const Face &f : faces)
+  for (int k = 0; k < 6; ++k)
     for (int i = 0; i < n; ++i)
-      for (int j = 0; j < n; ++j)
-        b.rect(material, f.o + f.u * (double(i) / n) + f.v * (double(j) / n), f.u / double(n),
-               f.v / double(n));
+      for (int j = 0; j < n; ++j) {
+        const Face &f = faces[k];
+        b.rect(material(k, i, j), f.o + f.u * (double(i) / n) + f.v * (double(j) / n),
+               f.u / double(n), f.v / double(n));
+      }
+}
+
+inline void addClosedBox(ObjBuilder &b, const std::string &material, double s, int n) {
+  addClosedBoxOf(
+      b, [&](int, int, int) { return material; }, s, n);
 }
 
 }  // namespace hrad::test
