@@ -113,6 +113,62 @@ TEST_CASE("direct: an isotropic 1000 cd IES source gives E = I cos / d^2, shadow
   CHECK(e.escaped.g < 4.0 * kPi * I - 0.5 * onFloor);
 }
 
+TEST_CASE("direct: a luminous opening is an area source near it, a point source far from it") {
+  // A Lambertian distribution, I = 1000 cos(gamma) cd (an IES table at 1 degree steps, linear
+  // in between: within 4e-5 of the cosine), from a 0.4 x 0.4 m opening facing down at height
+  // 2: the opening's radiance is I / (A cos) = 1000 / A, so the irradiance at x is
+  // pi (1000 / A) F(x -> opening) lux, F the point-to-polygon form factor
+  {
+    std::ofstream f(test::tempDir() / "lambertian_1000cd.ies");
+    f << "IESNA:LM-63-2002\n[TEST] hrad test data: a Lambertian source\nTILT=NONE\n"
+      << "1 -1 1 91 1 1 2 0.4 0.4 0\n1.0 1.0 0\n";
+    for (int g = 0; g <= 90; ++g) f << g << (g == 90 ? "\n" : " ");
+    f << "0\n";
+    for (int g = 0; g <= 90; ++g) f << 1000.0 * std::cos(g * kPi / 180.0) << (g == 90 ? "\n" : " ");
+  }
+  writeFloorWithOccluder("opening_floor", 1.0);
+  const std::vector<V> opening = {V(0.3, 2, 0.1), V(0.7, 2, 0.1), V(0.7, 2, 0.5), V(0.3, 2, 0.5)};
+  const Scene withOpening = loadJson("opening", "opening_floor", R"(,
+    "luminaires": [{"file": "lambertian_1000cd.ies", "position": [0.5, 2, 0.3],
+                    "opening": [[0.3, 2, 0.1], [0.7, 2, 0.1], [0.7, 2, 0.5], [0.3, 2, 0.5]]}])");
+  const Scene point = loadJson("opening_point", "opening_floor", R"(,
+    "luminaires": [{"file": "lambertian_1000cd.ies", "position": [0.5, 2, 0.3]}])");
+  Solver s(withOpening, fastOptions()), sp(point, fastOptions());
+  s.solve(), sp.solve();
+  const ProbeOptions po;  // 256 points on the opening
+  const double L = 1000.0 / 0.16;
+  // Under it, near (0.3 m) and far (2 m), and off to the side; sensors facing up and tilted
+  for (const auto &[x, n] : {std::pair{V(0.5, 1.7, 0.3), V(0, 1, 0)},
+                             {V(0.6, 1.85, 0.2), V(0, 1, 0)},
+                             {V(0.5, 0, 0.3), V(0, 1, 0)},
+                             {V(-2, 0, 1), V(0, 1, 0)},
+                             {V(0.0, 1.5, 0.3), glm::normalize(V(1, 1, 0))}}) {
+    CAPTURE(x.y);
+    const double F = pointToPolygon(x, n, opening, V(0, -1, 0));
+    const double E = lux(probeDirect(s, x, n, po)), Ep = lux(probeDirect(sp, x, n, po));
+    MESSAGE("opening " << E << " lux, closed form " << kPi * L * F << ", point source " << Ep);
+    CHECK(relDiff(E, kPi * L * F) < 5e-3);
+    // Far from the opening the point source comes close (1.3% at 2 m under it, 0.5% at 3.3 m);
+    // near it, not
+    const double d = glm::length(V(0.5, 2, 0.3) - x);
+    if (d > 1.5) CHECK(relDiff(Ep, E) < 0.02);
+    if (d < 0.5) CHECK(relDiff(Ep, E) > 0.05);
+  }
+  // The occluder (x in [1, 2] at height 1) casts a penumbra: the floor at x = 1.6 sees the
+  // opening's part x < 0.4 past the occluder's edge, and the point source at x = 0.5 not
+  // (its shadow starts at x = 1.5; the opening's umbra at 1.7)
+  const V edge(1.6, 0, 0.3);
+  const double Eedge = lux(probeDirect(s, edge, V(0, 1, 0), po));
+  const double Eopen = kPi * L * pointToPolygon(edge, V(0, 1, 0), opening, V(0, -1, 0));
+  CHECK(Eedge > 0.0);
+  CHECK(Eedge < 0.9 * Eopen);
+  CHECK(lux(probeDirect(sp, edge, V(0, 1, 0), po)) == 0.0);
+  // The energy report counts the same flux (the opening moves where it leaves, not how much)
+  CHECK(relDiff(s.energy().emitted.g, sp.energy().emitted.g) < 1e-12);
+  const EnergyBalance &e = s.energy();
+  CHECK(std::abs((e.emitted.g - e.absorbed.g - e.escaped.g) / e.emitted.g) < 5e-3);
+}
+
 TEST_CASE("direct: an asymmetric IES file against its interpolated intensity, aimed and spun") {
   copyData("asymmetric_tilt.ies");
   writeFloorWithOccluder("asym_floor", 1.0);

@@ -290,6 +290,10 @@ TEST_CASE("scene lights error: unknown keys, wrong types, bad values") {
               3, "the opening polygon is not planar (a vertex is 0.0249377 off its plane)");
   expectError(t,
               ",\n\"luminaires\": [{\"type\": \"point\", \"position\": [0, 1, 0], \"intensity\": "
+              "1,\n\"opening\": [[0, 0, 0], [2, 0, 0], [2, 0, 1], [1, 0, -1]]}]",
+              3, "the opening polygon crosses or touches itself");
+  expectError(t,
+              ",\n\"luminaires\": [{\"type\": \"point\", \"position\": [0, 1, 0], \"intensity\": "
               "1,\n\"colour\": 1}]",
               3, "unknown key 'colour' at luminaires[0].colour");
   expectError(t, ",\n\"materials\": {\"glass\": {\"transmittance\": 1.5}}", 2,

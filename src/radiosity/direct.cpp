@@ -3,6 +3,7 @@
 #include "core/error.h"
 #include "core/random.h"
 #include "core/sampling.h"
+#include "mesh/polygon2d.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -26,7 +27,8 @@ constexpr double kGaussW[4] = {0.1739274225687269, 0.3260725774312731, 0.3260725
 constexpr int kThetaBands = 16, kPhiPieces = 16;
 
 // Seeds of the direction sets (hashed with the caller's seed)
-constexpr uint64_t kSkySeed = 0x5c1u, kSunSeed = 0x5a2u, kPointSeed = 0xd1ec7u;
+constexpr uint64_t kSkySeed = 0x5c1u, kSunSeed = 0x5a2u, kPointSeed = 0xd1ec7u,
+                   kOpeningSeed = 0x09e2u;
 
 }  // namespace
 
@@ -37,6 +39,36 @@ DirectLight::DirectLight(const Scene &scene, const Visibility &visibility)
   if (day.sun) sunDir_ = glm::normalize(day.frame.toScene(day.sun->direction));
   inverseMetres2_ = 1.0 / (scene.metresPerUnit * scene.metresPerUnit);
   weights_.luminaires.assign(scene.luminaires.size(), RGB(1.0));
+  // Each luminous opening triangulated in its plane (the scene reader checked that it is
+  // planar and simple)
+  openings_.resize(scene.luminaires.size());
+  for (size_t i = 0; i < scene.luminaires.size(); ++i) {
+    const std::vector<Vec3> &poly = scene.luminaires[i].opening;
+    if (poly.size() < 3) continue;
+    Vec3 newell(0.0), center(0.0);
+    for (size_t k = 0; k < poly.size(); ++k)
+      newell += glm::cross(poly[k], poly[(k + 1) % poly.size()]), center += poly[k];
+    center /= double(poly.size());
+    Vec3 t, b;
+    basisAround(glm::normalize(newell), t, b);
+    mesh::Ring ring;
+    for (const Vec3 &q : poly)
+      ring.push_back(Vec2(glm::dot(q - center, t), glm::dot(q - center, b)));
+    if (mesh::signedArea(ring) < 0.0) std::reverse(ring.begin(), ring.end());
+    Opening &o = openings_[i];
+    o.center = center;
+    for (const Vec3 &q : poly) o.radius = std::max(o.radius, glm::length(q - center));
+    double sum = 0.0;
+    for (const mesh::Triangle2 &tri : mesh::triangulatePolygon(ring)) {
+      std::array<Vec3, 3> T;
+      for (int k = 0; k < 3; ++k)
+        T[size_t(k)] = center + tri[size_t(k)].x * t + tri[size_t(k)].y * b;
+      const double a = 0.5 * glm::length(glm::cross(T[1] - T[0], T[2] - T[0]));
+      if (!(a > 0.0)) continue;
+      o.triangles.push_back(T);
+      o.cumulativeArea.push_back(sum += a);
+    }
+  }
   if (!hasDaylight()) return;
   // The unobstructed sky of each distinct patch normal, computed once
   std::map<std::array<double, 3>, uint32_t> index;
@@ -127,20 +159,9 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
       out.someBlocked = true;
   };
   for (size_t i = 0; i < scene_->luminaires.size(); ++i) {
-    const light::Luminaire &l = scene_->luminaires[i];
     const RGB &weight = weights_.luminaires[i];
     if (!(maxComponent(weight) > 0.0)) continue;
-    const Vec3 d = l.position - x;
-    const double r2 = glm::dot(d, d);
-    if (!(r2 > 0.0)) continue;
-    const Vec3 w = d / std::sqrt(r2);
-    const double c = glm::dot(n, w);
-    if (!(c > 0.0)) continue;
-    const RGB I = l.radiantIntensityToward(-w);
-    if (!(maxComponent(I) > 0.0)) continue;
-    const RGB T = vis.transmittance(o, l.position);
-    count(T);
-    out.luminaires += weight * (I * T * (c / r2 * inverseMetres2_));
+    out.luminaires += weight * luminaireAt(i, x, o, n, sampling.openingPoints, seed, out);
   }
   const light::Daylight &day = scene_->daylight;
   if (day.sun && sampling.sunRays > 0 && maxComponent(weights_.sun) > 0.0) {
@@ -184,15 +205,68 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
   return out;
 }
 
+RGB DirectLight::luminaireAt(size_t i, const Vec3 &x, const Vec3 &o, const Vec3 &n,
+                             int openingPoints, uint64_t seed, DirectSample &out) const {
+  const light::Luminaire &l = scene_->luminaires[i];
+  const Opening &opening = openings_[i];
+  // From point y of the source: I(-w) cos / d^2 through the segment's transmittance
+  auto from = [&](const Vec3 &y) {
+    const Vec3 d = y - x;
+    const double r2 = glm::dot(d, d);
+    if (!(r2 > 0.0)) return RGB(0.0);
+    const Vec3 w = d / std::sqrt(r2);
+    const double c = glm::dot(n, w);
+    if (!(c > 0.0)) return RGB(0.0);
+    const RGB I = l.radiantIntensityToward(-w);
+    if (!(maxComponent(I) > 0.0)) return RGB(0.0);
+    const RGB T = visibility_->transmittance(o, y);
+    if (T == RGB(1.0))
+      out.someClear = true;
+    else
+      out.someBlocked = true;
+    return I * T * (c / r2 * inverseMetres2_);
+  };
+  if (opening.triangles.empty() || openingPoints <= 1) return from(l.position);
+  // Stratified points on the opening: the first coordinate picks a triangle by area and, what is
+  // left of it, the point's place in the triangle with the second
+  const uint64_t h = hashIds(seed, kOpeningSeed, i);
+  const double area = opening.cumulativeArea.back();
+  RGB sum(0.0);
+  for (int k = 0; k < openingPoints; ++k) {
+    const double u = radicalInverse2(uint32_t(k), uint32_t(h)) * area,
+                 v = sobol2(uint32_t(k), uint32_t(h >> 32));
+    const size_t t = std::min(
+        size_t(std::upper_bound(opening.cumulativeArea.begin(), opening.cumulativeArea.end(), u) -
+               opening.cumulativeArea.begin()),
+        opening.triangles.size() - 1);
+    const double below = t == 0 ? 0.0 : opening.cumulativeArea[t - 1];
+    const double ut = std::clamp((u - below) / (opening.cumulativeArea[t] - below), 0.0, 1.0);
+    const double s = std::sqrt(ut);
+    const std::array<Vec3, 3> &T = opening.triangles[t];
+    sum += from((1.0 - s) * T[0] + s * (1.0 - v) * T[1] + s * v * T[2]);
+  }
+  return sum / double(openingPoints);
+}
+
 double DirectLight::unoccludedBound(const Vec3 &x, const Vec3 &n, uint32_t patch) const {
   RGB sum(0.0);
-  for (const light::Luminaire &l : scene_->luminaires) {
+  for (size_t i = 0; i < scene_->luminaires.size(); ++i) {
+    const light::Luminaire &l = scene_->luminaires[i];
+    const RGB I =
+        light::radiometricIntensity(l.multiplier * l.distribution->maxIntensity(), l.color);
+    const Opening &opening = openings_[i];
+    if (!opening.triangles.empty()) {
+      // Somewhere on the opening: no closer than its sphere, from any direction in front
+      const double r = glm::length(opening.center - x) - opening.radius;
+      const double reach = std::max(r, 1e-3 * opening.radius);
+      if (glm::dot(n, opening.center - x) > -opening.radius)
+        sum += I / (reach * reach) * inverseMetres2_;
+      continue;
+    }
     const Vec3 d = l.position - x;
     const double r2 = glm::dot(d, d);
     if (!(r2 > 0.0)) continue;
     const double c = glm::dot(n, d / std::sqrt(r2));
-    const RGB I =
-        light::radiometricIntensity(l.multiplier * l.distribution->maxIntensity(), l.color);
     if (c > 0.0) sum += I * (c / r2 * inverseMetres2_);
   }
   const light::Daylight &day = scene_->daylight;

@@ -4,7 +4,12 @@
 //
 // At a point x with unit normal n (irradiance in W/m^2):
 //   luminaire l:  I_l(-w) cos / d^2, w the unit direction from x to the luminaire, d in metres
-//                 (Scene::metresPerUnit), times the transmittance of the segment;
+//                 (Scene::metresPerUnit), times the transmittance of the segment; with a
+//                 luminous opening, the mean of that over `openingPoints` stratified points of
+//                 the opening (each a point source of I_l / openingPoints: the opening's
+//                 radiance is I_l(w) / (A cos theta_s), and its irradiance at x the mean over
+//                 the opening of I_l cos / d^2), so near it the light is that of an area source
+//                 with soft shadows, far from it that of the point source;
 //   sun:          E_n max(0, n . s) times the mean transmittance of rays toward `sunRays`
 //                 stratified directions on its disc (a penumbra is a fraction of them);
 //   sky:          H_u(n) times the radiance-weighted transmittance of `skyRays` stratified
@@ -38,6 +43,9 @@ struct DirectSampling {
   int skyRays = 32;
   // Directions on the sun's disc per point. Typical 4..64; higher: smoother penumbrae.
   int sunRays = 4;
+  // Points on a luminaire's luminous opening per point (a luminaire without one takes one ray).
+  // Typical 8..256; higher: smoother penumbrae near the luminaire.
+  int openingPoints = 16;
 };
 
 // The weights of the sources' light, per channel: one per luminaire (Scene::luminaires), the
@@ -113,6 +121,18 @@ class DirectLight {
  private:
   RGB skyQuadrature(const Vec3 &n) const;
   std::vector<double> escapedFractions() const;
+  // The light of luminaire i at x facing n (weight 1), and its rays' outcomes in `out`
+  RGB luminaireAt(size_t i, const Vec3 &x, const Vec3 &o, const Vec3 &n, int openingPoints,
+                  uint64_t seed, DirectSample &out) const;
+
+  // A luminous opening as triangles, and the running sum of their areas (the last is the area)
+  struct Opening {
+    std::vector<std::array<Vec3, 3>> triangles;
+    std::vector<double> cumulativeArea;
+    Vec3 center{0.0};
+    double radius = 0.0;  // of a sphere about `center` holding the opening
+  };
+  std::vector<Opening> openings_;  // per luminaire; empty triangles for a point source
 
   const Scene *scene_;
   const Visibility *visibility_;

@@ -14,8 +14,9 @@ namespace hrad {
 struct ProbeOptions {
   int directSamples = 256;  // shadow rays per emitting patch. Higher: smoother penumbrae.
   int indirectSamples = 4;  // rays per leaf for reflected light.
-  // Rays to the sky and to the sun's disc (luminaires, point sources, take one each).
-  DirectSampling direct{4096, 64};
+  // Rays to the sky, to the sun's disc and to each luminous opening (a luminaire without one
+  // takes one).
+  DirectSampling direct{4096, 64, 256};
 };
 
 // Irradiance (W/m^2) on a small sensor at x facing unit normal n.

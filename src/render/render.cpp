@@ -304,10 +304,12 @@ void Renderer::directLight(const Hit *hits, int count, uint64_t seed, size_t e,
 void Renderer::pointAndSunLight(const Hit *hits, int count, uint64_t seed, ShadeScratch &scratch,
                                 RGB &radiance, RGB &irradiance) const {
   // Per hit: one shadow ray to each luminaire and the pixel's shadow rays, shared out among the
-  // hits, to the sun's disc. The sky comes with the gather rays that leave the model.
+  // hits, to the sun's disc and to each luminous opening. The sky comes with the gather rays that
+  // leave the model.
   DirectSampling sampling;
   sampling.skyRays = 0;
   sampling.sunRays = std::max(1, options_.shadowRays / count);
+  sampling.openingPoints = sampling.sunRays;
   const double invCount = 1.0 / count;
   for (int k = 0; k < count; ++k) {
     if (!hits[k].front) continue;

@@ -3,6 +3,9 @@
 // types and bad values are errors naming the JSON path and line.
 #include "scene/readers.h"
 
+#include "core/sampling.h"
+#include "mesh/polygon2d.h"
+
 #include <nlohmann/json.hpp>
 
 #include <sys/stat.h>
@@ -619,6 +622,12 @@ void readOpening(const Walker &w, const JVal &f, const std::string &fp, light::L
   if (off > kNonPlanarRel * box.extent())
     w.fail(f, fp,
            "the opening polygon is not planar (a vertex is " + fmtNumber(off) + " off its plane)");
+  Vec3 t, b;
+  basisAround(normal, t, b);
+  mesh::Ring ring;
+  for (const Vec3 &q : lum.opening)
+    ring.push_back(Vec2(glm::dot(q - centroid, t), glm::dot(q - centroid, b)));
+  if (!mesh::isSimple(ring)) w.fail(f, fp, "the opening polygon crosses or touches itself");
 }
 
 // The members of one luminaire that decide its photometry, once all of them are read.
