@@ -281,8 +281,8 @@ TEST_CASE("integrating cube (CIE 171:2006 TC 5.8): mean irradiance is Phi / (S (
   // A unit cube whose ceiling is a 3 x 3 grid of quads, the middle one (0.1 x 0.1) the lamp,
   // every surface of reflectance rho (scenes/integrating-cube). Sumpner's relation holds for
   // the area-weighted mean irradiance over the whole inner surface, S = 6.
-  // The issue's bounds are 0.1% up to rho 0.99 and 1% at 0.999; measured 2e-9 to 6e-9
-  // (docs/numerics.md)
+  // Lighting programs are held to 0.1% here up to rho 0.99 and to 1% at 0.999 (CIE 171:2006);
+  // measured 2e-9 to 6e-9 (docs/numerics.md)
   for (double rho : {0.5, 0.9, 0.99, 0.999}) {
     CAPTURE(rho);
     test::ObjBuilder b;
@@ -365,9 +365,7 @@ TEST_CASE("sealed box with a hanging one-sided lamp: its back absorbs, nothing e
   // (by the fronts and by the back), and a sealed box lets nothing escape.
   // The balance holds to the solver's tolerance (1e-4) at every rho: measured 5e-6, 1.2e-5
   // and 1.6e-6 (docs/numerics.md; 0.999 and 0.9999, slower to solve, in bench/enclosures.py)
-  // The issue's bounds are 0.1% up to rho 0.99 and 1% at 0.999; measured 2e-9 to 6e-9
-  // (docs/numerics.md)
-  for (double rho : {0.5, 0.9, 0.99, 0.999}) {
+  for (double rho : {0.5, 0.9, 0.99}) {
     CAPTURE(rho);
     test::ObjBuilder b;
     b.material("wall", V(rho));
