@@ -250,9 +250,9 @@ void Solver::balanceEnclosures() {
   // so a pass takes kBalanceSweepsPerPass, and more (up to kBalanceSweeps) only while that
   // estimate is above a tenth of the solver's tolerance and still falls by 1% a sweep: 100
   // lamps hung 1 cm under a ceiling fall about 4% a sweep for 20 sweeps, then 20%, and their
-  // balance went from 1.9% after 8 sweeps to 1.5e-4; where the sums have settled as far as
-  // they can (a subdivided room whose cluster links' part is held through the sweeps) it stops
-  // at 8
+  // balance went from 1.9% after 8 sweeps to 1.5e-4. As the cluster links' part is held
+  // through the sweeps (below), they cost the element links alone: on a 5 607-quad cut of
+  // lost-empire about 75 sweeps a pass took 2% of the solve's CPU time
   constexpr int kBalanceSweepsPerPass = 8;
   double S = 0.0, rhoS = 0.0;
   for (uint32_t id : enclosed) {
