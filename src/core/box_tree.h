@@ -81,7 +81,7 @@ class BoxTree {
     return a.lo.x <= b.hi.x && b.lo.x <= a.hi.x && a.lo.y <= b.hi.y && b.lo.y <= a.hi.y &&
            a.lo.z <= b.hi.z && b.lo.z <= a.hi.z;
   }
-  uint32_t build(uint32_t begin, uint32_t end, int depth);
+  void build(uint32_t begin, uint32_t end, int depth, uint32_t index);
 
   struct Item {
     Bounds3 box;
