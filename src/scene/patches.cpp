@@ -6,6 +6,10 @@
 #include "core/log.h"
 #include "mesh/polygon2d.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -212,24 +216,24 @@ struct Piece {
   std::vector<Vec2> uvs;
 };
 
+// A warning about one input face, kept until the faces built in parallel are reported in order.
+struct FaceWarning {
+  std::string code, message;
+  double value;
+};
+
 // Warns about one input face, naming it by index, line and object.
 struct FaceReporter {
-  Loader &loader;
   const InputFace &face;
   size_t fi;
   const std::string &objectName;
-  std::string where;
-
-  FaceReporter(Loader &loader, const InputFace &face, size_t fi, const std::string &objectName)
-      : loader(loader),
-        face(face),
-        fi(fi),
-        objectName(objectName),
-        where("face " + std::to_string(fi) + " (line " + std::to_string(face.loc.line) + ")") {}
+  std::vector<FaceWarning> &out;
 
   void operator()(const std::string &code, const std::string &message, double value) const {
-    loader.diagnose(Severity::Warning, code, where + " of " + inQuotes(objectName) + ": " + message,
-                    face.loc, objectName, static_cast<int64_t>(fi), value);
+    out.push_back({code,
+                   "face " + std::to_string(fi) + " (line " + std::to_string(face.loc.line) +
+                       ") of " + inQuotes(objectName) + ": " + message,
+                   value});
   }
 };
 
@@ -319,20 +323,20 @@ std::vector<Piece> planarPieces(const FaceReporter &report, std::vector<Vec3> &k
 }
 
 // Adds one planar piece of a face as a patch, and its back for a two-sided material.
-void addPiecePatch(Scene &scene, const Patch &proto, bool twoSided, double minArea, Piece &piece) {
+void addPiecePatch(const Patch &proto, bool twoSided, double minArea, Piece &piece,
+                   std::vector<Patch> &out) {
   Patch patch = proto;
   if (!makePatch(piece.vertices, minArea, patch)) return;  // a sliver of a split face
   patch.uvs = piece.uvs;
   fitUvMap(patch);
-  for (const Vec3 &v : patch.vertices) scene.bounds.extend(v);
-  scene.patches.push_back(patch);
+  out.push_back(patch);
   if (twoSided) {
     std::reverse(piece.vertices.begin(), piece.vertices.end());
     Patch back = patch;
     back.reversed = true;
     if (makePatch(piece.vertices, minArea, back)) {
       inheritUvs(patch, back);
-      scene.patches.push_back(std::move(back));
+      out.push_back(std::move(back));
     }
   }
 }
@@ -340,8 +344,8 @@ void addPiecePatch(Scene &scene, const Patch &proto, bool twoSided, double minAr
 // Adds a patch per piece of face fi, and its back for a two-sided material. A piece whose
 // texture coordinates are not an affine image of its plane is split into triangles, each of
 // which maps affinely.
-void addFacePatches(Scene &scene, const InputFace &face, size_t fi, double minArea,
-                    std::vector<Piece> &pieces) {
+void addFacePatches(const Scene &scene, const InputFace &face, size_t fi, double minArea,
+                    std::vector<Piece> &pieces, std::vector<Patch> &out) {
   const bool twoSided = scene.materials[face.material].twoSided;
   Patch proto;
   proto.material = face.material;
@@ -357,21 +361,22 @@ void addFacePatches(Scene &scene, const InputFace &face, size_t fi, double minAr
           for (const auto &t : triangulate(probe.polygon)) {
             Piece tri{{piece.vertices[t[0]], piece.vertices[t[1]], piece.vertices[t[2]]},
                       {piece.uvs[t[0]], piece.uvs[t[1]], piece.uvs[t[2]]}};
-            addPiecePatch(scene, proto, twoSided, minArea, tri);
+            addPiecePatch(proto, twoSided, minArea, tri, out);
           }
           continue;
         }
       }
     }
-    addPiecePatch(scene, proto, twoSided, minArea, piece);
+    addPiecePatch(proto, twoSided, minArea, piece, out);
   }
 }
 
-// Checks face fi and adds its patches, or reports why it is dropped.
-void buildFacePatches(Loader &loader, size_t fi, std::vector<Vec3> &pts, std::vector<Vec2> &flat) {
-  Scene &scene = loader.scene;
+// Checks face fi and appends its patches to `out`, or tells `warnings` why it is dropped.
+void buildFacePatches(const Scene &scene, size_t fi, std::vector<Vec3> &pts,
+                      std::vector<Vec2> &flat, std::vector<Patch> &out,
+                      std::vector<FaceWarning> &warnings) {
   const InputFace &face = scene.input.faces[fi];
-  const FaceReporter report(loader, face, fi, scene.objects[face.object]);
+  const FaceReporter report{face, fi, scene.objects[face.object], warnings};
 
   double extent = 0.0;
   std::vector<Vec2> uvs;
@@ -399,7 +404,7 @@ void buildFacePatches(Loader &loader, size_t fi, std::vector<Vec3> &pts, std::ve
     return;
   }
   std::vector<Piece> pieces = planarPieces(report, kept, uvs, flat, deviation, extent);
-  addFacePatches(scene, face, fi, minArea, pieces);
+  addFacePatches(scene, face, fi, minArea, pieces, out);
 }
 
 }  // namespace
@@ -408,16 +413,46 @@ void buildPatches(Loader &loader) {
   Scene &scene = loader.scene;
   scene.patches.clear();
   scene.bounds = Bounds3{};
-  std::vector<Vec3> pts;
-  std::vector<Vec2> flat;
+  const size_t n = scene.input.faces.size();
+  scene.patches.reserve(n);
 
-  Progress progress("building patches", scene.input.faces.size());
-  for (size_t fi = 0; fi < scene.input.faces.size(); ++fi) {
-    if (fi % 4096 == 0) {
-      loader.poll();
-      progress.update(std::min<size_t>(4096, scene.input.faces.size() - fi));
+  // The faces are built in parallel, a block at a time, then their patches and warnings are
+  // taken in face order: the same patches and warnings for any number of threads
+  struct Built {
+    std::vector<Patch> patches;
+    std::vector<FaceWarning> warnings;
+  };
+  struct Scratch {
+    std::vector<Vec3> pts;
+    std::vector<Vec2> flat;
+  };
+  constexpr size_t kBlock = 4096;
+  std::vector<Built> built(std::min(n, kBlock));
+  tbb::enumerable_thread_specific<Scratch> scratch;
+  Progress progress("building patches", n);
+  for (size_t start = 0; start < n; start += kBlock) {
+    loader.poll();
+    const size_t count = std::min(kBlock, n - start);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 64), [&](const auto &range) {
+      Scratch &s = scratch.local();
+      for (size_t k = range.begin(); k != range.end(); ++k) {
+        built[k].patches.clear();
+        built[k].warnings.clear();
+        buildFacePatches(scene, start + k, s.pts, s.flat, built[k].patches, built[k].warnings);
+      }
+    });
+    for (size_t k = 0; k < count; ++k) {
+      const size_t fi = start + k;
+      const InputFace &face = scene.input.faces[fi];
+      for (const FaceWarning &w : built[k].warnings)
+        loader.diagnose(Severity::Warning, w.code, w.message, face.loc, scene.objects[face.object],
+                        static_cast<int64_t>(fi), w.value);
+      for (Patch &patch : built[k].patches) {
+        for (const Vec3 &v : patch.vertices) scene.bounds.extend(v);
+        scene.patches.push_back(std::move(patch));
+      }
     }
-    buildFacePatches(loader, fi, pts, flat);
+    progress.update(count);
   }
 }
 
@@ -444,10 +479,19 @@ void addEmitterBacks(Loader &loader) {
   // Candidates Q from a tree over the patches' boxes, entering only boxes that reach farther than
   // tol behind P's plane: the cost follows what lies behind each emitter, not the patch count
   const size_t n = scene.patches.size();
+  auto needsBack = [&](const Patch &P) {
+    const Material &m = scene.materials[P.material];
+    return m.isEmitter() && !m.twoSided && !P.reversed;
+  };
+  // (a scene without one-sided emitters, such as one that fails for having none, needs no tree)
+  if (std::none_of(scene.patches.begin(), scene.patches.end(), needsBack)) return;
   std::vector<Bounds3> boxes(n);
-  for (size_t j = 0; j < n; ++j)
-    for (const Vec3 &v : scene.patches[j].vertices) boxes[j].extend(v);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const auto &range) {
+    for (size_t j = range.begin(); j != range.end(); ++j)
+      for (const Vec3 &v : scene.patches[j].vertices) boxes[j].extend(v);
+  });
   const BoxTree tree(boxes);
+  boxes = {};
   auto backSeen = [&](size_t i) {
     const Patch &P = scene.patches[i];
     const Vec3 &nP = P.normal;
@@ -467,8 +511,7 @@ void addEmitterBacks(Loader &loader) {
     if (i % 256 == 0) loader.poll();
     const Patch &P = scene.patches[i];
     const Material &m = scene.materials[P.material];
-    if (!m.isEmitter() || m.twoSided || P.reversed) continue;
-    if (!backSeen(i)) continue;
+    if (!needsBack(P) || !backSeen(i)) continue;
     auto [it, inserted] = backMaterial.try_emplace(P.material, 0u);
     if (inserted) {
       Material back;
