@@ -37,7 +37,6 @@
 #include <cmath>
 #include <cstring>
 #include <numeric>
-#include <unordered_map>
 
 namespace hrad::detail {
 
@@ -119,40 +118,61 @@ struct ContactEdge {
   uint32_t owner;  // first of its owners (in EdgeOwners), one per distinct normal
 };
 
-struct EdgeKeyHash {
-  size_t operator()(const std::array<double, 6> &k) const {
-    uint64_t h = 0;
-    for (double v : k) {
-      uint64_t bits;
-      std::memcpy(&bits, &v, sizeof bits);
-      bits = v == 0.0 ? 0 : bits;  // -0 == +0
-      h = (h ^ bits) * 0x9e3779b97f4a7c15ull;
-      h ^= h >> 29;
-    }
-    return size_t(h);
+// A hash of an edge's ends, equal for equal ends (-0 == +0)
+uint64_t edgeHash(const Vec3 &a, const Vec3 &b) {
+  uint64_t h = 0;
+  for (double v : {a.x, a.y, a.z, b.x, b.y, b.z}) {
+    uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    bits = v == 0.0 ? 0 : bits;
+    h = (h ^ bits) * 0x9e3779b97f4a7c15ull;
+    h ^= h >> 29;
   }
-};
+  return h;
+}
 
 void distinctEdges(const std::vector<Patch> &patches, std::vector<ContactEdge> &edges,
                    std::vector<EdgeOwner> &owners) {
-  std::unordered_map<std::array<double, 6>, uint32_t, EdgeKeyHash> index;
-  size_t count = 0;
-  for (const Patch &Q : patches) count += Q.vertices.size();
-  index.reserve(count);
+  // The first edge of each patch among all of them, and every edge's hash (in parallel)
+  std::vector<size_t> first(patches.size() + 1, 0);
+  for (size_t j = 0; j < patches.size(); ++j) first[j + 1] = first[j] + patches[j].vertices.size();
+  const size_t count = first.back();
+  std::vector<uint64_t> hashes(count);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, patches.size(), 1024), [&](const auto &range) {
+    for (size_t j = range.begin(); j != range.end(); ++j) {
+      const std::vector<Vec3> &v = patches[j].vertices;
+      for (size_t k = 0; k < v.size(); ++k)
+        hashes[first[j] + k] = edgeHash(v[k], v[(k + 1) % v.size()]);
+    }
+  });
+  // An open-addressing table of the distinct edges: the low bits of the hash pick the slot, the
+  // high bits are kept to compare before the ends
+  size_t slots = 16;
+  while (slots < 2 * count) slots *= 2;
+  struct Slot {
+    uint32_t tag = 0;
+    uint32_t edge = kInvalidId;
+  };
+  std::vector<Slot> table(slots);
   edges.reserve(count);
   owners.reserve(count);
   for (uint32_t j = 0; j < patches.size(); ++j) {
     const Patch &Q = patches[j];
     for (uint32_t k = 0; k < Q.vertices.size(); ++k) {
       const Vec3 &a = Q.vertices[k], &b = Q.vertices[(k + 1) % Q.vertices.size()];
-      auto [it, inserted] =
-          index.try_emplace({a.x, a.y, a.z, b.x, b.y, b.z}, uint32_t(edges.size()));
-      if (inserted) {
+      const uint64_t h = hashes[first[j] + k];
+      const auto tag = uint32_t(h >> 32);
+      size_t s = size_t(h) & (slots - 1);
+      while (table[s].edge != kInvalidId &&
+             (table[s].tag != tag || edges[table[s].edge].a != a || edges[table[s].edge].b != b))
+        s = (s + 1) & (slots - 1);
+      if (table[s].edge == kInvalidId) {
+        table[s] = {tag, uint32_t(edges.size())};
         edges.push_back({a, b, uint32_t(owners.size())});
         owners.push_back({Q.normal, j, k});
         continue;
       }
-      uint32_t *link = &edges[it->second].owner;
+      uint32_t *link = &edges[table[s].edge].owner;
       while (*link != kInvalidId && owners[*link].normal != Q.normal) link = &owners[*link].next;
       if (*link == kInvalidId) {
         *link = uint32_t(owners.size());
@@ -166,7 +186,6 @@ void distinctEdges(const std::vector<Patch> &patches, std::vector<ContactEdge> &
 struct ContactEdges {
   std::vector<ContactEdge> edges;
   std::vector<EdgeOwner> owners;
-  std::vector<Bounds3> boxes;
   BoxTree tree;
 
   // Edges near a patch come from a bounding-volume hierarchy over the distinct edges, so the
@@ -174,12 +193,14 @@ struct ContactEdges {
   static ContactEdges build(const std::vector<Patch> &patches) {
     ContactEdges index;
     distinctEdges(patches, index.edges, index.owners);
-    index.boxes.resize(index.edges.size());
-    for (size_t e = 0; e < index.edges.size(); ++e) {
-      index.boxes[e].extend(index.edges[e].a);
-      index.boxes[e].extend(index.edges[e].b);
-    }
-    index.tree = BoxTree(index.boxes);
+    std::vector<Bounds3> boxes(index.edges.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), 4096), [&](const auto &range) {
+      for (size_t e = range.begin(); e != range.end(); ++e) {
+        boxes[e].extend(index.edges[e].a);
+        boxes[e].extend(index.edges[e].b);
+      }
+    });
+    index.tree = BoxTree(boxes);
     return index;
   }
 };
