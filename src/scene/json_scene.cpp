@@ -1074,8 +1074,12 @@ void placeGeometry(Loader &loader, const std::vector<GeometryItem> &items) {
     }
     auto it = models.find(ids[i]);
     if (it == models.end()) it = models.emplace(ids[i], parseObj(loader, item.file)).first;
-    addObjInstance(loader, it->second, item.file, item.transform);
-    if (lastUse[ids[i]] == i) models.erase(it);
+    if (lastUse[ids[i]] != i) {
+      addObjInstance(loader, it->second, item.file, item.transform);
+      continue;
+    }
+    addObjInstance(loader, std::move(it->second), item.file, item.transform);  // its last copy
+    models.erase(it);
   }
 }
 

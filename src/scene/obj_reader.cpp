@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <memory>
 
 namespace hrad::detail {
@@ -759,7 +760,7 @@ ObjModel parseObj(Loader &loader, const std::string &path) {
 }
 
 void appendInputFaces(Loader &loader, const std::string &path, const std::vector<Vec3> &positions,
-                      const std::vector<Vec2> &uvs, const std::vector<InputFace> &faces,
+                      const std::vector<Vec2> &uvs, std::vector<InputFace> &&faces,
                       const std::function<Vec3(const Vec3 &)> &place, bool mirrors) {
   InputMesh &input = loader.scene.input;
   if (input.positions.size() + positions.size() >= kInvalidId - 1)
@@ -770,18 +771,31 @@ void appendInputFaces(Loader &loader, const std::string &path, const std::vector
     throw Error(FileLoc{path}, "too many texture coordinates in the scene");
   const auto base = static_cast<uint32_t>(input.positions.size());
   const auto uvBase = static_cast<uint32_t>(input.uvs.size());
+  input.positions.reserve(input.positions.size() + positions.size());
   for (const Vec3 &p : positions) input.positions.push_back(place(p));
   input.uvs.insert(input.uvs.end(), uvs.begin(), uvs.end());
-  for (const InputFace &f : faces) {
-    InputFace face = f;
-    for (uint32_t &v : face.vertices) v += base;
-    for (uint32_t &t : face.uvs) t += uvBase;
+  for (InputFace &face : faces) {
+    if (base > 0)
+      for (uint32_t &v : face.vertices) v += base;
+    if (uvBase > 0)
+      for (uint32_t &t : face.uvs) t += uvBase;
     if (mirrors) {
       std::reverse(face.vertices.begin(), face.vertices.end());
       std::reverse(face.uvs.begin(), face.uvs.end());
     }
-    input.faces.push_back(std::move(face));
   }
+  if (input.faces.empty()) {
+    input.faces = std::move(faces);
+  } else {
+    input.faces.reserve(input.faces.size() + faces.size());
+    std::move(faces.begin(), faces.end(), std::back_inserter(input.faces));
+  }
+}
+
+void appendInputFaces(Loader &loader, const std::string &path, const std::vector<Vec3> &positions,
+                      const std::vector<Vec2> &uvs, const std::vector<InputFace> &faces,
+                      const std::function<Vec3(const Vec3 &)> &place, bool mirrors) {
+  appendInputFaces(loader, path, positions, uvs, std::vector<InputFace>(faces), place, mirrors);
 }
 
 void addObjInstance(Loader &loader, const ObjModel &model, const std::string &path,
@@ -791,8 +805,15 @@ void addObjInstance(Loader &loader, const ObjModel &model, const std::string &pa
       [&](const Vec3 &p) { return transform.apply(p); }, transform.mirrors());
 }
 
+void addObjInstance(Loader &loader, ObjModel &&model, const std::string &path,
+                    const Transform &transform) {
+  appendInputFaces(
+      loader, path, model.positions, model.uvs, std::move(model.faces),
+      [&](const Vec3 &p) { return transform.apply(p); }, transform.mirrors());
+}
+
 void readObj(Loader &loader, const std::string &path, const Transform &transform) {
-  addObjInstance(loader, parseObj(loader, path), path, transform);
+  addObjInstance(loader, parseObj(loader, path), path, transform);  // (taking its faces over)
 }
 
 }  // namespace hrad::detail

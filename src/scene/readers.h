@@ -164,10 +164,16 @@ ObjModel parseObj(Loader &loader, const std::string &path);
 void appendInputFaces(Loader &loader, const std::string &path, const std::vector<Vec3> &positions,
                       const std::vector<Vec2> &uvs, const std::vector<InputFace> &faces,
                       const std::function<Vec3(const Vec3 &)> &place, bool mirrors);
+// The same, taking the faces over.
+void appendInputFaces(Loader &loader, const std::string &path, const std::vector<Vec3> &positions,
+                      const std::vector<Vec2> &uvs, std::vector<InputFace> &&faces,
+                      const std::function<Vec3(const Vec3 &)> &place, bool mirrors);
 
 // Appends a placed copy of a model to loader.scene.input (faces reversed if the transform
-// mirrors).
+// mirrors); the second form takes the model's faces over (its last copy).
 void addObjInstance(Loader &loader, const ObjModel &model, const std::string &path,
+                    const Transform &transform);
+void addObjInstance(Loader &loader, ObjModel &&model, const std::string &path,
                     const Transform &transform);
 
 // parseObj, then addObjInstance.
