@@ -105,23 +105,25 @@ std::vector<Vec2> leftOf(const std::vector<Vec2> &ring, const Line2 &l) {
   return out;
 }
 
-// The directed edges of all patches, each distinct one once (stacked copies of a model share
-// theirs), with the distinct normals of the patches owning it and, per normal, the first owner
-// (patch j, edge k): the order in which the contact search used to meet the edge.
+// The edges of all patches as segments, each distinct one once whichever way it runs (the two
+// faces meeting at an edge, a face and its two-sided back, stacked copies of a model share it):
+// per direction the ends as first met that way round, and the distinct normals of the patches
+// owning it that way round with, per normal, the first owner (patch j, edge k): the order in
+// which the contact search used to meet the edge.
 struct EdgeOwner {
   Vec3 normal;
   uint32_t patch, edge;
-  uint32_t next = kInvalidId;  // the edge's next owner of another normal
+  uint32_t next = kInvalidId;  // the next owner of another normal of this direction
 };
 struct ContactEdge {
-  Vec3 a, b;
-  uint32_t owner;  // first of its owners (in EdgeOwners), one per distinct normal
+  std::array<std::array<Vec3, 2>, 2> ends;  // per direction (0: as first met), start and end
+  std::array<uint32_t, 2> owner;  // per direction, its first owner (in owners) or kInvalidId
 };
 
-// A hash of an edge's ends, equal for equal ends (-0 == +0)
-uint64_t edgeHash(const Vec3 &a, const Vec3 &b) {
+// A hash of a point, equal for equal points (-0 == +0)
+uint64_t pointHash(const Vec3 &p) {
   uint64_t h = 0;
-  for (double v : {a.x, a.y, a.z, b.x, b.y, b.z}) {
+  for (double v : {p.x, p.y, p.z}) {
     uint64_t bits;
     std::memcpy(&bits, &v, sizeof bits);
     bits = v == 0.0 ? 0 : bits;
@@ -129,6 +131,14 @@ uint64_t edgeHash(const Vec3 &a, const Vec3 &b) {
     h ^= h >> 29;
   }
   return h;
+}
+
+// A hash of a segment, the same both ways round
+uint64_t segmentHash(const Vec3 &a, const Vec3 &b) {
+  const uint64_t ha = pointHash(a), hb = pointHash(b);
+  uint64_t h = (std::min(ha, hb) ^ 0x632be59bd9b4e019ull) * 0x9e3779b97f4a7c15ull;
+  h = ((h ^ (h >> 29)) ^ std::max(ha, hb)) * 0x9e3779b97f4a7c15ull;
+  return h ^ (h >> 32);
 }
 
 void distinctEdges(const std::vector<Patch> &patches, std::vector<ContactEdge> &edges,
@@ -142,11 +152,11 @@ void distinctEdges(const std::vector<Patch> &patches, std::vector<ContactEdge> &
     for (size_t j = range.begin(); j != range.end(); ++j) {
       const std::vector<Vec3> &v = patches[j].vertices;
       for (size_t k = 0; k < v.size(); ++k)
-        hashes[first[j] + k] = edgeHash(v[k], v[(k + 1) % v.size()]);
+        hashes[first[j] + k] = segmentHash(v[k], v[(k + 1) % v.size()]);
     }
   });
-  // An open-addressing table of the distinct edges: the low bits of the hash pick the slot, the
-  // high bits are kept to compare before the ends
+  // An open-addressing table of the distinct segments: the low bits of the hash pick the slot,
+  // the high bits are kept to compare before the ends
   size_t slots = 16;
   while (slots < 2 * count) slots *= 2;
   struct Slot {
@@ -163,16 +173,28 @@ void distinctEdges(const std::vector<Patch> &patches, std::vector<ContactEdge> &
       const uint64_t h = hashes[first[j] + k];
       const auto tag = uint32_t(h >> 32);
       size_t s = size_t(h) & (slots - 1);
-      while (table[s].edge != kInvalidId &&
-             (table[s].tag != tag || edges[table[s].edge].a != a || edges[table[s].edge].b != b))
-        s = (s + 1) & (slots - 1);
+      int dir = -1;
+      for (; table[s].edge != kInvalidId; s = (s + 1) & (slots - 1)) {
+        if (table[s].tag != tag) continue;
+        const std::array<Vec3, 2> &e = edges[table[s].edge].ends[0];
+        if (e[0] == a && e[1] == b) {
+          dir = 0;
+          break;
+        }
+        if (e[0] == b && e[1] == a) {
+          dir = 1;
+          break;
+        }
+      }
       if (table[s].edge == kInvalidId) {
         table[s] = {tag, uint32_t(edges.size())};
-        edges.push_back({a, b, uint32_t(owners.size())});
+        edges.push_back({{{{a, b}, {b, a}}}, {uint32_t(owners.size()), kInvalidId}});
         owners.push_back({Q.normal, j, k});
         continue;
       }
-      uint32_t *link = &edges[table[s].edge].owner;
+      ContactEdge &edge = edges[table[s].edge];
+      uint32_t *link = &edge.owner[size_t(dir)];
+      if (*link == kInvalidId) edge.ends[1] = {a, b};  // first met this way round
       while (*link != kInvalidId && owners[*link].normal != Q.normal) link = &owners[*link].next;
       if (*link == kInvalidId) {
         *link = uint32_t(owners.size());
@@ -196,8 +218,8 @@ struct ContactEdges {
     std::vector<Bounds3> boxes(index.edges.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), 4096), [&](const auto &range) {
       for (size_t e = range.begin(); e != range.end(); ++e) {
-        boxes[e].extend(index.edges[e].a);
-        boxes[e].extend(index.edges[e].b);
+        boxes[e].extend(index.edges[e].ends[0][0]);
+        boxes[e].extend(index.edges[e].ends[0][1]);
       }
     });
     index.tree = BoxTree(boxes);
@@ -206,7 +228,7 @@ struct ContactEdges {
 };
 
 struct Candidate {
-  uint32_t patch, edge, index;
+  uint32_t patch, edge, index, dir;
 };
 
 // Contact edges: edges of non-parallel patches lying in P's plane and inside P, and edges of
@@ -230,26 +252,32 @@ void contactCandidates(const std::vector<Patch> &patches, const ContactEdges &in
   };
   index.tree.query(box, outsideSlab, [&](uint32_t e) {
     const ContactEdge &edge = index.edges[e];
-    const double da = glm::dot(edge.a - P.origin, P.normal),
-                 db = glm::dot(edge.b - P.origin, P.normal);
+    const double da = glm::dot(edge.ends[0][0] - P.origin, P.normal),
+                 db = glm::dot(edge.ends[0][1] - P.origin, P.normal);
     const bool inside = std::abs(da) <= inPlane && std::abs(db) <= inPlane;
     // In front of P, parallel to its plane, closer than maxGap (kGapRel of P's size)
     const bool facing = !inside && da > inPlane && db > inPlane && da <= maxGap && db <= maxGap &&
                         std::abs(da - db) <= inPlane;
     if (!inside && !facing) return;
-    const EdgeOwner *first = nullptr;
-    for (uint32_t k = edge.owner; k != kInvalidId; k = index.owners[k].next) {
-      const EdgeOwner &o = index.owners[k];
-      if (o.patch == i) continue;
-      const double c = glm::dot(o.normal, P.normal);
-      if (inside
-              ? std::abs(c) > 1.0 - 1e-9
-              : !(std::abs(c) > 1.0 - 1e-9) || !(da <= kGapRel * std::sqrt(patches[o.patch].area)))
-        continue;
-      if (!first || o.patch < first->patch || (o.patch == first->patch && o.edge < first->edge))
-        first = &o;
+    // Each direction of the segment by itself, as the distinct directed edge it used to be (the
+    // tests above are the same both ways round; the start of the reversed one is the end db
+    // was measured at, equal but for the sign of a zero)
+    for (uint32_t dir = 0; dir < 2; ++dir) {
+      const double start = dir == 0 ? da : db;
+      const EdgeOwner *first = nullptr;
+      for (uint32_t k = edge.owner[dir]; k != kInvalidId; k = index.owners[k].next) {
+        const EdgeOwner &o = index.owners[k];
+        if (o.patch == i) continue;
+        const double c = glm::dot(o.normal, P.normal);
+        if (inside ? std::abs(c) > 1.0 - 1e-9
+                   : !(std::abs(c) > 1.0 - 1e-9) ||
+                         !(start <= kGapRel * std::sqrt(patches[o.patch].area)))
+          continue;
+        if (!first || o.patch < first->patch || (o.patch == first->patch && o.edge < first->edge))
+          first = &o;
+      }
+      if (first) candidates.push_back({first->patch, first->edge, e, dir});
     }
-    if (first) candidates.push_back({first->patch, first->edge, e});
   });
   std::sort(candidates.begin(), candidates.end(), [](const Candidate &x, const Candidate &y) {
     return x.patch < y.patch || (x.patch == y.patch && x.edge < y.edge);
@@ -261,8 +289,8 @@ std::vector<Line2> contactCuts(const ContactEdges &index, const Patch &P, double
                                const std::vector<Candidate> &candidates) {
   std::vector<Line2> cuts;
   for (const Candidate &c : candidates) {
-    const ContactEdge &edge = index.edges[c.index];
-    Line2 l{P.to2D(edge.a), P.to2D(edge.b)};
+    const std::array<Vec3, 2> &ends = index.edges[c.index].ends[c.dir];
+    Line2 l{P.to2D(ends[0]), P.to2D(ends[1])};
     if (!(glm::length(l.b - l.a) > 1e-6 * size)) continue;
     if (!(insideLength(P.polygon, l.a, l.b, 1e-6 * size) > 1e-3 * size)) continue;
     // One cut per line
