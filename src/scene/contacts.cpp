@@ -365,19 +365,19 @@ void splitAtContacts(Loader &loader) {
 
   const ContactEdges index = ContactEdges::build(scene.patches);
 
-  // The patches are cut in parallel, a block at a time, then moved out in patch order (of the
-  // other patches, the cutting reads only the areas, which a patch moved out keeps): the same
-  // patches for any number of threads
+  // The patches are cut in parallel, a block at a time, the pieces of each cut patch kept in
+  // patch order; then all patches are moved out in patch order, into a list of the final size
+  // (of the other patches, the cutting reads only the areas): the same patches for any number of
+  // threads
   struct Cut {
     bool split = false;
     std::vector<Patch> pieces;
   };
   constexpr size_t kBlock = 4096;
   std::vector<Cut> cut(std::min(n, kBlock));
+  std::vector<std::pair<size_t, std::vector<Patch>>> split;  // (patch, its pieces)
+  size_t pieces = 0;
   tbb::enumerable_thread_specific<std::vector<Candidate>> candidateLists;
-  std::vector<Patch> out;
-  out.reserve(n);
-  size_t splitPatches = 0;
   Progress progress("contact splitting", n);
   for (size_t start = 0; start < n; start += kBlock) {
     loader.poll();
@@ -395,32 +395,38 @@ void splitAtContacts(Loader &loader) {
         contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, margin, candidates);
         const std::vector<Line2> cuts = contactCuts(index, P, size, candidates);
         if (cuts.empty()) continue;
-        const std::vector<std::vector<Vec2>> pieces = cutPolygon(loader, P, size, cuts);
-        if (pieces.size() == 1) continue;
+        const std::vector<std::vector<Vec2>> rings = cutPolygon(loader, P, size, cuts);
+        if (rings.size() == 1) continue;
         c.split = true;
-        appendPieces(P, pieces, c.pieces);
+        appendPieces(P, rings, c.pieces);
       }
     });
     for (size_t k = 0; k < count; ++k) {
-      if (!cut[k].split) {
-        out.push_back(std::move(scene.patches[start + k]));
-        continue;
-      }
-      ++splitPatches;
-      for (Patch &piece : cut[k].pieces) out.push_back(std::move(piece));
+      if (!cut[k].split) continue;
+      pieces += cut[k].pieces.size();
+      split.emplace_back(start + k, std::move(cut[k].pieces));
     }
     progress.update(count);
   }
-  if (splitPatches > 0) {
-    loader.diagnose(Severity::Info, "contact-split",
-                    std::to_string(splitPatches) +
-                        " patches cut along lines where other surfaces stand on them or face "
-                        "them closely (now " +
-                        std::to_string(out.size()) +
-                        " patches), so no element straddles a wall's foot or the outline of "
-                        "a surface facing it across a narrow gap",
-                    FileLoc{scene.path});
+  if (split.empty()) return;
+  const size_t splitPatches = split.size();
+  std::vector<Patch> out;
+  out.reserve(n - splitPatches + pieces);
+  for (size_t i = 0, next = 0; i < n; ++i) {
+    if (next < split.size() && split[next].first == i) {
+      for (Patch &piece : split[next++].second) out.push_back(std::move(piece));
+      continue;
+    }
+    out.push_back(std::move(scene.patches[i]));
   }
+  loader.diagnose(Severity::Info, "contact-split",
+                  std::to_string(splitPatches) +
+                      " patches cut along lines where other surfaces stand on them or face "
+                      "them closely (now " +
+                      std::to_string(out.size()) +
+                      " patches), so no element straddles a wall's foot or the outline of "
+                      "a surface facing it across a narrow gap",
+                  FileLoc{scene.path});
   scene.patches.swap(out);  // the unsplit patches were moved there too
 }
 

@@ -329,16 +329,17 @@ void addPiecePatch(const Patch &proto, bool twoSided, double minArea, Piece &pie
   if (!makePatch(piece.vertices, minArea, patch)) return;  // a sliver of a split face
   patch.uvs = piece.uvs;
   fitUvMap(patch);
-  out.push_back(patch);
-  if (twoSided) {
-    std::reverse(piece.vertices.begin(), piece.vertices.end());
-    Patch back = patch;
-    back.reversed = true;
-    if (makePatch(piece.vertices, minArea, back)) {
-      inheritUvs(patch, back);
-      out.push_back(std::move(back));
-    }
+  if (!twoSided) {
+    out.push_back(std::move(patch));
+    return;
   }
+  std::reverse(piece.vertices.begin(), piece.vertices.end());
+  Patch back = patch;
+  back.reversed = true;
+  const bool hasBack = makePatch(piece.vertices, minArea, back);
+  if (hasBack) inheritUvs(patch, back);
+  out.push_back(std::move(patch));
+  if (hasBack) out.push_back(std::move(back));
 }
 
 // Adds a patch per piece of face fi, and its back for a two-sided material. A piece whose
