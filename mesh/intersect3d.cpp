@@ -16,6 +16,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 #include <boost/variant/get.hpp>
 
 #include <algorithm>
@@ -373,7 +374,7 @@ std::vector<IndexPair> otherFacePairs(const std::vector<FaceTriangle> &triangles
       CGAL::box_intersection_d(own[l].begin(), own[l].end(), own[m].begin(), own[m].end(),
                                [&](const Box &a, const Box &b) { add(a.info(), b.info()); });
   }
-  std::sort(pairs.begin(), pairs.end());
+  tbb::parallel_sort(pairs.begin(), pairs.end());
   return pairs;
 }
 
@@ -385,7 +386,7 @@ std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &bounds) {
   CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box &a, const Box &b) {
     pairs.emplace_back(std::min(a.info(), b.info()), std::max(a.info(), b.info()));
   });
-  std::sort(pairs.begin(), pairs.end());
+  tbb::parallel_sort(pairs.begin(), pairs.end());
   return pairs;
 }
 
@@ -396,7 +397,7 @@ std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &a,
   CGAL::box_intersection_d(
       boxesA.begin(), boxesA.end(), boxesB.begin(), boxesB.end(),
       [&](const Box &x, const Box &y) { pairs.emplace_back(x.info(), y.info()); });
-  std::sort(pairs.begin(), pairs.end());
+  tbb::parallel_sort(pairs.begin(), pairs.end());
   return pairs;
 }
 

@@ -6,6 +6,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -113,13 +114,24 @@ class Checker {
     tol_ = opt_.relTolerance * extent_;
     weld(all);
 
+    // The faces are prepared and triangulated in parallel, a block at a time, their findings
+    // kept per face and then taken in face order: the same for any number of threads
     faces_.resize(scene_.input.faces.size());
-    for (size_t f = 0; f < faces_.size(); ++f) prepareFace(uint32_t(f));
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, faces_.size(), 1024), [&](const auto &range) {
-      for (size_t f = range.begin(); f != range.end(); ++f)
-        if (faces_[f].triangulate)
-          faces_[f].tris = mesh::triangulateFace(faces_[f].pts, uint32_t(f));
-    });
+    constexpr size_t kBlock = 8192;
+    std::vector<std::vector<Diagnostic>> findings(std::min(faces_.size(), kBlock));
+    for (size_t start = 0; start < faces_.size(); start += kBlock) {
+      const size_t count = std::min(kBlock, faces_.size() - start);
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 64), [&](const auto &range) {
+        for (size_t k = range.begin(); k != range.end(); ++k) {
+          const auto f = uint32_t(start + k);
+          findings[k].clear();
+          prepareFace(f, findings[k]);
+          if (faces_[f].triangulate) faces_[f].tris = mesh::triangulateFace(faces_[f].pts, f);
+        }
+      });
+      for (size_t k = 0; k < count; ++k)
+        for (Diagnostic &d : findings[k]) found_.push_back(std::move(d));
+    }
     for (const Face &face : faces_) triangles_ += face.tris.size();
   }
 
@@ -161,7 +173,8 @@ class Checker {
     }
   }
 
-  void prepareFace(uint32_t f) {
+  // Prepares face f; its findings go to `out`
+  void prepareFace(uint32_t f, std::vector<Diagnostic> &out) {
     const InputFace &in = scene_.input.faces[f];
     Face &face = faces_[f];
     const auto &positions = scene_.input.positions;
@@ -172,13 +185,14 @@ class Checker {
     }
     for (uint32_t v : in.vertices) {
       if (v >= positions.size()) {
-        add(Severity::Error, "degenerate-face", f, double(v),
-            describe(f) + " refers to vertex " + std::to_string(v + 1) + " but only " +
-                std::to_string(positions.size()) + " exist");
+        addTo(out, Severity::Error, "degenerate-face", f, double(v),
+              describe(f) + " refers to vertex " + std::to_string(v + 1) + " but only " +
+                  std::to_string(positions.size()) + " exist");
         return;
       }
       if (!isFinite(positions[v])) {
-        add(Severity::Warning, "degenerate-face", f, 0.0,
+        addTo(
+            out, Severity::Warning, "degenerate-face", f, 0.0,
             describe(f) + " has a vertex with a NaN or infinite coordinate " + point(positions[v]));
         return;
       }
@@ -191,10 +205,10 @@ class Checker {
     std::sort(sorted.begin(), sorted.end());
     size_t distinct = size_t(std::unique(sorted.begin(), sorted.end()) - sorted.begin());
     if (distinct < ids.size())
-      add(Severity::Warning, "repeated-vertex", f, double(ids.size() - distinct),
-          describe(f) + " repeats " + std::to_string(ids.size() - distinct) + " of its " +
-              std::to_string(ids.size()) + " vertices (same index or same position within " +
-              num(tol_) + ")");
+      addTo(out, Severity::Warning, "repeated-vertex", f, double(ids.size() - distinct),
+            describe(f) + " repeats " + std::to_string(ids.size() - distinct) + " of its " +
+                std::to_string(ids.size()) + " vertices (same index or same position within " +
+                num(tol_) + ")");
     for (size_t i = 0; i < ids.size(); ++i) {
       if (!face.ids.empty() && face.ids.back() == ids[i]) continue;
       face.ids.push_back(ids[i]);
@@ -215,9 +229,9 @@ class Checker {
     face.normal = mesh::newellNormal(face.pts);
     for (const Vec3 &p : face.pts) face.centroid += p / double(face.pts.size());
     if (distinct < 3 || face.area <= 1e-10 * face.size * face.size || face.normal == Vec3(0.0)) {
-      add(Severity::Warning, "degenerate-face", f, face.area,
-          describe(f) + " has zero area (" + std::to_string(distinct) +
-              " distinct vertices, area " + num(face.area) + ")");
+      addTo(out, Severity::Warning, "degenerate-face", f, face.area,
+            describe(f) + " has zero area (" + std::to_string(distinct) +
+                " distinct vertices, area " + num(face.area) + ")");
       return;
     }
     for (const Vec3 &p : face.pts)
@@ -228,12 +242,12 @@ class Checker {
     // a face is reported and left out instead (the loader drops it)
     if (face.pts.size() > mesh::kMaxEarClipFaceVertices && mesh::outlineCrossesItself(face.pts)) {
       face.crossing = true;
-      add(Severity::Warning, "self-intersecting-face", f, 0.0,
-          describe(f) + " crosses itself: two of its " + std::to_string(face.pts.size()) +
-              " edges cross; it is left out of the checks between faces (the loader drops it)");
+      addTo(out, Severity::Warning, "self-intersecting-face", f, 0.0,
+            describe(f) + " crosses itself: two of its " + std::to_string(face.pts.size()) +
+                " edges cross; it is left out of the checks between faces (the loader drops it)");
       return;
     }
-    face.triangulate = true;  // in parallel, once every face is prepared
+    face.triangulate = true;
   }
 
   // Non-planar and sliver faces
@@ -867,6 +881,11 @@ class Checker {
   }
 
   void add(Severity severity, const char *code, uint32_t f, double value, std::string message) {
+    addTo(found_, severity, code, f, value, std::move(message));
+  }
+
+  void addTo(std::vector<Diagnostic> &out, Severity severity, const char *code, uint32_t f,
+             double value, std::string message) const {
     Diagnostic d;
     d.severity = severity;
     d.code = code;
@@ -875,7 +894,7 @@ class Checker {
     d.object = objectName(f);
     d.face = f;
     d.value = value;
-    found_.push_back(std::move(d));
+    out.push_back(std::move(d));
   }
 
   // Merge with the loader's findings, order and count
@@ -922,7 +941,8 @@ class Checker {
     for (size_t i = 0; i < all.size(); ++i) rank[i] = codeRank(all[i].code);
     std::vector<uint32_t> order(all.size());
     std::iota(order.begin(), order.end(), 0u);
-    std::sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) {
+    // (a total order: the same result sorted in parallel)
+    tbb::parallel_sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) {
       const Diagnostic &a = all[x], &b = all[y];
       if (rank[x] != rank[y]) return rank[x] < rank[y];
       if (a.code != b.code) return a.code < b.code;
