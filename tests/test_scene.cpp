@@ -917,6 +917,53 @@ TEST_CASE("malformed: each input is refused naming its file, line and problem") 
   }
 }
 
+// Lines are read a 64 KiB buffer at a time, ordinary bytes a run at a time: the positions of
+// errors, the line ends and the longest statement must not depend on where the buffer ends
+// A comment line of n bytes ('#' and n - 1 x), then `rest` (appended, not operator+: GCC 12
+// -Wrestrict false positive)
+std::string commentThen(size_t n, const std::string &rest) {
+  std::string text = "#";
+  text.append(n - 1, 'x').append(rest);
+  return text;
+}
+
+TEST_CASE("malformed: line reading across the read buffer") {
+  constexpr size_t kBuffer = size_t(1) << 16, kMaxLine = size_t(1) << 20;
+  TempDir dir;
+  SUBCASE("a control byte far into a line keeps its column") {
+    for (size_t column : {size_t(100), kBuffer - 1, kBuffer, kBuffer + 1, 3 * kBuffer + 7}) {
+      CAPTURE(column);
+      const std::string path = dir.write("c.obj", commentThen(column - 1, "\x02 more\nv 0 0 0\n"));
+      try {
+        loadScene(path);
+        FAIL("loaded without an error");
+      } catch (const Error &e) {
+        CHECK(e.loc().line == 1);
+        CHECK(e.loc().column == int(column));
+        CHECK(std::string(e.what()).find("control byte 0x02") != std::string::npos);
+      }
+    }
+  }
+  SUBCASE("a line end split by the buffer counts once") {
+    for (const char *end : {"\r\n", "\r", "\n"}) {
+      for (size_t at : {kBuffer - 2, kBuffer - 1, kBuffer}) {
+        CAPTURE(at);
+        CAPTURE(std::string(end).size());
+        // the line end starts at byte `at`; line 2 holds the error
+        const std::string path =
+            dir.write("e.obj", commentThen(at, std::string(end) + "v 1 x 2\n"));
+        expectError(path, path, 2, "bad number 'x'");
+      }
+    }
+  }
+  SUBCASE("a line of the longest length is read, one byte more is not") {
+    std::string path = dir.write("l.obj", commentThen(kMaxLine, "\nv 1 x 2\n"));
+    expectError(path, path, 2, "bad number 'x'");
+    path = dir.write("l.obj", "v 0 0 0\n" + commentThen(kMaxLine + 1, "\nv 1 x 2\n"));
+    expectError(path, path, 2, "line longer than 1 MiB");
+  }
+}
+
 TEST_CASE("malformed: binary garbage") {
   TempDir dir;
   std::mt19937 rng(42);

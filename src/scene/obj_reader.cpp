@@ -144,8 +144,21 @@ class LineReader {
       }
       if (out.size() == kMaxLineBytes) tooLong(line_);
       out += static_cast<char>(c);
+      // The ordinary bytes that follow in the buffer at once (the same tests as byte by byte)
+      size_t run = pos_;
+      while (run < len_ && ordinary(static_cast<unsigned char>(buf_[run]))) ++run;
+      if (run > pos_) {
+        if (out.size() + (run - pos_) > kMaxLineBytes) tooLong(line_);
+        out.append(buf_.data() + pos_, run - pos_);
+        pos_ = run;
+      }
     }
     return true;
+  }
+
+  // Neither a line end nor a control byte
+  static bool ordinary(unsigned char c) {
+    return (c >= 0x20 && c != 0x7f) || c == '\t' || c == '\v' || c == '\f';
   }
 
   [[noreturn]] void tooLong(int line) {
@@ -593,6 +606,8 @@ void parseObjFace(Loader &loader, ObjParse &st, const std::vector<std::string_vi
                   const FileLoc &loc) {
   InputFace face;
   face.loc = loc;
+  face.vertices.reserve(tok.size() - 1);
+  face.uvs.reserve(tok.size() - 1);
   bool allUvs = true;
   for (size_t i = 1; i < tok.size(); ++i) {
     uint32_t uv = kInvalidId;
@@ -605,7 +620,7 @@ void parseObjFace(Loader &loader, ObjParse &st, const std::vector<std::string_vi
     if (!face.uvs.empty() &&
         std::any_of(face.uvs.begin(), face.uvs.end(), [](uint32_t t) { return t != kInvalidId; }))
       if (st.partialUvs.count++ == 0) st.partialUvs.first = loc;
-    face.uvs.clear();
+    face.uvs = {};
   }
   if (face.vertices.size() < 3)
     throw Error(loc, "face with " + std::to_string(face.vertices.size()) +

@@ -542,6 +542,7 @@ void addEmitterBacks(Loader &loader) {
                       "reaching it is absorbed there and reported apart (absorbed by back "
                       "faces), not lost",
                   FileLoc{scene.path}, {}, -1, double(backs.size()));
+  scene.patches.reserve(scene.patches.size() + backs.size());  // (not twice the patches)
   for (Patch &b : backs) scene.patches.push_back(std::move(b));
 }
 
