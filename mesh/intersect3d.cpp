@@ -143,6 +143,20 @@ bool onOutline(const Epeck::Segment_3 &s, const std::array<Epeck::Point_3, 3> &t
   return false;
 }
 
+// True if the segment where triangle t meets triangle o (their planes distinct: the segment lies
+// on the line where the planes meet) lies on one outline edge of t. A segment of that line lies
+// on the line of edge k exactly when edge k lies in o's plane, since both lines lie in t's plane:
+// the same answer as the collinearity of the constructed ends with the edge, from predicates on
+// the input points alone (no exact arithmetic on the constructed ends).
+bool segmentOnOutline(const Epick::Triangle_3 &t, const Epick::Triangle_3 &o,
+                      const std::array<bool, 3> &outline) {
+  for (int k = 0; k < 3; ++k)
+    if (outline[size_t(k)] && CGAL::orientation(o[0], o[1], o[2], t[k]) == CGAL::COPLANAR &&
+        CGAL::orientation(o[0], o[1], o[2], t[(k + 1) % 3]) == CGAL::COPLANAR)
+      return true;
+  return false;
+}
+
 Vec3 toVec3(const Epeck::Point_3 &p) {
   return {CGAL::to_double(p.x()), CGAL::to_double(p.y()), CGAL::to_double(p.z())};
 }
@@ -224,6 +238,8 @@ bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b, const Crossing
   }
   if (const auto *s = boost::get<Epeck::Segment_3>(&*result)) {
     piece = {toVec3(s->source()), toVec3(s->target())};
+    if (s->source() != s->target())
+      return !segmentOnOutline(ta, tb, a.outline) && !segmentOnOutline(tb, ta, b.outline);
     return !onOutline(*s, pa, a.outline) && !onOutline(*s, pb, b.outline);
   }
   return false;
