@@ -103,14 +103,6 @@ bool usableBox(const Bounds3 &b) {
   return !b.empty() && isFinite(b.lo) && isFinite(b.hi);
 }
 
-std::vector<Box> toBoxes(const std::vector<Bounds3> &bounds) {
-  std::vector<Box> boxes;
-  boxes.reserve(bounds.size());
-  for (size_t i = 0; i < bounds.size(); ++i)
-    if (usableBox(bounds[i])) boxes.push_back(toBox(bounds[i], uint32_t(i)));
-  return boxes;
-}
-
 template <typename K>
 typename K::Point_3 point(const Vec3 &p) {
   return typename K::Point_3(p.x, p.y, p.z);
@@ -396,25 +388,49 @@ std::vector<IndexPair> otherFacePairs(const std::vector<FaceTriangle> &triangles
 
 }  // namespace
 
-std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &bounds) {
-  std::vector<Box> boxes = toBoxes(bounds);
-  std::vector<IndexPair> pairs;
-  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box &a, const Box &b) {
-    pairs.emplace_back(std::min(a.info(), b.info()), std::max(a.info(), b.info()));
+namespace {
+
+// The pairs (i, j) of boxes i of `queries` and j of the tree overlapping them, with j > i when
+// `above` (one pair of a set with itself), sorted: the queries are looked up in parallel blocks,
+// each query's matches sorted, and the blocks joined in order
+std::vector<IndexPair> treePairs(const std::vector<Bounds3> &queries, const BoxTree &tree,
+                                 bool above) {
+  constexpr size_t kBlock = 4096;
+  const size_t blocks = (queries.size() + kBlock - 1) / kBlock;
+  std::vector<std::vector<IndexPair>> found(blocks);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const auto &range) {
+    std::vector<uint32_t> matches;
+    for (size_t block = range.begin(); block != range.end(); ++block) {
+      const size_t end = std::min(queries.size(), (block + 1) * kBlock);
+      for (size_t i = block * kBlock; i < end; ++i) {
+        if (!usableBox(queries[i])) continue;
+        matches.clear();
+        tree.query(queries[i], [&](uint32_t j) {
+          if (!above || j > i) matches.push_back(j);
+        });
+        std::sort(matches.begin(), matches.end());
+        for (uint32_t j : matches) found[block].emplace_back(uint32_t(i), j);
+      }
+    }
   });
-  tbb::parallel_sort(pairs.begin(), pairs.end());
+  size_t count = 0;
+  for (const auto &f : found) count += f.size();
+  std::vector<IndexPair> pairs;
+  pairs.reserve(count);
+  for (const auto &f : found) pairs.insert(pairs.end(), f.begin(), f.end());
   return pairs;
+}
+
+}  // namespace
+
+// (closed boxes, as CGAL's box intersection reports them; a box tree looked up in parallel)
+std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &bounds) {
+  return treePairs(bounds, BoxTree(bounds), true);
 }
 
 std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &a,
                                         const std::vector<Bounds3> &b) {
-  std::vector<Box> boxesA = toBoxes(a), boxesB = toBoxes(b);
-  std::vector<IndexPair> pairs;
-  CGAL::box_intersection_d(
-      boxesA.begin(), boxesA.end(), boxesB.begin(), boxesB.end(),
-      [&](const Box &x, const Box &y) { pairs.emplace_back(x.info(), y.info()); });
-  tbb::parallel_sort(pairs.begin(), pairs.end());
-  return pairs;
+  return treePairs(a, BoxTree(b), false);
 }
 
 Vec3 newellNormal(const std::vector<Vec3> &polygon) {

@@ -30,8 +30,8 @@ struct FaceTriangle {
   std::array<bool, 3> outline{true, true, true};
 };
 
-// Pairs (i, j), i < j, of boxes that overlap or touch (CGAL box_self_intersection_d). Empty boxes
-// never overlap. Sorted.
+// Pairs (i, j), i < j, of boxes that overlap or touch (a box tree looked up in parallel). Empty
+// boxes never overlap. Sorted.
 std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &boxes);
 
 // Pairs (i, j) with a[i] and b[j] overlapping or touching. Sorted.
