@@ -52,8 +52,7 @@ void addCheckCommand(CLI::App &app, int &exitCode) {
     CheckReport report = checkScene(scene);
     std::fputs(formatReport(report, args->maxPerCode).c_str(), stdout);
     if (!args->json.empty()) {
-      std::string json = reportToJson(report);
-      writeFileAtomically(args->json, [&](std::ostream &os) { os << json; });
+      writeFileAtomically(args->json, [&](std::ostream &os) { writeReportJson(report, os); });
     }
     exitCode = report.exitCode();
   });

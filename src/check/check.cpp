@@ -17,7 +17,9 @@
 #include <limits>
 #include <map>
 #include <numeric>
+#include <ostream>
 #include <set>
+#include <sstream>
 #include <string_view>
 #include <tuple>
 #include <unordered_map>
@@ -1042,7 +1044,26 @@ std::string formatReport(const CheckReport &report, size_t maxPerCode) {
   return out;
 }
 
-std::string reportToJson(const CheckReport &report) {
+namespace {
+
+// One finding as dump(2) lays it out inside the findings array (indented by four more spaces)
+std::string findingJson(const Diagnostic &d) {
+  const nlohmann::ordered_json f = {
+      {"code", d.code},       {"severity", severityName(d.severity)},
+      {"message", d.message}, {"file", d.loc.file},
+      {"line", d.loc.line},   {"object", d.object},
+      {"face", d.face},       {"value", std::isfinite(d.value) ? d.value : 0.0}};
+  std::string out;
+  for (char c : f.dump(2)) {
+    out += c;
+    if (c == '\n') out += "    ";
+  }
+  return out;
+}
+
+}  // namespace
+
+void writeReportJson(const CheckReport &report, std::ostream &os) {
   nlohmann::ordered_json j;
   j["scene"] = report.scene;
   j["exitCode"] = report.exitCode();
@@ -1054,31 +1075,36 @@ std::string reportToJson(const CheckReport &report) {
   for (const Diagnostic &d : report.findings) counts[d.code] = counts.value(d.code, 0) + 1;
   j["counts"] = counts;
   j["findings"] = nlohmann::ordered_json::array();
-  std::string out = j.dump(2);
-  if (report.findings.empty()) return out + "\n";
-  // The findings one by one into the text, laid out as dump(2) lays out the whole document: a
-  // tree of hundreds of thousands of findings took more memory than the model did
-  const std::string empty = "\"findings\": []";
-  const size_t at = out.rfind(empty);
-  HRAD_CHECK(at != std::string::npos);
-  std::string tail = out.substr(at + empty.size());
-  out.resize(at);
-  out += "\"findings\": [";
-  for (size_t i = 0; i < report.findings.size(); ++i) {
-    const Diagnostic &d = report.findings[i];
-    nlohmann::ordered_json f = {
-        {"code", d.code},       {"severity", severityName(d.severity)},
-        {"message", d.message}, {"file", d.loc.file},
-        {"line", d.loc.line},   {"object", d.object},
-        {"face", d.face},       {"value", std::isfinite(d.value) ? d.value : 0.0}};
-    out += i == 0 ? "\n    " : ",\n    ";
-    for (char c : f.dump(2)) {
-      out += c;
-      if (c == '\n') out += "    ";
-    }
+  const std::string whole = j.dump(2);
+  if (report.findings.empty()) {
+    os << whole << "\n";
+    return;
   }
-  out += "\n  ]";
-  return out + tail + "\n";
+  // The findings one by one into the text, laid out as dump(2) lays out the whole document: a
+  // tree of hundreds of thousands of findings took more memory than the model did. They are
+  // written as they are laid out (in parallel, a block at a time), not gathered in one string
+  const std::string empty = "\"findings\": []";
+  const size_t at = whole.rfind(empty);
+  HRAD_CHECK(at != std::string::npos);
+  os.write(whole.data(), std::streamsize(at));
+  os << "\"findings\": [";
+  constexpr size_t kBlock = 4096;
+  std::vector<std::string> texts(std::min(kBlock, report.findings.size()));
+  for (size_t start = 0; start < report.findings.size(); start += kBlock) {
+    const size_t count = std::min(kBlock, report.findings.size() - start);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 64), [&](const auto &range) {
+      for (size_t k = range.begin(); k != range.end(); ++k)
+        texts[k] = findingJson(report.findings[start + k]);
+    });
+    for (size_t k = 0; k < count; ++k) os << (start + k == 0 ? "\n    " : ",\n    ") << texts[k];
+  }
+  os << "\n  ]" << whole.substr(at + empty.size()) << "\n";
+}
+
+std::string reportToJson(const CheckReport &report) {
+  std::ostringstream os;
+  writeReportJson(report, os);
+  return os.str();
 }
 
 }  // namespace hrad

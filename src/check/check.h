@@ -11,6 +11,7 @@
 #include "scene/scene.h"
 
 #include <cstddef>
+#include <iosfwd>
 #include <string>
 #include <vector>
 
@@ -60,6 +61,8 @@ std::string formatReport(const CheckReport &report, size_t maxPerCode = 0);
 // The same facts as a JSON document (scene, counts, findings with code, severity, message, file,
 // line, object, face, value).
 std::string reportToJson(const CheckReport &report);
+// The same document written to a stream as it is laid out (no copy of it in memory).
+void writeReportJson(const CheckReport &report, std::ostream &os);
 
 // "error", "warning" or "info".
 const char *severityName(Severity s);
