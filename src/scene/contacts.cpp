@@ -339,6 +339,7 @@ void appendPieces(const Patch &P, const std::vector<std::vector<Vec2>> &pieces,
                   std::vector<Patch> &out) {
   for (const auto &piece : pieces) {
     std::vector<Vec3> verts;
+    verts.reserve(piece.size());
     for (const Vec2 &q : piece) verts.push_back(P.to3D(q));
     Patch part;
     part.material = P.material;

@@ -147,6 +147,7 @@ bool makePatch(const std::vector<Vec3> &vertices, double minArea, Patch &patch) 
   patch.tangent = t / tl;
   patch.bitangent = glm::cross(patch.normal, patch.tangent);
   patch.polygon.clear();
+  patch.polygon.reserve(vertices.size());
   patch.bounds2 = Bounds2{};
   double area2 = 0.0;
   for (const Vec3 &v : vertices) {
@@ -204,6 +205,7 @@ bool fitUvMap(Patch &patch) {
 void inheritUvs(const Patch &parent, Patch &piece) {
   piece.uvs.clear();
   if (!parent.hasUvs()) return;
+  piece.uvs.reserve(piece.vertices.size());
   for (const Vec3 &v : piece.vertices) piece.uvs.push_back(parent.uvAt(v));
   fitUvMap(piece);
 }
@@ -251,12 +253,14 @@ bool faceVertices(const Scene &scene, const InputFace &face, std::vector<Vec3> &
     pts.push_back(p);
     box.extend(p);
   }
-  if (face.uvs.size() == face.vertices.size())
+  if (face.uvs.size() == face.vertices.size()) {
+    uvs.reserve(face.uvs.size());
     for (uint32_t t : face.uvs) {
       const Vec2 &uv = scene.input.uvs[t];
       finite = finite && std::isfinite(uv.x) && std::isfinite(uv.y);
       uvs.push_back(uv);
     }
+  }
   extent = box.extent();
   return finite && std::isfinite(extent);
 }
@@ -268,6 +272,8 @@ std::vector<Vec3> dropRepeatedVertices(const FaceReporter &report, const std::ve
   size_t before = pts.size();
   std::vector<Vec3> kept;
   std::vector<Vec2> keptUvs;
+  kept.reserve(pts.size());
+  keptUvs.reserve(uvs.size());
   for (size_t i = 0; i < pts.size(); ++i)
     if (kept.empty() || glm::length(pts[i] - kept.back()) > same) {
       kept.push_back(pts[i]);
