@@ -42,9 +42,11 @@ namespace hrad::detail {
 
 namespace {
 
-constexpr double kContactPlaneRel = 1e-4;  // of the patch size, see above
-constexpr size_t kWholeChordCuts = 16;     // later cuts split only the pieces they run through
-constexpr double kGapRel = 0.02;           // of both surfaces' sizes, see above
+constexpr double kContactPlaneRel = 1e-4;   // of the patch size, see above
+constexpr size_t kWholeChordCuts = 16;      // later cuts split only the pieces they run through
+constexpr double kGapRel = 0.02;            // of both surfaces' sizes, see above
+constexpr size_t kGroupSize = 16;           // patches sharing one query of the edge tree
+constexpr double kGroupExtent = 1.0 / 256;  // of the scene extent: larger patches query alone
 
 struct Line2 {
   Vec2 a, b;
@@ -234,13 +236,35 @@ struct Candidate {
 // Contact edges: edges of non-parallel patches lying in P's plane and inside P, and edges of
 // parallel patches in front of P across a narrow gap (kGapRel), in the order of their first such
 // patch and edge
-void contactCandidates(const std::vector<Patch> &patches, const ContactEdges &index, const Patch &P,
-                       size_t i, double inPlane, double maxGap, double margin,
-                       std::vector<Candidate> &candidates) {
+// The box a patch looks for contact edges in: its own, grown by twice the in-plane tolerance and
+// swept by the gap limit along its normal
+Bounds3 contactBox(const Patch &P, double inPlane, double maxGap) {
   Bounds3 box;
   for (const Vec3 &v : P.vertices) box.extend(v);
   box.lo -= Vec3(2.0 * inPlane), box.hi += Vec3(2.0 * inPlane);
   box.extend(box.lo + maxGap * P.normal), box.extend(box.hi + maxGap * P.normal);
+  return box;
+}
+
+// The box of an edge in the tree
+Bounds3 edgeBox(const ContactEdge &edge) {
+  Bounds3 b;
+  b.extend(edge.ends[0][0]);
+  b.extend(edge.ends[0][1]);
+  return b;
+}
+
+bool boxesOverlap(const Bounds3 &a, const Bounds3 &b) {  // closed, as BoxTree's
+  return a.lo.x <= b.hi.x && b.lo.x <= a.hi.x && a.lo.y <= b.hi.y && b.lo.y <= a.hi.y &&
+         a.lo.z <= b.hi.z && b.lo.z <= a.hi.z;
+}
+
+// `near`, when given, holds every edge whose box overlaps this patch's contact box (and maybe
+// others): the edges of a group of small neighbouring patches, found by one query of the tree
+void contactCandidates(const std::vector<Patch> &patches, const ContactEdges &index, const Patch &P,
+                       size_t i, double inPlane, double maxGap, double margin,
+                       const std::vector<uint32_t> *near, std::vector<Candidate> &candidates) {
+  const Bounds3 box = contactBox(P, inPlane, maxGap);
   candidates.clear();
   // An edge is wanted only with both ends between -inPlane and maxGap from P's plane: a node of
   // the tree whose box lies wholly outside that slab (by more than `margin`, far above the
@@ -250,7 +274,7 @@ void contactCandidates(const std::vector<Patch> &patches, const ContactEdges &in
     const double d = glm::dot(centre - P.origin, P.normal), r = glm::dot(half, glm::abs(P.normal));
     return d - r > maxGap + margin || d + r < -inPlane - margin;
   };
-  index.tree.query(box, outsideSlab, [&](uint32_t e) {
+  auto consider = [&](uint32_t e) {
     const ContactEdge &edge = index.edges[e];
     const double da = glm::dot(edge.ends[0][0] - P.origin, P.normal),
                  db = glm::dot(edge.ends[0][1] - P.origin, P.normal);
@@ -278,7 +302,13 @@ void contactCandidates(const std::vector<Patch> &patches, const ContactEdges &in
       }
       if (first) candidates.push_back({first->patch, first->edge, e, dir});
     }
-  });
+  };
+  if (near) {
+    for (uint32_t e : *near)
+      if (boxesOverlap(edgeBox(index.edges[e]), box)) consider(e);
+  } else {
+    index.tree.query(box, outsideSlab, consider);
+  }
   std::sort(candidates.begin(), candidates.end(), [](const Candidate &x, const Candidate &y) {
     return x.patch < y.patch || (x.patch == y.patch && x.edge < y.edge);
   });
@@ -378,28 +408,64 @@ void splitAtContacts(Loader &loader) {
   std::vector<Cut> cut(std::min(n, kBlock));
   std::vector<std::pair<size_t, std::vector<Patch>>> split;  // (patch, its pieces)
   size_t pieces = 0;
-  tbb::enumerable_thread_specific<std::vector<Candidate>> candidateLists;
+  struct Scratch {
+    std::vector<Candidate> candidates;
+    std::vector<uint32_t> near;
+  };
+  tbb::enumerable_thread_specific<Scratch> scratches;
   Progress progress("contact splitting", n);
   for (size_t start = 0; start < n; start += kBlock) {
     loader.poll();
     const size_t count = std::min(kBlock, n - start);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 16), [&](const auto &range) {
-      std::vector<Candidate> &candidates = candidateLists.local();
-      for (size_t k = range.begin(); k != range.end(); ++k) {
-        const size_t i = start + k;
-        const Patch &P = scene.patches[i];
-        Cut &c = cut[k];
-        c = Cut{};
-        if (!convex(P.polygon)) continue;
-        const double size = std::sqrt(P.area);
-        const double inPlane = std::min(planeTol, kContactPlaneRel * size);
-        contactCandidates(scene.patches, index, P, i, inPlane, kGapRel * size, margin, candidates);
-        const std::vector<Line2> cuts = contactCuts(index, P, size, candidates);
-        if (cuts.empty()) continue;
-        const std::vector<std::vector<Vec2>> rings = cutPolygon(loader, P, size, cuts);
-        if (rings.size() == 1) continue;
-        c.split = true;
-        appendPieces(P, rings, c.pieces);
+      Scratch &scratch = scratches.local();
+      // Small patches next to each other (the triangles of a finely meshed chair) share one
+      // query of the tree: the edges near their group, which each tests against its own box
+      // (the same candidates as its own query, at a fraction of the tree walks)
+      auto tolerance = [&](const Patch &P) {
+        return std::min(planeTol, kContactPlaneRel * std::sqrt(P.area));
+      };
+      auto groupable = [&](const Patch &P, Bounds3 &box) {
+        if (!convex(P.polygon)) return false;
+        box = contactBox(P, tolerance(P), kGapRel * std::sqrt(P.area));
+        return box.extent() <= kGroupExtent * extent;
+      };
+      for (size_t k = range.begin(); k != range.end();) {
+        size_t end = k + 1;
+        Bounds3 group, box;
+        if (groupable(scene.patches[start + k], group)) {
+          double largest = group.extent();
+          while (end < range.end() && end - k < kGroupSize &&
+                 groupable(scene.patches[start + end], box)) {
+            Bounds3 joined = group;
+            joined.extend(box);
+            largest = std::max(largest, box.extent());
+            if (joined.extent() > 2.0 * largest) break;
+            group = joined;
+            ++end;
+          }
+        }
+        const bool shared = end - k > 1;
+        if (shared) {
+          scratch.near.clear();
+          index.tree.query(group, [&](uint32_t e) { scratch.near.push_back(e); });
+        }
+        for (; k < end; ++k) {
+          const size_t i = start + k;
+          const Patch &P = scene.patches[i];
+          Cut &c = cut[k];
+          c = Cut{};
+          if (!convex(P.polygon)) continue;
+          const double size = std::sqrt(P.area);
+          contactCandidates(scene.patches, index, P, i, tolerance(P), kGapRel * size, margin,
+                            shared ? &scratch.near : nullptr, scratch.candidates);
+          const std::vector<Line2> cuts = contactCuts(index, P, size, scratch.candidates);
+          if (cuts.empty()) continue;
+          const std::vector<std::vector<Vec2>> rings = cutPolygon(loader, P, size, cuts);
+          if (rings.size() == 1) continue;
+          c.split = true;
+          appendPieces(P, rings, c.pieces);
+        }
       }
     });
     for (size_t k = 0; k < count; ++k) {
