@@ -5,6 +5,7 @@
 #include "mesh/intersect3d.h"
 
 #include <doctest/doctest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <cmath>
@@ -89,6 +90,43 @@ std::set<std::pair<uint32_t, uint32_t>> crossingPairs(
 }
 
 }  // namespace
+
+TEST_CASE("index: BoxTree of any size, and the same tree for any number of threads") {
+  // Every size up to a few leaves' worth (the node count is computed before the build), and one
+  // large enough for the subtrees built in parallel (16 k boxes and more)
+  std::mt19937 rng(5);
+  for (size_t n = 0; n <= 70; ++n) {
+    CAPTURE(n);
+    const std::vector<Bounds3> boxes = randomBoxes(rng, n);
+    const BoxTree tree(boxes);
+    std::vector<uint32_t> found;
+    Bounds3 all;
+    all.extend(Vec3(-1.0)), all.extend(Vec3(10.0));
+    tree.query(all, [&](uint32_t i) { found.push_back(i); });
+    std::sort(found.begin(), found.end());
+    std::vector<uint32_t> expected;
+    for (uint32_t i = 0; i < n; ++i)
+      if (!boxes[i].empty()) expected.push_back(i);
+    REQUIRE(found == expected);
+  }
+  const std::vector<Bounds3> boxes = randomBoxes(rng, 100000), queries = randomBoxes(rng, 200);
+  auto walk = [&](const BoxTree &tree) {  // the answers in the order the tree gives them
+    std::vector<uint32_t> order;
+    for (const Bounds3 &q : queries) tree.query(q, [&](uint32_t i) { order.push_back(i); });
+    return order;
+  };
+  std::vector<uint32_t> one, two;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = walk(BoxTree(boxes));
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = walk(BoxTree(boxes));
+  }
+  CHECK(one.size() > 10000);
+  CHECK(one == two);
+}
 
 TEST_CASE("index: BoxTree finds exactly the overlapping boxes") {
   std::mt19937 rng(11);
