@@ -16,6 +16,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 #include <boost/variant/get.hpp>
 
 #include <algorithm>
@@ -102,14 +103,6 @@ bool usableBox(const Bounds3 &b) {
   return !b.empty() && isFinite(b.lo) && isFinite(b.hi);
 }
 
-std::vector<Box> toBoxes(const std::vector<Bounds3> &bounds) {
-  std::vector<Box> boxes;
-  boxes.reserve(bounds.size());
-  for (size_t i = 0; i < bounds.size(); ++i)
-    if (usableBox(bounds[i])) boxes.push_back(toBox(bounds[i], uint32_t(i)));
-  return boxes;
-}
-
 template <typename K>
 typename K::Point_3 point(const Vec3 &p) {
   return typename K::Point_3(p.x, p.y, p.z);
@@ -139,6 +132,20 @@ bool onOutline(const Epeck::Segment_3 &s, const std::array<Epeck::Point_3, 3> &t
     const auto &a = t[k], &b = t[(k + 1) % 3];
     if (CGAL::collinear(a, b, s.source()) && CGAL::collinear(a, b, s.target())) return true;
   }
+  return false;
+}
+
+// True if the segment where triangle t meets triangle o (their planes distinct: the segment lies
+// on the line where the planes meet) lies on one outline edge of t. A segment of that line lies
+// on the line of edge k exactly when edge k lies in o's plane, since both lines lie in t's plane:
+// the same answer as the collinearity of the constructed ends with the edge, from predicates on
+// the input points alone (no exact arithmetic on the constructed ends).
+bool segmentOnOutline(const Epick::Triangle_3 &t, const Epick::Triangle_3 &o,
+                      const std::array<bool, 3> &outline) {
+  for (int k = 0; k < 3; ++k)
+    if (outline[size_t(k)] && CGAL::orientation(o[0], o[1], o[2], t[k]) == CGAL::COPLANAR &&
+        CGAL::orientation(o[0], o[1], o[2], t[(k + 1) % 3]) == CGAL::COPLANAR)
+      return true;
   return false;
 }
 
@@ -223,6 +230,8 @@ bool trianglesCross(const FaceTriangle &a, const FaceTriangle &b, const Crossing
   }
   if (const auto *s = boost::get<Epeck::Segment_3>(&*result)) {
     piece = {toVec3(s->source()), toVec3(s->target())};
+    if (s->source() != s->target())
+      return !segmentOnOutline(ta, tb, a.outline) && !segmentOnOutline(tb, ta, b.outline);
     return !onOutline(*s, pa, a.outline) && !onOutline(*s, pb, b.outline);
   }
   return false;
@@ -373,31 +382,55 @@ std::vector<IndexPair> otherFacePairs(const std::vector<FaceTriangle> &triangles
       CGAL::box_intersection_d(own[l].begin(), own[l].end(), own[m].begin(), own[m].end(),
                                [&](const Box &a, const Box &b) { add(a.info(), b.info()); });
   }
-  std::sort(pairs.begin(), pairs.end());
+  tbb::parallel_sort(pairs.begin(), pairs.end());
   return pairs;
 }
 
 }  // namespace
 
-std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &bounds) {
-  std::vector<Box> boxes = toBoxes(bounds);
-  std::vector<IndexPair> pairs;
-  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box &a, const Box &b) {
-    pairs.emplace_back(std::min(a.info(), b.info()), std::max(a.info(), b.info()));
+namespace {
+
+// The pairs (i, j) of boxes i of `queries` and j of the tree overlapping them, with j > i when
+// `above` (one pair of a set with itself), sorted: the queries are looked up in parallel blocks,
+// each query's matches sorted, and the blocks joined in order
+std::vector<IndexPair> treePairs(const std::vector<Bounds3> &queries, const BoxTree &tree,
+                                 bool above) {
+  constexpr size_t kBlock = 4096;
+  const size_t blocks = (queries.size() + kBlock - 1) / kBlock;
+  std::vector<std::vector<IndexPair>> found(blocks);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 1), [&](const auto &range) {
+    std::vector<uint32_t> matches;
+    for (size_t block = range.begin(); block != range.end(); ++block) {
+      const size_t end = std::min(queries.size(), (block + 1) * kBlock);
+      for (size_t i = block * kBlock; i < end; ++i) {
+        if (!usableBox(queries[i])) continue;
+        matches.clear();
+        tree.query(queries[i], [&](uint32_t j) {
+          if (!above || j > i) matches.push_back(j);
+        });
+        std::sort(matches.begin(), matches.end());
+        for (uint32_t j : matches) found[block].emplace_back(uint32_t(i), j);
+      }
+    }
   });
-  std::sort(pairs.begin(), pairs.end());
+  size_t count = 0;
+  for (const auto &f : found) count += f.size();
+  std::vector<IndexPair> pairs;
+  pairs.reserve(count);
+  for (const auto &f : found) pairs.insert(pairs.end(), f.begin(), f.end());
   return pairs;
+}
+
+}  // namespace
+
+// (closed boxes, as CGAL's box intersection reports them; a box tree looked up in parallel)
+std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &bounds) {
+  return treePairs(bounds, BoxTree(bounds), true);
 }
 
 std::vector<IndexPair> overlappingBoxes(const std::vector<Bounds3> &a,
                                         const std::vector<Bounds3> &b) {
-  std::vector<Box> boxesA = toBoxes(a), boxesB = toBoxes(b);
-  std::vector<IndexPair> pairs;
-  CGAL::box_intersection_d(
-      boxesA.begin(), boxesA.end(), boxesB.begin(), boxesB.end(),
-      [&](const Box &x, const Box &y) { pairs.emplace_back(x.info(), y.info()); });
-  std::sort(pairs.begin(), pairs.end());
-  return pairs;
+  return treePairs(a, BoxTree(b), false);
 }
 
 Vec3 newellNormal(const std::vector<Vec3> &polygon) {

@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <memory>
 
 namespace hrad::detail {
@@ -143,8 +144,21 @@ class LineReader {
       }
       if (out.size() == kMaxLineBytes) tooLong(line_);
       out += static_cast<char>(c);
+      // The ordinary bytes that follow in the buffer at once (the same tests as byte by byte)
+      size_t run = pos_;
+      while (run < len_ && ordinary(static_cast<unsigned char>(buf_[run]))) ++run;
+      if (run > pos_) {
+        if (out.size() + (run - pos_) > kMaxLineBytes) tooLong(line_);
+        out.append(buf_.data() + pos_, run - pos_);
+        pos_ = run;
+      }
     }
     return true;
+  }
+
+  // Neither a line end nor a control byte
+  static bool ordinary(unsigned char c) {
+    return (c >= 0x20 && c != 0x7f) || c == '\t' || c == '\v' || c == '\f';
   }
 
   [[noreturn]] void tooLong(int line) {
@@ -683,6 +697,8 @@ void parseObjFace(Loader &loader, ObjParse &st, const std::vector<std::string_vi
                   const FileLoc &loc) {
   InputFace face;
   face.loc = loc;
+  face.vertices.reserve(tok.size() - 1);
+  face.uvs.reserve(tok.size() - 1);
   bool allUvs = true;
   for (size_t i = 1; i < tok.size(); ++i) {
     uint32_t uv = kInvalidId;
@@ -695,7 +711,7 @@ void parseObjFace(Loader &loader, ObjParse &st, const std::vector<std::string_vi
     if (!face.uvs.empty() &&
         std::any_of(face.uvs.begin(), face.uvs.end(), [](uint32_t t) { return t != kInvalidId; }))
       if (st.partialUvs.count++ == 0) st.partialUvs.first = loc;
-    face.uvs.clear();
+    face.uvs = {};
   }
   if (face.vertices.size() < 3)
     throw Error(loc, "face with " + std::to_string(face.vertices.size()) +
@@ -850,7 +866,7 @@ ObjModel parseObj(Loader &loader, const std::string &path) {
 }
 
 void appendInputFaces(Loader &loader, const std::string &path, const std::vector<Vec3> &positions,
-                      const std::vector<Vec2> &uvs, const std::vector<InputFace> &faces,
+                      const std::vector<Vec2> &uvs, std::vector<InputFace> &&faces,
                       const std::function<Vec3(const Vec3 &)> &place, bool mirrors) {
   InputMesh &input = loader.scene.input;
   if (input.positions.size() + positions.size() >= kInvalidId - 1)
@@ -861,18 +877,31 @@ void appendInputFaces(Loader &loader, const std::string &path, const std::vector
     throw Error(FileLoc{path}, "too many texture coordinates in the scene");
   const auto base = static_cast<uint32_t>(input.positions.size());
   const auto uvBase = static_cast<uint32_t>(input.uvs.size());
+  input.positions.reserve(input.positions.size() + positions.size());
   for (const Vec3 &p : positions) input.positions.push_back(place(p));
   input.uvs.insert(input.uvs.end(), uvs.begin(), uvs.end());
-  for (const InputFace &f : faces) {
-    InputFace face = f;
-    for (uint32_t &v : face.vertices) v += base;
-    for (uint32_t &t : face.uvs) t += uvBase;
+  for (InputFace &face : faces) {
+    if (base > 0)
+      for (uint32_t &v : face.vertices) v += base;
+    if (uvBase > 0)
+      for (uint32_t &t : face.uvs) t += uvBase;
     if (mirrors) {
       std::reverse(face.vertices.begin(), face.vertices.end());
       std::reverse(face.uvs.begin(), face.uvs.end());
     }
-    input.faces.push_back(std::move(face));
   }
+  if (input.faces.empty()) {
+    input.faces = std::move(faces);
+  } else {
+    input.faces.reserve(input.faces.size() + faces.size());
+    std::move(faces.begin(), faces.end(), std::back_inserter(input.faces));
+  }
+}
+
+void appendInputFaces(Loader &loader, const std::string &path, const std::vector<Vec3> &positions,
+                      const std::vector<Vec2> &uvs, const std::vector<InputFace> &faces,
+                      const std::function<Vec3(const Vec3 &)> &place, bool mirrors) {
+  appendInputFaces(loader, path, positions, uvs, std::vector<InputFace>(faces), place, mirrors);
 }
 
 void addObjInstance(Loader &loader, const ObjModel &model, const std::string &path,
@@ -882,8 +911,15 @@ void addObjInstance(Loader &loader, const ObjModel &model, const std::string &pa
       [&](const Vec3 &p) { return transform.apply(p); }, transform.mirrors());
 }
 
+void addObjInstance(Loader &loader, ObjModel &&model, const std::string &path,
+                    const Transform &transform) {
+  appendInputFaces(
+      loader, path, model.positions, model.uvs, std::move(model.faces),
+      [&](const Vec3 &p) { return transform.apply(p); }, transform.mirrors());
+}
+
 void readObj(Loader &loader, const std::string &path, const Transform &transform) {
-  addObjInstance(loader, parseObj(loader, path), path, transform);
+  addObjInstance(loader, parseObj(loader, path), path, transform);  // (taking its faces over)
 }
 
 }  // namespace hrad::detail
