@@ -115,6 +115,48 @@ TEST_CASE("light groups: a mix equals a fresh solve of the mixed emission on the
   CHECK_THROWS_AS(combineRadiosity(groups, {RGB(1.0), RGB(-1.0), RGB(1.0)}, mixed), Error);
 }
 
+TEST_CASE("light groups: on cluster links too, a mix equals a fresh iteration on the same links") {
+  // A closed room of 6 x 6 quads a face, two lamps of their own materials under its ceiling and
+  // on a wall: enough patches for cluster links. A cluster link's visibility, drawn by its
+  // source's radiosities when the links are made, belongs to the links: a mix of unequal
+  // weights is the solution of the mixed emission on them, to round-off. (It was 1.7e-5 off
+  // while the iteration stopped on the total power alone: a closed room keeps its total while
+  // light still moves between its surfaces)
+  ObjBuilder b;
+  b.material("white", V(0.7));
+  b.material("lampA", V(0.0), V(5.0));
+  b.material("lampB", V(0.0), V(2.0, 3.0, 4.0));
+  addClosedBox(b, "white", 1.0, 6);
+  b.rect("lampA", V(0.4, 0.95, 0.4), V(0.2, 0, 0), V(0, 0, 0.2));  // faces -y
+  b.rect("lampB", V(0.98, 0.3, 0.3), V(0, 0, 0.2), V(0, 0.2, 0));  // faces -x
+  Scene scene = loadScene(b.write("lg_clusters"));
+  SolverOptions o = testOptions();
+  o.tolerance = 1e-13;
+  Solver s(scene, o);
+  s.solve();
+  REQUIRE(!s.clusterLinks().empty());
+  solveLightGroups(s);
+  const std::vector<GroupSolution> groups = s.state().groups;
+  REQUIRE(groups.size() == 2);
+  // The groups add up to the solve (they would even short of their fixed points: each sweep is
+  // linear, and their starts add up to the solution)
+  std::vector<RGB> all;
+  combineRadiosity(groups, GroupWeights(2, RGB(1.0)), all);
+  CHECK(worstRelative(all, radiosities(s), meanLeafLuminance(s)) < 1e-9);
+  const GroupWeights w = {RGB(0.2), RGB(3.0, 1.0, 0.5)};
+  std::vector<RGB> mixed;
+  combineRadiosity(groups, w, mixed);
+  Solver fresh(scene, o);
+  fresh.solve();
+  REQUIRE(fresh.clusterLinks().size() == s.clusterLinks().size());
+  fresh.setMaterialEmission(materialId(scene, "lampA"), w[0] * RGB(5.0));
+  fresh.setMaterialEmission(materialId(scene, "lampB"), w[1] * RGB(2.0, 3.0, 4.0));
+  fresh.iterateOnly();
+  const double worst = worstRelative(mixed, radiosities(fresh), meanLeafLuminance(fresh));
+  MESSAGE(s.clusterLinks().size() << " cluster links; mix vs fresh iteration: " << worst);
+  CHECK(worst < 1e-9);
+}
+
 TEST_CASE("light groups: a mix agrees with a fresh solve refined for its emission within eps") {
   const GroupWeights w = {RGB(0.5), RGB(1.5, 1.0, 0.7), RGB(2.0)};
   Scene scene = loadScene(groupRoom("lg_refined"));

@@ -116,19 +116,25 @@ std::string notFiniteSymptom(int iterations) {
 
 namespace {
 // The total power (sum A B per channel) from sweep to sweep: its change, the decay rate lambda of
-// the change, the estimated remaining change, and whether the rate has settled or grows.
+// the change, the estimated remaining change, and whether the rate has settled or grows. Also
+// the light that moved, sum A |B - B_prev| over the leaves: a closed room keeps its total while
+// light still moves between its surfaces (the total settled within 1e-13 while leaves were 2e-5
+// off the fixed point), so the iteration ends when what is left of both is below the tolerance.
 struct PowerHistory {
   RGB power{0.0}, delta{0.0}, prevDelta2{0.0}, prevLambda{-1.0};
+  RGB moved{0.0};  // of the last sweep; 0 when unknown (the first, or after an extrapolation)
   int stable = 0, growing = 0;
 
   struct Sweep {
-    RGB power, delta, lambda{0.0}, remaining{0.0};
+    RGB power, delta, lambda{0.0}, remaining{0.0}, moved{0.0};
     bool converged = true;
   };
 
-  // The sweep that brought the total to `now` (the it-th of this iterate() call)
-  Sweep observe(const RGB &now, int it, double tolerance) const {
+  // The sweep that brought the total to `now` and moved `moved` (the it-th of this iterate()
+  // call)
+  Sweep observe(const RGB &now, const RGB &movedNow, int it, double tolerance) const {
     Sweep w{now, now - power};
+    w.moved = movedNow;
     for (int c = 0; c < 3; ++c) {
       double l = std::abs(delta[c]) > 0.0 ? w.delta[c] / delta[c] : 0.0;
       w.lambda[c] = l;
@@ -137,6 +143,11 @@ struct PowerHistory {
       w.remaining[c] = rem;
       if (std::abs(rem) > tolerance * std::abs(now[c]) && std::abs(w.delta[c]) > 0.0)
         w.converged = false;
+      // What is left to move: the same geometric estimate on the moved light (at least one more
+      // sweep when its rate is unknown)
+      const double lm = moved[c] > 0.0 ? movedNow[c] / moved[c] : 1.0;
+      const double left = lm < 0.999999 ? movedNow[c] * lm / (1.0 - lm) : movedNow[c] * 1e6;
+      if (left > tolerance * std::abs(now[c]) && movedNow[c] > 0.0) w.converged = false;
     }
     return w;
   }
@@ -164,11 +175,13 @@ struct PowerHistory {
     stable = settled ? stable + 1 : 0;
     return stable >= 2;
   }
-  void next(const Sweep &w) { delta = w.delta, prevLambda = w.lambda, power = w.power; }
+  void next(const Sweep &w) {
+    delta = w.delta, prevLambda = w.lambda, power = w.power, moved = w.moved;
+  }
   // After an extrapolation: the rates start again from the extrapolated total
   void restart(const RGB &total) {
     stable = 0;
-    delta = prevDelta2 = RGB(0.0);
+    delta = prevDelta2 = moved = RGB(0.0);
     prevLambda = RGB(-1.0);
     power = total;
   }
@@ -205,7 +218,11 @@ void Solver::iterate(bool extrapolate) {
     }
     gatherPushPull();
     ++state_.stats.iterations;
-    const PowerHistory::Sweep w = history.observe(totalPower(), it, options_.tolerance);
+    RGB moved(0.0);
+    for (uint32_t id = 0; id < hierarchy_.size(); ++id)
+      if (hierarchy_[id].isLeaf())
+        moved += hierarchy_[id].area * glm::abs(state_.B[id] - Bprev[id]);
+    const PowerHistory::Sweep w = history.observe(totalPower(), moved, it, options_.tolerance);
     if (!std::isfinite(w.power.r + w.power.g + w.power.b))
       throw divergenceError(notFiniteSymptom(it + 1));
     state_.energy.unconverged = w.remaining;

@@ -8,7 +8,8 @@
 //   2. Iterate on the links (gather.cpp: gather along all links, push the gathered irradiance
 //      down to the leaves, set leaf radiosity B = E + rho H, pull area-weighted averages up,
 //      with geometric extrapolation once the decay rate is stable; or shooting, shooting.h)
-//      until the estimated remaining change of total power is below `tolerance`.
+//      until the estimated remaining change of total power, and of the light moved between
+//      leaves, is below `tolerance`.
 //   3. Re-weigh every link's error with the new radiosities and refine again; repeat 2-3 until no
 //      link is split. Then the energy report (energy.cpp).
 // Results depend only on the scene and the options: sample positions are seeded by element ids,
@@ -68,7 +69,8 @@ struct SolverOptions {
   // those patches alone, exactly in double precision instead of with Embree's single-precision
   // triangles (OracleParams::listedRays). Off only to measure what it saves.
   bool listedRays = true;
-  // Stop iterating when the estimated remaining relative change of total power is below this.
+  // Stop iterating when the estimated remaining relative change of total power, and of the light
+  // moved between leaves (sum A |dB|), is below this.
   double tolerance = 1e-4;
   // Energy-conserving normalisation in enclosures: a leaf whose whole hemisphere is covered by
   // front faces has a true form-factor sum of exactly 1; its gathered irradiance is divided by the
@@ -307,7 +309,8 @@ class Solver {
   // one Jacobi step: gather along every link, push down to the leaves (B = E + rho H there),
   // pull area averages up;
   void gatherPushPull();
-  // Jacobi steps until the estimated remaining change of total power is below the tolerance
+  // Jacobi steps until the estimated remaining change of total power and of the light moved
+  // (PowerHistory in gather.cpp) is below the tolerance
   // (or cancelled), with geometric extrapolation once the decay rate has settled;
   // `extrapolate` false: without the geometric extrapolation (slower; for solves that must end
   // on the fixed point whatever its modes, e.g. the light groups of luminaires, sun and sky)
