@@ -363,8 +363,11 @@ TEST_CASE("sealed box with a hanging one-sided lamp: its back absorbs, nothing e
   // A closed unit box and a one-sided 0.2 x 0.2 lamp facing down 5 cm under its ceiling. The
   // light reaching the lamp's back is absorbed there (a black back face): emitted = absorbed
   // (by the fronts and by the back), and a sealed box lets nothing escape.
-  // The balance holds to the solver's tolerance (1e-4) at every rho: measured 5e-6, 1.2e-5
-  // and 1.6e-6 (docs/numerics.md; 0.999 and 0.9999, slower to solve, in bench/enclosures.py)
+  // The balance holds to the solver's tolerance (1e-4): measured 4.6e-6 and 1.2e-5 at rho 0.5
+  // and 0.9. At 0.99 the iteration's own tolerance is most of it (what is left of the total
+  // power, relative to sum A B, which is 100 times the emitted power there: -9.3e-5), so that
+  // case iterates to 1e-5 and shows what the links leave, 1.2e-7 (docs/numerics.md; 0.999 and
+  // 0.9999, slower to solve, in bench/enclosures.py)
   for (double rho : {0.5, 0.9, 0.99}) {
     CAPTURE(rho);
     test::ObjBuilder b;
@@ -387,7 +390,9 @@ TEST_CASE("sealed box with a hanging one-sided lamp: its back absorbs, nothing e
     CHECK(maxComponent(scene.materialOf(back).reflectance) == 0.0);
     CHECK(!scene.materialOf(back).isEmitter());
     CHECK(back.normal.y == doctest::Approx(1.0));
-    Solver s(scene, SolverOptions{});
+    SolverOptions o;
+    if (rho == 0.99) o.tolerance = 1e-5;
+    Solver s(scene, o);
     s.solve();
     requireFinite(s);
     const EnergyBalance &e = s.energy();

@@ -248,7 +248,8 @@ void Solver::balanceEnclosures() {
   // enclosure's radiosity about uniform the balance is off by about sum A_j |d_j| / (S (1 -
   // rho)), S the enclosed area and rho its mean reflectance. Each sweep costs about two gathers,
   // so a pass takes kBalanceSweepsPerPass, and more (up to kBalanceSweeps) only while that
-  // estimate is above a tenth of the solver's tolerance and still falls by 1% a sweep: 100
+  // estimate is above a hundredth of the solver's tolerance and still falls by 1% a sweep (the
+  // radiosity is not uniform: the sealed box at rho 0.99 was off by 10 times the estimate): 100
   // lamps hung 1 cm under a ceiling fall about 4% a sweep for 20 sweeps, then 20%, and their
   // balance went from 1.9% after 8 sweeps to 1.5e-4. As the cluster links' part is held
   // through the sweeps (below), they cost the element links alone: on a 5 607-quad cut of
@@ -260,7 +261,7 @@ void Solver::balanceEnclosures() {
     S += e.area, rhoS += e.area * luminance(state_.reflectanceOf(id, e.patch));
   }
   const double amplification = 1.0 / std::max(1.0 - rhoS / S, 1e-6);
-  const double settled = 0.1 * options_.tolerance;
+  const double settled = 0.01 * options_.tolerance;
   // The cluster links' part of both sums is found in the first sweep and kept through the
   // others, and the gather scales are found once more with it at the end. Cluster links join
   // distant groups, each bringing less than one link's threshold, so the scales' changes move
