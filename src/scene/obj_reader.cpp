@@ -507,15 +507,19 @@ void readMtl(Loader &loader, const std::string &path, const FileLoc &from) {
       warnedOutside = true;
       continue;
     }
-    if (key == "kd" || key == "ke") {
+    // A colour statement's value, or none (with a warning) if it is a form hrad does not read
+    auto color = [&]() {
       std::optional<RGB> c = parseColor(tok, loc);
-      if (!c) {
+      if (!c)
         loader.diagnose(Severity::Warning, "unsupported-color",
                         "material " + inQuotes(cur->m.name) + ": '" + std::string(tok[0]) + " " +
                             std::string(tok[1]) + "' is not supported; the key is ignored",
                         loc, cur->m.name);
-        continue;
-      }
+      return c;
+    };
+    if (key == "kd" || key == "ke") {
+      const std::optional<RGB> c = color();
+      if (!c) continue;
       if (key == "kd") {
         cur->hasKd = true;
         cur->m.reflectance = *c;
@@ -550,14 +554,8 @@ void readMtl(Loader &loader, const std::string &path, const FileLoc &from) {
       continue;
     }
     if (key == "tf") {
-      std::optional<RGB> c = parseColor(tok, loc);
-      if (!c) {
-        loader.diagnose(Severity::Warning, "unsupported-color",
-                        "material " + inQuotes(cur->m.name) + ": '" + std::string(tok[0]) + " " +
-                            std::string(tok[1]) + "' is not supported; the key is ignored",
-                        loc, cur->m.name);
-        continue;
-      }
+      const std::optional<RGB> c = color();
+      if (!c) continue;
       for (int ch = 0; ch < 3; ++ch) unitFraction((*c)[ch], cur->m.name, "Tf", loc);
       cur->tf = *c;
       continue;
