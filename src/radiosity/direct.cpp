@@ -226,7 +226,7 @@ RGB DirectLight::luminaireAt(size_t i, const Vec3 &x, const Vec3 &o, const Vec3 
       out.someBlocked = true;
     return I * T * (c / r2 * inverseMetres2_);
   };
-  if (opening.triangles.empty() || openingPoints <= 1) return from(l.position);
+  if (opening.triangles.empty() || openingPoints < 1) return from(l.position);
   // Stratified points on the opening: the first coordinate picks a triangle by area and, what is
   // left of it, the point's place in the triangle with the second
   const uint64_t h = hashIds(seed, kOpeningSeed, i);
