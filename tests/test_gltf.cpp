@@ -215,6 +215,46 @@ TEST_CASE("gltf: strips and fans become triangles of the right winding") {
     CHECK(glm::length(faceNormal(s, s.input.faces[f]) - Vec3(0, 1, 0)) < 1e-12);
 }
 
+TEST_CASE("gltf: KHR_materials_transmission is thin glass, its factor checked") {
+  TempDir dir;
+  GltfBuilder g;
+  g.lightAndFloor();
+  // A pane of base colour (0.8, 0.9, 0.6) passing 0.75: transmittance 0.75 x base colour,
+  // reflectance 0.25 x base colour (the MTL rule with d = 0.25)
+  size_t pane =
+      g.material({{"name", "pane"},
+                  {"pbrMetallicRoughness", {{"baseColorFactor", {0.8, 0.9, 0.6, 1}}}},
+                  {"extensions",
+                   {{"KHR_materials_transmission",
+                     {{"transmissionFactor", 0.75}, {"transmissionTexture", {{"index", 0}}}}}}}});
+  size_t m = g.mesh("pane", {{-1, 1, -1}, {-1, 1, 1}, {1, 1, 1}}, {}, int(pane));
+  g.node({{"mesh", m}});
+  g.doc["extensionsUsed"] = {"KHR_materials_transmission"};
+  const Scene s = loadScene(dir.write("pane.gltf", g.gltfText()));
+  const Material &p = materialNamed(s, "pane");
+  CHECK(glm::length(p.transmittance - RGB(0.6, 0.675, 0.45)) < 1e-12);
+  CHECK(glm::length(p.reflectance - RGB(0.2, 0.225, 0.15)) < 1e-12);
+  CHECK(glm::length(materialNamed(s, "white").transmittance) == 0.0);
+  bool info = false, texture = false;
+  for (const Diagnostic &d : s.diagnostics) {
+    info = info || (d.code == "gltf-transmission" && d.value == 0.75);
+    texture = texture || (d.code == "ignored-texture" &&
+                          d.message.find("transmissionTexture") != std::string::npos);
+  }
+  CHECK(info);
+  CHECK(texture);
+  // A factor outside [0, 1] is an error naming the material
+  g.doc["materials"][pane]["extensions"]["KHR_materials_transmission"]["transmissionFactor"] = 1.5;
+  try {
+    loadScene(dir.write("bad_pane.gltf", g.gltfText()));
+    FAIL("no error");
+  } catch (const Error &e) {
+    CHECK(std::string(e.what()).find("transmissionFactor must be a number in [0, 1]") !=
+          std::string::npos);
+    CHECK(std::string(e.what()).find("pane") != std::string::npos);
+  }
+}
+
 TEST_CASE("gltf: emission strength, alpha modes, cameras and punctual lights") {
   TempDir dir;
   GltfBuilder g;

@@ -372,6 +372,36 @@ class GltfReader {
                            "x emissiveStrength uniformly",
                        loc_, m.name);
     m.twoSided = g.doubleSided;
+    // KHR_materials_transmission: a thin-walled glass (no KHR_materials_volume is read) that
+    // passes transmissionFactor of the light, tinted by the base colour, and reflects the rest
+    // of it diffusely: the MTL dissolve's rule with d = 1 - transmissionFactor
+    if (const tinygltf::Value *t =
+            extensionMember(g.extensions, "KHR_materials_transmission", "transmissionFactor")) {
+      const double f = t->IsNumber() ? t->GetNumberAsDouble() : -1.0;
+      if (!(f >= 0.0 && f <= 1.0))
+        fail(what + ": KHR_materials_transmission.transmissionFactor must be a number in [0, 1]");
+      if (f > 0.0) {
+        m.transmittance = f * glm::clamp(RGB(base[0], base[1], base[2]), RGB(0.0), RGB(1.0));
+        m.reflectance = (1.0 - f) * m.reflectance;
+        const RGB &tau = m.transmittance;
+        loader_.diagnose(
+            Severity::Info, "gltf-transmission",
+            "material " + inQuotes(m.name) + ": KHR_materials_transmission " + fmtNumber(f) +
+                " makes it thin glass passing (" + fmtNumber(tau.r) + ", " + fmtNumber(tau.g) +
+                ", " + fmtNumber(tau.b) + ") and reflecting " + fmtNumber(1.0 - f) +
+                " times its base colour" +
+                (m.diffuseMap.present() ? " (the transmittance takes the factor, not the texture)"
+                                        : ""),
+            loc_, m.name, -1, f);
+        const auto ext = g.extensions.find("KHR_materials_transmission");
+        if (ext->second.IsObject() && ext->second.Has("transmissionTexture"))
+          loader_.diagnose(Severity::Warning, "ignored-texture",
+                           "material " + inQuotes(m.name) +
+                               ": its transmissionTexture is not read; it passes "
+                               "transmissionFactor uniformly",
+                           loc_, m.name);
+      }
+    }
 
     if (g.alphaMode == "MASK" || g.alphaMode == "BLEND") {
       double cutoff = 0.5;
