@@ -152,12 +152,6 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
   const Visibility &vis = *visibility_;
   // Lifted off the surface, so that grazing rays do not meet its own plane
   const Vec3 o = x + 2.0 * vis.epsilon() * n;
-  auto count = [&](const RGB &T) {
-    if (T == RGB(1.0))
-      out.someClear = true;
-    else
-      out.someBlocked = true;
-  };
   for (size_t i = 0; i < scene_->luminaires.size(); ++i) {
     const RGB &weight = weights_.luminaires[i];
     if (!(maxComponent(weight) > 0.0)) continue;
@@ -173,7 +167,7 @@ DirectSample DirectLight::at(const Vec3 &x, const Vec3 &n, const DirectSampling 
         const Vec3 s = day.frame.toScene(day.sun->sample(radicalInverse2(uint32_t(k), uint32_t(h)),
                                                          sobol2(uint32_t(k), uint32_t(h >> 32))));
         const RGB t = vis.transmittanceToInfinity(o, s);
-        count(t);
+        out.count(t);
         T += t;
       }
       out.sun = weights_.sun * (day.sun->normalIrradiance() * T * (c / sampling.sunRays));
@@ -220,10 +214,7 @@ RGB DirectLight::luminaireAt(size_t i, const Vec3 &x, const Vec3 &o, const Vec3 
     const RGB I = l.radiantIntensityToward(-w);
     if (!(maxComponent(I) > 0.0)) return RGB(0.0);
     const RGB T = visibility_->transmittance(o, y);
-    if (T == RGB(1.0))
-      out.someClear = true;
-    else
-      out.someBlocked = true;
+    out.count(T);
     return I * T * (c / r2 * inverseMetres2_);
   };
   if (opening.triangles.empty() || openingPoints < 1) return from(l.position);

@@ -61,6 +61,8 @@ struct DirectSample {
   bool someClear = false, someBlocked = false;
 
   RGB total() const { return luminaires + sun + sky; }
+  // Records the outcome of a ray of a luminaire or the sun that passed transmittance T
+  void count(const RGB &T) { (T == RGB(1.0) ? someClear : someBlocked) = true; }
   RGB daylight() const { return sun + sky; }
 };
 
