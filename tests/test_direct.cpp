@@ -69,6 +69,17 @@ void writeFloorWithOccluder(const std::string &name, double scale) {
   b.write(name);
 }
 
+// lambertian_1000cd.ies: I = 1000 cos(gamma) cd downward (an IES table at 1 degree steps, linear
+// in between: within 4e-5 of the cosine), nothing upward
+void writeLambertianIes() {
+  std::ofstream f(test::tempDir() / "lambertian_1000cd.ies");
+  f << "IESNA:LM-63-2002\n[TEST] hrad test data: a Lambertian source\nTILT=NONE\n"
+    << "1 -1 1 91 1 1 2 0.4 0.4 0\n1.0 1.0 0\n";
+  for (int g = 0; g <= 90; ++g) f << g << (g == 90 ? "\n" : " ");
+  f << "0\n";
+  for (int g = 0; g <= 90; ++g) f << 1000.0 * std::cos(g * kPi / 180.0) << (g == 90 ? "\n" : " ");
+}
+
 }  // namespace
 
 TEST_CASE("direct: an isotropic 1000 cd IES source gives E = I cos / d^2, shadows and balance") {
@@ -118,14 +129,7 @@ TEST_CASE("direct: a luminous opening is an area source near it, a point source 
   // in between: within 4e-5 of the cosine), from a 0.4 x 0.4 m opening facing down at height
   // 2: the opening's radiance is I / (A cos) = 1000 / A, so the irradiance at x is
   // pi (1000 / A) F(x -> opening) lux, F the point-to-polygon form factor
-  {
-    std::ofstream f(test::tempDir() / "lambertian_1000cd.ies");
-    f << "IESNA:LM-63-2002\n[TEST] hrad test data: a Lambertian source\nTILT=NONE\n"
-      << "1 -1 1 91 1 1 2 0.4 0.4 0\n1.0 1.0 0\n";
-    for (int g = 0; g <= 90; ++g) f << g << (g == 90 ? "\n" : " ");
-    f << "0\n";
-    for (int g = 0; g <= 90; ++g) f << 1000.0 * std::cos(g * kPi / 180.0) << (g == 90 ? "\n" : " ");
-  }
+  writeLambertianIes();
   writeFloorWithOccluder("opening_floor", 1.0);
   const std::vector<V> opening = {V(0.3, 2, 0.1), V(0.7, 2, 0.1), V(0.7, 2, 0.5), V(0.3, 2, 0.5)};
   const Scene withOpening = loadJson("opening", "opening_floor", R"(,
@@ -436,6 +440,59 @@ TEST_CASE("direct: the camera sees the sky past the model and through thin glass
       CAPTURE(x);
       CAPTURE(renderModeName(mode));
       for (int c = 0; c < 3; ++c) CHECK(relDiff(img.mean()[c], tau[c] * L) < 1e-6);
+    }
+  }
+}
+
+TEST_CASE("direct: the camera sees a luminous opening's face, I / (A cos), where it sends light") {
+  // The Lambertian 0.4 x 0.4 m opening facing down at height 2: radiance 1000 / A cd/m^2 from
+  // every direction below it, nothing above. Once in the open (nothing behind it) and once flush
+  // with a black ceiling at the same height (a recessed luminaire), which it hides.
+  writeLambertianIes();
+  writeFloorWithOccluder("face_floor", 1.0);
+  {
+    ObjBuilder b;
+    b.material("floor", V(0.5));
+    b.material("ceiling", V(0.0));
+    b.rect("floor", V(-4, 0, -4), V(0, 0, 8), V(8, 0, 0));
+    b.rect("ceiling", V(-4, 2, -4), V(8, 0, 0), V(0, 0, 8));
+    b.write("face_ceiling");
+  }
+  const RGB L = light::radiometricIntensity(1000.0) / 0.16;  // W/sr/m^2 per channel
+  for (const char *geometry : {"face_floor", "face_ceiling"}) {
+    const Scene scene = loadJson(std::string("face_") + geometry, geometry, R"(,
+      "luminaires": [{"file": "lambertian_1000cd.ies", "position": [0.5, 2, 0.3],
+                      "opening": [[0.3, 2, 0.1], [0.7, 2, 0.1], [0.7, 2, 0.5], [0.3, 2, 0.5]]}])");
+    Solver solver(scene, fastOptions());
+    solver.solve();
+    // Narrow views of the opening's middle: straight up, at 45 degrees, and (with the ceiling)
+    // down from above it, where it sends nothing and the ceiling's back is black
+    struct View {
+      V eye, target;
+      double expected;
+    };
+    for (const View &v :
+         {View{V(0.5, 0.5, 0.3), V(0.5, 2, 0.3), 1.0}, View{V(-0.5, 1.0, 0.3), V(0.5, 2, 0.3), 1.0},
+          View{V(0.5, 3.0, 0.3), V(0.5, 2, 0.3), 0.0}}) {
+      if (v.expected == 0.0 && std::string(geometry) == "face_floor") continue;
+      Camera cam;
+      cam.eye = v.eye, cam.target = v.target, cam.up = V(0, 0, 1), cam.vfovDeg = 2.0;
+      const PinholeCamera camera(cam, 4, 4);
+      for (RenderMode mode : {RenderMode::Gather, RenderMode::Smooth, RenderMode::Flat}) {
+        RenderOptions ro;
+        ro.mode = mode;
+        ro.progress = false;
+        const Image img = Renderer(solver, ro).render(camera);
+        CAPTURE(geometry);
+        CAPTURE(v.eye.y);
+        CAPTURE(renderModeName(mode));
+        for (int c = 0; c < 3; ++c) {
+          if (v.expected > 0.0)
+            CHECK(relDiff(img.mean()[c], L[c]) < 1e-4);
+          else
+            CHECK(img.mean()[c] == 0.0);
+        }
+      }
     }
   }
 }

@@ -57,6 +57,7 @@ DirectLight::DirectLight(const Scene &scene, const Visibility &visibility)
     if (mesh::signedArea(ring) < 0.0) std::reverse(ring.begin(), ring.end());
     Opening &o = openings_[i];
     o.center = center;
+    o.normal = glm::normalize(newell);
     for (const Vec3 &q : poly) o.radius = std::max(o.radius, glm::length(q - center));
     double sum = 0.0;
     for (const mesh::Triangle2 &tri : mesh::triangulatePolygon(ring)) {
@@ -68,6 +69,7 @@ DirectLight::DirectLight(const Scene &scene, const Visibility &visibility)
       o.triangles.push_back(T);
       o.cumulativeArea.push_back(sum += a);
     }
+    hasOpenings_ = hasOpenings_ || !o.triangles.empty();
   }
   if (!hasDaylight()) return;
   // The unobstructed sky of each distinct patch normal, computed once
@@ -237,6 +239,45 @@ RGB DirectLight::luminaireAt(size_t i, const Vec3 &x, const Vec3 &o, const Vec3 
     sum += from((1.0 - s) * T[0] + s * (1.0 - v) * T[1] + s * v * T[2]);
   }
   return sum / double(openingPoints);
+}
+
+RGB DirectLight::openingRadiance(const Vec3 &origin, const Vec3 &dir, double tMax,
+                                 double *tHit) const {
+  RGB L(0.0);
+  double best = tMax;
+  for (size_t i = 0; hasOpenings_ && i < openings_.size(); ++i) {
+    const Opening &o = openings_[i];
+    if (o.triangles.empty()) continue;
+    // The ray against the opening's plane, then its triangles (the plane's point is inside one
+    // or none of them)
+    const double c = glm::dot(dir, o.normal);
+    if (c == 0.0) continue;
+    const double t = glm::dot(o.center - origin, o.normal) / c;
+    if (!(t > 0.0 && t < best)) continue;
+    const Vec3 x = origin + t * dir;
+    if (glm::dot(x - o.center, x - o.center) > o.radius * o.radius * (1.0 + 1e-12)) continue;
+    bool inside = false;
+    for (const std::array<Vec3, 3> &T : o.triangles) {
+      // x in the triangle: the three edge functions (about the plane's normal) of one sign
+      double s[3];
+      for (int k = 0; k < 3; ++k)
+        s[k] =
+            glm::dot(glm::cross(T[size_t((k + 1) % 3)] - T[size_t(k)], x - T[size_t(k)]), o.normal);
+      if ((s[0] >= 0.0 && s[1] >= 0.0 && s[2] >= 0.0) ||
+          (s[0] <= 0.0 && s[1] <= 0.0 && s[2] <= 0.0)) {
+        inside = true;
+        break;
+      }
+    }
+    if (!inside) continue;
+    const light::Luminaire &l = scene_->luminaires[i];
+    const RGB I = weights_.luminaires[i] * l.radiantIntensityToward(-dir);
+    if (!(maxComponent(I) > 0.0)) continue;  // dark toward the origin: not drawn
+    const double area = o.cumulativeArea.back() * scene_->metresPerUnit * scene_->metresPerUnit;
+    L = I / (area * std::abs(c)), best = t;
+  }
+  if (tHit) *tHit = best;
+  return L;
 }
 
 double DirectLight::unoccludedBound(const Vec3 &x, const Vec3 &n, uint32_t patch) const {

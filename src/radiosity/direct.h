@@ -108,6 +108,13 @@ class DirectLight {
   // What a ray leaving the model in scene direction dir (unit) sees: the sky above the
   // horizon, the ground below (the sun's disc excluded), times the sky's weight.
   RGB skyRadiance(const Vec3 &dir) const;
+  // The radiance (W sr^-1 m^-2, times the luminaire's weight) of the nearest luminous opening
+  // that the ray origin + t dir (dir unit, t in (0, tMax)) meets, I(-dir) / (A |cos theta|) with
+  // A its area in m^2 and theta the angle between dir and its plane's normal, and its t in `t`
+  // (the opening's face is drawn where it sends light toward the origin); 0 and tMax where it
+  // meets none. Point sources have no face.
+  RGB openingRadiance(const Vec3 &origin, const Vec3 &dir, double tMax, double *t = nullptr) const;
+  bool hasOpenings() const { return hasOpenings_; }
   // The luminaires' emitted power in the energy report's unit: their flux in watts
   // (683 lm/W x Y) divided by metresPerUnit^2, so that it adds to sums of W/m^2 x scene areas
   // (weighted).
@@ -132,8 +139,10 @@ class DirectLight {
     std::vector<std::array<Vec3, 3>> triangles;
     std::vector<double> cumulativeArea;
     Vec3 center{0.0};
+    Vec3 normal{0.0};     // unit, of the opening's plane
     double radius = 0.0;  // of a sphere about `center` holding the opening
   };
+  bool hasOpenings_ = false;
   std::vector<Opening> openings_;  // per luminaire; empty triangles for a point source
 
   const Scene *scene_;

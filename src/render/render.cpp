@@ -136,7 +136,15 @@ RGB Renderer::surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance,
   return solver_->radiosity(id);
 }
 
-RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir, int depth) const {
+RGB Renderer::openingFace(const Vec3 &origin, const Vec3 &dir, const RayHit &hit) const {
+  const DirectLight &direct = solver_->directLight();
+  if (!direct.hasOpenings()) return RGB(0.0);
+  const double tMax =
+      hit.hit ? hit.t + solver_->visibility().epsilon() : std::numeric_limits<double>::infinity();
+  return direct.openingRadiance(origin, glm::normalize(dir), tMax);
+}
+
+RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir, int depth, bool camera) const {
   const Visibility &vis = solver_->visibility();
   // Near contact: a hit closer than the ray epsilon (a wall meeting this one at a corner) is
   // used as it is; only hits on a patch whose plane holds the origin are self-intersections.
@@ -149,6 +157,10 @@ RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir, int depth) 
   RayHit hit = vis.intersect(origin, dir, 0.0);
   for (int retry = 0; retry < 4 && hit.hit && selfHit(hit); ++retry)
     hit = vis.intersect(origin, dir, std::max(hit.t * 1.0001, 1e-3 * eps));
+  if (camera) {
+    const RGB face = openingFace(origin, dir, hit);
+    if (maxComponent(face) > 0.0) return face;
+  }
   // A ray that leaves the model sees the sky or the ground (black without daylight)
   const DirectLight &direct = solver_->directLight();
   if (!hit.hit) return direct.hasDaylight() ? direct.skyRadiance(glm::normalize(dir)) : RGB(0.0);
@@ -156,7 +168,7 @@ RGB Renderer::reflectedRadiance(const Vec3 &origin, const Vec3 &dir, int depth) 
   const RGB tau = scene.materialOf(scene.patches[hit.patch]).transmittance;
   RGB beyond(0.0);
   if (maxComponent(tau) > 0.0 && depth < 4)
-    beyond = tau * reflectedRadiance(hit.point + eps * glm::normalize(dir), dir, depth + 1);
+    beyond = tau * reflectedRadiance(hit.point + eps * glm::normalize(dir), dir, depth + 1, camera);
   if (!hit.frontFace) return beyond;
   // The smooth field when there is one (gather, smooth), else the leaf's value
   Vec2 q = solver_->scene().patches[hit.patch].to2D(hit.point);
@@ -438,12 +450,18 @@ void Renderer::renderPixel(const PinholeCamera &camera, int x, int y, const Pixe
     Ray ray = camera.generateRay(x + radicalInverse2(uint32_t(k), s0), y + sobol2(uint32_t(k), s1));
     RayHit rh = vis.intersect(ray.origin, ray.dir);
     Hit &hit = hits[size_t(k)];
+    // A luminous opening in front of the surface (or flush with it) shows its face
+    const RGB face = openingFace(ray.origin, ray.dir, rh);
+    if (maxComponent(face) > 0.0) {
+      through += face, hit.front = false;
+      continue;
+    }
     if (!rh.hit && daylight) through += solver_->directLight().skyRadiance(glm::normalize(ray.dir));
     if (rh.hit && vis.hasGlass()) {
       const RGB tau = scene.materialOf(scene.patches[rh.patch]).transmittance;
       if (maxComponent(tau) > 0.0)
-        through +=
-            tau * reflectedRadiance(rh.point + vis.epsilon() * glm::normalize(ray.dir), ray.dir, 1);
+        through += tau * reflectedRadiance(rh.point + vis.epsilon() * glm::normalize(ray.dir),
+                                           ray.dir, 1, /*camera=*/true);
     }
     hit.front = rh.hit && rh.frontFace;
     if (!hit.front) continue;

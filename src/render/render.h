@@ -160,8 +160,14 @@ class Renderer {
   RGB surfaceRadiosity(uint32_t patch, const Vec3 &p, RGB *irradiance, uint32_t *leaf) const;
   // Radiance (B - E) / pi seen by a gather ray leaving a surface; 0 on a back face; the sky's
   // and the ground's radiance on a miss (0 without daylight); through thin glass, its
-  // transmittance times what lies beyond (`depth`: the panes crossed so far).
-  RGB reflectedRadiance(const Vec3 &origin, const Vec3 &dir, int depth = 0) const;
+  // transmittance times what lies beyond (`depth`: the panes crossed so far). `camera`: the ray
+  // is the camera's own (through glass), so luminous openings show their face (openingFace); a
+  // gather ray does not see them, since the luminaires' light comes by shadow rays.
+  RGB reflectedRadiance(const Vec3 &origin, const Vec3 &dir, int depth = 0,
+                        bool camera = false) const;
+  // The radiance of a luminous opening that the ray origin + t dir meets before `hit` (or
+  // within the ray epsilon behind it: an opening flush with a ceiling), else 0.
+  RGB openingFace(const Vec3 &origin, const Vec3 &dir, const RayHit &hit) const;
 
   const Solver *solver_;
   RenderOptions options_;
