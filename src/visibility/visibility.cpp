@@ -5,6 +5,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <unordered_map>
@@ -65,7 +66,8 @@ struct Visibility::Impl {
   std::vector<Vec3> patchNormal;
   std::vector<uint32_t> backPatch;  // patch seen from behind: its reversed copy, or itself
   std::vector<RGB> patchTransmittance;
-  bool glass = false;  // some patch transmits: the scene takes context filter functions
+  std::vector<double> patchPass;  // Visibility::passThrough
+  bool glass = false;             // some patch transmits: the scene takes context filter functions
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -100,6 +102,9 @@ Visibility::Visibility(const Scene &scene)
   for (const Patch &p : scene.patches) {
     const RGB t = glm::clamp(scene.materialOf(p).transmittance, RGB(0.0), RGB(1.0));
     impl_->patchTransmittance.push_back(t);
+    const RGB rho = glm::clamp(scene.materialOf(p).reflectance, RGB(0.0), RGB(1.0));
+    impl_->patchPass.push_back(
+        maxComponent(t) > 0.0 ? std::clamp(luminance(t), 0.0, 1.0 - maxComponent(rho)) : 0.0);
     if (maxComponent(t) > 0.0) impl_->glass = true;
   }
   rtcSetSceneFlags(impl_->scene,
@@ -241,7 +246,9 @@ struct GlassContext {
   const std::vector<uint32_t> *cutOutTriPatch;
   unsigned cutOutGeomID;
   const std::vector<RGB> *patchTransmittance;
+  const std::vector<double> *patchPass;
   RGB T{1.0};
+  double pass = 1.0;  // the product of Visibility::passThrough
   static constexpr int kSeen = 16;
   uint32_t seen[kSeen];
   int seenCount = 0;
@@ -263,12 +270,60 @@ void glassFilter(const RTCFilterFunctionNArguments *args) {
     if (seen) continue;
     if (g->seenCount < GlassContext::kSeen) g->seen[g->seenCount++] = patch;
     g->T *= t;
+    g->pass *= (*g->patchPass)[patch];
   }
 }
 }  // namespace
 
 bool Visibility::hasGlass() const {
   return impl_->glass;
+}
+
+double Visibility::passThrough(uint32_t patch) const {
+  return impl_->patchPass[patch];
+}
+
+bool Visibility::anyGlass(std::span<const uint32_t> occluders) const {
+  if (!impl_->glass) return false;
+  for (uint32_t o : occluders)
+    if (maxComponent(impl_->patchTransmittance[shafts_.patchOf(o)]) > 0.0) return true;
+  return false;
+}
+
+void Visibility::passedFractions(std::span<const Segment> segments, std::span<double> out) const {
+  HRAD_CHECK(out.size() >= segments.size());
+  if (!impl_->glass) {
+    // One occlusion stream, as visible() casts it
+    std::vector<uint8_t> open(segments.size());
+    visible(segments, open);
+    for (size_t i = 0; i < segments.size(); ++i) out[i] = open[i] ? 1.0 : 0.0;
+    return;
+  }
+  // One query each: the context's product belongs to one ray
+  for (size_t i = 0; i < segments.size(); ++i) {
+    const Segment &s = segments[i];
+    const Vec3 a = (s.from - center_) * scale_;
+    const Vec3 d = (s.to - s.from) * scale_;
+    const double len = glm::length(d);
+    if (len <= 2.0 * kRelativeEpsilon) {
+      out[i] = 1.0;  // nothing can lie between the ends
+      continue;
+    }
+    RTCRay r;
+    r.org_x = float(a.x), r.org_y = float(a.y), r.org_z = float(a.z);
+    r.dir_x = float(d.x), r.dir_y = float(d.y), r.dir_z = float(d.z);
+    r.tnear = float(kRelativeEpsilon / len), r.tfar = float(1.0 - kRelativeEpsilon / len);
+    r.time = 0.f, r.mask = 0xffffffffu, r.id = 0, r.flags = 0;
+    GlassContext g;
+    rtcInitIntersectContext(&g.context);
+    g.context.filter = glassFilter;
+    g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
+    g.patchPass = &impl_->patchPass;
+    g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
+    rtcOccluded1(impl_->scene, &g.context, &r);
+    out[i] = r.tfar == -std::numeric_limits<float>::infinity() ? 0.0 : g.pass;
+  }
+  rays_.fetch_add(segments.size(), std::memory_order_relaxed);
 }
 
 RGB Visibility::transmittance(const Vec3 &from, const Vec3 &to) const {
@@ -286,6 +341,7 @@ RGB Visibility::transmittance(const Vec3 &from, const Vec3 &to) const {
   rtcInitIntersectContext(&g.context);
   g.context.filter = glassFilter;
   g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
+  g.patchPass = &impl_->patchPass;
   g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
   rtcOccluded1(impl_->scene, &g.context, &r);
   rays_.fetch_add(1, std::memory_order_relaxed);
@@ -306,6 +362,7 @@ RGB Visibility::transmittanceToInfinity(const Vec3 &origin, const Vec3 &dir) con
   rtcInitIntersectContext(&g.context);
   if (impl_->glass) g.context.filter = glassFilter;
   g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
+  g.patchPass = &impl_->patchPass;
   g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
   rtcOccluded1(impl_->scene, &g.context, &r);
   rays_.fetch_add(1, std::memory_order_relaxed);

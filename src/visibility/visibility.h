@@ -79,6 +79,18 @@ class Visibility {
   // Whether any patch transmits light (transmittance() can return other than 0 or 1).
   bool hasGlass() const;
 
+  // What the element and cluster links carry through thin glass: one number per patch, the
+  // luminance of its transmittance, but no more than 1 - its largest reflectance so that the
+  // pane passes, reflects and absorbs no more than it receives in any channel (0 on opaque
+  // patches). The links' light passes every channel alike (docs/lighting.md, thin glass).
+  double passThrough(uint32_t patch) const;
+  // Whether any of these occluders (ids of occluders(), ShaftCuller::patchOf) transmits light
+  bool anyGlass(std::span<const uint32_t> occluders) const;
+  // For each segment (shrunk at both ends, as visible()): 0 where an opaque patch is crossed,
+  // else the product of passThrough() over the glass patches crossed (each counted once), 1
+  // where none is. In a scene without glass, visible()'s answers as 0 or 1.
+  void passedFractions(std::span<const Segment> segments, std::span<double> out) const;
+
   // The closest surface along the ray from origin in direction dir (need not be unit), with the
   // distance t in (tmin, tmax) measured in scene units. A hit on the back of a two-sided face
   // reports its reversed copy, seen from the front.
