@@ -468,6 +468,17 @@ float ClusterLinks::visibleFraction(uint32_t r, bool byPower, uint64_t seed,
                            patches[ps].normal, visibility.epsilon(), d.segments, d.weights);
   }
   if (d.segments.empty()) return 1.0f;
+  if (visibility.hasGlass()) {
+    // Through thin glass each pair carries the fraction the panes it crosses pass
+    d.passed.resize(d.segments.size());
+    visibility.passedFractions(d.segments, d.passed);
+    double wv = 0.0, wsum = 0.0;
+    for (size_t k = 0; k < d.segments.size(); ++k) {
+      wsum += d.weights[k];
+      wv += d.weights[k] * d.passed[k];
+    }
+    return wsum > 0.0 ? float(wv / wsum) : 1.0f;
+  }
   d.visible.resize(d.segments.size());
   visibility.visible(d.segments, d.visible);
   double wv = 0.0, wsum = 0.0;

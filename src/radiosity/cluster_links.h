@@ -169,6 +169,7 @@ class ClusterLinks {
     std::vector<Segment> segments;
     std::vector<double> weights;
     std::vector<uint8_t> visible;
+    std::vector<double> passed;       // in scenes with thin glass
     std::vector<uint32_t> receivers;  // the patch of each receiving point
   };
   // What the indexed links of groups of patches bring each patch (light, form factor), from

@@ -96,17 +96,24 @@ bool receiverKernels(const Hierarchy &h, uint32_t receiver, uint32_t source, int
 struct VisibilityTally {
   double wv[16], wsum[16];
   int open = 0, blocked = 0;
+  // Through thin glass (Visibility::passedFractions) rays carry any fraction in [0, 1]: the least
+  // and largest seen. Rays that all pass the same fraction (all through one pane) see the source
+  // uniformly; only rays that differ mark a shadow boundary. (Untouched by opaque rays, whose 0
+  // and 1 the counts tell.)
+  double lowest = 1.0, highest = 0.0;
   void reset(size_t n) {
     std::fill(wv, wv + n, 0.0);
     std::fill(wsum, wsum + n, 0.0);
     open = blocked = 0;
+    lowest = 1.0, highest = 0.0;
   }
-  bool partial() const { return open > 0 && blocked > 0; }
+  bool partial() const { return (open > 0 && blocked > 0) || highest > lowest; }
   // Nothing between the elements (shaft culling): every point sees all of the source
   void setClear(size_t n) {
     std::fill(wv, wv + n, 1.0);
     std::fill(wsum, wsum + n, 1.0);
     open = 1, blocked = 0;
+    lowest = 1.0, highest = 0.0;
   }
 };
 
@@ -189,7 +196,9 @@ HRAD_VECTOR_CLONES void castListedRound(const Hierarchy &h, const Visibility &vi
 void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uint32_t source,
                const ReceiverKernels &k, int first, int count, OracleScratch &s, VisibilityTally &t,
                LinkEstimate &est, bool listed) {
-  if (listed && vis.testsListed(s.occluders))
+  // (the listed test takes every occluder as opaque)
+  const bool glass = vis.hasGlass() && !(listed && !vis.anyGlass(s.occluders));
+  if (listed && !glass && vis.testsListed(s.occluders))
     return castListedRound(h, vis, receiver, source, k, first, count, s, t, est);
   const Vec3 &nr = h.patchOf(receiver).normal, &ns = h.patchOf(source).normal;
   int counts[16];
@@ -202,10 +211,31 @@ void castRound(const Hierarchy &h, const Visibility &vis, uint32_t receiver, uin
     counts[i] = appendWeightedSegments(s.receiverPoints[i], nr, s.sourcePoints, ns, vis.epsilon(),
                                        s.segments, s.weights);
   }
+  est.rays += uint32_t(s.segments.size());
+  if (glass) {
+    // The fraction each ray passes through the glass it crosses
+    s.passed.resize(s.segments.size());
+    vis.passedFractions(s.segments, s.passed);
+    size_t seg = 0;
+    int open = 0;
+    for (size_t i = 0; i < k.n; ++i) {
+      double wsum = 0.0, wv = 0.0;
+      for (int m = 0; m < counts[i]; ++m, ++seg) {
+        const double w = s.weights[seg], v = s.passed[seg];
+        wsum += w;
+        wv += w * v;
+        open += v == 1.0 ? 1 : 0;
+        t.lowest = std::min(t.lowest, v), t.highest = std::max(t.highest, v);
+      }
+      t.wsum[i] += wsum, t.wv[i] += wv;
+    }
+    t.open += open;
+    t.blocked += int(seg) - open;
+    return;
+  }
   // (here the occluders, if listed, have more pieces than the listed test takes)
   s.visible.resize(s.segments.size());
   vis.visible(s.segments, s.visible);
-  est.rays += uint32_t(s.segments.size());
   // Without branches: in a penumbra the answers alternate unpredictably
   size_t seg = 0;
   int open = 0;

@@ -92,6 +92,7 @@ struct OracleScratch {
   std::vector<Segment> segments;
   std::vector<double> sourceX, sourceY, sourceZ;  // sample points by coordinate (listed rounds)
   std::vector<uint8_t> visible;
+  std::vector<double> passed;  // in scenes with thin glass (Visibility::passedFractions)
   std::vector<double> weights;
   std::vector<uint32_t> occluders;  // of the last estimate, if LinkEstimate::occludersKnown
 };

@@ -27,6 +27,7 @@ struct ProbeScratch {
   std::vector<Vec3> points;
   std::vector<Segment> segments;
   std::vector<uint8_t> visible;
+  std::vector<double> passed;  // in scenes with thin glass
   std::vector<double> weights;
 };
 
@@ -46,6 +47,17 @@ double visibleKernel(const Solver &solver, uint32_t id, const Vec3 &x, const Vec
   if (appendWeightedSegments(x, n, s.points, normal, solver.visibility().epsilon(), s.segments,
                              s.weights) == 0)
     return f;
+  if (solver.visibility().hasGlass()) {
+    // Through thin glass, the fraction the panes pass, as the links carry it
+    s.passed.resize(s.segments.size());
+    solver.visibility().passedFractions(s.segments, s.passed);
+    double wv = 0.0, wsum = 0.0;
+    for (size_t i = 0; i < s.segments.size(); ++i) {
+      wsum += s.weights[i];
+      wv += s.weights[i] * s.passed[i];
+    }
+    return f * wv / wsum;
+  }
   s.visible.resize(s.segments.size());
   solver.visibility().visible(s.segments, s.visible);
   double wv = 0.0, wsum = 0.0;
