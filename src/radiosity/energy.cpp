@@ -37,6 +37,21 @@ void Solver::normalizationWeights() {
 void Solver::classifyEnclosedLeaves() {
   if (!options_.normalizeEnclosed) return;
   constexpr int kRays = 16;
+  // Thin glass passes part of the light to what lies behind it, on links through it: a ray goes
+  // on through the front faces of glass (up to kPanes of them), and the leaf is closed where
+  // what it meets then is a front face (a glass room is closed only if the rooms beyond its
+  // panes are). A pane's back (one-sided glass) is not closed: the light it takes is lost.
+  constexpr int kPanes = 8;
+  const bool glass = visibility_->hasGlass();
+  auto firstOpaqueHit = [&](const Vec3 &o, const Vec3 &d) {
+    RayHit hit = visibility_->intersect(o, d, 0.0);
+    for (int pane = 0; glass && hit.hit && hit.frontFace; ++pane) {
+      if (!(visibility_->passThrough(hit.patch) > 0.0)) break;
+      if (pane == kPanes) return RayHit{};  // (taken as an opening)
+      hit = visibility_->intersect(o, d, hit.t + 4.0 * visibility_->epsilon());
+    }
+    return hit;
+  };
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(hierarchy_.size()), 64),
                     [&](const auto &range) {
                       std::vector<Vec3> origins;
@@ -54,12 +69,12 @@ void Solver::classifyEnclosedLeaves() {
                           // Lift the origin off the plane so grazing rays cannot hit coplanar
                           // neighbours
                           Vec3 o = origins[size_t(k)] + 4.0 * visibility_->epsilon() * P.normal;
-                          RayHit hit = visibility_->intersect(o, d, 0.0);
+                          RayHit hit = firstOpaqueHit(o, d);
                           if (!hit.hit) {
                             // A ray may slip through the seam between two patches: an opening must
                             // be seen twice
                             Vec3 d2 = glm::normalize(d) + 1e-3 * (P.tangent - 0.5 * P.bitangent);
-                            hit = visibility_->intersect(o, d2, 0.0);
+                            hit = firstOpaqueHit(o, d2);
                           }
                           if (!hit.hit || !hit.frontFace) closed = 0;
                         }
@@ -113,8 +128,11 @@ std::vector<double> Solver::gatheredFractions(const std::vector<double> &send,
   std::vector<double> mean(n, 0.0);
   // A cut-out covers only its opaque fraction of the receiver's hemisphere (what lies behind
   // its holes is seen through them, on links of its own)
+  // Thin glass covers the hemisphere as much but passes its share of the light to what lies
+  // behind it, which the links reach through it: weighed 1 - passThrough, so that the sum of an
+  // enclosed leaf is 1 still (docs/algorithms.md, enclosure normalisation)
   for (uint32_t id = 0; id < n; ++id)
-    if (hierarchy_[id].isLeaf()) mean[id] = send[id] * state_.coverageOf(id);
+    if (hierarchy_[id].isLeaf()) mean[id] = send[id] * receivedShare(id);
   leafAverages(hierarchy_, mean);
   std::vector<Moment<double>> moment;
   firstMoments(hierarchy_, mean, moment);
@@ -164,16 +182,23 @@ std::vector<double> Solver::deliveredFractions(const std::vector<double> *receiv
   std::vector<double> mean;
   std::vector<Moment<double>> moment;
   // A cut-out receiver takes only its opaque fraction of what arrives (the rest passes its holes
-  // to the surfaces behind, which have links of their own)
-  const bool cutOuts = visibility_->hasCutOuts();
-  if (cutOuts && !receive) receive = &state_.elementCoverage;  // (weighted below: coverage^1)
+  // to the surfaces behind, which have links of their own), thin glass all but what it passes
+  // (on links through it)
+  const bool cutOuts = visibility_->hasCutOuts(), glass = visibility_->hasGlass();
+  if (cutOuts && !glass && !receive)
+    receive = &state_.elementCoverage;  // (weighted below: coverage^1)
+  std::vector<double> shares;
+  if (glass && !receive) {
+    shares.assign(n, 1.0);
+    receive = &shares;  // (weighted below by receivedShare alone)
+  }
   if (receive) {
     mean.assign(n, 0.0);
     for (uint32_t id = 0; id < n; ++id)
       if (hierarchy_[id].isLeaf())
         mean[id] = receive == &state_.elementCoverage
                        ? state_.elementCoverage[id]
-                       : (*receive)[id] * (cutOuts ? state_.coverageOf(id) : 1.0);
+                       : (*receive)[id] * (cutOuts || glass ? receivedShare(id) : 1.0);
     leafAverages(hierarchy_, mean);
     firstMoments(hierarchy_, mean, moment);
   }
@@ -350,16 +375,22 @@ void Solver::computeEnergy() {
     const RGB tau = glm::clamp(scene_->materialOf(scene_->patches[el.patch]).transmittance,
                                RGB(0.0), RGB(1.0) - rho);
     if (maxComponent(tau) > 0.0) {
-      // Thin glass passes tau of what it receives. Its direct light goes on to the surfaces
-      // behind it, whose direct light has it already (the daylight is counted as emitted once);
-      // the light it gathers from the surfaces leaves the model (links see glass as opaque)
+      // Thin glass passes tau of its direct light and passThrough of the light it gathers: both
+      // go on to the surfaces behind it, whose direct light and links (which see through the
+      // pane) have them already, or out of the model, where the senders' undelivered light
+      // counts them (the daylight is counted as emitted once). The glass absorbs the rest of
+      // what it does not reflect
+      const RGB direct = state_.Hdirect[id], gathered = state_.Hleaf[id] - direct;
       e.emitted -= el.area * tau * state_.HdirectDaylight[id];
-      e.escaped += el.area * tau * (state_.Hleaf[id] - state_.Hdirect[id]);
-      rho += tau;
+      // (on a cut-out, its opaque part: rho is its footprint's mean already)
+      const double c = state_.coverageOf(id), pass = visibility_->passThrough(el.patch);
+      e.absorbed += el.area * ((RGB(c) - rho) * state_.Hleaf[id] - c * tau * direct -
+                               RGB(c * pass) * gathered);
+    } else {
+      // (a cut-out's holes pass their light on to the surfaces behind: only the opaque part of
+      // the leaf absorbs)
+      e.absorbed += el.area * (RGB(state_.coverageOf(id)) - rho) * state_.Hleaf[id];
     }
-    // (a cut-out's holes pass their light on to the surfaces behind: only the opaque part of
-    // the leaf absorbs)
-    e.absorbed += el.area * (RGB(state_.coverageOf(id)) - rho) * state_.Hleaf[id];
     // Nothing escapes from an enclosed leaf (its whole hemisphere is covered by front faces)
     if (state_.enclosed[id] != 1)
       e.escaped += el.area * state_.B[id] * (1.0 - state_.sendScale[id] * carried[id]);

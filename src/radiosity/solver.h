@@ -430,6 +430,13 @@ class Solver {
   // `clusters` as there)
   std::vector<double> deliveredFractions(const std::vector<double> *receive, bool geometric = false,
                                          std::vector<double> *clusters = nullptr) const;
+  // The share of what arrives at a leaf that it takes (the rest passes on to surfaces behind
+  // it, on links of their own): its opaque fraction (cut-outs), times 1 - passThrough on thin
+  // glass (Visibility::passThrough); 1 elsewhere
+  double receivedShare(uint32_t id) const {
+    const double c = state_.coverageOf(id);
+    return visibility_->hasGlass() ? c * (1.0 - visibility_->passThrough(hierarchy_[id].patch)) : c;
+  }
   // The radiosity the links carry: B times sendScale on the leaves, area averages above
   void sentRadiosity(std::vector<RGB> &out) const;
   RGB pushPullElement(uint32_t id, const PushedLight &down,
