@@ -10,6 +10,7 @@
 
 #include <fstream>
 #include <iterator>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -77,6 +78,41 @@ inline void writeBytes(const std::string &path, const std::string &bytes) {
 
 inline std::string tempPath(const std::string &name) {
   return (tempDir() / name).string();
+}
+
+// Two closed cubes of side 2, [0, 2] and [2, 4] in x, whose shared wall x = 2 is one thin-glass
+// pane (two-sided: its front faces the lit room, its reversed copy the other): the lit room's
+// ceiling emits, its other faces reflect `rho`; the far room's faces reflect `farRho`. The pane
+// reflects `paneRho` and transmits `tau`. Returns the JSON scene's path.
+inline std::string glassRooms(const std::string &name, double rho, double farRho, double paneRho,
+                              const RGB &tau) {
+  ObjBuilder b;
+  b.material("lamp", V(rho), V(1.0, 1.0, 1.0));
+  b.material("near", V(rho));
+  b.material("far", V(farRho));
+  b.material("pane", V(paneRho));
+  const double s = 2.0;
+  auto room = [&](double x0, const std::string &m, const std::string &ceiling, bool lit) {
+    b.rect(m, V(x0, 0, 0), V(0, 0, s), V(s, 0, 0));        // floor, +y
+    b.rect(ceiling, V(x0, s, 0), V(s, 0, 0), V(0, 0, s));  // ceiling, -y
+    b.rect(m, V(x0, 0, 0), V(s, 0, 0), V(0, s, 0));        // z = 0, +z
+    b.rect(m, V(x0, 0, s), V(0, s, 0), V(s, 0, 0));        // z = s, -z
+    if (lit)
+      b.rect(m, V(x0, 0, 0), V(0, s, 0), V(0, 0, s));  // x = x0, +x
+    else
+      b.rect(m, V(x0 + s, 0, 0), V(0, 0, s), V(0, s, 0));  // x = x0 + s, -x
+  };
+  room(0.0, "near", "lamp", true);
+  room(s, "far", "far", false);
+  b.rect("pane", V(s, 0, 0), V(0, 0, s), V(0, s, 0));  // x = 2, facing -x (the lit room)
+  b.write(name);
+  std::ostringstream json;
+  json.precision(17);
+  json << R"({"hrad_scene": 1, "geometry": [{"file": ")" << name << R"(.obj"}],
+    "materials": {"pane": {"reflectance": )"
+       << paneRho << R"(, "transmittance": [)" << tau.r << ", " << tau.g << ", " << tau.b
+       << R"(], "two_sided": true}}})";
+  return writeFile(name + ".json", json.str());
 }
 
 }  // namespace hrad::test

@@ -110,6 +110,13 @@ TEST_CASE("gather, shoot and exact agree on the daylit room (sun, clear sky, gla
   checkAgreement(scene, o, 5e-3);
 }
 
+TEST_CASE("gather, shoot and exact agree on two rooms through a glass partition") {
+  // The links through the pane carry its pass-through (Visibility::passThrough) to every solver
+  // alike, and each balances: the sealed pair loses nothing
+  const Scene scene = loadScene(glassRooms("exact_glass", 0.6, 0.5, 0.1, RGB(0.8, 0.7, 0.6)));
+  checkAgreement(scene, testOptions(), 1e-4);
+}
+
 TEST_CASE("exact: the furnace closed form B = E / (1 - rho)") {
   test::ObjBuilder b;
   b.material("wall", V(0.9), V(1.0 / kPi));
