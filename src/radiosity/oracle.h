@@ -8,6 +8,9 @@
 //   kernelSpread     = max(max F_k - min F_k, |F(centroid) - mean F_k|)
 //                      (variation of the kernel over the receiver, and the quadrature's error)
 //   visibilitySpread = mean F_k if some but not all rays are blocked (a shadow boundary), else 0
+// In a scene with thin glass each ray carries the fraction the panes it crosses pass
+// (Visibility::passedFractions) instead of 0 or 1: rays that all pass the same fraction (wholly
+// through one pane) are uniform visibility, only rays that differ are partial.
 // The kernel's first-order variation over the receiver is kept too: `slope`, the least-squares
 // plane through the F_k in the receiver's patch frame, relative to mean F_k (per unit length), so
 // the irradiance the link delivers can be pushed down as a linear function (solver.h); stored

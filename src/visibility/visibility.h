@@ -73,7 +73,8 @@ class Visibility {
   // `origin` to infinity in direction `dir` (need not be unit; the ray starts epsilon() out):
   // 0 where an opaque patch is crossed, else the product of the transmittances of the thin-glass
   // patches crossed (Material::transmittance, each patch counted once), 1 where none is. Only
-  // these queries see through glass: visible() and intersect() take every patch as opaque.
+  // these queries and passedFractions() see through glass: visible() and intersect() take
+  // every patch as opaque.
   RGB transmittance(const Vec3 &from, const Vec3 &to) const;
   RGB transmittanceToInfinity(const Vec3 &origin, const Vec3 &dir) const;
   // Whether any patch transmits light (transmittance() can return other than 0 or 1).
