@@ -9,6 +9,7 @@
 #include "visibility/visibility.h"
 
 #include <cmath>
+#include <utility>
 
 using namespace hrad;
 using namespace hrad::test;
@@ -203,4 +204,51 @@ TEST_CASE("glass: a pane that reflects a channel it passes little of is capped t
   const Visibility vis(scene);
   CHECK(vis.hasGlass());
   CHECK(vis.passThrough(0) == doctest::Approx(0.1));
+}
+
+TEST_CASE("glass: a sunlit ground outside lights a room through its window, t of the opening") {
+  // A black room [0, 2]^3 whose wall x = 2 is a window, a grey ground outside it under a uniform
+  // sky. What the room's ceiling gathers from the ground (its irradiance less its direct light)
+  // is t times what it gathers with the window open: the ground's light is the same either way (the
+  // black room sends nothing back), and the links through the pane carry t of it
+  auto solveRoom = [](bool glazed) {
+    ObjBuilder b;
+    b.material("room", V(0.0));
+    b.material("ground", V(0.5));
+    b.material("pane", V(0.0));
+    const double s = 2.0;
+    b.rect("room", V(0, 0, 0), V(0, 0, s), V(s, 0, 0));              // floor
+    b.rect("room", V(0, s, 0), V(s, 0, 0), V(0, 0, s));              // ceiling
+    b.rect("room", V(0, 0, 0), V(s, 0, 0), V(0, s, 0));              // z = 0
+    b.rect("room", V(0, 0, s), V(0, s, 0), V(s, 0, 0));              // z = s
+    b.rect("room", V(0, 0, 0), V(0, s, 0), V(0, 0, s));              // x = 0
+    if (glazed) b.rect("pane", V(s, 0, 0), V(0, 0, s), V(0, s, 0));  // x = 2, facing in
+    b.rect("ground", V(s, 0, -4), V(0, 0, 10), V(8, 0, 0));          // outside, facing up
+    const std::string name = glazed ? "glass_ground_pane" : "glass_ground_open";
+    b.write(name);
+    const Scene scene = loadScene(writeFile(name + ".json", R"({"hrad_scene": 1,
+      "geometry": [{"file": ")" + name + R"(.obj"}],
+      "materials": {"pane": {"reflectance": 0, "transmittance": 0.7}},
+      "sky": {"type": "uniform", "zenith_luminance": 1000}})"));
+    // Refined down to the smallest elements wherever light arrives, so that both solves have
+    // about the same mesh (at eps 1e-3 their meshes differ and so does the quadrature: 1.4%)
+    SolverOptions o = glassOptions();
+    o.eps = 1e-7, o.minArea = 1e-3;
+    Solver solver(scene, o);
+    solver.solve();
+    RGB ceiling(0.0);
+    const Hierarchy &h = solver.hierarchy();
+    for (uint32_t id : h.leaves())
+      if (h[id].patch == 1)
+        ceiling += h[id].area * (solver.irradiance(id) - solver.state().Hdirect[id]);
+    const EnergyBalance &e = solver.energy();
+    return std::make_pair(ceiling,
+                          luminance(e.emitted - e.absorbed - e.escaped) / luminance(e.emitted));
+  };
+  const auto [open, openBalance] = solveRoom(false);
+  const auto [glazed, glazedBalance] = solveRoom(true);
+  REQUIRE(open.g > 0.0);
+  CHECK(relDiff(glazed.g, 0.7 * open.g) < 0.005);
+  CHECK(std::abs(openBalance) < 1e-5);
+  CHECK(std::abs(glazedBalance) < 1e-5);
 }
