@@ -805,3 +805,57 @@ TEST_CASE("linking progress: every round of estimates and of cluster links reach
   CHECK(estimates == s.stats().linkEstimates);
   CHECK(gLinkingStages.front().label.rfind("linking", 0) == 0);
 }
+
+TEST_CASE("clusters: links through a glass partition carry its pass-through as element links do") {
+  // The unit room of 8 x 8 quads per face, split at x = 0.5 by a two-sided pane of 8 x 8 quads
+  // (pass-through 0.6), the lamp in the half x < 0.5: the cluster links between the halves see
+  // through the pane (their visible fractions are the panes' pass-through), so the far half's
+  // light is the pairwise solve's
+  const int n = 8;
+  test::ObjBuilder b;
+  b.material("white", V(0.7));
+  b.material("light", V(0.0), V(10.0));
+  b.material("pane", V(0.1));
+  b.rect("light", V(0.15, 0.95, 0.4), V(0.2, 0, 0), V(0, 0, 0.2));
+  struct Face {
+    V o, u, v;
+    const char *material;
+  };
+  const Face faces[7] = {
+      {V(0, 0, 0), V(0, 0, 1), V(1, 0, 0), "white"},  {V(0, 1, 0), V(1, 0, 0), V(0, 0, 1), "white"},
+      {V(0, 0, 0), V(1, 0, 0), V(0, 1, 0), "white"},  {V(0, 0, 1), V(0, 1, 0), V(1, 0, 0), "white"},
+      {V(0, 0, 0), V(0, 1, 0), V(0, 0, 1), "white"},  {V(1, 0, 0), V(0, 0, 1), V(0, 1, 0), "white"},
+      {V(0.5, 0, 0), V(0, 0, 1), V(0, 1, 0), "pane"},
+  };
+  for (const Face &f : faces)
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        b.rect(f.material, f.o + f.u * (double(i) / n) + f.v * (double(j) / n), f.u / double(n),
+               f.v / double(n));
+  b.write("cluster_glass");
+  const Scene scene = loadScene(test::writeFile("cluster_glass.json", R"({"hrad_scene": 1,
+    "geometry": [{"file": "cluster_glass.obj"}],
+    "materials": {"pane": {"reflectance": 0.1, "transmittance": 0.6, "two_sided": true}}})"));
+  Solver pairwise(scene, roomOptions(false));
+  pairwise.solve();
+  Solver clustered(scene, roomOptions(true));
+  clustered.solve();
+  REQUIRE(pairwise.clusterLinks().empty());
+  REQUIRE(!clustered.clusterLinks().empty());
+  // Some cluster links see through the pane only: every pair of their points at 0.6
+  size_t throughPane = 0;
+  for (const ClusterLink &l : clustered.clusterLinks())
+    throughPane += std::abs(l.geometricVisibility - 0.6f) < 1e-6f ? 1 : 0;
+  MESSAGE(throughPane << " of " << clustered.clusterLinks().size()
+                      << " cluster links wholly through the pane");
+  CHECK(throughPane > 0);
+  // The far half's light, and every patch's
+  const std::vector<double> a = patchPower(clustered), p = patchPower(pairwise);
+  double farA = 0.0, farP = 0.0;
+  for (uint32_t q = 0; q < scene.patches.size(); ++q)
+    if (clustered.hierarchy()[q].centroid.x > 0.5 + 1e-9) farA += a[q], farP += p[q];
+  CHECK(farP > 0.0);
+  CHECK(test::relDiff(farA, farP) < 5e-3);
+  CHECK(patchDifference(a, p) < 5e-3);
+  CHECK(std::abs(balanceError(clustered)) < 5e-3);
+}
