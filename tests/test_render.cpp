@@ -509,6 +509,48 @@ TEST_CASE("render: gather radiance on a floor under a light is rho E F / pi (clo
   CHECK(centre.g == doctest::Approx(expected).epsilon(0.005));
 }
 
+TEST_CASE("render: gather mode sees an emitter through thin glass at the pane's pass-through") {
+  // The floor under the light with a black pane of transmittance 0.6 between them (y = 0.75,
+  // above the camera): the emitter's direct light at the hits passes 0.6 of it, as the links do
+  const double rho = 0.5, a = 2.0, bLen = 1.0, c = 1.0;
+  {
+    test::ObjBuilder b;
+    b.material("floor", glm::dvec3(rho));
+    b.material("light", glm::dvec3(0.0), glm::dvec3(1.0));
+    b.material("pane", glm::dvec3(0.0));
+    b.rect("floor", glm::dvec3(0, 0, 0), glm::dvec3(0, 0, 10), glm::dvec3(10, 0, 0));
+    b.rect("light", glm::dvec3(5 - a / 2, c, 5 - bLen / 2), glm::dvec3(a, 0, 0),
+           glm::dvec3(0, 0, bLen));
+    b.rect("pane", glm::dvec3(0, 0.75, 0), glm::dvec3(0, 0, 10), glm::dvec3(10, 0, 0));
+    b.write("render_floor_glass");
+  }
+  Scene scene = loadScene(test::writeFile("render_floor_glass.json", R"({"hrad_scene": 1,
+    "geometry": [{"file": "render_floor_glass.obj"}],
+    "materials": {"pane": {"transmittance": 0.6}}})"));
+  Solver solver(scene, SolverOptions{});
+  solver.solve();
+  Camera cam;
+  cam.eye = Vec3(8.0, 0.5, 5.0);
+  cam.target = Vec3(5.0, 0.0, 5.0);
+  cam.vfovDeg = 20.0;
+  Image img = renderWith(solver, RenderMode::Gather, cam, 32, 32);
+  RGB centre =
+      0.25 * (img.pixel(15, 15) + img.pixel(16, 15) + img.pixel(15, 16) + img.pixel(16, 16));
+  double F = 4.0 * closedform::pointToRectangleCorner(a / 2, bLen / 2, c);
+  double expected = 0.6 * rho * (kPi * 1.0) * F / kPi;
+  CHECK(test::relDiff(centre.r, expected) < 0.01);
+  CHECK(test::relDiff(centre.b, expected) < 0.01);
+  // and 0.6 of the same pixels without the pane (the direct light at the hits does not depend
+  // on the mesh; the black pane adds no indirect light)
+  Scene open = loadScene(floorUnderLight(rho, a, bLen, c));
+  Solver openSolver(open, SolverOptions{});
+  openSolver.solve();
+  Image openImg = renderWith(openSolver, RenderMode::Gather, cam, 32, 32);
+  RGB openCentre = 0.25 * (openImg.pixel(15, 15) + openImg.pixel(16, 15) + openImg.pixel(15, 16) +
+                           openImg.pixel(16, 16));
+  CHECK(test::relDiff(centre.g, 0.6 * openCentre.g) < 1e-6);  // (float pixels)
+}
+
 TEST_CASE("render: smooth radiosity is continuous across leaf edges inside a patch") {
   Scene scene = loadScene(floorUnderLight(0.5, 2.0, 1.0, 1.0));
   Solver solver(scene, SolverOptions{});

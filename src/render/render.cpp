@@ -259,10 +259,12 @@ void Renderer::directLight(const Hit *hits, int count, uint64_t seed, size_t e,
   shuffle(perm, S, hashIds(seed, e, 2));
   // A penumbra (the first S rays of the pixel both clear and blocked) takes more rays: the
   // sequence goes on to Sp points, which with the first S are stratified over the emitter
+  // (through thin glass: also rays that pass different fractions, the least and largest)
   int open = 0, blocked = 0, total = S;
+  double lowest = 1.0, highest = 0.0;
   for (int j = 0;; ++j) {
     if (j == total) {
-      if (total != S || !(open > 0 && blocked > 0) || Sp <= S) break;
+      if (total != S || !((open > 0 && blocked > 0) || highest > lowest) || Sp <= S) break;
       total = Sp;
       shuffle(perm, Sp - S, hashIds(seed, e, 5));
     }
@@ -278,7 +280,18 @@ void Renderer::directLight(const Hit *hits, int count, uint64_t seed, size_t e,
     // Both ends lifted off their planes by the ray epsilon, so that a grazing segment (a point
     // near a corner to an emitter on the adjacent wall) does not hit either plane
     Vec3 from = hits[k].p + eps * hits[k].n, to = y + eps * P.normal;
-    if (vis.visible(from, to)) {
+    if (vis.hasGlass()) {
+      // Through thin glass, the fraction the panes pass, as the solve's links carry it
+      const Segment segment{from, to};
+      double v = 0.0;
+      vis.passedFractions(std::span<const Segment>(&segment, 1), std::span<double>(&v, 1));
+      sumWV[scratch.group[size_t(k)]] += w * v;
+      lowest = std::min(lowest, v), highest = std::max(highest, v);
+      if (v == 1.0)
+        ++open;
+      else
+        ++blocked;
+    } else if (vis.visible(from, to)) {
       sumWV[scratch.group[size_t(k)]] += w;
       ++open;
     } else {
