@@ -116,8 +116,8 @@ class Visibility {
   struct Impl;
   bool anyHoles(std::span<const uint32_t> occluders) const {
     if (holed_.empty()) return false;
-    for (uint32_t p : occluders)
-      if (holed_[p]) return true;
+    for (uint32_t o : occluders)  // occluder ids, not patch ids (ShaftCuller::patchOf)
+      if (holed_[shafts_.patchOf(o)]) return true;
     return false;
   }
 
