@@ -275,6 +275,24 @@ void glassFilter(const RTCFilterFunctionNArguments *args) {
 }
 }  // namespace
 
+bool Visibility::glassRay(const Vec3 &a, const Vec3 &d, double tnear, double tfar, RGB &T,
+                          double &pass) const {
+  RTCRay r;
+  r.org_x = float(a.x), r.org_y = float(a.y), r.org_z = float(a.z);
+  r.dir_x = float(d.x), r.dir_y = float(d.y), r.dir_z = float(d.z);
+  r.tnear = float(tnear), r.tfar = float(tfar);
+  r.time = 0.f, r.mask = 0xffffffffu, r.id = 0, r.flags = 0;
+  GlassContext g;
+  rtcInitIntersectContext(&g.context);
+  if (impl_->glass) g.context.filter = glassFilter;
+  g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
+  g.patchPass = &impl_->patchPass;
+  g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
+  rtcOccluded1(impl_->scene, &g.context, &r);
+  T = g.T, pass = g.pass;
+  return r.tfar != -std::numeric_limits<float>::infinity();
+}
+
 bool Visibility::hasGlass() const {
   return impl_->glass;
 }
@@ -309,19 +327,10 @@ void Visibility::passedFractions(std::span<const Segment> segments, std::span<do
       out[i] = 1.0;  // nothing can lie between the ends
       continue;
     }
-    RTCRay r;
-    r.org_x = float(a.x), r.org_y = float(a.y), r.org_z = float(a.z);
-    r.dir_x = float(d.x), r.dir_y = float(d.y), r.dir_z = float(d.z);
-    r.tnear = float(kRelativeEpsilon / len), r.tfar = float(1.0 - kRelativeEpsilon / len);
-    r.time = 0.f, r.mask = 0xffffffffu, r.id = 0, r.flags = 0;
-    GlassContext g;
-    rtcInitIntersectContext(&g.context);
-    g.context.filter = glassFilter;
-    g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
-    g.patchPass = &impl_->patchPass;
-    g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
-    rtcOccluded1(impl_->scene, &g.context, &r);
-    out[i] = r.tfar == -std::numeric_limits<float>::infinity() ? 0.0 : g.pass;
+    RGB T;
+    double pass;
+    out[i] =
+        glassRay(a, d, kRelativeEpsilon / len, 1.0 - kRelativeEpsilon / len, T, pass) ? pass : 0.0;
   }
   rays_.fetch_add(segments.size(), std::memory_order_relaxed);
 }
@@ -332,20 +341,11 @@ RGB Visibility::transmittance(const Vec3 &from, const Vec3 &to) const {
   const Vec3 d = (to - from) * scale_;
   const double len = glm::length(d);
   if (len <= 2.0 * kRelativeEpsilon) return RGB(1.0);
-  RTCRay r;
-  r.org_x = float(a.x), r.org_y = float(a.y), r.org_z = float(a.z);
-  r.dir_x = float(d.x), r.dir_y = float(d.y), r.dir_z = float(d.z);
-  r.tnear = float(kRelativeEpsilon / len), r.tfar = float(1.0 - kRelativeEpsilon / len);
-  r.time = 0.f, r.mask = 0xffffffffu, r.id = 0, r.flags = 0;
-  GlassContext g;
-  rtcInitIntersectContext(&g.context);
-  g.context.filter = glassFilter;
-  g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
-  g.patchPass = &impl_->patchPass;
-  g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
-  rtcOccluded1(impl_->scene, &g.context, &r);
+  RGB T;
+  double pass;
+  const bool open = glassRay(a, d, kRelativeEpsilon / len, 1.0 - kRelativeEpsilon / len, T, pass);
   rays_.fetch_add(1, std::memory_order_relaxed);
-  return r.tfar == -std::numeric_limits<float>::infinity() ? RGB(0.0) : g.T;
+  return open ? T : RGB(0.0);
 }
 
 RGB Visibility::transmittanceToInfinity(const Vec3 &origin, const Vec3 &dir) const {
@@ -353,20 +353,12 @@ RGB Visibility::transmittanceToInfinity(const Vec3 &origin, const Vec3 &dir) con
   if (!(dirLen > 0.0)) return RGB(0.0);
   const Vec3 u = dir / dirLen;
   const Vec3 a = (origin - center_) * scale_;
-  RTCRay r;
-  r.org_x = float(a.x), r.org_y = float(a.y), r.org_z = float(a.z);
-  r.dir_x = float(u.x), r.dir_y = float(u.y), r.dir_z = float(u.z);
-  r.tnear = float(kRelativeEpsilon), r.tfar = std::numeric_limits<float>::infinity();
-  r.time = 0.f, r.mask = 0xffffffffu, r.id = 0, r.flags = 0;
-  GlassContext g;
-  rtcInitIntersectContext(&g.context);
-  if (impl_->glass) g.context.filter = glassFilter;
-  g.triPatch = &impl_->triPatch, g.patchTransmittance = &impl_->patchTransmittance;
-  g.patchPass = &impl_->patchPass;
-  g.cutOutTriPatch = &impl_->cutOutTriPatch, g.cutOutGeomID = impl_->cutOutGeomID;
-  rtcOccluded1(impl_->scene, &g.context, &r);
+  RGB T;
+  double pass;
+  const bool open =
+      glassRay(a, u, kRelativeEpsilon, std::numeric_limits<double>::infinity(), T, pass);
   rays_.fetch_add(1, std::memory_order_relaxed);
-  return r.tfar == -std::numeric_limits<float>::infinity() ? RGB(0.0) : g.T;
+  return open ? T : RGB(0.0);
 }
 
 RayHit Visibility::intersect(const Vec3 &origin, const Vec3 &dir, double tmin, double tmax) const {

@@ -114,6 +114,11 @@ class Visibility {
 
  private:
   struct Impl;
+  // One occlusion ray from a along d over [tnear, tfar] (Embree's frame), through the glass
+  // filter where the scene has glass: false where an opaque patch stops it, else true with the
+  // products of the panes' transmittances in T and of their pass-through in `pass`
+  bool glassRay(const Vec3 &a, const Vec3 &d, double tnear, double tfar, RGB &T,
+                double &pass) const;
   bool anyHoles(std::span<const uint32_t> occluders) const {
     if (holed_.empty()) return false;
     for (uint32_t o : occluders)  // occluder ids, not patch ids (ShaftCuller::patchOf)
