@@ -748,6 +748,103 @@ TEST_CASE("clusters: links to groups of patches are saved and loaded, and refuse
   }
 }
 
+TEST_CASE("clusters: a long patch gathers from groups of the small faces beside it") {
+  // A strip 4 m long and 2 cm wide on the floor (one patch: a skirting board, or a sliver of a
+  // tessellated model), and a sheet of 16 x 16 small quads 0.8 m above one end of it, facing
+  // down, lit from below by a lamp facing up beyond the strip's end: the strip sees nothing but
+  // the sheet. The sheet's groups are small against the distance to the strip's center and
+  // against the strip, the strip is not small against the distance, so only the rule for small
+  // sources links them
+  test::ObjBuilder b;
+  b.material("white", V(0.7));
+  b.material("grey", V(0.5));
+  b.material("light", V(0.0), V(10.0));
+  b.rect("white", V(-2, 0, -0.01), V(0, 0, 0.02), V(4, 0, 0));
+  b.rect("light", V(2.25, 0.3, -0.15), V(0, 0, 0.3), V(0.3, 0, 0));
+  constexpr int kSheet = 16;
+  for (int i = 0; i < kSheet; ++i)
+    for (int j = 0; j < kSheet; ++j)
+      b.rect("grey", V(0.5 + 0.1 * i, 0.8, -0.8 + 0.1 * j), V(0.1, 0, 0), V(0, 0, 0.1));
+  Scene scene = loadScene(b.write("cluster_strip_sheet"));
+  // (the strip, the lamp, the sheet's quads, and the black back of the one-sided lamp, which
+  // faces the strip)
+  REQUIRE(scene.patches.size() == 3 + kSheet * kSheet);
+  REQUIRE(scene.patches[0].area == doctest::Approx(0.08));
+  const Patch &strip = scene.patches[0];
+  Solver pairwise(scene, roomOptions(false));
+  pairwise.solve();
+  Solver clustered(scene, roomOptions(true));
+  clustered.solve();
+  const Hierarchy &h = clustered.hierarchy();
+  // The closed form by reciprocity, A_strip F(strip <- q) = A_q F(q -> strip), from each
+  // quad's 3x3 points (each 0.1 m quad is small against its 0.8 m height)
+  std::vector<Vec3> points;
+  auto toStrip = [&](uint32_t q) {
+    h.quadrature(q, 9, points);
+    double f = 0.0;
+    for (const Vec3 &x : points)
+      f += pointToPolygon(x, scene.patches[q].normal, strip.vertices, strip.normal);
+    return f * scene.patches[q].area / double(points.size()) / strip.area;
+  };
+  const ClusterTree &tree = clustered.clusters();
+  size_t small = 0;
+  for (const ClusterLink &l : clustered.clusterLinks()) {
+    const ClusterNode &R = tree[l.receiver], &S = tree[l.source];
+    const double dc = glm::length(R.center - S.center);
+    if (R.radius + S.radius <= ClusterTree::kFarField * dc) continue;
+    // Linked by the rule for small sources alone: the strip receives from a group small
+    // against both the strip and the distance, with the form factor of the closed form
+    ++small;
+    REQUIRE(l.receiver == tree.leafOf(0));
+    CHECK(!S.isLeaf());
+    CHECK(S.radius <= ClusterTree::kSmallSource * R.radius);
+    CHECK(S.radius <= ClusterTree::kFarField * dc);
+    double closed = 0.0;
+    for (uint32_t q : tree.patches(l.source)) closed += toStrip(q);
+    CHECK(clustered.clusterLinkData().formFactor(l) == doctest::Approx(closed).epsilon(2e-3));
+    // What it carries, against its source's quads each by the closed form: their light is
+    // weighed as the strip's centroid sees them, not as the whole strip does, so a group whose
+    // radiosity varies across it (brighter toward the lamp, farther from the centroid) is
+    // weighed somewhat toward its dim side (0.02% to 5.7% under, as measured)
+    double carried = 0.0, exact = 0.0;
+    for (const Link &e : clustered.clusterLinkData().expand({l})) {
+      carried += double(e.F) * luminance(clustered.radiosity(e.source));
+      exact += toStrip(e.source) * luminance(clustered.radiosity(e.source));
+    }
+    CHECK(std::abs(carried / exact - 1.0) < 0.1);
+  }
+  // The strip's links from the sheet are its groups', not one per quad
+  size_t stripFromSheet = 0;
+  for (const Link &l : clustered.links())
+    if (h[l.receiver].patch == 0 && h[l.source].patch >= 2 &&
+        h[l.source].patch < 2 + kSheet * kSheet)
+      ++stripFromSheet;
+  MESSAGE("pairwise: " << pairwise.links().size()
+                       << " links; clustered: " << clustered.links().size() << " links and "
+                       << clustered.clusterLinks().size() << " cluster links, " << small
+                       << " of them from small groups to the strip, which has " << stripFromSheet
+                       << " element links from the sheet");
+  CHECK(small > 0);
+  CHECK(stripFromSheet + small < size_t(kSheet * kSheet) * 3 / 4);  // 166 measured
+  // What the strip gathers against the closed form from each solve's own radiosities
+  auto gatheredOff = [&](const Solver &s) {
+    double expected = 0.0;
+    for (uint32_t q = 2; q < scene.patches.size(); ++q)
+      expected += toStrip(q) * luminance(s.radiosity(q));
+    return patchPower(s)[0] / (strip.area * expected) - 1.0;
+  };
+  // Pairwise linking's element links, 2x2 points each over the strip's elements, integrate the
+  // kernel poorly along 4 m (+3.6%, measured); the groups' form factors are closed forms (+0.6%
+  // with the element links left and the weighing above)
+  const double off = gatheredOff(clustered), offPairwise = gatheredOff(pairwise);
+  MESSAGE("the strip's irradiance against the closed form: " << off << " (pairwise linking "
+                                                             << offPairwise << ")");
+  CHECK(std::abs(off) < 1e-2);
+  CHECK(std::abs(off) < std::abs(offPairwise) / 3.0);
+  CHECK(patchDifference(patchPower(clustered), patchPower(pairwise)) < 5e-3);
+  CHECK(std::abs(balanceError(clustered)) < 1e-3);
+}
+
 TEST_CASE("clusters: scenes whose patches all exchange light form none") {
   // The Cornell box: every pair of patches matters at the default threshold, so clustering
   // changes nothing, bit for bit

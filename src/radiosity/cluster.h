@@ -15,7 +15,10 @@
 // for.
 //
 // A pair is linked when both hold for it:
-//   far field: radius(R) + radius(S) <= kFarField * |center(R) - center(S)|
+//   far field: radius(R) + radius(S) <= kFarField * |center(R) - center(S)|, or, for a single
+//     patch R receiving without groups (ClusterTree::kSmallSource), radius(S) alone within
+//     kFarField of that distance and at most half radius(R), S of at most 256 patches (k is
+//     then found by reciprocity, from S's patches to R's outline)
 //   negligible: A_R P_S / (pi d_min^2) <= threshold (the power that can arrive, reflected or not:
 //     a black receiver's irradiance is an output too)
 // with P_S the luminance of the power leaving S (an upper bound on the power S can send to any
@@ -62,6 +65,12 @@ class ClusterTree {
  public:
   // Links nodes this much further apart than their radii, at most (radius sum / distance)
   static constexpr double kFarField = 0.3;
+  // A source group at most this fraction of a receiving patch's radius is in its far field when
+  // its own radius is within kFarField of the distance between their centers (the receiver's
+  // size left out: a floor beside the facets of a sofa; ClusterLinks::acceptable)
+  static constexpr double kSmallSource = 0.5;
+  // and holds at most this many patches (its form factor is found patch by patch)
+  static constexpr uint32_t kSmallSourcePatches = 256;
 
   ClusterTree() = default;
   // Median splits along the longest axis of the patches' centroids, down to single patches.

@@ -1,6 +1,7 @@
 #include "radiosity/cluster_links.h"
 
 #include "core/random.h"
+#include "radiosity/formfactor.h"
 #include "radiosity/oracle.h"
 #include "radiosity/solver.h"
 
@@ -226,7 +227,22 @@ bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> 
   if (r == s || !receives(r, s)) return false;
   constexpr double kTie = Solver::kTie;
   const double dc = glm::length(R.center - S.center);
-  if (!(R.radius + S.radius <= ClusterTree::kFarField * dc * (1.0 - kTie))) return false;
+  // Far field: both nodes small against the distance between their centers; or, for a single
+  // patch receiving without groups, a source group of at most kSmallSourcePatches patches that
+  // is small against that distance and against the patch. A large patch (a floor, a wall, a
+  // long sliver of a tessellated model) beside many small faces is never in their groups' far
+  // field by the first rule, so every such pair became an element link: 5.4 M root pairs for
+  // the 6 854 patches of a cut of the grey-white room, each costing an estimate. The link is
+  // still negligible as a whole (below); its pieces are taken from the receiver's centroid as
+  // for any cluster link, its form factor by reciprocity (reciprocalFormFactor). Sources as
+  // large as the receiver keep the first rule: let in, a lost-empire cut's balance went from
+  // 1e-6 to -2e-4 and its error against a fine solve from 1.78% to 1.80%.
+  const double far = ClusterTree::kFarField * (1.0 - kTie);
+  const bool farField =
+      R.radius + S.radius <= far * dc || (!groups_ && R.isLeaf() && S.radius <= far * dc &&
+                                          S.radius <= ClusterTree::kSmallSource * R.radius &&
+                                          S.count <= ClusterTree::kSmallSourcePatches);
+  if (!farField) return false;
   const double dmin = tree_.boxDistance(r, s);
   if (!(dmin > kTie / hierarchy_->inverseExtent())) return false;
   // The power that can arrive, not only what is reflected (a black receiver's irradiance, a
@@ -238,6 +254,36 @@ bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> 
       weight_.empty() ? transferBound(r, s, power) : weight(r) * transferBound(r, s, power);
   if (!groups_) return bound <= threshold * (1.0 - kTie);
   return bound * farFieldError(r, s) <= threshold * (1.0 - kTie);
+}
+
+bool ClusterLinks::smallSourceOnly(uint32_t r, uint32_t s) const {
+  const ClusterNode &R = tree_[r], &S = tree_[s];
+  return R.isLeaf() && !groups_ &&
+         !(R.radius + S.radius <=
+           ClusterTree::kFarField * glm::length(R.center - S.center) * (1.0 - Solver::kTie));
+}
+
+double ClusterLinks::reciprocalFormFactor(uint32_t receiver, uint32_t s, DrawScratch &d) const {
+  // A_r F(r <- S) = sum_s A_s F(s -> r): each source patch is small against the receiver, and
+  // its form factor to the receiver's outline is a closed form from each of its quadrature
+  // points. From the receiver's side the kernel varies across a receiver large against the
+  // distance by more than a few points integrate: under a sheet of small quads hung over one
+  // end of a strip 4 m long, pairwise linking's element links (2x2 points each) put the strip's
+  // form factor to the sheet 23% high (tests/test_cluster.cpp).
+  const auto &patches = scene_->patches;
+  const Patch &R = patches[receiver];
+  hierarchy_->polygons3D(receiver, d.polygons);
+  const double offset = glm::dot(R.normal, (*hierarchy_)[receiver].centroid);
+  double sum = 0.0;
+  for (uint32_t p : tree_.patches(s)) {
+    hierarchy_->quadrature(p, 4, d.quad);
+    double f = 0.0;
+    for (const Vec3 &x : d.quad)
+      if (glm::dot(R.normal, x) > offset)  // (the receiver's front sees it)
+        f += pointToPolygons(x, patches[p].normal, d.polygons, R.normal);
+    sum += patches[p].area * f / double(d.quad.size());
+  }
+  return sum / (*hierarchy_)[receiver].area;
 }
 
 bool ClusterLinks::behind(uint32_t r, uint32_t s) const {
@@ -359,10 +405,14 @@ void ClusterLinks::link(const std::vector<NodePair> &pairs, const std::vector<do
     if (!(single || (!groups_ && tree_[p.second].isLeaf())) &&
         acceptable(p.first, p.second, power, threshold)) {
       // Far apart and negligible: one link, unless nothing of the source faces the receiver
+      // (from its centroid; other parts of a patch large against the distance may still see
+      // it, and the pair is split then)
       const Frame f = frame(p.first);
-      if (farFieldSum(tree_, p.second, f.c, f.n) > 0.0)
+      if (farFieldSum(tree_, p.second, f.c, f.n) > 0.0) {
         links.push_back(ClusterLink{p.first, p.second});
-      return true;
+        return true;
+      }
+      return !smallSourceOnly(p.first, p.second);
     }
     return false;
   };
@@ -587,6 +637,10 @@ double ClusterLinks::kernelScale(const ClusterLink &l, double farField, uint64_t
     // 2x2 points over the receiver, as element links, unless it is small against the
     // distance (the centroid is then within (radius / distance)^2 < 1e-3 of their mean)
     const uint32_t pr = tree_.patches(l.receiver)[0];
+    // A receiver that is large against the distance, linked by the rule for small sources:
+    // its mean form factor by reciprocity
+    if (smallSourceOnly(l.receiver, l.source))
+      return reciprocalFormFactor(pr, l.source, d) / farField;
     const double dc = glm::length(tree_[l.source].center - (*hierarchy_)[pr].centroid);
     hierarchy_->quadrature(pr, Rn.radius > 0.03 * dc ? 4 : 1, d.quad);
     double exact = 0.0;

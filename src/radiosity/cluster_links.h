@@ -169,8 +169,9 @@ class ClusterLinks {
     std::vector<Segment> segments;
     std::vector<double> weights;
     std::vector<uint8_t> visible;
-    std::vector<double> passed;       // in scenes with thin glass
-    std::vector<uint32_t> receivers;  // the patch of each receiving point
+    std::vector<double> passed;               // in scenes with thin glass
+    std::vector<uint32_t> receivers;          // the patch of each receiving point
+    std::vector<std::vector<Vec3>> polygons;  // the receiving patch's outline
   };
   // What the indexed links of groups of patches bring each patch (light, form factor), from
   // the patches' light per node
@@ -187,6 +188,11 @@ class ClusterLinks {
   GroupField groupField(const ClusterLink &l, const NodeLight *light, bool formFactors) const;
   // ClusterLink::scale: the closed form over the far field `farField` (at the receiver's frame)
   double kernelScale(const ClusterLink &l, double farField, uint64_t seed, DrawScratch &d) const;
+  // Whether a patch receives from node s by the rule for small sources alone (acceptable())
+  bool smallSourceOnly(uint32_t r, uint32_t s) const;
+  // The mean form factor from patch `receiver` to node s's patches by reciprocity: each source
+  // patch's closed form to the receiver's outline from its quadrature points, weighed by area
+  double reciprocalFormFactor(uint32_t receiver, uint32_t s, DrawScratch &d) const;
   float visibleFraction(uint32_t r, bool byPower, uint64_t seed, const std::vector<Vec3> &moment,
                         const Visibility &visibility, DrawScratch &scratch) const;
 
