@@ -845,6 +845,32 @@ TEST_CASE("clusters: a long patch gathers from groups of the small faces beside 
   CHECK(std::abs(balanceError(clustered)) < 1e-3);
 }
 
+TEST_CASE("clusters: a balance off by a lamp's light on groups that hide surfaces names them") {
+  // At eps 1e-3 the far quads of a 24 x 24 room gather the lamp 5 cm under the ceiling on
+  // links from groups that hold it, its black back and the ceiling just above it, which the
+  // back hides: the transfer's visible fraction (drawn by the light sent) is the lamp's, the
+  // form factor's is lower, and the send scales, found from the form factors, scale the lamp's
+  // light up. This pins the diagnosis the balance warning gives (apps/hrad/solve_args.cpp);
+  // when the cause is removed, the balance check below must go with it
+  Scene scene = loadScene(subdividedRoom("cluster_room_lamp_groups", 24));
+  SolverOptions o = roomOptions(true);
+  o.visibilitySamples = 2;
+  Solver s(scene, o);
+  s.solve();
+  const BalanceCause c = s.balanceCause();
+  const double emitted = luminance(s.energy().emitted);
+  MESSAGE("balance " << balanceError(s) << ", created by the lamp " << c.createdByPatch / emitted
+                     << ", on links of mixed visibility " << c.createdMixed / emitted);
+  REQUIRE(balanceError(s) < -0.01);
+  CHECK(c.createdPatch == 0);  // the lamp
+  CHECK(c.createdMixed >= c.createdByPatch);
+  // and a smaller eps, which links the lamp on its own, closes the balance
+  o.eps = 2e-4;
+  Solver fine(scene, o);
+  fine.solve();
+  CHECK(std::abs(balanceError(fine)) < 5e-3);
+}
+
 TEST_CASE("clusters: scenes whose patches all exchange light form none") {
   // The Cornell box: every pair of patches matters at the default threshold, so clustering
   // changes nothing, bit for bit

@@ -342,6 +342,28 @@ BalanceCause Solver::balanceCause() const {
     if (created[p] > c.createdByPatch) c.createdByPatch = created[p], c.createdPatch = p;
     if (lost[p] > c.lostByPatch) c.lostByPatch = lost[p], c.lostPatch = p;
   }
+  if (c.createdPatch != kInvalidId && !state_.clusterLinks.empty()) {
+    // What the patch's light takes on cluster links whose visible fractions differ (each
+    // leaf takes its root's share: cluster links land on root patches)
+    std::vector<ClusterLink> mixed;
+    for (const ClusterLink &l : state_.clusterLinks)
+      if (std::abs(l.visibility - l.geometricVisibility) > BalanceCause::kMixedVisibility)
+        mixed.push_back(l);
+    std::vector<double> share(hierarchy_.patchCount(), 0.0), mean;
+    const std::vector<double> *receive = nullptr;
+    if (receiveScaled_) {
+      mean = state_.receiveScale;
+      leafAverages(hierarchy_, mean);
+      receive = &mean;
+    }
+    clusterLinks_.addCarried(mixed, receive, share, false);
+    for (uint32_t id = 0; id < n; ++id) {
+      const Element &el = hierarchy_[id];
+      if (el.isLeaf() && el.patch == c.createdPatch)
+        c.createdMixed +=
+            el.area * luminance(state_.B[id]) * state_.sendScale[id] * share[el.patch];
+    }
+  }
   return c;
 }
 

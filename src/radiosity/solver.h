@@ -127,6 +127,13 @@ struct BalanceCause {
   double createdByPatch = 0.0;         // W
   uint32_t lostPatch = kInvalidId;     // the patch whose enclosed leaves lose the most
   double lostByPatch = 0.0;            // W
+  // Of what createdPatch's leaves send, the part (W) carried by cluster links whose two visible
+  // fractions differ by more than kMixedVisibility: links from a group that holds the patch and
+  // surfaces it hides (a lamp's black back hides the ceiling just above it), which see the
+  // patch's light otherwise than their form-factor sums do, so that the send scales, found from
+  // the form factors, do not balance that light
+  double createdMixed = 0.0;
+  static constexpr float kMixedVisibility = 0.05f;
 };
 
 struct SolveStats {
