@@ -138,7 +138,11 @@ struct PowerHistory {
     for (int c = 0; c < 3; ++c) {
       double l = std::abs(delta[c]) > 0.0 ? w.delta[c] / delta[c] : 0.0;
       w.lambda[c] = l;
-      double rem = (l >= 0.0 && l < 0.999999) ? w.delta[c] * l / (1.0 - l) : w.delta[c] * 1e6;
+      // (a ratio below 0, the change flipping its sign, bounds the rest by this change: an
+      // alternating mode, or the rounding noise of a total at its fixed point, whose ratios
+      // jump about, e.g. -126 after an extrapolation; counted as 1e6 changes, that noise kept a
+      // 22 780-face cut iterating 42 more times on changes below 2e-7 of its total)
+      double rem = l < 0.999999 ? w.delta[c] * l / (1.0 - l) : w.delta[c] * 1e6;
       if (it == 0) rem = w.delta[c];
       w.remaining[c] = rem;
       if (std::abs(rem) > tolerance * std::abs(now[c]) && std::abs(w.delta[c]) > 0.0)
