@@ -179,12 +179,31 @@ struct PowerHistory {
     stable = settled ? stable + 1 : 0;
     return stable >= 2;
   }
+  // The same over two sweeps: the rate's geometric mean over the last two, sqrt(lambda_k
+  // lambda_{k-1}), settled for two sweeps (within 1e-3, in (0.5, 1)). A mode of negative
+  // eigenvalue makes the rate alternate about the dominant one (by about 1e-3 on a 22 780-face
+  // cut of the grey-white room, whose rate is 0.95), and the test above then waited 103 sweeps
+  RGB mean{-1.0}, prevMean{-1.0};
+  int stableMean = 0;
+  bool meanExtrapolationDue(const Sweep &w, int it) {
+    bool settled = it >= 3;
+    for (int c = 0; c < 3; ++c) {
+      const double a = w.lambda[c], b = prevLambda[c];
+      mean[c] = a > 0.5 && a < 1.0 && b > 0.5 && b < 1.0 ? std::sqrt(a * b) : -1.0;
+      if (!(mean[c] > 0.0 && prevMean[c] > 0.0 && std::abs(mean[c] - prevMean[c]) < 1e-3 * mean[c]))
+        if (std::abs(w.delta[c]) > 1e-12 * std::abs(w.power[c])) settled = false;
+    }
+    stableMean = settled ? stableMean + 1 : 0;
+    return stableMean >= 2;
+  }
   void next(const Sweep &w) {
     delta = w.delta, prevLambda = w.lambda, power = w.power, moved = w.moved;
+    prevMean = mean;
   }
   // After an extrapolation: the rates start again from the extrapolated total
   void restart(const RGB &total) {
-    stable = 0;
+    stable = stableMean = 0;
+    mean = prevMean = RGB(-1.0);
     delta = prevDelta2 = moved = RGB(0.0);
     prevLambda = RGB(-1.0);
     power = total;
@@ -202,11 +221,25 @@ void extrapolateLeaves(const Hierarchy &h, std::vector<RGB> &B, const std::vecto
       if (lambda[c] > 0.5 && lambda[c] < 1.0) B[id][c] += d[c] * lambda[c] / (1.0 - lambda[c]);
   }
 }
+
+// The same from the change over the last two sweeps, B - B2 = d_k + d_{k-1}, by the rate's
+// geometric mean over them: the rest of the series is (d_k + d_{k-1}) lambda^2 / (1 - lambda^2)
+// for the uniform mode, and the sum mostly cancels an alternating one
+void extrapolateLeavesTwoSweeps(const Hierarchy &h, std::vector<RGB> &B, const std::vector<RGB> &B2,
+                                const RGB &lambda) {
+  for (uint32_t id = 0; id < h.size(); ++id) {
+    if (!h[id].isLeaf()) continue;
+    RGB d = B[id] - B2[id];
+    for (int c = 0; c < 3; ++c)
+      if (lambda[c] > 0.5 && lambda[c] < 1.0)
+        B[id][c] += d[c] * lambda[c] * lambda[c] / (1.0 - lambda[c] * lambda[c]);
+  }
+}
 }  // namespace
 
 void Solver::iterate(bool extrapolate) {
   Timer timer;
-  std::vector<RGB> Bprev(state_.B.begin(), state_.B.end());
+  std::vector<RGB> Bprev(state_.B.begin(), state_.B.end()), Bprev2(Bprev);
   auto totalPower = [&]() {
     RGB p(0.0);
     for (uint32_t r = 0; r < hierarchy_.patchCount(); ++r) p += hierarchy_[r].area * state_.B[r];
@@ -243,9 +276,14 @@ void Solver::iterate(bool extrapolate) {
       extrapolateLeaves(hierarchy_, state_.B, Bprev, w.lambda);
       for (uint32_t p = 0; p < hierarchy_.patchCount(); ++p) pullUp(p);
       history.restart(totalPower());
+    } else if (extrapolate && history.meanExtrapolationDue(w, it)) {
+      extrapolateLeavesTwoSweeps(hierarchy_, state_.B, Bprev2, history.mean);
+      for (uint32_t p = 0; p < hierarchy_.patchCount(); ++p) pullUp(p);
+      history.restart(totalPower());
     } else {
       history.next(w);
     }
+    Bprev2.swap(Bprev);
     std::copy(state_.B.begin(), state_.B.end(), Bprev.begin());
   }
   state_.stats.secondsSolving += timer.seconds();
