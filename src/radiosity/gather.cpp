@@ -210,29 +210,21 @@ struct PowerHistory {
   }
 };
 
-// Moves every leaf on by its last change times lambda / (1 - lambda), the rest of a geometric
-// series (exact for a uniform mode, which dominates in bright enclosures)
-void extrapolateLeaves(const Hierarchy &h, std::vector<RGB> &B, const std::vector<RGB> &Bprev,
-                       const RGB &lambda) {
+// Moves every leaf on by its change over the last `sweeps` sweeps (1 or 2; `from` the leaves
+// that many sweeps back) times lambda^s / (1 - lambda^s), the rest of a geometric series of
+// ratio lambda (exact for a uniform mode, which dominates in bright enclosures). Over two
+// sweeps, d_k + d_{k-1}, lambda is the rate's geometric mean over them, and the sum mostly
+// cancels an alternating mode
+void extrapolateLeaves(const Hierarchy &h, std::vector<RGB> &B, const std::vector<RGB> &from,
+                       const RGB &lambda, int sweeps) {
   for (uint32_t id = 0; id < h.size(); ++id) {
     if (!h[id].isLeaf()) continue;
-    RGB d = B[id] - Bprev[id];
-    for (int c = 0; c < 3; ++c)
-      if (lambda[c] > 0.5 && lambda[c] < 1.0) B[id][c] += d[c] * lambda[c] / (1.0 - lambda[c]);
-  }
-}
-
-// The same from the change over the last two sweeps, B - B2 = d_k + d_{k-1}, by the rate's
-// geometric mean over them: the rest of the series is (d_k + d_{k-1}) lambda^2 / (1 - lambda^2)
-// for the uniform mode, and the sum mostly cancels an alternating one
-void extrapolateLeavesTwoSweeps(const Hierarchy &h, std::vector<RGB> &B, const std::vector<RGB> &B2,
-                                const RGB &lambda) {
-  for (uint32_t id = 0; id < h.size(); ++id) {
-    if (!h[id].isLeaf()) continue;
-    RGB d = B[id] - B2[id];
-    for (int c = 0; c < 3; ++c)
-      if (lambda[c] > 0.5 && lambda[c] < 1.0)
-        B[id][c] += d[c] * lambda[c] * lambda[c] / (1.0 - lambda[c] * lambda[c]);
+    RGB d = B[id] - from[id];
+    for (int c = 0; c < 3; ++c) {
+      if (!(lambda[c] > 0.5 && lambda[c] < 1.0)) continue;
+      const double l = sweeps == 2 ? lambda[c] * lambda[c] : lambda[c];
+      B[id][c] += d[c] * l / (1.0 - l);
+    }
   }
 }
 }  // namespace
@@ -273,11 +265,11 @@ void Solver::iterate(bool extrapolate) {
       break;
     }
     if (extrapolate && history.extrapolationDue(w, it)) {
-      extrapolateLeaves(hierarchy_, state_.B, Bprev, w.lambda);
+      extrapolateLeaves(hierarchy_, state_.B, Bprev, w.lambda, 1);
       for (uint32_t p = 0; p < hierarchy_.patchCount(); ++p) pullUp(p);
       history.restart(totalPower());
     } else if (extrapolate && history.meanExtrapolationDue(w, it)) {
-      extrapolateLeavesTwoSweeps(hierarchy_, state_.B, Bprev2, history.mean);
+      extrapolateLeaves(hierarchy_, state_.B, Bprev2, history.mean, 2);
       for (uint32_t p = 0; p < hierarchy_.patchCount(); ++p) pullUp(p);
       history.restart(totalPower());
     } else {
