@@ -323,25 +323,23 @@ void printSolveSummary(const Solver &s) {
       return "material '" + s.scene().materialOf(P).name + "' (" + P.loc.str() + ")";
     };
     const double pc = 100.0 / emitted;
-    if (off < 0.0 && c.createdPatch != kInvalidId && c.created > -0.25 * off * emitted &&
-        c.createdMixed >= c.createdByPatch)
-      // (measured: a lamp 5 cm under the ceiling of a closed room of 3 457 quads at --quality
-      // draft, whose far receivers gathered it on such links, balance -5.8%)
+    if (off < 0.0 && c.createdPatch != kInvalidId && c.created > -0.25 * off * emitted) {
       message += "Measured: the links deliver " + fixed("%.1f", pc * c.created) +
                  "% of the emitted power more than their sources send, the most (" +
                  fixed("%.1f", pc * c.createdByPatch) + "%) from the face of " +
-                 where(c.createdPatch) + "; " + fixed("%.1f", pc * c.createdMixed) +
-                 "% of the emitted power leaves it on links from groups of patches that hold it "
-                 "and surfaces it hides, which see its light otherwise than their form factors "
-                 "(a smaller --eps links it on its own). ";
-    else if (off < 0.0 && c.createdPatch != kInvalidId && c.created > -0.25 * off * emitted)
-      message += "Measured: the links deliver " + fixed("%.1f", pc * c.created) +
-                 "% of the emitted power more than their sources send, the most (" +
-                 fixed("%.1f", pc * c.createdByPatch) + "%) from the face of " +
-                 where(c.createdPatch) +
-                 ": surfaces that overlap, intersect or nearly touch there receive the same "
-                 "light twice (hrad check). ";
-    else if (off > 0.0 && c.lostPatch != kInvalidId && c.lost > 0.25 * off * emitted)
+                 where(c.createdPatch);
+      if (c.createdMixed >= c.createdByPatch)
+        // (measured: a lamp 5 cm under the ceiling of a closed room of 3 457 quads at
+        // --quality draft, whose far receivers gathered it on such links, balance -5.8%)
+        message += "; " + fixed("%.1f", pc * c.createdMixed) +
+                   "% of the emitted power leaves it on links from groups of patches that hold "
+                   "it and surfaces it hides, which see its light otherwise than their form "
+                   "factors (a smaller --eps links it on its own). ";
+      else
+        message +=
+            ": surfaces that overlap, intersect or nearly touch there receive the same "
+            "light twice (hrad check). ";
+    } else if (off > 0.0 && c.lostPatch != kInvalidId && c.lost > 0.25 * off * emitted)
       message +=
           "Measured: the links of closed surroundings deliver " + fixed("%.1f", pc * c.lost) +
           "% of the emitted power less than their sources send, the most (" +

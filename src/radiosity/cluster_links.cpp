@@ -237,11 +237,11 @@ bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> 
   // for any cluster link, its form factor by reciprocity (reciprocalFormFactor). Sources as
   // large as the receiver keep the first rule: let in, a lost-empire cut's balance went from
   // 1e-6 to -2e-4 and its error against a fine solve from 1.78% to 1.80%.
-  const double far = ClusterTree::kFarField * (1.0 - kTie);
   const bool farField =
-      R.radius + S.radius <= far * dc || (!groups_ && R.isLeaf() && S.radius <= far * dc &&
-                                          S.radius <= ClusterTree::kSmallSource * R.radius &&
-                                          S.count <= ClusterTree::kSmallSourcePatches);
+      bothSmall(r, s) ||
+      (!groups_ && R.isLeaf() && S.radius <= ClusterTree::kFarField * dc * (1.0 - kTie) &&
+       S.radius <= ClusterTree::kSmallSource * R.radius &&
+       S.count <= ClusterTree::kSmallSourcePatches);
   if (!farField) return false;
   const double dmin = tree_.boxDistance(r, s);
   if (!(dmin > kTie / hierarchy_->inverseExtent())) return false;
@@ -256,11 +256,14 @@ bool ClusterLinks::acceptable(uint32_t r, uint32_t s, const std::vector<double> 
   return bound * farFieldError(r, s) <= threshold * (1.0 - kTie);
 }
 
-bool ClusterLinks::smallSourceOnly(uint32_t r, uint32_t s) const {
+bool ClusterLinks::bothSmall(uint32_t r, uint32_t s) const {
   const ClusterNode &R = tree_[r], &S = tree_[s];
-  return R.isLeaf() && !groups_ &&
-         !(R.radius + S.radius <=
-           ClusterTree::kFarField * glm::length(R.center - S.center) * (1.0 - Solver::kTie));
+  return R.radius + S.radius <=
+         ClusterTree::kFarField * glm::length(R.center - S.center) * (1.0 - Solver::kTie);
+}
+
+bool ClusterLinks::smallSourceOnly(uint32_t r, uint32_t s) const {
+  return tree_[r].isLeaf() && !groups_ && !bothSmall(r, s);
 }
 
 double ClusterLinks::reciprocalFormFactor(uint32_t receiver, uint32_t s, DrawScratch &d) const {

@@ -188,7 +188,10 @@ class ClusterLinks {
   GroupField groupField(const ClusterLink &l, const NodeLight *light, bool formFactors) const;
   // ClusterLink::scale: the closed form over the far field `farField` (at the receiver's frame)
   double kernelScale(const ClusterLink &l, double farField, uint64_t seed, DrawScratch &d) const;
-  // Whether a patch receives from node s by the rule for small sources alone (acceptable())
+  // Whether nodes r and s are both small against the distance between their centers (the
+  // first far-field rule), and whether patch r receives from s by the rule for small sources
+  // alone (acceptable())
+  bool bothSmall(uint32_t r, uint32_t s) const;
   bool smallSourceOnly(uint32_t r, uint32_t s) const;
   // The mean form factor from patch `receiver` to node s's patches by reciprocity: each source
   // patch's closed form to the receiver's outline from its quadrature points, weighed by area

@@ -171,6 +171,25 @@ std::vector<double> Solver::gatheredFractions(const std::vector<double> &send,
   return f;
 }
 
+std::vector<double> Solver::receivedMeans(const std::vector<double> *receive) const {
+  const uint32_t n = uint32_t(hierarchy_.size());
+  // A cut-out receiver takes only its opaque fraction of what arrives (the rest passes its holes
+  // to the surfaces behind, which have links of their own), thin glass all but what it passes
+  // (on links through it)
+  const bool cutOuts = visibility_->hasCutOuts(), glass = visibility_->hasGlass();
+  if (!receive && !cutOuts && !glass) return {};
+  std::vector<double> mean(n, 0.0);
+  for (uint32_t id = 0; id < n; ++id) {
+    if (!hierarchy_[id].isLeaf()) continue;
+    if (!receive && !glass)
+      mean[id] = state_.elementCoverage[id];  // (coverage^1)
+    else
+      mean[id] = (receive ? (*receive)[id] : 1.0) * (cutOuts || glass ? receivedShare(id) : 1.0);
+  }
+  leafAverages(hierarchy_, mean);
+  return mean;
+}
+
 std::vector<double> Solver::deliveredFractions(const std::vector<double> *receive, bool geometric,
                                                std::vector<double> *clusters) const {
   // A link l = (r <- s) carries A_r F_l w_l(j) A_j / A_s B_j from leaf j below s to the leaves
@@ -179,29 +198,10 @@ std::vector<double> Solver::deliveredFractions(const std::vector<double> *receiv
   // receive r_l over r, linear over s like the receiver side's delivery and pushed down the same
   // way (parents have smaller ids).
   const uint32_t n = uint32_t(hierarchy_.size());
-  std::vector<double> mean;
+  const std::vector<double> mean = receivedMeans(receive);
   std::vector<Moment<double>> moment;
-  // A cut-out receiver takes only its opaque fraction of what arrives (the rest passes its holes
-  // to the surfaces behind, which have links of their own), thin glass all but what it passes
-  // (on links through it)
-  const bool cutOuts = visibility_->hasCutOuts(), glass = visibility_->hasGlass();
-  if (cutOuts && !glass && !receive)
-    receive = &state_.elementCoverage;  // (weighted below: coverage^1)
-  std::vector<double> shares;
-  if (glass && !receive) {
-    shares.assign(n, 1.0);
-    receive = &shares;  // (weighted below by receivedShare alone)
-  }
-  if (receive) {
-    mean.assign(n, 0.0);
-    for (uint32_t id = 0; id < n; ++id)
-      if (hierarchy_[id].isLeaf())
-        mean[id] = receive == &state_.elementCoverage
-                       ? state_.elementCoverage[id]
-                       : (*receive)[id] * (cutOuts || glass ? receivedShare(id) : 1.0);
-    leafAverages(hierarchy_, mean);
-    firstMoments(hierarchy_, mean, moment);
-  }
+  if (!mean.empty()) firstMoments(hierarchy_, mean, moment);
+  receive = mean.empty() ? nullptr : &mean;
   std::vector<double> carried(n, 0.0);
   std::vector<Vec2> gradient(n, Vec2(0.0));
   for (const Link &l : state_.links) {
@@ -349,14 +349,9 @@ BalanceCause Solver::balanceCause() const {
     for (const ClusterLink &l : state_.clusterLinks)
       if (std::abs(l.visibility - l.geometricVisibility) > BalanceCause::kMixedVisibility)
         mixed.push_back(l);
-    std::vector<double> share(hierarchy_.patchCount(), 0.0), mean;
-    const std::vector<double> *receive = nullptr;
-    if (receiveScaled_) {
-      mean = state_.receiveScale;
-      leafAverages(hierarchy_, mean);
-      receive = &mean;
-    }
-    clusterLinks_.addCarried(mixed, receive, share, false);
+    std::vector<double> share(hierarchy_.patchCount(), 0.0);
+    const std::vector<double> mean = receivedMeans(receiveScaled_ ? &state_.receiveScale : nullptr);
+    clusterLinks_.addCarried(mixed, mean.empty() ? nullptr : &mean, share, false);
     for (uint32_t id = 0; id < n; ++id) {
       const Element &el = hierarchy_[id];
       if (el.isLeaf() && el.patch == c.createdPatch)

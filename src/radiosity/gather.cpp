@@ -264,12 +264,14 @@ void Solver::iterate(bool extrapolate) {
       state_.stats.converged = true;
       break;
     }
-    if (extrapolate && history.extrapolationDue(w, it)) {
-      extrapolateLeaves(hierarchy_, state_.B, Bprev, w.lambda, 1);
-      for (uint32_t p = 0; p < hierarchy_.patchCount(); ++p) pullUp(p);
-      history.restart(totalPower());
-    } else if (extrapolate && history.meanExtrapolationDue(w, it)) {
-      extrapolateLeaves(hierarchy_, state_.B, Bprev2, history.mean, 2);
+    // Over the last sweep where the rate has settled, else over two where its mean has
+    const int sweeps = !extrapolate                          ? 0
+                       : history.extrapolationDue(w, it)     ? 1
+                       : history.meanExtrapolationDue(w, it) ? 2
+                                                             : 0;
+    if (sweeps > 0) {
+      extrapolateLeaves(hierarchy_, state_.B, sweeps == 1 ? Bprev : Bprev2,
+                        sweeps == 1 ? w.lambda : history.mean, sweeps);
       for (uint32_t p = 0; p < hierarchy_.patchCount(); ++p) pullUp(p);
       history.restart(totalPower());
     } else {

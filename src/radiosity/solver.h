@@ -437,6 +437,10 @@ class Solver {
   // `clusters` as there)
   std::vector<double> deliveredFractions(const std::vector<double> *receive, bool geometric = false,
                                          std::vector<double> *clusters = nullptr) const;
+  // Per element, the mean over its leaves of the share of what arrives that each keeps:
+  // `receive` (if given) times its received share (cut-outs, thin glass); empty where every
+  // leaf keeps all (no `receive`, no cut-outs, no glass)
+  std::vector<double> receivedMeans(const std::vector<double> *receive) const;
   // The share of what arrives at a leaf that it takes (the rest passes on to surfaces behind
   // it, on links of their own): its opaque fraction (cut-outs), times 1 - passThrough on thin
   // glass (Visibility::passThrough); 1 elsewhere
