@@ -91,7 +91,7 @@ namespace {
 
 struct RayCheck {
   int pairs = 0, clear = 0, blockedRays = 0, childPairs = 0;
-  int listedRays = 0, listedBlocked = 0, listedDisagree = 0, overBudget = 0;
+  int listedRays = 0, listedBlocked = 0, listedDisagree = 0;
 };
 
 // For every pair of `receivers` and `sources` (elements of h), the occluders found, and for every
@@ -105,7 +105,7 @@ RayCheck checkRaysHitOccluders(Hierarchy &h, const Visibility &vis,
   RayCheck out;
   Rings ra, rb;
   std::vector<Vec3> xs, ys;
-  std::vector<uint32_t> list, childList, budgeted;
+  std::vector<uint32_t> list, childList;
   auto raysAgree = [&](uint32_t r, uint32_t s, const std::vector<uint32_t> &ids) {
     // By face: a ray that meets a listed patch from behind reports its reversed copy (the black
     // back of an emitter, or the back of a two-sided face)
@@ -146,11 +146,6 @@ RayCheck checkRaysHitOccluders(Hierarchy &h, const Visibility &vis,
       if (!vis.occluders(ra, nr, rb, ns, nullptr, list)) continue;
       ++out.pairs;
       out.clear += list.empty();
-      // With a budget of pieces: the same list when it fits, else nothing
-      const bool fits = vis.shafts().pieceCount(list) <= 3;
-      CHECK(vis.occluders(ra, nr, rb, ns, nullptr, budgeted, 3) == fits);
-      CHECK(budgeted == (fits ? list : std::vector<uint32_t>()));
-      out.overBudget += !fits;
       CAPTURE(r);
       CAPTURE(s);
       CHECK(raysAgree(r, s, list));
@@ -216,7 +211,6 @@ TEST_CASE("every ray blocked between two elements hits one of their occluders") 
     CHECK(c.clear < c.pairs * 9 / 10);
     CHECK(c.blockedRays > 1000);
     CHECK(c.childPairs > 100);
-    CHECK(c.overBudget > 100);  // lists of more than 3 pieces: the budget is exercised
     CHECK(c.listedDisagree == 0);
     CHECK(c.listedBlocked > 1000);
   }

@@ -334,12 +334,9 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
     // split into
     est.occludersKnown = vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal,
                                        parentOccluders, s.occluders);
-  else if (params.shaftCulling && params.listedRays)
-    // For a link that may be kept, only its own rays are at stake: a search that gives up past
-    // the pieces the listed test takes (a clear answer saves the rays, a short list cheapens
-    // them)
-    est.occludersKnown = vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal, nullptr,
-                                       s.occluders, Visibility::kListedPieces);
+  // A pair that may be kept searches nothing: only its own rays are at stake, and in real models
+  // few such searches end clear before visiting more of the tree than the rays cost
+  // (docs/algorithms.md, shaft culling)
   est.shaftClear = est.occludersKnown && s.occluders.empty();
   if (est.shaftClear) {
     t.setClear(k.n);

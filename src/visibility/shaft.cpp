@@ -317,8 +317,8 @@ uint32_t ShaftCuller::build(uint32_t begin, uint32_t end, std::vector<Bounds3> &
 
 bool ShaftCuller::occluders(std::span<const std::vector<Vec3>> a, const Vec3 &na,
                             std::span<const std::vector<Vec3>> b, const Vec3 &nb,
-                            const std::span<const uint32_t> *among, std::vector<uint32_t> &out,
-                            size_t maxPieces) const {
+                            const std::span<const uint32_t> *among,
+                            std::vector<uint32_t> &out) const {
   out.clear();
   if (nodes_.empty()) return true;
   thread_local std::vector<Vec3> A, B, tmp;
@@ -374,18 +374,9 @@ bool ShaftCuller::occluders(std::span<const std::vector<Vec3>> a, const Vec3 &na
     const size_t done = planes.size();
     return addEdgePlanes() && outsidePlanes(v, n, done);
   };
-  size_t pieces = 0;
-  auto add = [&](uint32_t entry) {
-    out.push_back(entry);
-    pieces += pieceStart_[entry + 1] - pieceStart_[entry];
-    return pieces <= maxPieces;
-  };
   if (among) {
     for (uint32_t entry : *among)
-      if (!patchOutside(entry) && !add(entry)) {
-        out.clear();
-        return false;
-      }
+      if (!patchOutside(entry)) out.push_back(entry);
     return true;
   }
   uint32_t stack[64];
@@ -406,10 +397,7 @@ bool ShaftCuller::occluders(std::span<const std::vector<Vec3>> a, const Vec3 &na
     if (addEdgePlanes() && outside(done)) continue;
     if (node.count > 0) {
       for (uint32_t i = node.first; i < node.first + node.count; ++i)
-        if (!patchOutside(i) && !add(i)) {
-          out.clear();
-          return false;
-        }
+        if (!patchOutside(i)) out.push_back(i);
       continue;
     }
     stack[top++] = node.second;

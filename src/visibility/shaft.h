@@ -55,11 +55,9 @@ class ShaftCuller {
   // only ids to test (the occluders of a pair a and b were split from), or null for all. Returns
   // false, with `out` empty, when nothing could be decided (a polygon without area in front of
   // the other): any patch may then block.
-  // `maxPieces`: give up (false) once the occluders found have more convex pieces than this.
   bool occluders(std::span<const std::vector<Vec3>> a, const Vec3 &na,
                  std::span<const std::vector<Vec3>> b, const Vec3 &nb,
-                 const std::span<const uint32_t> *among, std::vector<uint32_t> &out,
-                 size_t maxPieces = SIZE_MAX) const;
+                 const std::span<const uint32_t> *among, std::vector<uint32_t> &out) const;
   // The patch of an occluder id.
   uint32_t patchOf(uint32_t occluder) const;
 

@@ -102,9 +102,8 @@ class Visibility {
   // an element each, with their unit normals), found without rays: ShaftCuller::occluders.
   bool occluders(std::span<const std::vector<Vec3>> a, const Vec3 &na,
                  std::span<const std::vector<Vec3>> b, const Vec3 &nb,
-                 const std::span<const uint32_t> *among, std::vector<uint32_t> &out,
-                 size_t maxPieces = SIZE_MAX) const {
-    return shafts_.occluders(a, na, b, nb, among, out, maxPieces);
+                 const std::span<const uint32_t> *among, std::vector<uint32_t> &out) const {
+    return shafts_.occluders(a, na, b, nb, among, out);
   }
   const ShaftCuller &shafts() const { return shafts_; }
 
