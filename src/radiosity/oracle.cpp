@@ -282,14 +282,6 @@ bool keepsForAnyF(const SplitTest &test, const LinkEstimate &est) {
   return test(lo) == 0 && test(hi) == 0;
 }
 
-// True when the link is split even if nothing blocks it.
-bool splitsUnoccluded(const SplitTest &test, const LinkEstimate &est) {
-  LinkEstimate open = est;
-  open.F = est.unoccluded;
-  open.visibilitySpread = 0.0;
-  return test(open) != 0;
-}
-
 }  // namespace
 
 LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t receiver,
@@ -302,18 +294,23 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   ReceiverKernels k;
   if (!receiverKernels(h, receiver, source, params.quadraturePoints, s, k, est)) return est;
   const int nv = params.visibilitySamples;
-  auto stop = [&]() {
-    est.stoppedEarly = true;
-    return est;
+  // A search of the whole scene for the pair's occluders pays when its answer is handed down to
+  // the pairs a link is split into: made once the estimate is split, where the rule may split it
+  // (below)
+  bool searchOnSplit = false;
+  auto split = [&](LinkEstimate &e) {
+    e.stoppedEarly = true;
+    if (searchOnSplit)
+      e.occludersKnown = vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal,
+                                       nullptr, s.occluders);
+    return e;
   };
+  auto stop = [&]() { return split(est); };
   // The last stage, for a link that is kept: the source slope, from the reciprocal kernel at the
   // source's quadrature points (s.receiverPolys holds the receiver's outline)
   auto finish = [&](LinkEstimate &e) {
     if (!(e.F > 0.0)) return e;
-    if (splitTest && splitTest(e) != 0) {
-      e.stoppedEarly = true;
-      return e;
-    }
+    if (splitTest && splitTest(e) != 0) return split(e);
     h.quadrature(source, params.quadraturePoints, s.sourcePoints);
     double g[kMaxPlanePoints];
     planePointsToPolygons(s.sourcePoints, S.normal, s.receiverPolys, R.normal, g);
@@ -328,15 +325,15 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   s.occluders.clear();
   if (parentOccluders && parentOccluders->empty())
     est.occludersKnown = true;  // the pair it was split from was clear
-  else if (params.shaftCulling &&
-           (parentOccluders || !splitTest || splitsUnoccluded(splitTest, est)))
-    // A search of the whole scene pays when its answer is handed down to the pairs the link is
-    // split into
+  else if (params.shaftCulling && (parentOccluders || !splitTest))
+    // Among the occluders of the pair it was split from; or, without a rule, for whoever asks
     est.occludersKnown = vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal,
                                        parentOccluders, s.occluders);
-  // A pair that may be kept searches nothing: only its own rays are at stake, and in real models
-  // few such searches end clear before visiting more of the tree than the rays cost
-  // (docs/algorithms.md, shaft culling)
+  else
+    // Any other pair searches nothing before its rays: only they are at stake, and in real
+    // models few such searches end clear, or with a list short enough for the listed test,
+    // before visiting more of the tree than the rays cost (docs/algorithms.md, shaft culling)
+    searchOnSplit = params.shaftCulling && splitTest;
   est.shaftClear = est.occludersKnown && s.occluders.empty();
   if (est.shaftClear) {
     t.setClear(k.n);
@@ -367,11 +364,6 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
     if (splitTest && splitTest(est) != 0) return stop();
     LinkEstimate fine;
     fine.rays = est.rays;
-    // Its 9 x nv segments are worth finding the occluders for, if unknown: they are tested
-    // against those alone (and the list is handed down if the link is split after all)
-    if (params.listedRays && params.shaftCulling && !est.occludersKnown)
-      est.occludersKnown =
-          vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal, nullptr, s.occluders);
     fine.occludersKnown = est.occludersKnown;
     fine.shaftClear = est.occludersKnown && s.occluders.empty();
     if (receiverKernels(h, receiver, source, 9, s, k, fine)) {
