@@ -301,8 +301,8 @@ LinkEstimate estimateLink(const Hierarchy &h, const Visibility &vis, uint32_t re
   auto split = [&](LinkEstimate &e) {
     e.stoppedEarly = true;
     if (searchOnSplit)
-      e.occludersKnown = vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal,
-                                       nullptr, s.occluders);
+      e.occludersKnown =
+          vis.occluders(s.receiverPolys, R.normal, s.sourcePolys, S.normal, nullptr, s.occluders);
     return e;
   };
   auto stop = [&]() { return split(est); };

@@ -30,11 +30,12 @@
 // The estimate is staged so that work the decision does not need is skipped:
 //   1. the receiver kernels; then shaft culling (visibility/shaft.h): the patches that may lie
 //      between the two elements, found among those of the pair they were split from
-//      (`parentOccluders`), or in the whole scene when that pays: when the link is split even if
-//      unoccluded, so that the answer is handed down to the pairs it is split into (for a kept
-//      link the search may cost more than its rays). With none, the visibility is 1, no ray is
-//      cast and stages 2-4 are skipped. Otherwise the first half of every receiver point's
-//      visibility samples (at least two);
+//      (`parentOccluders`; in the whole scene without a `splitTest`). With none, the visibility
+//      is 1, no ray is cast and stages 2-4 are skipped. Otherwise the first half of every
+//      receiver point's visibility samples (at least two). A pair without its parent's
+//      occluders searches the whole scene only once its estimate is split, so that the answer
+//      is handed down to the pairs it is split into (in real models a search before the rays
+//      costs more than the rays it spares);
 //   2. if those rays are both clear and blocked, visibility is partial whatever the rest show:
 //      when the link must be split for any F in [0, unoccluded], stop;
 //   3. if asked (`parentUnoccluded`: the solver's inheritVisibility option and a parent link none
@@ -83,8 +84,7 @@ struct OracleParams {
   int visibilitySamples = 4;  // rays from each receiver point to the source
   bool shaftCulling = true;   // decide pairs with nothing between them without rays
   // Test the segments of a pair whose occluders are known against those alone, exactly
-  // (Visibility::visible with occluders), and find them for a pair about to cast its 3 x 3
-  // samples; else every segment goes to Embree
+  // (Visibility::visible with occluders); else every segment goes to Embree
   bool listedRays = true;
 };
 
