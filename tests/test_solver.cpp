@@ -429,6 +429,57 @@ TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped 
   CHECK(skipped > 10);
 }
 
+TEST_CASE("staged estimates with shaft culling: only a split one searches the whole scene") {
+  // A pair without its parent's occluders searches for them only once its estimate is split,
+  // and then for the pairs split from it: the whole scene's list. A kept pair searches nothing
+  // (its rays go to Embree).
+  Scene scene = loadScene(test::sourceDir() + "/scenes/cornell-box/cornell_box.obj");
+  Hierarchy h(scene);
+  Visibility vis(scene);
+  OracleParams params;
+  params.visibilitySamples = 8;
+  OracleScratch scratch;
+  std::vector<uint32_t> elements;
+  for (uint32_t p = 0; p < h.patchCount(); ++p) {
+    h.subdivide(p);
+    for (uint32_t c = h[p].firstChild; c < h[p].firstChild + h[p].childCount; ++c)
+      elements.push_back(c);
+  }
+  const double totalArea = scene.totalArea();
+  std::vector<std::vector<Vec3>> ra, rb;
+  std::vector<uint32_t> list;
+  int splitKnown = 0, splitClear = 0, kept = 0;
+  for (uint32_t r : elements)
+    for (uint32_t s : elements) {
+      if (h[r].patch == h[s].patch || !mayExchange(h.patchOf(r), h.patchOf(s))) continue;
+      const SplitTest test = [&, r](const LinkEstimate &e) {
+        const double a = h[r].area / totalArea;
+        return a * (e.kernelSpread + e.visibilitySpread + 0.5 * e.F) > 2e-4 ? 1 : 0;
+      };
+      const LinkEstimate e = estimateLink(h, vis, r, s, params, scratch, false, nullptr, test);
+      CAPTURE(r);
+      CAPTURE(s);
+      if (!e.stoppedEarly) {
+        ++kept;
+        CHECK(!e.occludersKnown);
+        CHECK(!e.shaftClear);
+        continue;
+      }
+      if (!e.occludersKnown) continue;  // nothing could be decided (no area in front)
+      h.polygons3D(r, ra), h.polygons3D(s, rb);
+      REQUIRE(vis.occluders(ra, h.patchOf(r).normal, rb, h.patchOf(s).normal, nullptr, list));
+      CHECK(scratch.occluders == list);
+      ++splitKnown;
+      splitClear += list.empty();
+    }
+  MESSAGE(kept << " kept, " << splitKnown << " split with their occluders (" << splitClear
+               << " clear)");
+  CHECK(kept > 100);
+  CHECK(splitKnown > 100);
+  CHECK(splitClear > 10);
+  CHECK(splitClear < splitKnown);
+}
+
 TEST_CASE("a diverging solve is an error naming its cause, never converged") {
   // 200 coincident reflecting quads under a reflecting lamp 0.2 above them: each quad passes the
   // lamp's light back, 200 times over, so the light grows without bound at every iteration
