@@ -341,6 +341,73 @@ TEST_CASE("cluster pieces: every patch facing the receiver is counted, pieces su
   CHECK(linearClamped * 10 < checked);
 }
 
+TEST_CASE("closed-form sums: blocks seen from their own tops and sides, all points at once") {
+  // A terrain of blocks (tops facing up at four heights, and their sides): most of it lies
+  // below a top's plane or faces the way a top faces, and gives it nothing; the rest is summed
+  // as patch by patch, and every point of a set gets the very sum it gets alone
+  test::ObjBuilder b;
+  b.material("grey", V(0.5));
+  b.material("light", V(0.0), V(1.0));
+  b.rect("light", V(0, 4, 0), V(0.1, 0, 0), V(0, 0, 0.1));
+  auto height = [](int i, int j) { return 0.25 * double((i * 7 + j * 3) % 4); };
+  constexpr int kN = 8;
+  for (int i = 0; i < kN; ++i)
+    for (int j = 0; j < kN; ++j) {
+      const double y = height(i, j);
+      b.rect("grey", V(i, y, j), V(0, 0, 1), V(1, 0, 0));  // top, faces +y
+      if (y == 0.0) continue;
+      b.rect("grey", V(i + 1, 0, j), V(0, y, 0), V(0, 0, 1));  // faces +x
+      b.rect("grey", V(i, 0, j), V(0, 0, 1), V(0, y, 0));      // faces -x
+      b.rect("grey", V(i, 0, j + 1), V(1, 0, 0), V(0, y, 0));  // faces +z
+      b.rect("grey", V(i, 0, j), V(0, y, 0), V(1, 0, 0));      // faces -z
+    }
+  Scene scene = loadScene(b.write("closed_form_blocks"));
+  Hierarchy h(scene);
+  ClusterTree t(scene, h);
+  auto exactSum = [&](uint32_t node, const Vec3 &x, const Vec3 &n) {
+    double sum = 0.0;
+    for (uint32_t s : t.patches(node)) {
+      const Patch &P = scene.patches[s];
+      if (glm::dot(P.normal, x - P.vertices[0]) > 0.0)
+        sum += pointToPolygon(x, n, P.vertices, P.normal);
+    }
+    return sum;
+  };
+  int checked = 0, nothing = 0;
+  for (uint32_t r = 0; r < scene.patches.size(); ++r) {
+    const Patch &R = scene.patches[r];
+    if (scene.materialOf(R).emission != RGB(0.0) || r % 3 != 0) continue;
+    std::vector<Vec3> xs;
+    h.quadrature(r, 4, xs);
+    xs.push_back(h[r].centroid);
+    for (uint32_t node = 0; node < t.size(); ++node) {
+      double together[kMaxClosedFormPoints];
+      closedFormSums(t, scene, node, xs, R.normal, together);
+      for (size_t i = 0; i < xs.size(); ++i) {
+        const double alone = closedFormSum(t, scene, node, xs[i], R.normal);
+        CHECK(together[i] == alone);
+        const double exact = exactSum(node, xs[i], R.normal);
+        if (exact == 0.0) {
+          CHECK(alone == 0.0);
+          ++nothing;
+        } else {
+          CHECK(test::relDiff(alone, exact) < 5e-4);
+        }
+        ++checked;
+      }
+    }
+  }
+  CHECK(checked > 10000);
+  CHECK(nothing > checked / 4);
+  // Every node of tops alone, seen from above a top: nothing
+  REQUIRE(scene.patches[1].normal.y == doctest::Approx(1.0));
+  for (uint32_t node = 0; node < t.size(); ++node) {
+    if (!t[node].oneNormal() || !(t[node].coneAxis.y > 0.99)) continue;
+    CHECK(closedFormSum(t, scene, node, h[1].centroid + Vec3(0.0, 0.5, 0.0),
+                        scene.patches[1].normal) == 0.0);
+  }
+}
+
 TEST_CASE("cluster pieces: the far field to first order follows light across a grazing piece") {
   // The far wall of a corridor (8 x 8 quads, normal +x) seen from a point on the floor 4.3 m
   // away, the wall's radiosity growing with height as under a ceiling lamp: the receiver's

@@ -310,57 +310,94 @@ double ClusterTree::boxDistance(uint32_t a, uint32_t b) const {
   return glm::length(gap);
 }
 
-double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t source, const Vec3 &x,
-                     const Vec3 &nr) {
+void closedFormSums(const ClusterTree &tree, const Scene &scene, uint32_t source,
+                    std::span<const Vec3> xs, const Vec3 &nr, double *out) {
+  // One descent for all the points (they share the receiver's plane and, near the top of the
+  // tree, every decision): each node on the stack carries the points that still need it, and
+  // each point meets its nodes in the order its own descent would, so its sum is the same
+  HRAD_CHECK(xs.size() <= kMaxClosedFormPoints);
+  std::fill(out, out + xs.size(), 0.0);
+  if (xs.empty()) return;
   uint32_t stack[kSplitStack];
+  uint8_t points[kSplitStack];
   int top = 0;
-  stack[top++] = source;
-  double sum = 0.0;
+  stack[top] = source, points[top++] = uint8_t((1u << xs.size()) - 1u);
   while (top > 0) {
-    const uint32_t q = stack[--top];
+    --top;
+    const uint32_t q = stack[top];
+    const unsigned pending = points[top];
     const ClusterNode &Q = tree[q];
-    const Vec3 d = x - Q.center;
-    const double d2 = glm::dot(d, d);
+    const Bounds3 &box = Q.bounds;
+    const Vec3 bc = box.center();
+    const double behindReceiver = box.halfWidth(nr);
     // One normal (a patch, or patches facing the same way): the far field is exact to first
     // order, and to second through the node's second moment where the kernel is smooth on it
     const bool oneNormal = Q.oneNormal();
+    Vec3 ns(0.0);
+    double behindSource = 0.0, reach = 0.0;
     if (oneNormal) {
-      const Vec3 ns = Q.isLeaf() ? scene.patches[tree.patches(q)[0]].normal : Q.coneAxis;
-      // The node's points are within `reach` of its center
-      const double reach = tree.reach(q);
-      if (reach * reach <= kFarFieldQuadrupole * kFarFieldQuadrupole * d2 &&
-          -glm::dot(nr, d) >= reach && glm::dot(ns, d) >= reach) {
-        sum += quadrupoleFactor(x, nr, Q.center, Q.area, ns, tree.secondMoment(q));
-        continue;
-      }
+      ns = Q.isLeaf() ? scene.patches[tree.patches(q)[0]].normal : Q.coneAxis;
+      // Patches facing the way the receiver faces each lie behind the receiver's plane or
+      // have x behind their own (the tops of blocks seen from the top of another): nothing
+      if (glm::dot(ns, nr) >= 1.0 - 1e-9) continue;
+      behindSource = box.halfWidth(ns);
+      reach = tree.reach(q);  // the node's points are within `reach` of its center
     }
     const double ratio = oneNormal ? kFarFieldExactFlat : kFarFieldExact;
-    const bool far = Q.radius * Q.radius <= ratio * ratio * d2;
-    if (Q.isLeaf()) {
-      const Patch &P = scene.patches[tree.patches(q)[0]];
-      if (!(glm::dot(P.normal, x - P.vertices[0]) > 0.0)) continue;  // x behind the patch
-      if (far) {
-        const Vec3 u = d / std::sqrt(d2);
-        sum += std::max(0.0, -glm::dot(nr, u)) * P.area * std::max(0.0, glm::dot(P.normal, u)) /
-               (kPi * d2);
-      } else {
-        sum += pointToPolygon(x, nr, P.vertices, P.normal);
+    unsigned split = 0;
+    for (unsigned i = 0; i < xs.size(); ++i) {
+      if (!(pending & (1u << i))) continue;
+      const Vec3 &x = xs[i];
+      // Nothing of a node wholly behind x's plane reaches x (pointToPolygon clips there), as a
+      // terrain below a receiving floor
+      if (glm::dot(nr, bc - x) + behindReceiver <= 0.0) continue;
+      const Vec3 d = x - Q.center;
+      const double d2 = glm::dot(d, d);
+      if (oneNormal) {
+        if (glm::dot(ns, x - bc) + behindSource <= 0.0) continue;  // x behind every patch
+        if (reach * reach <= kFarFieldQuadrupole * kFarFieldQuadrupole * d2 &&
+            -glm::dot(nr, d) >= reach && glm::dot(ns, d) >= reach) {
+          out[i] += quadrupoleFactor(x, nr, Q.center, Q.area, ns, tree.secondMoment(q));
+          continue;
+        }
       }
-      continue;
-    }
-    if (far) {
-      // Small against the distance: the node's far field when every patch faces x or none
-      // does (normal cone against the direction, as forEachSourcePiece)
-      const Vec3 u = d / std::sqrt(d2);
-      const ConeSide side = coneSide(Q, u);
-      if (side == ConeSide::Away) continue;
-      if (side == ConeSide::Facing) {
-        sum += std::max(0.0, -glm::dot(nr, u)) * glm::dot(Q.areaNormal, u) / (kPi * d2);
+      const bool far = Q.radius * Q.radius <= ratio * ratio * d2;
+      if (Q.isLeaf()) {
+        const Patch &P = scene.patches[tree.patches(q)[0]];
+        if (!(glm::dot(P.normal, x - P.vertices[0]) > 0.0)) continue;  // x behind the patch
+        if (far) {
+          const Vec3 u = d / std::sqrt(d2);
+          out[i] += std::max(0.0, -glm::dot(nr, u)) * P.area *
+                    std::max(0.0, glm::dot(P.normal, u)) / (kPi * d2);
+        } else {
+          out[i] += pointToPolygon(x, nr, P.vertices, P.normal);
+        }
         continue;
       }
+      if (far) {
+        // Small against the distance: the node's far field when every patch faces x or none
+        // does (normal cone against the direction, as forEachSourcePiece)
+        const Vec3 u = d / std::sqrt(d2);
+        const ConeSide side = coneSide(Q, u);
+        if (side == ConeSide::Away) continue;
+        if (side == ConeSide::Facing) {
+          out[i] += std::max(0.0, -glm::dot(nr, u)) * glm::dot(Q.areaNormal, u) / (kPi * d2);
+          continue;
+        }
+      }
+      split |= 1u << i;
     }
+    if (split == 0) continue;
+    const int from = top;
     top = pushSplit(tree, q, stack, top);
+    std::fill(points + from, points + top, uint8_t(split));
   }
+}
+
+double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t source, const Vec3 &x,
+                     const Vec3 &nr) {
+  double sum = 0.0;
+  closedFormSums(tree, scene, source, std::span<const Vec3>(&x, 1), nr, &sum);
   return sum;
 }
 

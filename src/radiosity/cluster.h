@@ -502,9 +502,16 @@ uint32_t drawPatch(const ClusterTree &tree, uint32_t q, double v, Weight &&weigh
 // weights A_s n_s . u then centre on the area centroid): the ratio is kFarFieldExactFlat for a
 // patch or a group of coplanar ones (error about the ratio squared), kFarFieldExact otherwise
 // (error about linear in it: 1.3% at 0.04). Within 5e-4 of the patch-by-patch closed forms
-// (tested).
+// (tested). Skipped whole, as they give nothing: nodes wholly behind x's plane, and nodes of one
+// normal with x behind all their patches or facing the way x's plane faces.
 double closedFormSum(const ClusterTree &tree, const Scene &scene, uint32_t source, const Vec3 &x,
                      const Vec3 &nr);
+// closedFormSum at each of up to kMaxClosedFormPoints points of one receiver (normal nr) into
+// out[i], in one descent of the tree: the same sums, at the cost of the nodes the points need,
+// not of one descent each
+inline constexpr size_t kMaxClosedFormPoints = 8;
+void closedFormSums(const ClusterTree &tree, const Scene &scene, uint32_t source,
+                    std::span<const Vec3> xs, const Vec3 &nr, double *out);
 inline constexpr double kFarFieldExact = 0.01, kFarFieldExactFlat = 0.03;
 // Where a node of one normal lies wholly in front of x and x in front of its patches, the
 // kernel is smooth over it and its expansion to second order about the node's center, through

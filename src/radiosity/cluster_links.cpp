@@ -646,9 +646,9 @@ double ClusterLinks::kernelScale(const ClusterLink &l, double farField, uint64_t
       return reciprocalFormFactor(pr, l.source, d) / farField;
     const double dc = glm::length(tree_[l.source].center - (*hierarchy_)[pr].centroid);
     hierarchy_->quadrature(pr, Rn.radius > 0.03 * dc ? 4 : 1, d.quad);
-    double exact = 0.0;
-    for (const Vec3 &x : d.quad)
-      exact += closedFormSum(tree_, *scene_, l.source, x, patches[pr].normal);
+    double at[kMaxClosedFormPoints], exact = 0.0;
+    closedFormSums(tree_, *scene_, l.source, d.quad, patches[pr].normal, at);
+    for (size_t i = 0; i < d.quad.size(); ++i) exact += at[i];
     return exact / double(d.quad.size()) / farField;
   }
   // A group: the closed form against what the gather gives (its first-order field) at the
@@ -666,7 +666,9 @@ double ClusterLinks::kernelScale(const ClusterLink &l, double farField, uint64_t
     // the centroid; the closed form's is not)
     const Vec3 &n = patches[p].normal;
     hierarchy_->quadrature(p, 4, d.quad);
-    for (const Vec3 &x : d.quad) exact += closedFormSum(tree_, *scene_, l.source, x, n);
+    double at[kMaxClosedFormPoints];
+    closedFormSums(tree_, *scene_, l.source, d.quad, n, at);
+    for (size_t i = 0; i < d.quad.size(); ++i) exact += at[i];
     gathered +=
         double(d.quad.size()) *
         std::max(0.0, glm::dot(n, field.W[3] + field.G[3] * ((*hierarchy_)[p].centroid - c)));

@@ -56,7 +56,8 @@ struct Material {
   // is carried there by links and reported as absorbed by back faces. Named "<emitter> (back)".
   bool emitterBack = false;
   // Thin glass: the fraction passing straight through, per channel (reflectance + transmittance
-  // <= 1). Read and kept; the solver treats every surface as opaque so far.
+  // <= 1). Sun, sky and luminaires pass it per channel; element and cluster links through it
+  // carry one number, Visibility::passThrough (docs/lighting.md, thin glass).
   RGB transmittance{0.0};
   // Textured reflectance: the texture's colour times `reflectance` (MTL map_Kd, glTF
   // baseColorTexture with baseColorFactor).
