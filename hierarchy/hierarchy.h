@@ -97,6 +97,15 @@ class Hierarchy {
   void stratified(uint32_t id, int first, int n, uint64_t seed, double *x, double *y,
                   double *z) const;
 
+  // Asks for what stratified() reads of root element `patch` (its element and its patch's
+  // frame) to be fetched into the cache, for callers that sample many patches at random
+  void prefetch(uint32_t patch) const {
+    __builtin_prefetch(&elements_[patch]);
+    const Patch &P = scene_->patches[patch];
+    __builtin_prefetch(&P.normal);
+    __builtin_prefetch(&P.bitangent);
+  }
+
   // Centroid of `to` minus centroid of `from` (elements of one patch), in the patch frame, in
   // units of the scene's extent (so that slopes per unit of it are the same at every scale).
   Vec2 centroidOffset(uint32_t from, uint32_t to) const {

@@ -326,17 +326,21 @@ inline PieceStep pieceStep(const ClusterTree &tree, uint32_t q, const Vec3 &cr, 
   return PieceStep::Piece;
 }
 
-// Pushes what a descent splits node q into: its classes if it has them, else its children.
-// Returns the new top; stack holds kSplitStack entries.
+// Pushes what a descent splits node q into: its classes if it has them, else its children
+// (each asked for from memory). Returns the new top; stack holds kSplitStack entries.
 inline constexpr int kSplitStack = 256;
 inline int pushSplit(const ClusterTree &tree, uint32_t q, uint32_t *stack, int top) {
   const std::span<const uint32_t> classes = tree.classes(q);
   HRAD_CHECK(top + int(std::max<size_t>(classes.size(), 2)) <= kSplitStack);
+  const int from = top;
   if (!classes.empty()) {
     for (size_t i = classes.size(); i-- > 0;) stack[top++] = classes[i];
   } else {
     stack[top++] = tree[q].child[1], stack[top++] = tree[q].child[0];
   }
+  // The nodes below a large model's top levels are cache misses: asked for now, they arrive
+  // while their siblings are handled
+  for (int i = from; i < top; ++i) __builtin_prefetch(&tree[stack[i]]);
   return top;
 }
 
@@ -474,22 +478,45 @@ inline double farFieldSum(const ClusterTree &tree, uint32_t source, const Vec3 &
   return f;
 }
 
-// A patch of node q drawn by descending the tree from q: at each node the child c is taken with
-// probability weight(c) / (weight(c0) + weight(c1)), with v in [0, 1) the uniform variable,
-// rescaled at each level (a node whose children both weigh nothing takes the first).
+// One step of drawPatch at node q (not a leaf): the child c taken with probability weight(c) /
+// (weight(c0) + weight(c1)), v rescaled to it (a node whose children both weigh nothing takes
+// the first)
+template <class Weight>
+void drawStep(const ClusterTree &tree, uint32_t &q, double &v, Weight &&weight) {
+  const uint32_t c0 = tree[q].child[0], c1 = tree[q].child[1];
+  const double w0 = std::max(0.0, weight(c0)), w1 = std::max(0.0, weight(c1));
+  const double p0 = w0 + w1 > 0.0 ? w0 / (w0 + w1) : 1.0;
+  if (v < p0 || !(w1 > 0.0)) {
+    q = c0, v = p0 > 0.0 ? std::min(v / p0, 1.0 - 0x1.0p-53) : 0.0;
+  } else {
+    q = c1, v = std::min((v - p0) / (1.0 - p0), 1.0 - 0x1.0p-53);
+  }
+}
+
+// A patch of node q drawn by descending the tree from q (drawStep at each node), with v in
+// [0, 1) the uniform variable.
 template <class Weight>
 uint32_t drawPatch(const ClusterTree &tree, uint32_t q, double v, Weight &&weight) {
-  while (!tree[q].isLeaf()) {
-    const uint32_t c0 = tree[q].child[0], c1 = tree[q].child[1];
-    const double w0 = std::max(0.0, weight(c0)), w1 = std::max(0.0, weight(c1));
-    const double p0 = w0 + w1 > 0.0 ? w0 / (w0 + w1) : 1.0;
-    if (v < p0 || !(w1 > 0.0)) {
-      q = c0, v = p0 > 0.0 ? std::min(v / p0, 1.0 - 0x1.0p-53) : 0.0;
-    } else {
-      q = c1, v = std::min((v - p0) / (1.0 - p0), 1.0 - 0x1.0p-53);
+  while (!tree[q].isLeaf()) drawStep(tree, q, v, weight);
+  return tree.patches(q)[0];
+}
+
+// n draws of drawPatch at once, draw k from node q[k] with v[k] and the weights weight(k, c),
+// into out[k]: the descents go down in lockstep, so that their loads of tree nodes (a large
+// model's tree is far larger than the caches) are in flight together instead of one after
+// another. The same patches as n calls of drawPatch; q and v are consumed.
+template <class Weight>
+void drawPatches(const ClusterTree &tree, int n, uint32_t *q, double *v, Weight &&weight,
+                 uint32_t *out) {
+  for (bool moved = true; moved;) {
+    moved = false;
+    for (int k = 0; k < n; ++k) {
+      if (tree[q[k]].isLeaf()) continue;
+      drawStep(tree, q[k], v[k], [&](uint32_t c) { return weight(k, c); });
+      moved = true;
     }
   }
-  return tree.patches(q)[0];
+  for (int k = 0; k < n; ++k) out[k] = tree.patches(q[k])[0];
 }
 
 // Sum over the source's patches of the closed-form form factor from the point x (normal nr) to

@@ -506,16 +506,27 @@ float ClusterLinks::visibleFraction(uint32_t r, bool byPower, uint64_t seed,
   // The draws rise with k (one per stratum), so the piece holding each is found by one scan of
   // the cumulative weights for all of them
   size_t j = 0;
+  uint32_t node[kPairs], piece[kPairs], source[kPairs];
+  double at[kPairs];
   for (int k = 0; k < kPairs; ++k) {
     const double v =
         (double(k) + hashToUnit(hashIds(seed, k, 1))) / kPairs * upTo(d.pieces.size() - 1);
     while (j + 1 < d.pieces.size() && upTo(j) <= v) ++j;
     const double below = j > 0 ? upTo(j - 1) : 0.0, w = upTo(j) - below;
-    const double vj = w > 0.0 ? std::clamp((v - below) / w, 0.0, 1.0 - 0x1.0p-53) : 0.0;
-    const Vec3 &u = d.pieces[j].u;
-    const uint32_t ps = drawPatch(tree_, d.pieces[j].node, vj, [&](uint32_t c) {
-      return glm::dot(byPower ? moment[c] : tree_[c].areaNormal, u);
-    });
+    at[k] = w > 0.0 ? std::clamp((v - below) / w, 0.0, 1.0 - 0x1.0p-53) : 0.0;
+    node[k] = d.pieces[j].node, piece[k] = uint32_t(j);
+  }
+  // Down the tree from each piece, all draws together; then the points on the patches drawn,
+  // their elements and frames fetched together first
+  drawPatches(
+      tree_, kPairs, node, at,
+      [&](int k, uint32_t c) {
+        return glm::dot(byPower ? moment[c] : tree_[c].areaNormal, d.pieces[piece[k]].u);
+      },
+      source);
+  for (uint32_t ps : source) hierarchy_->prefetch(ps);
+  for (int k = 0; k < kPairs; ++k) {
+    const uint32_t ps = source[k];
     hierarchy_->stratified(ps, k, 1, seed ^ 0x5eedu, d.pt);
     appendWeightedSegments(d.origins[size_t(k)], patches[d.receivers[size_t(k)]].normal, d.pt,
                            patches[ps].normal, visibility.epsilon(), d.segments, d.weights);
