@@ -399,6 +399,17 @@ TEST_CASE("closed-form sums: blocks seen from their own tops and sides, all poin
   }
   CHECK(checked > 10000);
   CHECK(nothing > checked / 4);
+  // Draws in lockstep give the patches drawn one by one, from nodes of every depth
+  for (uint32_t base = 0; base + 16 <= t.size(); base += 7) {
+    uint32_t q[16], out[16];
+    double v[16];
+    auto weight = [&](uint32_t c) { return glm::dot(t[c].areaNormal, Vec3(0.3, 0.9, -0.2)); };
+    for (int k = 0; k < 16; ++k) q[k] = base + uint32_t(k), v[k] = (k + 0.37) / 16.0;
+    drawPatches(
+        t, 16, q, v, [&](int, uint32_t c) { return weight(c); }, out);
+    for (int k = 0; k < 16; ++k)
+      CHECK(out[k] == drawPatch(t, base + uint32_t(k), (k + 0.37) / 16.0, weight));
+  }
   // Every node of tops alone, seen from above a top: nothing
   REQUIRE(scene.patches[1].normal.y == doctest::Approx(1.0));
   for (uint32_t node = 0; node < t.size(); ++node) {
