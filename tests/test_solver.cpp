@@ -43,6 +43,17 @@ std::string shadowScene(double scale) {
   return b.write(name);
 }
 
+// Every root patch subdivided once, and the children: pairs of varied sizes to estimate
+std::vector<uint32_t> childrenOfRoots(Hierarchy &h) {
+  std::vector<uint32_t> elements;
+  for (uint32_t p = 0; p < h.patchCount(); ++p) {
+    h.subdivide(p);
+    for (uint32_t c = h[p].firstChild; c < h[p].firstChild + h[p].childCount; ++c)
+      elements.push_back(c);
+  }
+  return elements;
+}
+
 }  // namespace
 
 TEST_CASE("furnace: B = E / (1 - rho) on every element") {
@@ -347,13 +358,8 @@ TEST_CASE("staged estimates: a finished estimate equals the full one, a stopped 
   params.visibilitySamples = 8;
   params.shaftCulling = false;  // the stages of the rays (test_shaft.cpp: what culling changes)
   OracleScratch scratch;
-  // Two levels below every root: pairs of varied sizes, with and without shadows
-  std::vector<uint32_t> elements;
-  for (uint32_t p = 0; p < h.patchCount(); ++p) {
-    h.subdivide(p);
-    for (uint32_t c = h[p].firstChild; c < h[p].firstChild + h[p].childCount; ++c)
-      elements.push_back(c);
-  }
+  // The roots' children: pairs of varied sizes, with and without shadows
+  const std::vector<uint32_t> elements = childrenOfRoots(h);
   // A rule with the shape of Solver::decide: a threshold on three terms, split by the largest
   const double totalArea = scene.totalArea();
   const double threshold = 2e-4;
@@ -439,12 +445,7 @@ TEST_CASE("staged estimates with shaft culling: only a split one searches the wh
   OracleParams params;
   params.visibilitySamples = 8;
   OracleScratch scratch;
-  std::vector<uint32_t> elements;
-  for (uint32_t p = 0; p < h.patchCount(); ++p) {
-    h.subdivide(p);
-    for (uint32_t c = h[p].firstChild; c < h[p].firstChild + h[p].childCount; ++c)
-      elements.push_back(c);
-  }
+  const std::vector<uint32_t> elements = childrenOfRoots(h);
   const double totalArea = scene.totalArea();
   std::vector<std::vector<Vec3>> ra, rb;
   std::vector<uint32_t> list;
